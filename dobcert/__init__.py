@@ -1,0 +1,66 @@
+"""dobcert: certified robust stability of disturbance-observer loops under unmodeled dynamics.
+
+Implements Joo, "Performance Recovery and Stability Analysis of Disturbance Observer
+Under Unmodeled Dynamics", Sensors 24(23), 7850, 2024, with the equations restored in
+``shared/spec/equations.md``.
+
+Public API (each name is imported lazily from the module of its pipeline stage):
+
+* model and assembly: :func:`load`, :mod:`examples`, :func:`closed_loop`, :func:`descriptor`,
+  :func:`reduced`;
+* references: :func:`af_exact` (Lemma 1), :func:`sampled_stability`, :func:`analytic_bounds`
+  (Theorem 2);
+* certificates: :func:`certify`, :func:`verify`, :class:`Certificate`;
+* the main job: :func:`bisect`; performance: :func:`simulate`.
+
+Examples
+--------
+>>> import dobcert
+>>> loop = dobcert.examples.paper()
+>>> dobcert.closed_loop(loop, tau_q=0.1, tau_v=0.02).shape
+(8, 8)
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from . import examples
+from .assembly import closed_loop, closed_loop_system, descriptor, reduced
+from .config import load
+from .exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
+from .model import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
+
+__version__ = "0.1.0"
+
+# name -> module of the pipeline stage that defines it
+_LAZY = {
+    "af_exact": "dobcert.lemma1", "AfExact": "dobcert.lemma1",
+    "sampled_stability": "dobcert.exact", "SampledStability": "dobcert.exact",
+    "analytic_bounds": "dobcert.analytic", "AnalyticBounds": "dobcert.analytic",
+    "certify": "dobcert.certificate", "verify": "dobcert.certificate",
+    "Certificate": "dobcert.certificate", "VerificationReport": "dobcert.verification",
+    "bisect": "dobcert.driver", "BisectionResult": "dobcert.driver",
+    "bisect_tau_v": "dobcert.driver", "TauVResult": "dobcert.driver",
+    "simulate": "dobcert.simulate", "SimulationResult": "dobcert.simulate",
+}
+
+__all__ = [
+    "examples", "load", "closed_loop", "closed_loop_system", "descriptor", "reduced",
+    "DOBLoop", "PlantBox", "PlantPoint", "NominalModel", "Controller", "QFilter", "Unmodeled",
+    "DobcertError", "ModelError", "ConfigError", "SolverFailure", "VerificationError",
+    *_LAZY,
+]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'dobcert' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)

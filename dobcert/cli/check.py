@@ -1,0 +1,59 @@
+"""``dobcert check [CONFIG] [--json]``: validate a loop and summarise it.
+
+Examples
+--------
+>>> from dobcert.cli import main
+>>> main(["check"])  # doctest: +ELLIPSIS
+loop            paper example (builtin:paper)
+...
+0
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..assembly import nominal_closed_loop
+from .common import add_config_argument, load_loop, print_json
+
+HELP = "validate a loop description and summarise its dimensions, box and nominal poles"
+
+
+def add_arguments(parser) -> None:
+    add_config_argument(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def summary(loop) -> dict:
+    """Plain summary of a loop (dimensions, uncertain parameters, nominal poles)."""
+    poles = np.linalg.eigvals(nominal_closed_loop(loop)[0])
+    return {
+        "name": loop.name, "source": loop.source, "fingerprint": loop.fingerprint(),
+        "dimensions": {"nu": loop.plant.nu, "n": loop.plant.n, "n_bar": loop.nominal.nz + loop.plant.nu,
+                       "h": loop.controller.h, "l": loop.qfilter.order, "k": loop.qfilter.k,
+                       "m": loop.unmodeled.m, "states": loop.n_states},
+        "uncertain": [{"name": p.name, "lo": p.lo, "hi": p.hi} for p in loop.plant.parameters],
+        "vertices": len(loop.plant.vertices()),
+        "tau_v_max": loop.tau_v_max,
+        "nominal_poles": [[float(z.real), float(z.imag)] for z in sorted(poles, key=lambda z: (z.real, z.imag))],
+        "actual": None if loop.actual is None else loop.actual.as_dict(),
+    }
+
+
+def run(args) -> int:
+    loop = load_loop(args)
+    s = summary(loop)
+    if args.json:
+        print_json(s)
+        return 0
+    d = s["dimensions"]
+    print(f"loop            {s['name']} ({s['source']})")
+    print(f"dimensions      nu={d['nu']} n={d['n']} n_bar={d['n_bar']} h={d['h']} l={d['l']} k={d['k']} "
+          f"m={d['m']}  ({d['states']} closed-loop states)")
+    unc = ", ".join(f"{p['name']} in [{p['lo']:g}, {p['hi']:g}]" for p in s["uncertain"]) or "none"
+    print(f"uncertain       {unc}  ({s['vertices']} vertices)")
+    print(f"tau_v_max       {s['tau_v_max']:g}")
+    poles = ", ".join(f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}" for re, im in s["nominal_poles"])
+    print(f"nominal poles   {poles}")
+    print("status          valid: Assumptions 1-3 hold, l - k >= nu")
+    return 0

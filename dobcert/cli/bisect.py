@@ -1,0 +1,184 @@
+"""``dobcert bisect``: the main job — certified τ_q intervals beside the analytic bound and
+the sampled exact boundary.
+
+``dobcert bisect [CONFIG] [--method common|pdlf|both] [--tau-min X] [--tau-max Y] [--rtol R]
+[--json] [--plot FILE]`` certifies τ_q cells over [X, Y] (default [0.01, 10]) to relative
+tolerance R (default 0.01) with the parameter-dependent Lyapunov method (default ``pdlf``,
+the less conservative; ``both`` also runs ``common``). Without CONFIG it runs the built-in
+paper example. ``dobcert bisect --over tau-v --tau-q A B [CONFIG]`` answers the dual
+question: the largest τ̄_v for which the cell [A, B] is certified.
+
+A progress bar goes to stderr while cells are solved (only on a terminal). Bad input is
+one line on stderr and exit status 2.
+
+Examples
+--------
+>>> from dobcert.cli import main
+>>> main(["bisect", "--tau-min", "1", "--tau-max", "0.5"])  # one line on stderr, naming the flag
+2
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from ..driver import DEFAULT_MAX_CELLS, DEFAULT_RTOL
+from ..exceptions import ModelError
+from .common import add_config_argument, load_loop, print_json
+
+HELP = "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled exact set"
+
+#: Default τ_q range of the CLI (includes [0.01, 10] for the paper example).
+DEFAULT_RANGE = (0.01, 10.0)
+METHODS = ("common", "pdlf", "both")
+
+
+def add_arguments(parser) -> None:
+    add_config_argument(parser)
+    parser.add_argument("--method", choices=METHODS, default="pdlf",
+                        help="Lyapunov structure: pdlf (parameter-dependent, default), common, or both")
+    parser.add_argument("--tau-min", type=float, default=DEFAULT_RANGE[0], metavar="X",
+                        help=f"lower end of the tau_q range (default {DEFAULT_RANGE[0]:g})")
+    parser.add_argument("--tau-max", type=float, default=DEFAULT_RANGE[1], metavar="Y",
+                        help=f"upper end of the tau_q range (default {DEFAULT_RANGE[1]:g})")
+    parser.add_argument("--rtol", type=float, default=DEFAULT_RTOL, metavar="R",
+                        help=f"relative tolerance of the certified edges (default {DEFAULT_RTOL:g})")
+    parser.add_argument("--tau-v-max", type=float, default=None, metavar="T",
+                        help="bound on tau_v (default: the loop's tau_max)")
+    parser.add_argument("--max-cells", type=int, default=DEFAULT_MAX_CELLS, metavar="N",
+                        help=f"budget of solved cells per method (default {DEFAULT_MAX_CELLS})")
+    parser.add_argument("--deadline", type=float, default=None, metavar="S",
+                        help="wall-clock budget in seconds per method (default: none)")
+    parser.add_argument("--over", choices=("tau-q", "tau-v"), default="tau-q",
+                        help="tau-q: certified tau_q intervals (default); tau-v: largest tau_v_max for --tau-q A B")
+    parser.add_argument("--tau-q", type=float, nargs=2, default=None, metavar=("A", "B"),
+                        help="the tau_q cell of --over tau-v")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", default=None, metavar="FILE",
+                        help="draw the intervals on a log tau_q axis (needs matplotlib: the plot extra)")
+
+
+def _positive(flag: str, value) -> None:
+    if value is not None and not (value > 0 and value != float("inf")):
+        raise ModelError(flag, f"must be a positive number, got {value:g}")
+
+
+def _validate(args) -> None:
+    _positive("--tau-min", args.tau_min)
+    _positive("--tau-max", args.tau_max)
+    if args.tau_min >= args.tau_max:
+        raise ModelError("--tau-min", f"must be below --tau-max, got {args.tau_min:g} >= {args.tau_max:g}")
+    _positive("--rtol", args.rtol)
+    _positive("--tau-v-max", args.tau_v_max)
+    _positive("--deadline", args.deadline)
+    if args.max_cells < 1:
+        raise ModelError("--max-cells", f"must be at least 1, got {args.max_cells}")
+    if args.over == "tau-v":
+        if args.tau_q is None:
+            raise ModelError("--tau-q", "--over tau-v needs the cell: --tau-q A B")
+        a, b = args.tau_q
+        if not (0 < a < b and b != float("inf")):
+            raise ModelError("--tau-q", f"needs 0 < A < B, got {a:g} {b:g}")
+        if args.plot:
+            raise ModelError("--plot", "draws tau_q intervals; it does not apply to --over tau-v")
+    elif args.tau_q is not None:
+        raise ModelError("--tau-q", "applies only to --over tau-v")
+    if args.plot:
+        from ..plotting import _pyplot
+
+        _pyplot()  # fail now, with one line, rather than after the solves
+
+
+class _Bar:
+    """A rich progress bar on stderr (shown only on a terminal; removed when done)."""
+
+    def __init__(self):
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+        console = Console(stderr=True)
+        self.progress = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                                 TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+                                 console=console, transient=True, disable=not console.is_terminal)
+
+    def __enter__(self):
+        self.progress.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self.progress.__exit__(*exc)
+
+    def cells(self, method: str):
+        task = self.progress.add_task(f"{method}: sampling, then solving cells", total=None, info="")
+        counts = {"certified": 0}
+
+        def update(cell, n):
+            counts["certified"] += cell.certified
+            self.progress.update(task, info=f"{n} solved, {counts['certified']} certified, "
+                                            f"last [{cell.lo:.4g}, {cell.hi:.4g}] {cell.status.value}")
+        return update
+
+    def tau_v(self, method: str):
+        task = self.progress.add_task(f"{method}: bisecting tau_v_max", total=None, info="")
+
+        def update(ev, n):
+            self.progress.update(task, info=f"{n} solved, last {ev.tau_v_max:.4g} {ev.status.value}")
+        return update
+
+
+def _methods(args) -> list[str]:
+    return ["common", "pdlf"] if args.method == "both" else [args.method]
+
+
+def _run_tau_q(args, loop) -> int:
+    from .. import reports
+    from ..driver import bisect
+
+    t0 = time.perf_counter()
+    results = []
+    with _Bar() as bar:
+        for m in _methods(args):
+            results.append(bisect(loop, (args.tau_min, args.tau_max), method=m, rtol=args.rtol,
+                                  tau_v_max=args.tau_v_max, max_cells=args.max_cells, deadline=args.deadline,
+                                  progress=bar.cells(m)))
+    wall = time.perf_counter() - t0
+    if args.plot:
+        from ..plotting import plot_intervals
+
+        plot_intervals(results, args.plot)
+    if args.json:
+        print_json(reports.bisection_dict(results[0]) if len(results) == 1 else reports.both_dict(results, wall))
+    else:
+        reports.print_table(reports.bisection_table(results))
+        for r in results:
+            if not r.finished:
+                print(f"{r.method}: stopped on {r.stop_reason}; {len(r.unfinished)} cells unfinished "
+                      "(raise --max-cells or --deadline)")
+        print(f"wall time {wall:.2f} s" + (f"; plot written to {args.plot}" if args.plot else ""))
+    return 0
+
+
+def _run_tau_v(args, loop) -> int:
+    from .. import reports
+    from ..driver import bisect_tau_v
+
+    if args.tau_v_max is not None:
+        loop = loop.with_tau_v_max(args.tau_v_max)
+    results = []
+    with _Bar() as bar:
+        for m in _methods(args):
+            results.append(bisect_tau_v(loop, tuple(args.tau_q), method=m, rtol=args.rtol, progress=bar.tau_v(m)))
+    if args.json:
+        print_json(reports.tau_v_dict(results[0]) if len(results) == 1 else
+                   {"method": "both", "runs": {r.method: reports.tau_v_dict(r) for r in results}})
+    else:
+        for r in results:
+            reports.print_table(reports.tau_v_table(r))
+    return 0
+
+
+def run(args) -> int:
+    _validate(args)
+    loop = load_loop(args)
+    return _run_tau_v(args, loop) if args.over == "tau-v" else _run_tau_q(args, loop)

@@ -1,0 +1,307 @@
+"""Driver-logic tests of dobcert.driver with TEST-DOUBLE certifiers.
+
+These tests check the cell bookkeeping of :func:`dobcert.bisect` and
+:func:`dobcert.bisect_tau_v` (splitting, merging, edge tolerance, budget and deadline,
+the three statuses never mixed) against certifiers whose truth is defined here. They say
+nothing about the loop's stability: the integration tests with the real
+``dobcert.certificate.Certifier`` are in test_lmi_vs_analytic.py and
+test_driver_soundness.py.
+"""
+
+import math
+
+import pytest
+
+import dobcert
+from dobcert.driver import (BisectOptions, Cell, NotSolved, SimpleCertificate, _CellSearch, _Refuter, bisect,
+                            bisect_tau_v, merge)
+from dobcert.exceptions import ModelError, SolverFailure, VerificationError
+from dobcert.status import CellStatus
+
+
+class TruthDouble:
+    """Test double. Truth: a cell [a, b] is CERTIFIED iff it lies inside one of ``certifiable``
+    and (if ``max_ratio``) b/a <= max_ratio (one Lyapunov matrix cannot cover a wide cell);
+    INCONCLUSIVE if it meets the open band ``inconclusive``; raises ``SolverFailure`` if it
+    meets ``failing``; INFEASIBLE otherwise. Certification also needs tau_v_max <= tv_limit."""
+
+    method = "double"
+
+    def __init__(self, certifiable=((0.05, 10.0),), max_ratio=None, inconclusive=None, failing=None,
+                 tv_limit=math.inf):
+        self.certifiable, self.max_ratio = certifiable, max_ratio
+        self.inconclusive, self.failing, self.tv_limit = inconclusive, failing, tv_limit
+        self.calls = []
+
+    def truth(self, cell, tau_v_max):
+        a, b = cell
+        if self.inconclusive and a < self.inconclusive[1] and b > self.inconclusive[0]:
+            return CellStatus.INCONCLUSIVE
+        inside = any(lo <= a and b <= hi for lo, hi in self.certifiable)
+        narrow = self.max_ratio is None or b / a <= self.max_ratio
+        ok = inside and narrow and tau_v_max <= self.tv_limit
+        return CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE
+
+    def certify(self, tau_q, tau_v_max=None):
+        self.calls.append((tuple(tau_q), tau_v_max))
+        a, b = tau_q
+        if self.failing and a < self.failing[1] and b > self.failing[0]:
+            raise SolverFailure("double: solver failed on purpose")
+        return SimpleCertificate(tuple(tau_q), self.truth(tau_q, tau_v_max), tau_v_max)
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return dobcert.examples.paper()
+
+
+def check_partition(result):
+    """Leaves are contiguous, cover the range, and certified intervals are merged leaves."""
+    cells = result.cells
+    assert cells[0].lo == result.tau_q_range[0] and cells[-1].hi == result.tau_q_range[1]
+    for left, right in zip(cells, cells[1:]):
+        assert left.hi == right.lo and left.lo < left.hi
+    assert result.intervals == merge(cells)
+
+
+def check_never_mixed(result, double):
+    """Every solved leaf carries exactly the double's answer for that cell; unsolved leaves
+    carry a NotSolved label and no certificate."""
+    for c in result.cells:
+        if c.solved:
+            assert c.certificate is not None or c.note
+            if c.note:  # solver failure → inconclusive
+                assert c.status is CellStatus.INCONCLUSIVE
+            else:
+                assert c.status is double.truth(c.tau_q, result.tau_v_max)
+        else:
+            assert isinstance(c.status, NotSolved) and c.certificate is None
+
+
+@pytest.mark.parametrize("rtol", [0.05, 0.01, 0.002])
+def test_lower_edge_within_rtol_and_top_reached(loop, rtol):
+    double = TruthDouble()
+    r = bisect(loop, (0.01, 10.0), rtol=rtol, certifier=double, compare=False)
+    check_partition(r)
+    check_never_mixed(r, double)
+    assert r.stop_reason == "complete" and r.unfinished == ()
+    assert len(r.intervals) == 1
+    lo, hi = r.intervals[0]
+    # Sound (never below the truth) and within rtol of it: the failing neighbour of the
+    # lowest certified cell was split until b/a - 1 <= rtol.
+    assert 0.05 <= lo <= 0.05 * (1 + rtol)
+    assert hi == 10.0
+
+
+def test_wide_cells_are_split_until_they_certify(loop):
+    """With b/a <= 1.3 needed to certify, nothing certifies at the coarse level; the bracket
+    search must split down and the edge bisection must still find both ends."""
+    double = TruthDouble(certifiable=((0.05, 2.0),), max_ratio=1.3)
+    r = bisect(loop, (0.01, 10.0), rtol=0.01, certifier=double, compare=False)
+    check_partition(r)
+    check_never_mixed(r, double)
+    assert len(r.intervals) == 1
+    lo, hi = r.intervals[0]
+    assert 0.05 <= lo <= 0.05 * 1.01 and 2.0 / 1.01 <= hi <= 2.0
+    assert all(c.ratio <= 1.3 for c in r.cells if c.certified)
+
+
+def test_certified_upper_part_needs_no_refinement(loop):
+    """Once [x, 10] is certified in big cells, only the lower edge is refined: the number
+    of solves is a count of cells, bounded by the depth of the lower edge (not a timing)."""
+    double = TruthDouble(certifiable=((0.05, 10.0),))
+    r = bisect(loop, (0.01, 10.0), rtol=0.01, certifier=double, compare=False)
+    assert any(c.certified and c.ratio >= 10 ** 0.5 for c in r.cells)
+    # Without the sampled set to skip unstable cells, the bracket search splits the
+    # failing lowest decade down to b/a <= 2 (about 8 solves); the edge bisection then
+    # needs about log2(ln 1.78 / ln 1.01) ≈ 6 levels of two cells. 40 is a loose ceiling.
+    assert r.n_solves == len(double.calls) <= 40
+
+
+def test_inconclusive_band_splits_the_interval(loop):
+    double = TruthDouble(inconclusive=(0.2, 0.3))
+    r = bisect(loop, (0.01, 10.0), rtol=0.01, certifier=double, compare=False)
+    check_partition(r)
+    check_never_mixed(r, double)
+    assert len(r.intervals) == 2
+    (a, b), (c, d) = r.intervals
+    assert 0.05 <= a <= 0.0505 and 0.2 / 1.01 <= b <= 0.2 and 0.3 <= c <= 0.3 * 1.01 and d == 10.0
+    band = [x for x in r.cells if x.lo < 0.3 and x.hi > 0.2]
+    assert band and all(x.status is CellStatus.INCONCLUSIVE for x in band)
+
+
+def test_solver_failure_is_inconclusive_with_its_message(loop):
+    double = TruthDouble(failing=(0.2, 0.3))
+    r = bisect(loop, (0.01, 10.0), certifier=double, compare=False)
+    check_never_mixed(r, double)
+    failed = [c for c in r.cells if c.note]
+    assert failed and all(c.status is CellStatus.INCONCLUSIVE and "on purpose" in c.note for c in failed)
+    assert all(not (lo < 0.3 and hi > 0.2) for lo, hi in r.intervals)
+
+
+def test_other_certifier_errors_propagate(loop):
+    class Broken:
+        method = "broken"
+
+        def certify(self, tau_q, tau_v_max=None):
+            raise ZeroDivisionError("bug")
+
+    with pytest.raises(ZeroDivisionError):
+        bisect(loop, (0.01, 10.0), certifier=Broken(), compare=False)
+
+
+@pytest.mark.parametrize("bad", [
+    lambda cell, tv: SimpleCertificate((cell[0] * 1.1, cell[1]), CellStatus.CERTIFIED, tv),  # smaller cell
+    lambda cell, tv: SimpleCertificate(cell, CellStatus.CERTIFIED, tv / 2),                  # smaller tau_v
+])
+def test_certificate_for_another_cell_is_refused(loop, bad):
+    class Liar:
+        method = "liar"
+
+        def certify(self, tau_q, tau_v_max=None):
+            return bad(tau_q, tau_v_max)
+
+    with pytest.raises(VerificationError):
+        bisect(loop, (0.01, 10.0), certifier=Liar(), compare=False)
+
+
+def test_free_text_status_is_refused(loop):
+    class Text:
+        method = "text"
+
+        def certify(self, tau_q, tau_v_max=None):
+            return SimpleCertificate(tau_q, "certified")
+
+    with pytest.raises(TypeError):
+        bisect(loop, (0.01, 10.0), certifier=Text(), compare=False)
+
+
+def test_cell_budget_stops_and_reports_unfinished(loop):
+    double = TruthDouble(max_ratio=1.3)
+    r = bisect(loop, (0.01, 10.0), certifier=double, compare=False, max_cells=5)
+    check_partition(r)
+    check_never_mixed(r, double)
+    assert r.stop_reason == "max_cells" and not r.finished
+    assert r.n_solves == len(double.calls) == 5
+    assert r.unfinished
+    for lo, hi in r.intervals:  # what was certified is still inside the truth
+        assert 0.05 <= lo and hi <= 10.0
+
+
+def test_deadline_stops_before_any_solve(loop):
+    # A deadline of 1 ns has passed before the first solve: deterministic, no timing assertion.
+    double = TruthDouble()
+    r = bisect(loop, (0.01, 10.0), certifier=double, compare=False, deadline=1e-9)
+    check_partition(r)
+    assert r.stop_reason == "deadline" and r.n_solves == 0 and double.calls == []
+    assert r.intervals == () and all(c.status is NotSolved.UNRESOLVED for c in r.cells)
+    assert set(r.unfinished) == set(r.cells)
+
+
+def test_tau_v_max_is_passed_to_every_cell(loop):
+    double = TruthDouble()
+    r = bisect(loop, (0.01, 10.0), tau_v_max=0.005, certifier=double, compare=False)
+    assert r.tau_v_max == 0.005 and {tv for _, tv in double.calls} == {0.005}
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(tau_q_range=(1.0, 0.5)), "tau_q_range"),
+    (dict(tau_q_range=(0.0, 1.0)), "tau_q_range"),
+    (dict(rtol=0.0), "rtol"),
+    (dict(rtol=-1.0), "rtol"),
+    (dict(max_cells=0), "max_cells"),
+    (dict(deadline=-1.0), "deadline"),
+    (dict(tau_v_max=-0.1), "unmodeled.tau_max"),
+])
+def test_bad_arguments_name_the_argument(loop, kwargs, name):
+    kwargs = {"tau_q_range": (0.01, 10.0), **kwargs}
+    with pytest.raises(ModelError) as info:
+        bisect(loop, certifier=TruthDouble(), compare=False, **kwargs)
+    assert info.value.field == name
+
+
+def test_options_are_validated():
+    with pytest.raises(ModelError):
+        BisectOptions(bracket_ratio=1.0)
+    with pytest.raises(ModelError):
+        BisectOptions(cells_per_decade=0)
+
+
+def test_merge_keeps_gaps():
+    cells = [Cell(1, 2, CellStatus.CERTIFIED), Cell(2, 3, CellStatus.INCONCLUSIVE),
+             Cell(3, 4, CellStatus.CERTIFIED), Cell(4, 5, CellStatus.CERTIFIED), Cell(5, 6, NotSolved.REFUTED)]
+    assert merge(cells) == ((1, 2), (3, 5))
+
+
+# --------------------------------------------------------------------------- refuted cells
+
+
+class Witness:
+    """A stand-in for dobcert.exact.Witness (tau_q, tau_v, plant, abscissa)."""
+
+    def __init__(self, tau_q, tau_v, plant, abscissa=float("nan")):
+        self.tau_q, self.tau_v, self.plant, self.abscissa = tau_q, tau_v, plant, abscissa
+
+
+def test_refuted_cells_are_not_solved_and_keep_their_label(loop):
+    """Fig. 4 of the paper: tau_q = 0.05 with the true plant (g = 4) is unstable at tau_v = 0.02.
+    A cell holding that witness is labelled refuted, is never sent to the certifier, and is
+    not counted as infeasible."""
+    stable = [(0.0545, 10.0)]  # roughly the sampled set of the paper example
+    true_plant = {"g": 4.0, "F2": [0.0, -2.0]}
+    # Stand-in for dobcert.exact.worst_abscissa: the true plant at tau_v = 0.02.
+    refuter = _Refuter(loop, 0.02, stable, [Witness(0.05, 0.02, true_plant)],
+                       find=lambda tq: Witness(tq, 0.02, true_plant))
+    assert refuter.known  # the witness is re-checked with closed_loop eigenvalues
+    double = TruthDouble(certifiable=((0.0545, 10.0),))
+    search = _CellSearch(double, 0.02, 0.01, BisectOptions(), refuter, 100, None, None)
+    search.bracket([(0.01, 0.1), (0.1, 1.0), (1.0, 10.0)])
+    refuted = [c for c in search.leaves if c.status is NotSolved.REFUTED]
+    assert any(c.lo <= 0.05 <= c.hi for c in refuted)
+    for c in refuted:
+        assert c.certificate is None and c.lo <= c.witness.tau_q <= c.hi
+    assert all(not (a <= 0.05 <= b) for (a, b), _ in double.calls)
+    assert all(not (c.lo <= 0.05 <= c.hi) for c in search.leaves if c.solved)
+
+
+def test_a_stable_point_is_no_witness(loop):
+    # tau_q = 0.2 is stable (Fig. 2): the re-check rejects it as a witness.
+    refuter = _Refuter(loop, 0.02, [(0.0545, 10.0)], [Witness(0.2, 0.02, {"g": 4.0, "F2": [0.0, -2.0]})])
+    assert refuter.known == []
+
+
+# --------------------------------------------------------------------------- the dual question
+
+
+@pytest.mark.parametrize("limit", [0.001, 0.02, 0.3])
+def test_tau_v_bisection_finds_the_limit(loop, limit):
+    double = TruthDouble(tv_limit=limit)
+    r = bisect_tau_v(loop, (0.1, 0.2), rtol=0.01, certifier=double)
+    assert r.stop_reason == "complete"
+    assert limit / 1.01 <= r.tau_v_max <= limit < r.failed_at <= r.tau_v_max * 1.01
+    assert r.failed_status is CellStatus.INFEASIBLE
+    assert r.certificate.status is CellStatus.CERTIFIED and r.certificate.tau_v_max == r.tau_v_max
+    for e in r.evaluations:
+        assert e.status is double.truth((0.1, 0.2), e.tau_v_max)
+
+
+def test_tau_v_whole_range_and_nothing_certified(loop):
+    r = bisect_tau_v(loop, (0.1, 0.2), certifier=TruthDouble(), tau_v_range=(1e-4, 1.0))
+    assert r.tau_v_max == 1.0 and r.failed_at is None and r.failed_status is None
+    r = bisect_tau_v(loop, (0.001, 0.002), certifier=TruthDouble(), tau_v_range=(1e-4, 1.0))
+    assert r.tau_v_max is None and r.certificate is None and r.failed_at == 1e-4
+
+
+def test_tau_v_inconclusive_is_reported_as_such(loop):
+    class Inconclusive(TruthDouble):
+        def truth(self, cell, tau_v_max):
+            return CellStatus.CERTIFIED if tau_v_max <= 0.01 else CellStatus.INCONCLUSIVE
+
+    r = bisect_tau_v(loop, (0.1, 0.2), certifier=Inconclusive())
+    assert r.failed_status is CellStatus.INCONCLUSIVE and r.tau_v_max <= 0.01
+
+
+def test_tau_v_budget(loop):
+    r = bisect_tau_v(loop, (0.1, 0.2), certifier=TruthDouble(tv_limit=0.0123), max_solves=3)
+    assert r.stop_reason == "max_solves" and len(r.evaluations) == 3
+    assert r.tau_v_max is None or r.tau_v_max <= 0.0123

@@ -78,7 +78,7 @@ from .exceptions import VerificationError
 
 __all__ = [
     "BLOCKS", "METHODS", "LoopData", "LyapunovSolution", "Condition", "VerificationReport",
-    "p_matrix", "pe_scaled", "tau_vertices", "s_vertices", "u_vertices", "check_solution",
+    "p_matrix", "pe_scaled", "fp_bound", "tau_vertices", "s_vertices", "u_vertices", "check_solution",
 ]
 
 #: Names of the blocks of one term of P (see the module docstring).
@@ -297,7 +297,11 @@ class _Worst:
         return Condition(name, self.margin, self.required, self.margin / scale, count, self.at)
 
 
-def _fp(n: int, K: int, abs_prod: np.ndarray, H: np.ndarray) -> float:
+def fp_bound(n: int, K: int, abs_prod: np.ndarray, H: np.ndarray) -> float:
+    """fp(H) = 4 (n + K + 4) eps ‖A_abs‖_F + 2 n eps ‖Ĥ‖_F (module docstring).
+
+    ``abs_prod`` is the entrywise bound Σ|factors| of the terms H was summed from.
+    """
     return 4 * (n + K + 4) * EPS * float(np.linalg.norm(abs_prod)) + 2 * n * EPS * float(np.linalg.norm(H))
 
 
@@ -394,7 +398,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
                 H = Pj @ data.Mt[j]
                 H = H + H.T + Lj
                 lam = float(np.linalg.eigvalsh(H)[0])
-                fp = _fp(n, 2, 2 * np.abs(Pj) @ np.abs(data.Mt[j]) + np.abs(Lj), H)
+                fp = fp_bound(n, 2, 2 * np.abs(Pj) @ np.abs(data.Mt[j]) + np.abs(Lj), H)
                 need = max(need, -lam + fp)
                 count += 1
                 if lam < worst:
@@ -412,7 +416,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
             H = P @ M
             H = H + H.T + lam_sum
             lam = float(np.linalg.eigvalsh(H)[-1])
-            fp = _fp(n, K + p + 1, 2 * abs_terms(tq, tvv) @ absM + lam_abs, H)
+            fp = fp_bound(n, K + p + 1, 2 * abs_terms(tq, tvv) @ absM + lam_abs, H)
             best.offer(-lam, fp + total_deficit, f"u={u}, tau=({tq:g}, {tvv:g})")
     conds.append(best.condition("decay", data.scale, len(us) * 4))
     # (2) P E > 0 at every (u, s) vertex
@@ -424,7 +428,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
             Q = sum(c * pe_scaled(t, *s) for c, t in zip(coef, sol.terms))
             Q = _sym(Q)
             lam = float(np.linalg.eigvalsh(Q)[0])
-            fp = _fp(n, K + 2, sum(np.abs(pe_scaled(t, *s)) for t in sol.terms), Q)
+            fp = fp_bound(n, K + 2, sum(np.abs(pe_scaled(t, *s)) for t in sol.terms), Q)
             best.offer(lam, fp, f"u={u}, s=({s[0]:.6g}, {s[1]:.6g})")
     pscale = max(1.0, float(sum(np.linalg.norm(t[k]) for t in sol.terms for k in BLOCKS)))
     conds.append(best.condition("pe", pscale, len(us) * 4))

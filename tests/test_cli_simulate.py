@@ -1,0 +1,98 @@
+"""``dobcert simulate``: presets of the paper's figures, JSON, plots, sweep and errors."""
+
+import json
+import sys
+
+import pytest
+
+from dobcert.cli import main
+
+FAST = ["--t-final", "20", "--dt", "0.01"]   # exact discretisation: a coarse grid keeps stability verdicts
+
+
+def strict_json(text):
+    """json.loads that refuses NaN / Infinity tokens (the output must be strict JSON)."""
+    def refuse(token):
+        raise AssertionError(f"non-strict JSON token {token}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def run_json(capsys, argv):
+    assert main(["simulate", *argv, "--json"]) == 0
+    return strict_json(capsys.readouterr().out)
+
+
+def test_figure_2_json(capsys):
+    # Joo 2024, Figs. 2–3 settings.
+    out = run_json(capsys, ["--figure", "2", *FAST])
+    runs = out["runs"]
+    assert [r["tau_q"] for r in runs] == [0.1, 0.2, 0.3]
+    assert all(r["stable"] and not r["diverged"] for r in runs)
+    tails = [r["max_error_tail"] for r in runs]
+    assert tails == sorted(tails)
+    assert out["without_dob"]["stable"] and out["without_dob"]["max_error_tail"] > 5 * tails[-1]
+    assert set(runs[0]) >= {"tau_q", "stable", "max_error_tail", "rms_error"}
+    assert out["settings"]["disturbance"] == "1 + 0.5*sin(t)"
+
+
+def test_figure_6_json_has_no_nan_or_inf(capsys):
+    # Joo 2024, Fig. 6 as printed: every run diverges; its metrics become the string "inf".
+    out = run_json(capsys, ["--figure", "6", *FAST])
+    assert [r["tau_v"] for r in out["runs"]] == [0.04, 0.035, 0.03]
+    assert all(not r["stable"] and r["diverged"] and r["max_error_tail"] == "inf" for r in out["runs"])
+    assert len(out["without_dob"]) == 3 and len(out["stable_tau_q"]) == 3
+
+
+def test_explicit_options_override_the_figure_preset(capsys):
+    out = run_json(capsys, ["--figure", "6", "--tau-q", "0.1", *FAST])
+    assert [r["stable"] for r in out["runs"]] == [False, False, True]
+
+
+def test_text_output_and_expressions(capsys):
+    assert main(["simulate", "--tau-q", "0.1", "--reference", "1 - exp(-t)", "--disturbance", "0.2*cos(2*t)",
+                 "--plant", "g=2", "--plant", "F2=0,-2.5", *FAST]) == 0
+    out = capsys.readouterr().out
+    assert "y_r = 1 - exp(-t)" in out and "plant g = 2" in out and "stable" in out
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--tau-q", "0.1", "--disturbance", "sin(t"], "disturbance: bad expression 'sin(t'"),
+    (["--tau-q", "0.1", "--reference", "open('x')"], "reference: bad expression"),
+    (["--tau-q", "-1"], "tau_q"),
+    ([], "give at least one tau_q"),
+    (["--tau-q", "0.1", "--plant", "g"], "--plant"),
+    (["--sweep", "--tau-q", "0.1", "0.2", "0.3"], "two ends"),
+])
+def test_errors_are_one_line_and_exit_2(capsys, argv, fragment):
+    assert main(["simulate", *argv]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and err.count("\n") == 1
+
+
+def test_sweep_json(capsys):
+    out = run_json(capsys, ["--sweep", "--sweep-points", "4", "--dt", "0.005"])["sweep"]
+    assert len(out["tau_q"]) == 4 and out["paper_exponent"] == 0.5
+    assert 0 < out["slope"] < 2   # a finite measured slope (its value is checked in test_simulate)
+
+
+def test_plot_is_written(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    path = tmp_path / "fig.png"
+    assert main(["simulate", "--figure", "4", *FAST, "--plot", str(path)]) == 0
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    sweep = tmp_path / "sweep.png"
+    assert main(["simulate", "--sweep", "--sweep-points", "3", "--dt", "0.01", "--plot", str(sweep)]) == 0
+    assert sweep.stat().st_size > 0
+
+
+def test_plot_without_matplotlib_exits_2(tmp_path, capsys, monkeypatch):
+    # A None entry in sys.modules makes `import matplotlib...` raise ImportError.
+    for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    monkeypatch.setitem(sys.modules, "matplotlib.figure", None)
+    path = tmp_path / "fig.png"
+    assert main(["simulate", "--figure", "2", *FAST, "--plot", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "matplotlib" in err and "dobcert[plot]" in err and err.count("\n") == 1
+    assert not path.exists()

@@ -30,7 +30,7 @@ from __future__ import annotations
 import ast
 import math
 import operator
-from dataclasses import dataclass
+from dataclasses import dataclass, field as _field
 
 import numpy as np
 
@@ -169,12 +169,14 @@ def _evaluate(node: ast.AST, t: np.ndarray):
 
 @dataclass(frozen=True, eq=False)
 class Signal:
-    """A scalar signal of time, from a preset or a checked expression in t.
+    """A scalar signal of time: a checked expression in t.
 
-    Build it with :func:`parse_signal`; calling it on an array of times returns an array
-    of the same shape.
+    It checks itself when built (syntax, whitelist, a trial evaluation) and raises
+    :class:`SignalError` naming the expression. :func:`parse_signal` also accepts the
+    preset names. Calling a signal on an array of times returns an array of the same
+    shape.
 
-    Attributes
+    Parameters
     ----------
     name : str
         The text the user gave (a preset name or the expression).
@@ -182,12 +184,45 @@ class Signal:
         The expression evaluated (the preset's expansion).
     field : str
         Which signal this is, for error messages.
+
+    Raises
+    ------
+    SignalError
+        If the expression is too long, not valid syntax, or uses anything outside the whitelist.
+
+    Examples
+    --------
+    >>> Signal("ramp", "t/2")(np.array([1.0, 4.0]))
+    array([0.5, 2. ])
     """
 
     name: str
     expression: str
     field: str = "signal"
-    _tree: ast.Expression | None = None
+    _tree: ast.Expression = _field(init=False, repr=False)
+
+    def __post_init__(self):
+        name, expression = self.name, self.expression
+        if not isinstance(expression, str):
+            raise SignalError(self.field, f"expression must be a string, got {expression!r}")
+        if len(expression) > _MAX_LENGTH:
+            raise SignalError(self.field, f"expression is longer than {_MAX_LENGTH} characters")
+        try:
+            tree = ast.parse(expression, mode="eval")
+        except SyntaxError as exc:
+            raise SignalError(self.field, f"bad expression {name!r}: not a valid expression ({exc.msg}); "
+                                          f"presets are {', '.join(PRESETS)}") from None
+        try:
+            _check(tree)
+        except _Reject as exc:
+            raise SignalError(self.field, f"bad expression {name!r}: {exc}") from None
+        object.__setattr__(self, "_tree", tree)
+        try:
+            self(np.zeros(1))  # shape/type errors surface here, not deep inside a simulation
+        except SignalError:
+            pass  # non-finite at t = 0 is reported when sampled on the actual grid
+        except (TypeError, ValueError) as exc:
+            raise SignalError(self.field, f"bad expression {name!r}: {exc}") from None
 
     def __call__(self, t) -> np.ndarray:
         """Sample the signal at the times ``t``.
@@ -225,8 +260,8 @@ def parse_signal(text: str, field: str = "signal") -> Signal:
     Raises
     ------
     SignalError
-        If the text is empty, not valid Python expression syntax, uses anything
-        outside the whitelist, or does not depend on t in a way that evaluates.
+        If the text is empty, not valid Python expression syntax, or uses anything
+        outside the whitelist.
 
     Examples
     --------
@@ -242,23 +277,4 @@ def parse_signal(text: str, field: str = "signal") -> Signal:
     if not isinstance(text, str) or not text.strip():
         raise SignalError(field, f"empty signal {text!r}; give a preset ({', '.join(PRESETS)}) or an expression in t")
     name = text.strip()
-    expression = PRESETS.get(name.lower(), name)
-    if len(expression) > _MAX_LENGTH:
-        raise SignalError(field, f"expression is longer than {_MAX_LENGTH} characters")
-    try:
-        tree = ast.parse(expression, mode="eval")
-    except SyntaxError as exc:
-        raise SignalError(field, f"bad expression {name!r}: not a valid expression ({exc.msg}); "
-                                 f"presets are {', '.join(PRESETS)}") from None
-    try:
-        _check(tree)
-    except _Reject as exc:
-        raise SignalError(field, f"bad expression {name!r}: {exc}") from None
-    signal = Signal(name=name, expression=expression, field=field, _tree=tree)
-    try:
-        signal(np.zeros(1))  # shape/type errors surface here, not deep inside a simulation
-    except SignalError:
-        pass  # non-finite at t = 0 is reported when sampled on the actual grid
-    except (TypeError, ValueError) as exc:
-        raise SignalError(field, f"bad expression {name!r}: {exc}") from None
-    return signal
+    return Signal(name=name, expression=PRESETS.get(name.lower(), name), field=field)

@@ -353,6 +353,18 @@ def stable_tau_q_intervals(loop: DOBLoop, tau_v: float | None = None, plant=None
     relative. This is the *exact* stability of one loop (one plant, one τ_v), sampled:
     a sign change narrower than the grid spacing can be missed.
 
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_v : float, optional
+        Unmodeled time constant; default τ̄_v.
+    plant : mapping or PlantPoint, optional
+        Default the loop's actual plant.
+    lo, hi : float
+        Ends of the scan.
+    n : int
+        Number of log-spaced scan points.
+
     Returns
     -------
     tuple of (float, float)

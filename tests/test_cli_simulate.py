@@ -40,7 +40,9 @@ def test_figure_6_json_has_no_nan_or_inf(capsys):
     out = run_json(capsys, ["--figure", "6", *FAST])
     assert [r["tau_v"] for r in out["runs"]] == [0.04, 0.035, 0.03]
     assert all(not r["stable"] and r["diverged"] and r["max_error_tail"] == "inf" for r in out["runs"])
-    assert len(out["without_dob"]) == 3 and len(out["stable_tau_q"]) == 3
+    assert out["without_dob"]["tau_v"] == 0.04 and out["without_dob"]["stable"]
+    assert [w["tau_v"] for w in out["without_dob_per_tau_v"]] == [0.04, 0.035, 0.03]
+    assert [s["tau_v"] for s in out["stable_tau_q"]] == [0.04, 0.035, 0.03]
 
 
 def test_explicit_options_override_the_figure_preset(capsys):
@@ -96,3 +98,21 @@ def test_plot_without_matplotlib_exits_2(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert "matplotlib" in err and "dobcert[plot]" in err and err.count("\n") == 1
     assert not path.exists()
+
+
+def test_plot_axes_stay_readable_when_runs_diverge(paper_loop):
+    """Linear axes for the stable Figs. 2–3 runs; a symmetric-log error axis when an
+    unstable run outgrows the stable ones 4× (Fig. 6 settings at τ_q = 0.1); the time
+    axis cut after the last stop when every run diverged (Fig. 6 as printed)."""
+    pytest.importorskip("matplotlib")
+    from dobcert.simplot import plot_simulation
+    from dobcert.simulate import simulate
+
+    fig2 = [simulate(paper_loop, tq, 0.02, t_final=20.0, dt=1e-2) for tq in (0.1, 0.3)]
+    assert [ax.get_yscale() for ax in plot_simulation(fig2).axes] == ["linear", "linear"]
+    at_01 = [simulate(paper_loop, 0.1, tv, disturbance="0.5sin", t_final=20.0, dt=1e-2) for tv in (0.04, 0.03)]
+    (ax,) = plot_simulation(at_01, panels=("errors",)).axes
+    assert ax.get_yscale() == "symlog"
+    printed = [simulate(paper_loop, 0.01, tv, disturbance="0.5sin", t_final=20.0, dt=1e-2) for tv in (0.04, 0.03)]
+    (ax,) = plot_simulation(printed, panels=("errors",)).axes
+    assert ax.get_xlim()[1] < 2.0 and "diverged" in ax.get_legend().get_texts()[0].get_text()

@@ -100,3 +100,11 @@ def test_evaluation_never_uses_eval(monkeypatch):
     monkeypatch.setattr(builtins, "eval", forbidden)
     monkeypatch.setattr(builtins, "exec", forbidden)
     assert parse_signal("1 + 0.5*sin(t)")(np.array([0.0]))[0] == 1.0
+
+
+def test_a_signal_checks_itself_when_built_directly():
+    from dobcert.signals import Signal
+
+    with pytest.raises(SignalError, match="bad expression 'x'"):
+        Signal("x", "__import__('os')", field="reference")
+    assert "_tree" not in repr(Signal("ramp", "t"))

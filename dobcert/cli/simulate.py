@@ -156,7 +156,8 @@ def run(args) -> int:
                                  "plant": first.plant.as_dict(), "t_final": float(first.t[-1]), "dt": args.dt,
                                  "hold": args.hold, "figure": args.figure},
                     "runs": [r.summary() for r in results],
-                    "without_dob": wo[s["tau_v"][0]] if len(wo) == 1 else list(wo.values()),
+                    "without_dob": wo[s["tau_v"][0]],            # at the first tau_v
+                    "without_dob_per_tau_v": list(wo.values()),
                     "stable_tau_q": [{"tau_v": tv, "intervals": [list(i) for i in iv]} for tv, iv in stable_iv.items()]})
         return 0
     p = first.plant.as_dict()

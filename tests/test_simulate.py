@@ -79,6 +79,26 @@ def test_matches_a_stiff_ode_solver(paper_loop):
     assert np.abs(C @ sol.y - r.y[::50]).max() < 1e-6
 
 
+@pytest.mark.parametrize("factory", ["zero_dynamics", "triple"])
+def test_other_dimensions_match_radau(factory):
+    """Loops with controller states and zero dynamics (h = 1, n − ν = 1) or ν = 3: the
+    same Radau comparison with smooth inputs (a jump in an input would cost FOH an O(dt)
+    time shift: sampled inputs are interpolated linearly across it). Tolerance as in the
+    paper-example case: FOH's O(h²) error at dt = 1e-3 is ~1e-7."""
+    import dobcert
+
+    loop = getattr(dobcert.examples, factory)()
+    tq, tv = 0.05, loop.tau_v_max
+    r = simulate(loop, tq, tv, reference="1 - exp(-t)", disturbance="0.3 + 0.5*sin(2*t)", t_final=6.0, dt=1e-3)
+    assert r.stable
+    A, B, C = closed_loop_system(loop, tq, tv)
+    f = lambda t, x: A @ x + B @ np.array([1 - np.exp(-t), 0.3 + 0.5 * np.sin(2 * t)])
+    sol = solve_ivp(f, (0.0, 6.0), np.zeros(A.shape[0]), method="Radau", jac=lambda t, x: A,
+                    rtol=1e-10, atol=1e-12, t_eval=r.t[::50])
+    assert sol.success
+    assert np.abs(C @ sol.y - r.y[::50]).max() < 1e-6
+
+
 def test_divergence_stops_the_run_and_never_leaks_nan_or_inf(paper_loop):
     r = simulate(paper_loop, 0.01, 0.04, t_final=5.0, dt=1e-3, **FIG4)   # Fig. 6 as printed
     assert r.diverged and not r.stable

@@ -165,7 +165,7 @@ def run(args) -> int:
           f"horizon {first.t[-1]:g} s, dt {args.dt:g} ({args.hold})")
     print(f"{'tau_q':>8} {'tau_v':>8} {'eig':>9} {'max Re(eig)':>12} {'simulation':>20} {'max|e| tail':>12} {'rms e':>10}")
     for r in results:
-        sim = f"diverged at t={r.t_stop:.3g}" if r.diverged else "bounded"
+        sim = f"diverged at t={r.t_stop:.3g}" if r.diverged else "within bound"
         print(f"{r.tau_q:>8.4g} {r.tau_v:>8.4g} {'stable' if r.stable else 'UNSTABLE':>9} {r.spectral_abscissa:>12.4g} "
               f"{sim:>20} {_fmt(r.max_error_tail):>12} {_fmt(r.rms_error):>10}")
     for tv, w in wo.items():

@@ -42,7 +42,7 @@ _LAZY = {
     "Certificate": "dobcert.certificate", "VerificationReport": "dobcert.verification",
     "bisect": "dobcert.driver", "BisectionResult": "dobcert.driver",
     "bisect_tau_v": "dobcert.driver", "TauVResult": "dobcert.driver",
-    "simulate": "dobcert.simulate", "SimulationResult": "dobcert.simulate",
+    "simulate": "dobcert.simulation", "SimulationResult": "dobcert.simulation",
 }
 
 __all__ = [

@@ -1,6 +1,6 @@
 """Plots of simulation results in the style of Joo (2024), Figs. 2–6.
 
-:func:`plot_simulation` takes :class:`~dobcert.simulate.SimulationResult` objects and
+:func:`plot_simulation` takes :class:`~dobcert.simulation.SimulationResult` objects and
 draws up to two panels: the outputs (nominal loop, loop without DOB, one line per run;
 Figs. 2 and 4) and the errors against the nominal loop (Figs. 3, 5 and 6). Lines are
 labelled by whatever differs between the runs (τ_q, or τ_v as in Fig. 6). Runs whose
@@ -17,7 +17,7 @@ backend).
 Examples
 --------
 >>> import dobcert, tempfile, os
->>> from dobcert.simulate import simulate
+>>> from dobcert.simulation import simulate
 >>> r = simulate(dobcert.examples.paper(), 0.1, t_final=5.0, dt=1e-2)
 >>> with tempfile.TemporaryDirectory() as d:
 ...     try:
@@ -186,7 +186,7 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
 
 
 def plot_sweep(sweep, path=None, *, dpi: int = 100):
-    """Log-log plot of a :class:`~dobcert.simulate.TailSweep`: measured tail error, the
+    """Log-log plot of a :class:`~dobcert.simulation.TailSweep`: measured tail error, the
     fitted line, and a √τ_q line (Theorem 2's scaling) through the first point.
 
     Parameters

@@ -106,7 +106,7 @@ def test_plot_axes_stay_readable_when_runs_diverge(paper_loop):
     axis cut after the last stop when every run diverged (Fig. 6 as printed)."""
     pytest.importorskip("matplotlib")
     from dobcert.simplot import plot_simulation
-    from dobcert.simulate import simulate
+    from dobcert.simulation import simulate
 
     fig2 = [simulate(paper_loop, tq, 0.02, t_final=20.0, dt=1e-2) for tq in (0.1, 0.3)]
     assert [ax.get_yscale() for ax in plot_simulation(fig2).axes] == ["linear", "linear"]

@@ -31,7 +31,7 @@ import argparse
 import math
 
 from ..exceptions import ModelError
-from ..simulate import HOLDS, PAPER_EXPONENT, simulate, stable_tau_q_intervals, tail_error_sweep
+from ..simulation import HOLDS, PAPER_EXPONENT, simulate, stable_tau_q_intervals, tail_error_sweep
 from .common import add_config_argument, load_loop, print_json
 
 HELP = "simulate the DOB loop against the nominal loop and the loop without DOB (Figs. 2-6)"

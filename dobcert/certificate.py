@@ -36,7 +36,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .exceptions import DobcertError, VerificationError
+from .exceptions import DobcertError, ModelError, VerificationError
 from .solvers import Attempt, CvxpySolver, SolverStatus
 from .status import CellStatus
 from .verification import METHODS, Condition, LoopData, LyapunovSolution, VerificationReport, check_solution
@@ -240,7 +240,7 @@ class Certifier:
 
     def __init__(self, loop, method: str = "pdlf", *, options: CertifyOptions | None = None, solver=None):
         if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+            raise ModelError("method", f"must be one of {METHODS}, got {method!r}")
         self.loop = loop
         self.method = method
         self.options = options or CertifyOptions()
@@ -275,15 +275,15 @@ class Certifier:
 
         Raises
         ------
-        ValueError
+        ModelError
             If the cell is not 0 < a <= b or τ̄_v is not positive.
         """
         a, b = (float(x) for x in tau_q)
         tv = self.loop.tau_v_max if tau_v_max is None else float(tau_v_max)
         if not (np.isfinite(a) and np.isfinite(b) and 0 < a <= b):
-            raise ValueError(f"tau_q: need a cell (a, b) with 0 < a <= b, got {tuple(tau_q)!r}")
+            raise ModelError("tau_q", f"need a cell (a, b) with 0 < a <= b, got {tuple(tau_q)!r}")
         if not (np.isfinite(tv) and tv > 0):
-            raise ValueError(f"tau_v_max: must be a positive number, got {tau_v_max!r}")
+            raise ModelError("tau_v_max", f"must be a positive number, got {tau_v_max!r}")
         attempts, decided = [], None
         infeasible = None
         for solver, formulation in self._plan():

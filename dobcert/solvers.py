@@ -24,6 +24,7 @@ Examples
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from enum import Enum
 from typing import Protocol, runtime_checkable
@@ -174,7 +175,9 @@ class CvxpySolver:
 
         t0 = time.perf_counter()
         try:
-            problem.solve(solver=self.name, **dict(self.options))
+            with warnings.catch_warnings():  # "solution may be inaccurate": the status says so
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=self.name, **dict(self.options))
         except cp.error.SolverError as exc:
             return SolveOutcome(SolverStatus.SOLVER_ERROR, None, time.perf_counter() - t0, str(exc).splitlines()[0])
         except (ArithmeticError, ValueError, RuntimeError, SolverFailure) as exc:

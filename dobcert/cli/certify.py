@@ -1,0 +1,73 @@
+"""``dobcert certify [CONFIG] --tau-q A B [--method common|pdlf] [--out FILE] [--json]``.
+
+Solve the LMI program for one τ_q cell, verify the solution outside the solver and
+print (or save) the certificate. Exit status 0 when the cell is certified, 1 when it is
+not (infeasible or inconclusive: neither is a claim of instability), 2 on bad input.
+
+Examples
+--------
+>>> from dobcert.cli import main
+>>> main(["certify", "--tau-q", "0.1", "0.12"])  # doctest: +ELLIPSIS
+status          certified
+...
+0
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..exceptions import ModelError
+from .common import add_config_argument, load_loop, print_json
+
+HELP = "certify one tau_q cell with an LMI, verified outside the solver"
+
+
+def add_arguments(parser) -> None:
+    add_config_argument(parser)
+    parser.add_argument("--tau-q", nargs=2, type=float, required=True, metavar=("A", "B"),
+                        help="the cell [A, B] of Q-filter time constants, 0 < A <= B")
+    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
+                        help="Lyapunov structure: P affine in the box parameters (default) or one P")
+    parser.add_argument("--tau-v-max", type=float, default=None, metavar="T",
+                        help="bound on tau_v (default: the loop's unmodeled.tau_max)")
+    parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
+    parser.add_argument("--out", metavar="FILE", help="write the certificate (JSON) to FILE")
+    parser.add_argument("--json", action="store_true", help="print the certificate as one JSON object")
+
+
+def _margin_line(c) -> str:
+    """One line per checked condition (shared with ``dobcert verify``)."""
+    if c.name == "curvature":
+        return f"margin {c.name:<10} {c.margin:.3e} (its deficit is charged to decay)"
+    return f"margin {c.name:<10} {c.margin:.3e} (required > {c.required:.2e})"
+
+
+def run(args) -> int:
+    from ..certificate import certify
+
+    a, b = args.tau_q
+    if not (math.isfinite(a) and math.isfinite(b) and 0 < a <= b):
+        raise ModelError("--tau-q", f"need 0 < A <= B, got {a:g} {b:g}")
+    loop = load_loop(args)
+    cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, exact=args.exact)
+    if args.out:
+        try:
+            cert.to_json(args.out)
+        except OSError as exc:
+            raise ModelError("--out", f"cannot write {args.out}: {exc.strerror or exc}") from exc
+    if args.json:
+        print_json(cert.to_dict())
+    else:
+        print(f"status          {cert.status.value}")
+        print(f"cell            tau_q in [{a:g}, {b:g}], tau_v in (0, {cert.tau_v_max:g}], {len(loop.plant.vertices())} box vertices")
+        print(f"method          {cert.method} ({cert.formulation}, curvature {cert.curvature})")
+        print(f"solver          {cert.solver}: {cert.solver_status.value} in {len(cert.attempts)} attempt(s)")
+        st = "n/a" if cert.solve_time is None else f"{cert.solve_time:.3g} s"
+        print(f"times           compile {cert.compile_time:.3g} s, solve {st}, verify {cert.verify_time:.3g} s")
+        if cert.verification is not None:
+            for c in cert.verification.conditions:
+                print(_margin_line(c))
+        if args.out:
+            print(f"written         {args.out}")
+    return 0 if cert.status.value == "certified" else 1

@@ -1,0 +1,155 @@
+"""Certificates: the paper's boundary, solver failures, files, and the driver's interface."""
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+
+import dobcert
+from dobcert.certificate import Certificate, Certifier, CertifyOptions, certify, verify
+from dobcert.model import spectral_abscissa
+from dobcert.solvers import SolveOutcome, SolverStatus
+from dobcert.status import CellCertifier, CellStatus
+
+
+def sampled_boundary(loop, lo=0.05, hi=0.06, steps=18, n_random=8, n_tv=16, seed=0):
+    """Sampled exact lower stability boundary in τ_q at the loop's τ̄_v.
+
+    Bisection on the sign of the largest closed-loop spectral abscissa over the box
+    vertices, random box points and a τ_v grid on (0, τ̄_v]. A necessary condition for
+    robust stability, so no certified cell may reach below it.
+    """
+    rng = np.random.default_rng(seed)
+    box = loop.plant
+    names = [p.name for p in box.parameters]
+    fracs = [dict(zip(names, b)) for b in itertools.product((0.0, 1.0), repeat=len(names))]
+    fracs += [dict(zip(names, rng.uniform(size=len(names)))) for _ in range(n_random)]
+    plants = [box.point_from_fraction(f) for f in fracs]
+    tvs = np.linspace(loop.tau_v_max / n_tv, loop.tau_v_max, n_tv)
+    worst = lambda tq: max(spectral_abscissa(dobcert.closed_loop(loop, tq, tv, p)) for p in plants for tv in tvs)
+    assert worst(lo) > 0 > worst(hi)  # the paper's Fig. 4: 0.05 unstable, 0.06 stable
+    for _ in range(steps):
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if worst(mid) < 0 else (mid, hi)
+    return hi
+
+
+@pytest.fixture(scope="module")
+def pdlf(paper_loop):
+    return Certifier(paper_loop, "pdlf")
+
+
+def test_pdlf_certifies_within_5_percent_of_the_sampled_boundary(paper_loop, pdlf):
+    """Issue 4: at τ̄_v = 0.02 a pdlf cell starts within 5 % of the sampled boundary.
+    (Measured: boundary 0.0535325; the cell [1.01, 1.03]·boundary certifies.)"""
+    b = sampled_boundary(paper_loop)
+    assert 0.0530 < b < 0.0540  # sampled value 0.05353 (18 bisection steps: ±4e-8)
+    cell = (1.01 * b, 1.03 * b)
+    cert = pdlf.certify(cell)
+    assert cert.status is CellStatus.CERTIFIED
+    assert cert.tau_q[0] <= 1.05 * b
+    assert verify(cert).ok
+
+
+def test_common_is_infeasible_on_the_paper_box_but_certifies_a_narrower_box(paper_loop):
+    """Measured: one P for g in [1, 4] is infeasible for every cell tried (0.01 ... 12);
+    on the box g in [2, 4] it certifies. INFEASIBLE is a statement about the program."""
+    common = Certifier(paper_loop, "common")
+    for cell in [(0.06, 0.065), (0.3, 0.35)]:
+        assert common.certify(cell).status is CellStatus.INFEASIBLE
+    narrow = dataclasses.replace(paper_loop, plant=dobcert.PlantBox(nu=2, g=(2.0, 4.0), F2=(0.0, (-3.0, -2.0))))
+    cert = Certifier(narrow, "common").certify((0.1, 0.12))
+    assert cert.status is CellStatus.CERTIFIED and verify(cert, narrow).ok
+
+
+def test_infeasible_is_documented_as_no_claim_of_instability():
+    for doc in (Certificate.__doc__, dobcert.certificate.__doc__):
+        assert "not a claim of instability" in " ".join(doc.split())
+
+
+class Raising:
+    name = "raising"
+
+    def solve(self, problem):
+        raise RuntimeError("solver crashed")
+
+
+class Garbage:
+    """Claims optimal, leaves random values in every variable."""
+
+    name = "garbage"
+
+    def __init__(self, scale=1.0):
+        self.rng = np.random.default_rng(0)
+        self.scale = scale
+
+    def solve(self, problem):
+        for v in problem.variables():
+            val = self.scale * self.rng.standard_normal(v.shape)
+            v.value = (val + val.T) / 2 if v.is_symmetric() else val
+        return SolveOutcome(SolverStatus.OPTIMAL, 0.0, 0.0, "optimal")
+
+
+class Untouched:
+    """Claims optimal, sets nothing (variables stay None)."""
+
+    name = "untouched"
+
+    def solve(self, problem):
+        return SolveOutcome(SolverStatus.OPTIMAL, 0.0, 0.0, "optimal")
+
+
+@pytest.mark.parametrize("solver", [Raising(), Garbage(), Garbage(1e300), Untouched()])
+def test_solver_failure_is_inconclusive_never_certified(paper_loop, solver):
+    cert = Certifier(paper_loop, "pdlf", solver=solver).certify((0.1, 0.12))
+    assert cert.status is CellStatus.INCONCLUSIVE
+    assert len(cert.attempts) == 2  # both formulations were tried with the injected solver
+    assert all(a.verified is not True for a in cert.attempts)
+
+
+def test_a_raising_first_solver_falls_back_and_records_attempts(paper_loop):
+    from dobcert.solvers import CvxpySolver
+
+    cert = Certifier(paper_loop, "pdlf", solver=[Raising(), CvxpySolver("CLARABEL")],
+                     options=CertifyOptions(formulations=("plain",))).certify((0.1, 0.12))
+    assert cert.status is CellStatus.CERTIFIED
+    assert [a.status for a in cert.attempts] == [SolverStatus.RAISED, cert.solver_status]
+    assert cert.solver == "CLARABEL"
+
+
+def test_certificate_fields_and_json_roundtrip(tmp_path, paper_loop, pdlf):
+    cert = pdlf.certify((0.1, 0.12))
+    assert cert.fingerprint == paper_loop.fingerprint() and cert.source == "builtin:paper"
+    assert cert.method == "pdlf" and cert.tau_v_max == paper_loop.tau_v_max
+    assert isinstance(cert.solver_status, SolverStatus) and cert.solver == "CLARABEL"
+    assert cert.solve_time is not None and cert.solve_time > 0 and cert.compile_time >= 0
+    assert set(cert.margins) == {"decay", "pe", "curvature"}
+    assert cert.blocks[0]["P11"].shape == (2, 2) and len(cert.blocks) == 3  # P_0, P_g, P_f
+    back = Certificate.from_json(cert.to_json(tmp_path / "c.json"))
+    assert back.status is cert.status and back.tau_q == cert.tau_q and back.attempts == cert.attempts
+    for t0, t1 in zip(cert.blocks, back.blocks):
+        for k in t0:
+            np.testing.assert_array_equal(t0[k], t1[k])  # JSON floats round-trip exactly (repr)
+    assert verify(back).ok
+
+
+def test_certifier_satisfies_the_driver_protocol_and_resolves(paper_loop, pdlf):
+    assert isinstance(pdlf, CellCertifier) and pdlf.method == "pdlf"
+    prog = pdlf.program("balanced")
+    first = pdlf.certify((0.2, 0.25), tau_v_max=0.01)
+    assert first.tau_v_max == 0.01 and first.status is CellStatus.CERTIFIED
+    assert pdlf.program("balanced") is prog  # one program per loop and formulation, re-solved
+
+
+def test_exact_option_certifies_only_with_the_rational_check(paper_loop):
+    cert = certify(paper_loop, (0.1, 0.12), exact=True)
+    assert cert.status is CellStatus.CERTIFIED and cert.verification.exact is True
+
+
+def test_bad_cells_are_model_errors(paper_loop, pdlf):
+    for cell in [(0.2, 0.1), (-1.0, 0.1), (0.0, 0.1), (float("nan"), 0.1)]:
+        with pytest.raises(dobcert.ModelError, match="tau_q"):
+            pdlf.certify(cell)
+    with pytest.raises(dobcert.ModelError, match="method"):
+        Certifier(paper_loop, "quadratic")

@@ -1,0 +1,53 @@
+"""`dobcert certify` and `dobcert verify`: exit status 0 / 1 / 2 and files."""
+
+import json
+
+from dobcert.cli import main
+from dobcert.examples import config_path
+
+
+def test_certify_writes_a_file_that_verifies(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    assert main(["certify", "--tau-q", "0.1", "0.12", "--out", str(out)]) == 0
+    assert "certified" in capsys.readouterr().out
+    assert main(["verify", str(out)]) == 0
+    assert main(["verify", str(out), "--exact"]) == 0
+    assert "exact           passed" in capsys.readouterr().out
+
+
+def test_certify_json_and_not_certified_exit_1(capsys):
+    assert main(["certify", "--tau-q", "0.1", "0.12", "--method", "common", "--json"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert d["status"] == "infeasible" and d["method"] == "common" and d["source"] == "builtin:paper"
+
+
+def test_config_argument_is_recorded_and_used(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    cfg = str(config_path("zero_dynamics"))
+    assert main(["certify", cfg, "--tau-q", "0.1", "0.12", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["source"] == cfg
+    assert main(["verify", str(out)]) == 0                       # loop from the recorded path
+    assert main(["verify", str(out), "--config", cfg]) == 0
+
+
+def test_edited_file_exit_1(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    assert main(["certify", "--tau-q", "0.1", "0.12", "--out", str(out)]) == 0
+    d = json.loads(out.read_text())
+    d["margins"]["pe"] *= 3
+    out.write_text(json.dumps(d))
+    assert main(["verify", str(out)]) == 1
+    assert "margins.pe" in capsys.readouterr().out
+
+
+def test_bad_input_exit_2(tmp_path, capsys):
+    assert main(["certify", "--tau-q", "0.2", "0.1"]) == 2
+    assert main(["verify", str(tmp_path / "missing.json")]) == 2
+    (tmp_path / "junk.json").write_text("{not json")
+    assert main(["verify", str(tmp_path / "junk.json")]) == 2
+    out = tmp_path / "c.json"
+    assert main(["certify", "--tau-q", "0.1", "0.12", "--out", str(out)]) == 0
+    # a certificate made for the paper loop, checked against another loop: refused
+    assert main(["verify", str(out), "--config", str(config_path("triple"))]) == 2
+    err = capsys.readouterr().err
+    assert "fingerprint" in err and len(err.strip().splitlines()) == 4  # one line per error

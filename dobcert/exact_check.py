@@ -41,7 +41,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .verification import LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
+from .verification import SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
 
 __all__ = ["ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds"]
 
@@ -147,6 +147,10 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
     """
     a, b, tv = (Fraction(float(x)) for x in (*tau_q, tau_v_max))
     p, n = data.p, data.n
+    asym = [f"P term {i} block {k} is not exactly symmetric" for i, t in enumerate(sol.terms)
+            for k in SYMMETRIC if not np.array_equal(np.asarray(t[k]), np.asarray(t[k]).T)]
+    if asym:
+        return ExactReport(ok=False, checked=0, failures=tuple(asym))
     K = len(sol.terms)
     terms = [{k: _q(v) for k, v in t.items()} for t in sol.terms]
     M0, Mj = _q(data.M0), [_q(m) for m in data.Mj]

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import SolverFailure
-from .verification import BLOCKS, METHODS, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
+from .verification import BLOCKS, METHODS, SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
 
 __all__ = ["CURVATURES", "FORMULATIONS", "Program", "build_program", "balancing"]
 
@@ -125,7 +125,8 @@ class Program:
                 v = t[k].value
                 if v is None or not np.all(np.isfinite(v)):
                     raise SolverFailure(f"the solver left P block {k} without a finite value")
-                blk[k] = left[k][:, None] * np.asarray(v, dtype=float) * right[k][None, :]
+                v = left[k][:, None] * np.asarray(v, dtype=float) * right[k][None, :]
+                blk[k] = (v + v.T) / 2 if k in SYMMETRIC else v  # exactly symmetric (fl(a+b) = fl(b+a))
             terms.append(blk)
         lams = []
         for L in self.lams:

@@ -85,6 +85,8 @@ __all__ = [
 BLOCKS = ("P11", "P12", "P13", "P22", "X", "P33")
 #: Lyapunov structures: one P for the box, or P affine in the normalised parameters.
 METHODS = ("common", "pdlf")
+#: Blocks that must be exactly symmetric for P E to be symmetric.
+SYMMETRIC = ("P11", "P22", "P33")
 EPS = float(np.finfo(float).eps)
 
 
@@ -323,6 +325,8 @@ def _shape_problems(data: LoopData, sol: LyapunovSolution) -> list[str]:
                 out.append(f"P term {i} block {k} has shape {a.shape}, the loop needs {shp}")
             elif not np.all(np.isfinite(a)):
                 out.append(f"P term {i} block {k} is not finite")
+            elif k in SYMMETRIC and not np.array_equal(a, a.T):
+                out.append(f"P term {i} block {k} is not exactly symmetric, so P E would not be symmetric")
     for j, c in enumerate(sol.curvature):
         if np.shape(c) != (data.n, data.n) or not np.all(np.isfinite(c)):
             out.append(f"curvature matrix {j} must be a finite {data.n}x{data.n} matrix")

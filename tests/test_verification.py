@@ -163,14 +163,26 @@ def test_p_not_positive_definite_fails(paper_loop, paper_cert):
     assert pe.margin < 0 and not pe.ok
 
 
+def test_asymmetric_diagonal_block_fails(paper_cert, paper_loop):
+    """P11 must be exactly symmetric, otherwise P E is not and V = Zᵀ P E Z proves nothing."""
+    terms = [dict(t) for t in paper_cert.lyapunov.terms]
+    terms[0]["P22"] = terms[0]["P22"].copy()
+    terms[0]["P22"][0, 1] += 1e-9
+    sol = dataclasses.replace(paper_cert.lyapunov, terms=tuple(terms))
+    data = LoopData.from_loop(paper_loop)
+    assert not check_solution(data, sol, paper_cert.tau_q, 0.02).ok
+    assert not exact_check(data, sol, paper_cert.tau_q, 0.02).ok
+
+
 def test_perturbed_p_fails(paper_cert):
     """A P changed after the fact: digest/margins mismatch; a large change breaks the LMIs."""
     rng = np.random.default_rng(3)
-    terms = [{k: v + 1e-6 * np.abs(v).max() * rng.standard_normal(v.shape) for k, v in t.items()}
-             for t in paper_cert.lyapunov.terms]
+    noise = lambda v: 1e-6 * np.abs(v).max() * rng.standard_normal(v.shape)
+    symm = lambda v, k: (v + v.T) / 2 if k in ("P11", "P22", "P33") else v
+    terms = [{k: symm(v + noise(v), k) for k, v in t.items()} for t in paper_cert.lyapunov.terms]
     lyap = dataclasses.replace(paper_cert.lyapunov, terms=tuple(terms))
     assert not verify(dataclasses.replace(paper_cert, lyapunov=lyap)).ok  # margins recorded ≠ recomputed
-    big = [{k: v * (1 + rng.standard_normal(v.shape)) for k, v in t.items()} for t in paper_cert.lyapunov.terms]
+    big = [{k: symm(v * (1 + rng.standard_normal(v.shape)), k) for k, v in t.items()} for t in paper_cert.lyapunov.terms]
     assert not verify(_with_terms(paper_cert, big)).ok
 
 

@@ -402,6 +402,15 @@ def verify(certificate: Certificate, loop=None, *, exact: bool = False) -> Verif
     ------
     VerificationError
         If the loop cannot be found, or its fingerprint differs from the certificate's.
+
+    Examples
+    --------
+    >>> import dataclasses, dobcert
+    >>> cert = certify(dobcert.examples.paper(), (0.1, 0.12))
+    >>> verify(cert, exact=True).exact
+    True
+    >>> verify(dataclasses.replace(cert, tau_q=(0.04, 0.12))).ok   # 0.04 is unstable
+    False
     """
     loop = _loop_for(certificate) if loop is None else loop
     if loop.fingerprint() != certificate.fingerprint:

@@ -144,6 +144,14 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
     Returns
     -------
     ExactReport
+        ``ok`` iff every matrix passed Sylvester's test (or the P is malformed: not ok).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> cert = dobcert.certify(dobcert.examples.paper(), (0.1, 0.12))
+    >>> exact_check(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, 0.02).ok
+    True
     """
     a, b, tv = (Fraction(float(x)) for x in (*tau_q, tau_v_max))
     p, n = data.p, data.n

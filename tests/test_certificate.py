@@ -153,3 +153,19 @@ def test_bad_cells_are_model_errors(paper_loop, pdlf):
             pdlf.certify(cell)
     with pytest.raises(dobcert.ModelError, match="method"):
         Certifier(paper_loop, "quadratic")
+
+
+def test_verifying_a_file_needs_no_cvxpy(tmp_path, pdlf):
+    """`verify` on a saved certificate runs with cvxpy made unimportable."""
+    import subprocess
+    import sys
+
+    path = pdlf.certify((0.1, 0.12)).to_json(tmp_path / "c.json")
+    code = ("import sys; sys.modules['cvxpy'] = None\n"
+            "import dobcert\n"
+            f"r = dobcert.verify(dobcert.Certificate.from_json({str(path)!r}), exact=True)\n"
+            "assert 'cvxpy' not in [m for m in sys.modules if sys.modules[m] is not None]\n"
+            "print(r.ok, r.exact)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "True"]

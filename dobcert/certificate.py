@@ -252,13 +252,19 @@ class Certifier:
         self._programs = {}
         self._fingerprint = loop.fingerprint()
 
-    def program(self, formulation: str):
-        """The (cached) cvxpy program for a formulation."""
+    def program(self, formulation: str, solver_name: str = "CLARABEL"):
+        """The (cached) cvxpy program for a formulation and solver.
+
+        One program per solver too: a cvxpy Problem keeps the compiled parameter program
+        of the last solver only, so sharing one between Clarabel and SCS would recompile
+        on every switch.
+        """
         from .programs import build_program
 
-        if formulation not in self._programs:
-            self._programs[formulation] = build_program(self.data, self.method, self.options.curvature, formulation)
-        return self._programs[formulation]
+        key = (formulation, str(solver_name))
+        if key not in self._programs:
+            self._programs[key] = build_program(self.data, self.method, self.options.curvature, formulation)
+        return self._programs[key]
 
     def _plan(self) -> list:
         first = [(self.solvers[0], f) for f in self.options.formulations]
@@ -287,7 +293,7 @@ class Certifier:
         attempts, decided = [], None
         infeasible = None
         for solver, formulation in self._plan():
-            prog = self.program(formulation)
+            prog = self.program(formulation, getattr(solver, "name", type(solver).__name__))
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()
             try:

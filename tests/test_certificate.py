@@ -139,7 +139,10 @@ def test_certifier_satisfies_the_driver_protocol_and_resolves(paper_loop, pdlf):
     prog = pdlf.program("balanced")
     first = pdlf.certify((0.2, 0.25), tau_v_max=0.01)
     assert first.tau_v_max == 0.01 and first.status is CellStatus.CERTIFIED
-    assert pdlf.program("balanced") is prog  # one program per loop and formulation, re-solved
+    assert pdlf.program("balanced") is prog  # one program per loop, formulation and solver
+    solves, cached = prog.solves, prog.problem._cache.param_prog
+    assert pdlf.certify((0.3, 0.35)).status is CellStatus.CERTIFIED
+    assert prog.solves == solves + 1 and prog.problem._cache.param_prog is cached  # re-solved, not recompiled
 
 
 def test_exact_option_certifies_only_with_the_rational_check(paper_loop):

@@ -6,16 +6,10 @@ sample refutes robust stability and is reported as a :class:`Witness`; stable sa
 certify nothing about the points between them (design.md, "Three kinds of answer").
 A certified interval must lie inside :attr:`SampledStability.stable_intervals`.
 
-What is sampled
----------------
-* plants (:func:`plant_samples`): every vertex of the box, ``n_random`` seeded uniform
-  points of the box, and the loop's actual plant if it has one;
-* τ_v (:func:`tau_v_grid`): ``n_tau_v`` geometrically spaced values from
-  ``TAU_V_MIN_RATIO · τ̄_v`` up to τ̄_v itself (the end points included). Geometric spacing
-  resolves both the quasi-steady regime τ_v ≪ τ_q and Remark 1's regime τ_q ≪ τ_v;
-* τ_q: a geometric grid of ``n_grid`` points over the range, and bisection (on the
-  geometric midpoint) of every grid step where the verdict changes, until the step is
-  below the relative tolerance ``rtol``.
+What is sampled: every vertex of the box, ``n_random`` seeded uniform box points and the
+actual plant (:func:`plant_samples`); ``n_tau_v`` geometric τ_v from TAU_V_MIN_RATIO·τ̄_v
+to τ̄_v itself (:func:`tau_v_grid`; both regimes τ_v ≪ τ_q and Remark 1's τ_q ≪ τ_v); a
+geometric τ_q grid, each verdict change bisected to the relative tolerance ``rtol``.
 
 The matrix
 ----------
@@ -40,9 +34,12 @@ has an exactly known 8×8 matrix, abscissa −2⁻²⁰, for which float64 retur
 :func:`spectral_abscissae` decides each matrix as follows (band b = √eps·‖A‖_F,
 :data:`AMBIGUOUS_FACTOR`):
 
-1. every float64 eigenvalue has Re λ < −b: **stable**. (Rounding would have had to move
-   an eigenvalue from the right half-plane by more than √eps·‖A‖, the size of the
-   defect of a Jordan pair of coupling ‖A‖; this is the one trusted step.)
+1. every float64 eigenvalue has Re λ < −b: **stable**. This is the one trusted step:
+   rounding would have had to move the rightmost eigenvalue *left* by more than
+   √eps·‖A‖. A perturbed Jordan block of size k spreads its eigenvalues around a circle
+   of radius ~|δ|^(1/k), so its rightmost one moves right, not left; a simple
+   eigenvalue moves by at most κ_i·BACKWARD_FACTOR·N·eps·‖A‖, below b unless
+   κ_i ≳ 1e6.
 2. otherwise each eigenvalue with Re λ ≥ −b gets the first-order bound
    err_i = κ_i·:data:`BACKWARD_FACTOR`·N·eps·‖A‖_F (κ_i = ‖x_i‖‖y_i‖ from the right
    eigenvectors and the rows of their inverse): Re λ_i − err_i > 0 anywhere is
@@ -449,9 +446,7 @@ def worst_abscissa(loop: DOBLoop, tau_q: float, *, tau_v_max: float | None = Non
     tq = float(tau_q)
     if not (math.isfinite(tq) and tq > 0):
         raise ModelError("tau_q", f"must be a finite positive number, got {tau_q!r}")
-    tv = resolve_tau_v_max(loop, tau_v_max)
-    pts = [loop.point(p) for p in plants] if plants is not None else plant_samples(loop, n_random, seed)
-    s = _Sampler(loop, pts, tau_v_grid(tv, n_tau_v))
+    s = _Sampler(loop, _plants(loop, plants, n_random, seed), tau_v_grid(resolve_tau_v_max(loop, tau_v_max), n_tau_v))
     return s.witness(tq, s.abscissae(np.array([tq]))[0])
 
 
@@ -540,28 +535,17 @@ def sampled_stability(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 1
             else:
                 brackets[i][1] = m
 
-    # stable runs of the grid, with refined inner ends (the stable side of each bracket)
+    # runs of equal verdicts on the grid; bracket r lies between run r and run r + 1
+    cuts = [0] + [i + 1 for i in range(grid.size - 1) if stable[i] != stable[i + 1]] + [grid.size]
     intervals, witnesses = [], []
-    edges = iter(brackets)
-    runs = []  # (is_stable, first_index, last_index)
-    start = 0
-    for i in range(1, grid.size + 1):
-        if i == grid.size or stable[i] != stable[start]:
-            runs.append((bool(stable[start]), start, i - 1))
-            start = i
-    bracket_after = {}  # run index -> bracket between run r and r+1
-    for r in range(len(runs) - 1):
-        bracket_after[r] = next(edges)
-    for r, (ok, i0, i1) in enumerate(runs):
-        left = bracket_after.get(r - 1)
-        right = bracket_after.get(r)
-        if ok:
-            a = lo if left is None else float(left[1])
-            b = hi if right is None else float(right[0])
-            intervals.append((a, b))
+    for r in range(len(cuts) - 1):
+        left = brackets[r - 1] if r > 0 else None
+        right = brackets[r] if r < len(brackets) else None
+        if stable[cuts[r]]:  # inner ends: the stable side of each bracket
+            intervals.append((lo if left is None else float(left[1]), hi if right is None else float(right[0])))
         else:
-            a = grid[i0] if left is None else left[0]
-            b = grid[i1] if right is None else right[1]
+            a = grid[cuts[r]] if left is None else left[0]
+            b = grid[cuts[r + 1] - 1] if right is None else right[1]
             region = {t: v for t, v in seen.items() if a <= t <= b and v.max() >= 0}
             t_w = max(region, key=lambda t: region[t].max())
             witnesses.append(s.witness(t_w, region[t_w]))

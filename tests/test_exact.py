@@ -67,11 +67,13 @@ def test_worst_abscissa_is_the_max_over_closed_loop_samples(loop, tq):
     """Brute force over dobcert.closed_loop (implementable form (6)–(9)), plant by plant."""
     plants = plant_samples(loop, n_random=2, seed=3)
     tvs = tau_v_grid(loop.tau_v_max, 4)
-    brute = max(spectral_abscissa(dobcert.closed_loop(loop, tq, tv, p)) for p in plants for tv in tvs)
+    mats = [dobcert.closed_loop(loop, tq, tv, p) for p in plants for tv in tvs]
+    brute = max(spectral_abscissa(A) for A in mats)
+    radius = max(np.abs(np.linalg.eigvals(A)).max() for A in mats)
     w = worst_abscissa(loop, tq, plants=plants, n_tau_v=4)
-    # same spectra (tests/test_assembly.py: 1e-7 relative to the spectral radius); the
-    # radius here is at most ~1/min(τ) ~ 1e4, so 1e-7·(1 + 1e4) bounds the difference
-    assert abs(w.abscissa - brute) <= 1e-7 * (1 + 1e4)
+    # same spectra: tests/test_assembly.py bounds the difference of the two realizations'
+    # eigenvalues by 1e-7 relative to the spectral radius (which grows like 1/τ_v here)
+    assert abs(w.abscissa - brute) <= 1e-7 * max(1.0, radius)
 
 
 def test_defective_pole_near_the_axis_is_not_called_unstable(paper_loop):
@@ -81,6 +83,8 @@ def test_defective_pole_near_the_axis_is_not_called_unstable(paper_loop):
     nominal = {"g": 1.0, "F2": [0.0, -3.0]}
     w = worst_abscissa(paper_loop, 1e4, plants=[nominal])
     assert w.abscissa < 0
+    # −1/τ_q up to the O(τ_v/τ_q) coupling to the actuator (τ_v ≤ 0.02: relative ≤ 2e-6)
+    # and the refinement's own error; 1e-3 relative is loose but enough to tell the sign
     assert w.abscissa == pytest.approx(-1e-4, rel=1e-3)
 
 

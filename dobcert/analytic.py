@@ -39,16 +39,16 @@ b = ‖Y1‖, c = ‖Y2‖ and θ = 0,
          + γ3 b² + δ(γ10/τ_q + γ11) c²,
 
 as printed. Young's inequality on each cross term, with the weights below, charges
-a² at most 1/4 + 1/8 + 1/8, b² at most γ1² + γ3 + 4·b²/(16τ_q), and c² eight times
+a² at most 1/4 + 1/8 + 1/8, b² at most γ1² + γ3 + 4/(16τ_q), and c² eight times
 δ/(16τ̄_v) ≤ δ/(16τ_v): γ1ab ≤ a²/4 + γ1²b²; γ2ac ≤ a²/8 + 2γ2²c² (needs δ ≥ 32γ2²τ̄_v);
 δγ7ac ≤ a²/8 + 2δ²γ7²c² (needs δ ≤ 1/(32γ7²τ̄_v)); γ4bc/τ_q ≤ b²/(16τ_q) + 4γ4²c²/τ_q
 (needs τ_q ≥ 64γ4²τ̄_v/δ); δγ8bc/τ_q (needs τ_q ≥ 64γ8²δτ̄_v); γ5bc (needs
 τ_q ≤ δ/(64γ5²τ̄_v)); δγ9bc (needs τ_q ≤ 1/(64δγ9²τ̄_v)); δγ10c²/τ_q (needs
 τ_q ≥ 16γ10τ̄_v); δγ11c² (needs τ̄_v ≤ 1/(16γ11)); and 2γ1² + γ3 < 1/(8τ_q) gives
-γ1² + γ3 < 1/(8τ_q). Altogether V̇2 ≤ −a²/2 − (9/16) b²/τ_q − δc²/(2τ_v) < 0: **the
+γ1² + γ3 < 1/(8τ_q). Altogether V̇2 ≤ −a²/2 − (5/8) b²/τ_q − δc²/(2τ_v) < 0: **the
 conditions of Theorem 2 are sufficient, as stated; no disagreement was found.** They
-are not tight: the b² budget alone would allow γ1² + γ3 < 3/(4τ_q), i.e. a τ_hi first
-term about six times larger. This module implements the paper's conditions unchanged.
+are not tight: the b² budget alone would allow γ1² + γ3 < 3/(4τ_q), i.e. a first τ_hi
+term six to twelve times larger. This module implements the paper's conditions unchanged.
 
 Robust evaluation
 -----------------

@@ -68,7 +68,9 @@ def plot_intervals(results, path) -> None:
     rows: list[tuple[str, list, str]] = []  # (label, intervals, note)
     if comp is not None:
         a = comp.analytic_interval
-        rows.append(("analytic (Thm 2)", [a] if a else [], "" if a else f"empty: {comp.analytic_reason}"))
+        from .reports import short_reason
+
+        rows.append(("analytic (Thm 2)", [a] if a else [], "" if a else f"empty: {short_reason(comp.analytic_reason)}"))
     order = {m: i for i, m in enumerate(ROW_ORDER)}
     for r in sorted(results, key=lambda r: order.get(r.method, len(order))):
         note = "" if r.intervals else "nothing certified"

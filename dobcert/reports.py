@@ -20,7 +20,7 @@ from collections import Counter
 from typing import Sequence
 
 __all__ = ["bisection_dict", "both_dict", "tau_v_dict", "bisection_table", "tau_v_table",
-           "format_intervals", "print_table"]
+           "format_intervals", "print_table", "short_reason"]
 
 
 def format_intervals(intervals, digits: int = 4) -> str:
@@ -159,7 +159,22 @@ def tau_v_table(result):
 
 
 def print_table(table, file=None) -> None:
-    """Print a rich renderable to ``file`` (default stdout), without colour codes when not a terminal."""
+    """Print a rich renderable to ``file`` (default stdout). Off a terminal (a pipe, a file)
+    the width is 160 columns, so that cells are not folded."""
     from rich.console import Console
 
-    Console(file=file, soft_wrap=False).print(table)
+    console = Console(file=file, soft_wrap=False)
+    if not console.is_terminal:
+        console = Console(file=file, soft_wrap=False, width=160)
+    console.print(table)
+
+
+def short_reason(reason: str) -> str:
+    """The names of the violated conditions of a Theorem 2 reason, without the numbers.
+
+    Examples
+    --------
+    >>> short_reason("delta range empty: 32 gamma2^2 tau_v = 3.2 > 0.017; tau_lo >= tau_hi: tau_lo = 102")
+    'delta range empty; tau_lo >= tau_hi'
+    """
+    return "; ".join(part.split(":")[0].strip() for part in reason.split(";"))

@@ -1,0 +1,151 @@
+"""`dobcert bisect`: the main job's command line (real Certifier unless said otherwise).
+
+The acceptance run of issue 5 (`dobcert bisect --json` on the paper example) is
+test_main_job_on_the_paper_example; the others check flags, errors and output shapes on
+short ranges.
+"""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+import dobcert
+from dobcert.cli import main
+from dobcert.examples import config_path
+from dobcert.status import CellStatus
+
+STATUSES = {s.value for s in CellStatus} | {"refuted", "unresolved"}
+
+
+def run_cli(capsys, *argv):
+    code = main(["bisect", *argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_bad_key_in_config_names_file_and_key(tmp_path, capsys):
+    bad = tmp_path / "loop.toml"
+    bad.write_text(config_path("paper").read_text().replace("tau_max = 0.02", "tau_maxx = 0.02"))
+    code, out, err = run_cli(capsys, str(bad))
+    assert code == 2 and out == ""
+    line = one_line(err)
+    assert str(bad) in line and "tau_maxx" in line
+
+
+def test_bad_key_exit_status_from_the_shell(tmp_path):
+    bad = tmp_path / "loop.toml"
+    bad.write_text(config_path("paper").read_text().replace("[qfilter]", "[qfilter]\nbogus = 1"))
+    p = subprocess.run([sys.executable, "-m", "dobcert", "bisect", str(bad)], capture_output=True, text=True)
+    assert p.returncode == 2 and p.stdout == ""
+    line = one_line(p.stderr)
+    assert "loop.toml" in line and "qfilter.bogus" in line
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--tau-min", "1", "--tau-max", "0.5"], "--tau-min"),
+    (["--tau-min", "1", "--tau-max", "1"], "--tau-min"),
+    (["--tau-min", "-1"], "--tau-min"),
+    (["--rtol", "0"], "--rtol"),
+    (["--rtol", "-0.1"], "--rtol"),
+    (["--max-cells", "0"], "--max-cells"),
+    (["--deadline", "0"], "--deadline"),
+    (["--tau-v-max", "-1"], "--tau-v-max"),
+    (["--tau-q", "0.1", "0.2"], "--tau-q"),
+    (["--over", "tau-v"], "--tau-q"),
+    (["--over", "tau-v", "--tau-q", "0.2", "0.1"], "--tau-q"),
+])
+def test_bad_flags_are_one_line_naming_the_flag(capsys, argv, flag):
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 2 and out == ""
+    assert flag in one_line(err)
+
+
+def test_unknown_method_is_an_argparse_error(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["bisect", "--method", "magic"])
+    assert info.value.code == 2
+    assert "--method" in one_line(capsys.readouterr().err)
+
+
+def test_plot_without_matplotlib_is_one_clear_line(capsys, monkeypatch, tmp_path):
+    # None in sys.modules makes `import matplotlib` raise ImportError, as when it is absent.
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)
+    code, out, err = run_cli(capsys, "--plot", str(tmp_path / "x.png"))
+    assert code == 2 and out == ""
+    line = one_line(err)
+    assert "matplotlib" in line and "pip install" in line
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_json_on_a_short_range_has_the_documented_keys(capsys, tmp_path):
+    png = tmp_path / "intervals.png"
+    code, out, err = run_cli(capsys, "--tau-min", "0.1", "--tau-max", "0.3", "--json", "--plot", str(png))
+    assert code == 0
+    d = json.loads(out)
+    for key in ("certified", "sampled_stable", "analytic", "method", "tau_v_max", "cells", "wall_time",
+                "ratios", "unfinished", "stop_reason"):
+        assert key in d
+    assert d["method"] == "pdlf" and d["tau_v_max"] == 0.02 and d["tau_q_range"] == [0.1, 0.3]
+    assert set(d["analytic"]) >= {"interval", "reason"}
+    assert all(c["status"] in STATUSES and len(c["tau_q"]) == 2 for c in d["cells"])
+    # [0.1, 0.3] lies inside the sampled stable set (Figs. 2-3: 0.1, 0.2, 0.3 stable) and
+    # the pdlf certifier covers it; every certified interval lies inside a sampled one.
+    assert d["sampled_stable"] == [[0.1, 0.3]]
+    assert d["certified"] == [[0.1, 0.3]]
+    assert png.stat().st_size > 0
+
+
+def test_text_table_shows_every_answer(capsys):
+    code, out, err = run_cli(capsys, "--tau-min", "0.1", "--tau-max", "0.3", "--method", "both")
+    assert code == 0
+    for row in ("certified (common)", "certified (pdlf)", "analytic (Theorem 2)", "sampled exact", "wall time"):
+        assert row in out
+
+
+def test_both_methods_json(capsys):
+    code, out, _ = run_cli(capsys, "--tau-min", "0.1", "--tau-max", "0.3", "--method", "both", "--json")
+    d = json.loads(out)
+    assert d["method"] == "both" and set(d["runs"]) == {"common", "pdlf"}
+    assert all(r["sampled_stable"] == d["sampled_stable"] for r in d["runs"].values())
+
+
+def test_over_tau_v_answers_the_dual_question(capsys):
+    """The largest certified tau_v_max for the cell [0.1, 0.2]; at that bound the sampled
+    exact analysis (an independent necessary condition) must find the cell stable."""
+    code, out, _ = run_cli(capsys, "--over", "tau-v", "--tau-q", "0.1", "0.2", "--json")
+    assert code == 0
+    d = json.loads(out)
+    tv = d["tau_v_max"]
+    assert tv is not None and tv >= 0.02  # the main job certifies [0.1, 0.2] at tau_v_max = 0.02
+    assert d["failed_at"] is None or d["failed_at"] > tv
+    s = dobcert.sampled_stability(dobcert.examples.paper(), (0.1, 0.2), tau_v_max=tv)
+    assert s.stable_intervals == [(0.1, 0.2)], s.witnesses
+
+
+@pytest.mark.slow
+def test_main_job_on_the_paper_example():
+    """Issue 5's acceptance: `dobcert bisect --json` on the built-in paper example certifies
+    one interval whose lower end is within 5 % of the sampled exact lower end and never below
+    it, reaches the top of the default range [0.01, 10], and reports Theorem 2's interval as
+    empty at tau_v_max = 0.02 with the reason."""
+    p = subprocess.run([sys.executable, "-m", "dobcert", "bisect", "--json"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["tau_q_range"] == [0.01, 10.0] and d["tau_v_max"] == 0.02 and d["finished"]
+    assert len(d["certified"]) == 1 and len(d["sampled_stable"]) == 1
+    (lo, hi), (slo, shi) = d["certified"][0], d["sampled_stable"][0]
+    assert slo <= lo <= 1.05 * slo      # 5 %: the issue's figure
+    assert hi == shi == 10.0            # the top of the range
+    assert d["analytic"]["interval"] is None and d["analytic"]["reason"]
+    assert d["ratios"]["certified_lower"] == pytest.approx(lo / slo)
+    print(f"\ncertified [{lo:.5g}, {hi:g}], sampled [{slo:.5g}, {shi:g}], lower ratio {lo / slo:.4f}, "
+          f"{d['n_solves']} solves, wall time {d['wall_time']:.2f} s; analytic: {d['analytic']['reason']}")

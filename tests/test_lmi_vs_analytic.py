@@ -1,0 +1,60 @@
+"""LMI certificates against Theorem 2's analytic interval, with the sampled exact set as referee.
+
+Theorem 2 (Joo 2024; equations.md) gives an interval only for very small τ̄_v: on the
+shipped examples it is empty at τ̄_v = 0.02, and non-empty below a threshold τ* of order
+1e-8 (:func:`dobcert.analytic.tau_v_threshold`). At τ̄_v = τ*/2 the interval spans a factor
+of two in τ_q. There, on each system:
+
+* the certified set (driver + real pdlf Certifier over [τ_lo/2, 2 τ_hi]) contains the
+  analytic interval — the LMI test is at most as conservative as the theorem;
+* the sampled exact stable set contradicts neither: it contains the analytic interval and
+  every certified interval (both claim stability; sampling can only refute).
+
+The three answers are printed side by side (visible with ``-s`` or in ``-rA`` output).
+Systems: the paper example, ``zero_dynamics()`` (zero dynamics + PI controller) and
+``triple()`` (ν = 3).
+"""
+
+import pytest
+
+import dobcert
+from dobcert.analytic import analytic_bounds, tau_v_threshold
+from dobcert.driver import bisect
+from dobcert.reports import format_intervals
+
+ZERO_DYNAMICS_XFAIL = pytest.mark.xfail(strict=True, reason=(
+    "certifier numerics (issue 4): at tau_q ~ 1e-5, tau_v_max ~ 7e-9 every zero_dynamics cell is "
+    "inconclusive (Clarabel solver_error for both formulations, SCS optimal_inaccurate failing "
+    "verification); Theorem 2's interval exists only at that scale"))
+
+SYSTEMS = ["paper", pytest.param("zero_dynamics", marks=ZERO_DYNAMICS_XFAIL), "triple"]
+
+
+def contains(outer, inner) -> bool:
+    return outer[0] <= inner[0] and inner[1] <= outer[1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_certified_set_contains_the_analytic_interval(name):
+    loop = getattr(dobcert.examples, name)()
+    tv = tau_v_threshold(loop) / 2
+    ab = analytic_bounds(loop, tau_v_max=tv)
+    assert ab.interval is not None, ab.reason
+    lo, hi = ab.interval
+    # Budget and deadline only bound a failing run; a passing one needs a handful of cells.
+    r = bisect(loop, (lo / 2, 2 * hi), tau_v_max=tv, method="pdlf", max_cells=12, deadline=120)
+    sampled = r.comparison.sampled_stable
+    print(f"\n{loop.name} at tau_v_max = {tv:.4g}:\n"
+          f"  analytic (Theorem 2): {format_intervals([ab.interval], 6)}\n"
+          f"  certified (pdlf):     {format_intervals(r.intervals, 6)}  ({r.n_solves} cells, {r.stop_reason})\n"
+          f"  sampled exact:        {format_intervals(sampled, 6)}  ({r.comparison.n_spectra} spectra)")
+    assert r.comparison.analytic_interval == ab.interval  # the run reports the same theorem
+    # The sampled exact set contradicts neither answer.
+    assert any(contains(s, ab.interval) for s in sampled), "sampling refutes Theorem 2's interval"
+    for iv in r.intervals:
+        assert any(contains(s, iv) for s in sampled), f"sampling refutes the certified interval {iv}"
+    # The certified set contains the analytic interval.
+    assert any(contains(iv, ab.interval) for iv in r.intervals), (
+        f"certified {r.intervals} does not contain the analytic interval {ab.interval}; "
+        f"cells: {[(c.tau_q, c.status.value) for c in r.cells]}")

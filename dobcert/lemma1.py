@@ -71,7 +71,8 @@ class AfExact:
     critical_points : tuple of float
         The positive real roots of the Hurwitz determinants Δ_1 … Δ_l of p_b.
     minors : tuple of str
-        Δ_1(g) … Δ_l(g) as exact polynomials (sympy text), for reports.
+        Δ_1(g) … Δ_l(g) as text, for reports (exact when the coefficients are integers,
+        else rounded to 10 digits; the computation itself is exact).
     """
 
     g_intervals: list
@@ -207,4 +208,11 @@ def af_exact(loop: DOBLoop) -> AfExact:
     qlo, qhi = _exact(g_lo), _exact(g_hi)
     inside = _all_positive(minors, qlo) and all(m.degree() == 0 or m.count_roots(qlo, qhi) == 0 for m in minors)
     return AfExact(g_intervals=intervals, box_inside=bool(inside), g_box=(g_lo, g_hi), g_n=float(loop.nominal.g),
-                   critical_points=tuple(bounds[1:-1]), minors=tuple(str(m.as_expr()) for m in minors))
+                   critical_points=tuple(bounds[1:-1]), minors=tuple(_show(m) for m in minors))
+
+
+def _show(m: sp.Poly) -> str:
+    """Δ_i as text: exact when its coefficients are integers, else to 10 significant digits."""
+    if all(c.is_integer for c in m.all_coeffs()):
+        return str(m.as_expr())
+    return str(sp.N(m.as_expr(), 10))

@@ -120,3 +120,13 @@ def test_finite_ends_from_the_numerator_by_hand():
     assert af_exact(with_qfilter(base, (2.0, 3.0), (2.0, 4.0))).g_intervals == [(0.25, math.inf)]
     # c_1 = 2: b_1 = 2g + 1 > 0 always
     assert af_exact(with_qfilter(base, (2.0, 3.0), (2.0, 2.0))).g_intervals == [(0.0, math.inf)]
+
+
+@pytest.mark.parametrize("a, c", [((33.19, 40.08, 17.24, 5.01), (33.19, 37.44, 10.71, -21.44)),
+                                  ((109.35, 107.68, 72.86, 32.85, 8.46), (109.35, 87.22, -33.03, 4.45, -7.88))])
+def test_disconnected_sets(a, c):
+    """Two Q-filters (found by a random search) whose Lemma 1 set is two disjoint intervals:
+    a one-parameter affine family of polynomials can leave and re-enter the Hurwitz set."""
+    loop = with_qfilter(dobcert.examples.zero_dynamics(), a, c)
+    af = check_against_eigenvalues(loop)
+    assert len(af.g_intervals) == 2 and af.g_intervals[0][1] < af.g_intervals[1][0]

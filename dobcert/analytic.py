@@ -392,11 +392,20 @@ def _theta_sup(signal_bounds) -> float:
     return th
 
 
-def _points(loop: DOBLoop, plant, theta_sup: float, n_grid: int) -> tuple[list[PointGammas], bool]:
-    if plant is None:
-        pts = analytic_points(loop, n_grid)
-        return [gammas_at(loop, p, theta_sup) for p in pts], True
-    return [gammas_at(loop, plant, theta_sup)], False
+def _points(loop: DOBLoop, plant, theta_sup: float, n_grid: int) -> tuple[list[PointGammas], list[str], bool]:
+    """γ's at the evaluated plants, and the messages of the plants where Theorem 2 does not apply."""
+    pts = analytic_points(loop, n_grid) if plant is None else [loop.point(plant)]
+    ok, failed = [], []
+    for p in pts:
+        try:
+            ok.append(gammas_at(loop, p, theta_sup))
+        except ModelError as exc:  # A_f or F_s not Hurwitz there
+            failed.append(exc.reason)
+    return ok, failed, plant is None
+
+
+def _not_applicable(failed: list[str], n: int) -> str:
+    return f"Theorem 2 does not apply at {len(failed)} of {n} plant points, e.g. {failed[0]}"
 
 
 def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mapping | PlantPoint | None = None, *,
@@ -420,11 +429,14 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
     -------
     AnalyticBounds
         ``interval`` is None when empty, and ``reason`` says which condition emptied it.
+        Where A_f (24) or F_s (23) is not Hurwitz at an evaluated plant (Lemma 1 fails
+        there), Theorem 2 does not apply: the interval is None and the reason says so
+        first; the γ's of the other points are still reported (NaN when there are none).
 
     Raises
     ------
     ModelError
-        If A_f is not Hurwitz at an evaluated plant (Theorem 2 needs Lemma 1), or a bad argument.
+        On a bad argument.
 
     Examples
     --------
@@ -435,12 +447,28 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
     """
     tv = resolve_tau_v_max(loop, tau_v_max)
     th = _theta_sup(signal_bounds)
-    points, robust = _points(loop, plant, th, n_grid)
-    c = _constants(points)
-    ev = _evaluate(c, tv)
+    points, failed, robust = _points(loop, plant, th, n_grid)
+    n = len(points) + len(failed)
+    if not points:
+        nan, empty = math.nan, np.zeros((0, 0))
+        return AnalyticBounds(gammas={i: nan for i in range(1, 13)}, delta=nan, delta_range=(nan, nan), interval=None,
+                              reason=_not_applicable(failed, n), violations=(_not_applicable(failed, n),), tau_lo=nan,
+                              tau_hi=nan, tau_lo_terms={k: nan for k in TAU_LO_TERMS},
+                              tau_hi_terms={k: nan for k in TAU_HI_TERMS}, tau_lo_active="", tau_hi_active="",
+                              tau_v_max=tv, gamma11_bound=nan, P_s=empty, P_f=empty, P_v=empty, active_plants={},
+                              points=(), robust=robust, theta_sup=th)
+    ev = _evaluate(_constants(points), tv)
+    if failed:  # the interval over the points where it applies is for information only
+        ev["violations"] = (_not_applicable(failed, n),) + ev["violations"]
+        ev["interval"] = None
     ev["active_plants"] = {k: points[i].plant for k, i in ev.pop("active_points").items()}
     gam = {i: max(p.gammas[i] for p in points) for i in range(1, 13)}
-    ref = points[0] if not robust else gammas_at(loop, None, th)
+    ref = points[0]
+    if robust:
+        try:
+            ref = gammas_at(loop, None, th)
+        except ModelError:
+            pass
     reason = "; ".join(ev["violations"]) or "all conditions hold"
     return AnalyticBounds(gammas=gam, reason=reason,
                           tau_v_max=tv, P_s=ref.P_s, P_f=ref.P_f, P_v=ref.P_v, points=tuple(points), robust=robust,
@@ -460,7 +488,8 @@ def tau_v_threshold(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, *,
     Returns
     -------
     float
-        τ*, reported as the largest τ̄_v found with a non-empty interval.
+        τ*, reported as the largest τ̄_v found with a non-empty interval; 0.0 when
+        Theorem 2 does not apply at some evaluated plant (A_f or F_s not Hurwitz there).
 
     Examples
     --------
@@ -469,7 +498,9 @@ def tau_v_threshold(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, *,
     >>> analytic_bounds(dobcert.examples.paper(), tau_v_max=t).interval is not None
     True
     """
-    points, _ = _points(loop, plant, 0.0, n_grid)
+    points, failed, _ = _points(loop, plant, 0.0, n_grid)
+    if failed:
+        return 0.0
     c = _constants(points)
 
     def ok(tv):

@@ -198,10 +198,21 @@ def test_theorem2_is_sound_against_sampled_exact(factory):
     assert s.stable_intervals == [b.interval] and s.witnesses == [] and s.n_marginal == 0
 
 
-def test_af_not_hurwitz_is_an_error():
-    """triple: p_b = s³ + 3s² + 3s + g is not Hurwitz at g = 10 (Lemma 1): no Theorem 2."""
+def test_af_not_hurwitz_means_no_interval():
+    """triple: p_b = s³ + 3s² + 3s + g is not Hurwitz for g ≥ 9 (Lemma 1): Theorem 2 does
+    not apply there, so no interval, and the reason says why."""
     with pytest.raises(ModelError, match="A_f"):
-        analytic_bounds(dobcert.examples.triple(), plant={"g": 10.0})
+        gammas_at(dobcert.examples.triple(), {"g": 10.0})
+    b = analytic_bounds(dobcert.examples.triple(), tau_v_max=1e-9, plant={"g": 10.0})
+    assert b.interval is None and b.reason.startswith("Theorem 2 does not apply at 1 of 1") and "A_f" in b.reason
+    # a box reaching past g = 9: the points with g ≥ 9 fail, the others still give γ's
+    import dataclasses
+    from dobcert.model import PlantBox
+    loop = dobcert.examples.triple()
+    wide = dataclasses.replace(loop, plant=PlantBox(nu=3, g=(0.5, 12.0), F2=[-1.0, (-3.5, -2.5), -3.0]), actual=None)
+    b = analytic_bounds(wide, tau_v_max=1e-9)
+    assert b.interval is None and b.reason.startswith("Theorem 2 does not apply at 10 of 25")
+    assert len(b.points) == 15 and tau_v_threshold(wide) == 0.0
 
 
 @pytest.mark.parametrize("kw", [dict(tau_v_max=-1.0), dict(tau_v_max=math.inf), dict(signal_bounds=-1.0)])

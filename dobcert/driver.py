@@ -14,7 +14,7 @@ non-certified neighbour of a certified cell until it is narrower than ``rtol``).
 
 Cells that are not solved get their own labels (:class:`NotSolved`), never a certificate
 status: ``refuted`` — the cell contains a τ_q at which the sampled exact analysis found an
-unstable closed loop (a witness, re-checked here with :func:`dobcert.closed_loop`); no
+unstable closed loop (a witness, re-checked here from the descriptor form (27)); no
 certificate can exist for it, so no SDP is spent on it — and ``unresolved`` — the cell
 budget or the deadline stopped the run before the cell was solved.
 
@@ -132,7 +132,7 @@ class BisectOptions:
     refute : bool
         Skip (label ``refuted``) cells holding a re-checked unstable sample. Needs the
         sampled exact set, which ``compare=True`` computes anyway.
-    n_random, n_tau_v, seed : int
+    n_random, n_tau_v, n_grid, seed : int
         Passed to :func:`dobcert.exact.sampled_stability` (``None``: its defaults).
     """
 
@@ -142,6 +142,7 @@ class BisectOptions:
     refute: bool = True
     n_random: int | None = None
     n_tau_v: int | None = None
+    n_grid: int | None = None
     seed: int = 0
 
     def __post_init__(self):
@@ -230,7 +231,10 @@ def _check_rtol(rtol) -> float:
 
 def _default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
     from .certificate import Certifier
+    from .verification import METHODS
 
+    if method not in METHODS:
+        raise ModelError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
     return Certifier(loop, method)
 
 
@@ -275,12 +279,13 @@ def merge(cells: Sequence[Cell]) -> tuple[tuple[float, float], ...]:
 
 class _Refuter:
     """Cheap answers from the sampled exact set: may a cell hold stable τ_q, and a witness
-    that it holds an unstable one. Witnesses are re-checked with closed_loop eigenvalues."""
+    that it holds an unstable one. Witnesses are re-checked before they are used."""
 
     def __init__(self, loop: DOBLoop, tau_v_max: float, stable: Sequence[tuple[float, float]],
                  witnesses: Sequence = (), sampled_rtol: float = 1e-3, find: Callable | None = None):
         self.loop, self.tau_v_max = loop, tau_v_max
         self.find = find or self._worst
+        self._descriptor = None
         # Each sampled end is known to sampled_rtol; widen the stable set by twice that so
         # that "outside" means unstable at a sample, not merely near the boundary.
         pad = 1.0 + 2.0 * sampled_rtol
@@ -303,18 +308,24 @@ class _Refuter:
         return [p for p in parts if p[1] > p[0]]
 
     def _recheck(self, w) -> bool:
-        """Is the witness's closed loop unstable beyond eigenvalue rounding?"""
-        from .assembly import closed_loop
+        """Is the witness's closed loop unstable beyond eigenvalue rounding?
 
-        if not (0 < w.tau_v <= self.tau_v_max * (1 + 1e-12)):
+        Recomputed from the descriptor form (27), E⁻¹M(θ), whose spectrum equals the
+        implementable loop's (tests/test_assembly.py) and whose entries stay ~1/τ: the
+        implementable realization has entries ~1/τ_q^(l+ν) and loses digits for small τ_q.
+        """
+        from .assembly import descriptor
+
+        if not (0 < w.tau_v <= self.tau_v_max * (1 + 1e-12) and w.tau_q > 0):
             return False
-        A = closed_loop(self.loop, w.tau_q, w.tau_v, plant=w.plant)
-        eig = np.linalg.eigvals(A)
+        if self._descriptor is None:
+            self._descriptor = descriptor(self.loop)
+        A = self._descriptor.state_matrix(self.loop.plant.theta(self.loop.point(w.plant)), w.tau_q, w.tau_v)
         # Backward-stable eigensolvers perturb eigenvalues by ~ n·eps·‖A‖ (times the
         # eigenvector condition number); 1e3·n·eps·‖A‖ leaves room for moderate
         # non-normality. A wrongly skipped cell costs completeness only, never soundness.
         tol = 1e3 * A.shape[0] * np.finfo(float).eps * np.linalg.norm(A, 1)
-        return float(eig.real.max()) > tol
+        return float(np.linalg.eigvals(A).real.max()) > tol
 
     def _worst(self, tau_q: float):
         from .exact import worst_abscissa
@@ -344,7 +355,7 @@ def _compare(loop: DOBLoop, tau_q_range, options: BisectOptions):
     t0 = time.perf_counter()
     ab = analytic_bounds(loop)
     t1 = time.perf_counter()
-    kw = {k: v for k, v in (("n_random", options.n_random), ("n_tau_v", options.n_tau_v)) if v is not None}
+    kw = {k: getattr(options, k) for k in ("n_random", "n_tau_v", "n_grid") if getattr(options, k) is not None}
     ss = sampled_stability(loop, tau_q_range=tau_q_range, tau_v_max=loop.tau_v_max, seed=options.seed, **kw)
     t2 = time.perf_counter()
     iv = None if ab.interval is None else (float(ab.interval[0]), float(ab.interval[1]))

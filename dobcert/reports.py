@@ -20,7 +20,7 @@ from collections import Counter
 from typing import Sequence
 
 __all__ = ["bisection_dict", "both_dict", "tau_v_dict", "bisection_table", "tau_v_table",
-           "format_intervals", "print_table", "short_reason"]
+           "format_intervals", "print_table", "short_reason", "tau_v_summary"]
 
 
 def format_intervals(intervals, digits: int = 4) -> str:
@@ -151,11 +151,15 @@ def tau_v_table(result):
     table.add_column("status")
     for e in sorted(result.evaluations, key=lambda e: e.tau_v_max):
         table.add_row(f"{e.tau_v_max:.5g}", e.status.value)
-    ans = "none in range" if result.tau_v_max is None else f"{result.tau_v_max:.5g}"
-    nxt = "top of range certified" if result.failed_at is None else \
-        f"not certified at {result.failed_at:.5g} ({result.failed_status.value})"
-    table.caption = f"certified up to {ans}; {nxt}; {result.stop_reason}; {result.wall_time:.2f} s"
     return table
+
+
+def tau_v_summary(result) -> str:
+    """One line: the largest certified τ̄_v, the first failure above it, the stop reason and time."""
+    ans = "nothing in range" if result.tau_v_max is None else f"tau_v_max <= {result.tau_v_max:.5g}"
+    nxt = "the top of the range is certified" if result.failed_at is None else \
+        f"not certified at {result.failed_at:.5g} ({result.failed_status.value})"
+    return f"{result.method}: certified for {ans}; {nxt}; {result.stop_reason}; wall time {result.wall_time:.2f} s"
 
 
 def print_table(table, file=None) -> None:

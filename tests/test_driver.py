@@ -305,3 +305,9 @@ def test_tau_v_budget(loop):
     r = bisect_tau_v(loop, (0.1, 0.2), certifier=TruthDouble(tv_limit=0.0123), max_solves=3)
     assert r.stop_reason == "max_solves" and len(r.evaluations) == 3
     assert r.tau_v_max is None or r.tau_v_max <= 0.0123
+
+
+def test_unknown_method_names_the_argument(loop):
+    with pytest.raises(ModelError) as info:
+        bisect(loop, (0.01, 10.0), method="magic", compare=False)
+    assert info.value.field == "method"

@@ -15,6 +15,7 @@ default range [0.01, 10].
 
 import numpy as np
 import pytest
+from scipy.linalg import matrix_balance
 
 import dobcert
 from dobcert.driver import bisect
@@ -23,10 +24,12 @@ SYSTEMS = ["paper", "zero_dynamics", "triple"]
 
 
 def rounding_tol(A: np.ndarray) -> float:
-    """Eigenvalue rounding of a backward-stable solver, ~ n·eps·‖A‖ (with a factor 1e3 for
-    the eigenvector conditioning of these loops): a larger positive real part is a real
-    counterexample, not rounding. ‖A‖ grows like 1/(τ_q^l τ_v) and stays below ~1e7 here."""
-    return 1e3 * A.shape[0] * np.finfo(float).eps * np.linalg.norm(A, 1)
+    """Eigenvalue rounding of LAPACK's balanced eigensolver, ~ n·eps·‖D⁻¹AD‖ with D the
+    balancing (numpy's eigvals balances), times 1e3 for the eigenvector conditioning: a
+    larger positive real part is a real counterexample, not rounding. The implementable
+    realization has entries ~1/τ_q^(l+ν) (‖A‖ ≈ 5e13 for triple() at τ_q = 0.01), but its
+    balanced norm stays below ~1e3 for τ_q ≥ 0.01, so the tolerance stays ~1e-9."""
+    return 1e3 * A.shape[0] * np.finfo(float).eps * np.linalg.norm(matrix_balance(A, permute=False)[0], 1)
 
 
 def samples(loop, interval, rng, n_grid=12, n_random=12, n_plants=12, n_tau_v=8):

@@ -175,6 +175,7 @@ def _run_tau_v(args, loop) -> int:
     else:
         for r in results:
             reports.print_table(reports.tau_v_table(r))
+            print(reports.tau_v_summary(r))
     return 0
 
 

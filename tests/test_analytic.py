@@ -159,9 +159,8 @@ def log_ratio(points, tv, delta):
 def test_delta_choice_beats_a_fine_grid(loop, frac):
     """The δ of analytic_bounds maximises log(τ_hi/τ_lo) of the intersected interval:
     no δ of a 4001-point geometric grid over the admissible range does better."""
-    try:
-        t = tau_v_threshold(loop, n_grid=3)
-    except ModelError:  # A_f not Hurwitz somewhere in the box: Theorem 2 does not apply
+    t = tau_v_threshold(loop, n_grid=3)
+    if t == 0.0:  # A_f not Hurwitz somewhere in the box: Theorem 2 does not apply
         return
     tv = frac * t
     b = analytic_bounds(loop, tau_v_max=tv, n_grid=3)

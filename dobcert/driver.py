@@ -600,6 +600,9 @@ class TauVResult:
     (``certificate``), or ``None`` when no τ̄_v in the range was certified. ``failed_at`` is
     the smallest τ̄_v above it that was tried and not certified (``failed_status`` says
     infeasible or inconclusive), or ``None`` when the top of the range was certified.
+    ``sampled_limit`` (with ``compare=True``) is the smallest τ̄_v, to ``rtol``, at which the
+    sampled exact analysis finds an unstable loop in the cell (``sampled_witness``): no
+    certificate can exist above it. ``None`` when the whole range samples stable.
     """
 
     loop_name: str
@@ -615,6 +618,8 @@ class TauVResult:
     stop_reason: str
     wall_time: float
     compile_time: float
+    sampled_limit: float | None = None
+    sampled_witness: object = None
 
     def to_dict(self) -> dict:
         from .reports import tau_v_dict
@@ -659,7 +664,8 @@ def _bisect_geometric(ask, good: float, bad: float, rtol: float) -> tuple[float,
 
 def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf", rtol: float = DEFAULT_RTOL, *,
                  tau_v_range: tuple[float, float] | None = None, certifier: CellCertifier | None = None,
-                 max_solves: int = 60, progress: Callable[[TauVEvaluation, int], None] | None = None) -> TauVResult:
+                 max_solves: int = 60, progress: Callable[[TauVEvaluation, int], None] | None = None,
+                 compare: bool = True) -> TauVResult:
     """The largest τ̄_v for which one τ_q cell is certified ("how slow may my actuator be?").
 
     A bracket search from the loop's τ̄_v (geometric steps of 4) finds a certified τ̄_v and a
@@ -683,6 +689,8 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
         Budget of certifier calls (default 60); ``stop_reason`` says if it was reached.
     progress : callable, optional
         ``progress(evaluation, n_solves)`` after each call.
+    compare : bool
+        Also bisect the sampled exact analysis for ``sampled_limit`` (cheap: spectra only).
 
     Returns
     -------
@@ -703,7 +711,7 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
     ...     def certify(self, tau_q, tau_v_max=None):
     ...         ok = tau_v_max <= 0.03
     ...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max)
-    >>> r = bisect_tau_v(dobcert.examples.paper(), (0.1, 0.2), certifier=Double())
+    >>> r = bisect_tau_v(dobcert.examples.paper(), (0.1, 0.2), certifier=Double(), compare=False)
     >>> 0.03 / 1.01 <= r.tau_v_max <= 0.03 < r.failed_at
     True
     """
@@ -743,9 +751,28 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
     good = max(certs, default=None)
     above = [e for e in evaluations if e.status is not CellStatus.CERTIFIED and (good is None or e.tau_v_max > good)]
     first = min(above, key=lambda e: e.tau_v_max, default=None)
+    limit, witness = _sampled_tau_v_limit(loop, cell, lo, hi, rtol) if compare else (None, None)
     return TauVResult(
         loop_name=loop.name, method=str(getattr(certifier, "method", method)), tau_q=cell, tau_v_range=(lo, hi),
         rtol=rtol, tau_v_max=good, failed_at=None if first is None else first.tau_v_max,
         failed_status=None if first is None else first.status, certificate=certs.get(good),
         evaluations=tuple(evaluations), stop_reason=stop, wall_time=time.perf_counter() - t_start,
-        compile_time=compile_time)
+        compile_time=compile_time, sampled_limit=limit, sampled_witness=witness)
+
+
+def _sampled_tau_v_limit(loop: DOBLoop, cell, lo: float, hi: float, rtol: float):
+    """Smallest τ̄_v in [lo, hi] at which sampling finds the cell unstable, and its witness."""
+    from .exact import sampled_stability
+
+    witnesses = {}
+
+    def stable(x: float) -> bool:
+        s = sampled_stability(loop, cell, tau_v_max=x, n_grid=8)
+        if s.witnesses:
+            witnesses[x] = s.witnesses[0]
+        return list(s.stable_intervals) == [tuple(cell)]
+
+    good, bad = _bracket_tau_v(stable, lo, hi, min(max(loop.tau_v_max, lo), hi))
+    if good is not None and bad is not None:
+        good, bad = _bisect_geometric(stable, good, bad, rtol)
+    return bad, witnesses.get(bad)

@@ -97,6 +97,9 @@ def tau_v_dict(result) -> dict:
         "evaluations": [{"tau_v_max": e.tau_v_max, "status": e.status.value, **({"note": e.note} if e.note else {})}
                         for e in result.evaluations],
         "stop_reason": result.stop_reason, "wall_time": result.wall_time, "compile_time": result.compile_time,
+        "sampled_limit": result.sampled_limit,
+        "ratio": None if result.tau_v_max is None or result.sampled_limit is None
+        else result.tau_v_max / result.sampled_limit,
     }
 
 
@@ -159,7 +162,10 @@ def tau_v_summary(result) -> str:
     ans = "nothing in range" if result.tau_v_max is None else f"tau_v_max <= {result.tau_v_max:.5g}"
     nxt = "the top of the range is certified" if result.failed_at is None else \
         f"not certified at {result.failed_at:.5g} ({result.failed_status.value})"
-    return f"{result.method}: certified for {ans}; {nxt}; {result.stop_reason}; wall time {result.wall_time:.2f} s"
+    samp = "" if result.sampled_limit is None else \
+        f"; sampled exact: unstable from tau_v_max = {result.sampled_limit:.5g}"
+    return (f"{result.method}: certified for {ans}; {nxt}{samp}; {result.stop_reason}; "
+            f"wall time {result.wall_time:.2f} s")
 
 
 def print_table(table, file=None) -> None:

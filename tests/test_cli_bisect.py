@@ -129,6 +129,8 @@ def test_over_tau_v_answers_the_dual_question(capsys):
     assert d["failed_at"] is None or d["failed_at"] > tv
     s = dobcert.sampled_stability(dobcert.examples.paper(), (0.1, 0.2), tau_v_max=tv)
     assert s.stable_intervals == [(0.1, 0.2)], s.witnesses
+    # The run's own sampled bound lies above the certified value (it bounds any certificate).
+    assert d["sampled_limit"] is not None and d["sampled_limit"] > tv and 0 < d["ratio"] <= 1
 
 
 @pytest.mark.slow

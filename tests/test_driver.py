@@ -276,7 +276,7 @@ def test_a_stable_point_is_no_witness(loop):
 @pytest.mark.parametrize("limit", [0.001, 0.02, 0.3])
 def test_tau_v_bisection_finds_the_limit(loop, limit):
     double = TruthDouble(tv_limit=limit)
-    r = bisect_tau_v(loop, (0.1, 0.2), rtol=0.01, certifier=double)
+    r = bisect_tau_v(loop, (0.1, 0.2), rtol=0.01, certifier=double, compare=False)
     assert r.stop_reason == "complete"
     assert limit / 1.01 <= r.tau_v_max <= limit < r.failed_at <= r.tau_v_max * 1.01
     assert r.failed_status is CellStatus.INFEASIBLE
@@ -286,9 +286,9 @@ def test_tau_v_bisection_finds_the_limit(loop, limit):
 
 
 def test_tau_v_whole_range_and_nothing_certified(loop):
-    r = bisect_tau_v(loop, (0.1, 0.2), certifier=TruthDouble(), tau_v_range=(1e-4, 1.0))
+    r = bisect_tau_v(loop, (0.1, 0.2), certifier=TruthDouble(), tau_v_range=(1e-4, 1.0), compare=False)
     assert r.tau_v_max == 1.0 and r.failed_at is None and r.failed_status is None
-    r = bisect_tau_v(loop, (0.001, 0.002), certifier=TruthDouble(), tau_v_range=(1e-4, 1.0))
+    r = bisect_tau_v(loop, (0.001, 0.002), certifier=TruthDouble(), tau_v_range=(1e-4, 1.0), compare=False)
     assert r.tau_v_max is None and r.certificate is None and r.failed_at == 1e-4
 
 
@@ -297,12 +297,12 @@ def test_tau_v_inconclusive_is_reported_as_such(loop):
         def truth(self, cell, tau_v_max):
             return CellStatus.CERTIFIED if tau_v_max <= 0.01 else CellStatus.INCONCLUSIVE
 
-    r = bisect_tau_v(loop, (0.1, 0.2), certifier=Inconclusive())
+    r = bisect_tau_v(loop, (0.1, 0.2), certifier=Inconclusive(), compare=False)
     assert r.failed_status is CellStatus.INCONCLUSIVE and r.tau_v_max <= 0.01
 
 
 def test_tau_v_budget(loop):
-    r = bisect_tau_v(loop, (0.1, 0.2), certifier=TruthDouble(tv_limit=0.0123), max_solves=3)
+    r = bisect_tau_v(loop, (0.1, 0.2), certifier=TruthDouble(tv_limit=0.0123), max_solves=3, compare=False)
     assert r.stop_reason == "max_solves" and len(r.evaluations) == 3
     assert r.tau_v_max is None or r.tau_v_max <= 0.0123
 

@@ -42,8 +42,8 @@ def test_certified_set_contains_the_analytic_interval(name):
     ab = analytic_bounds(loop, tau_v_max=tv)
     assert ab.interval is not None, ab.reason
     lo, hi = ab.interval
-    # Budget and deadline only bound a failing run; a passing one needs a handful of cells.
-    r = bisect(loop, (lo / 2, 2 * hi), tau_v_max=tv, method="pdlf", max_cells=12, deadline=120)
+    # Budget and deadline only bound a failing run: paper and triple need 2 cells here.
+    r = bisect(loop, (lo / 2, 2 * hi), tau_v_max=tv, method="pdlf", max_cells=6, deadline=60)
     sampled = r.comparison.sampled_stable
     print(f"\n{loop.name} at tau_v_max = {tv:.4g}:\n"
           f"  analytic (Theorem 2): {format_intervals([ab.interval], 6)}\n"

@@ -94,7 +94,7 @@ def plot_intervals(results, path) -> None:
     ax.set_ylim(-0.7, len(rows) - 0.3)
     ax.set_yticks(range(len(rows)), [label for label, _, _ in reversed(rows)])
     ax.set_xlabel(r"$\tau_q$")
-    ax.set_title(f"{results[0].loop_name}: robustly stable $\\tau_q$, $\\bar\\tau_v$ = {results[0].tau_v_max:g}")
+    ax.set_title(f"{results[0].loop_name}: $\\tau_q$ intervals, $\\bar\\tau_v$ = {results[0].tau_v_max:g}")
     ax.grid(True, axis="x", which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path)

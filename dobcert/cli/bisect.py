@@ -98,7 +98,7 @@ class _Bar:
         from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
         console = Console(stderr=True)
-        self.progress = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+        self.progress = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(bar_width=12),
                                  TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
                                  console=console, transient=True, disable=not console.is_terminal)
 
@@ -110,7 +110,7 @@ class _Bar:
         return self.progress.__exit__(*exc)
 
     def cells(self, method: str):
-        task = self.progress.add_task(f"{method}: sampling, then solving cells", total=None, info="")
+        task = self.progress.add_task(f"{method} cells", total=None, info="sampling spectra")
         counts = {"certified": 0}
 
         def update(cell, n):
@@ -120,7 +120,7 @@ class _Bar:
         return update
 
     def tau_v(self, method: str):
-        task = self.progress.add_task(f"{method}: bisecting tau_v_max", total=None, info="")
+        task = self.progress.add_task(f"{method} tau_v_max", total=None, info="")
 
         def update(ev, n):
             self.progress.update(task, info=f"{n} solved, last {ev.tau_v_max:.4g} {ev.status.value}")

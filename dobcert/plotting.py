@@ -24,16 +24,14 @@ class MissingMatplotlib(DobcertError, ImportError):
     """matplotlib is not installed (``pip install 'dobcert[plot]'``)."""
 
 
-def _pyplot():
+def _figure_class():
+    """matplotlib's Figure (no pyplot: the caller's backend and global state stay untouched)."""
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from matplotlib.figure import Figure
     except ImportError as exc:
         raise MissingMatplotlib("--plot needs matplotlib, which is not installed; "
                                 "install the plot extra: pip install 'dobcert[plot]'") from exc
-    return plt
+    return Figure
 
 
 def plot_intervals(results, path) -> None:
@@ -62,7 +60,7 @@ def plot_intervals(results, path) -> None:
     >>> plot_intervals(r, out); out.stat().st_size > 0
     True
     """
-    plt = _pyplot()
+    Figure = _figure_class()
     results = [results] if not isinstance(results, Sequence) else list(results)
     comp = next((r.comparison for r in results if r.comparison is not None), None)
     rows: list[tuple[str, list, str]] = []  # (label, intervals, note)
@@ -79,7 +77,8 @@ def plot_intervals(results, path) -> None:
         rows.append(("sampled exact", list(comp.sampled_stable), "" if comp.sampled_stable else "no stable sample"))
 
     lo, hi = results[0].tau_q_range
-    fig, ax = plt.subplots(figsize=(8, 0.6 * len(rows) + 1.2))
+    fig = Figure(figsize=(8, 0.6 * len(rows) + 1.2))
+    ax = fig.subplots()
     colors = {"analytic": "tab:orange", "certified": "tab:green", "sampled": "tab:blue"}
     for i, (label, intervals, note) in enumerate(rows):
         y = len(rows) - 1 - i
@@ -98,4 +97,3 @@ def plot_intervals(results, path) -> None:
     ax.grid(True, axis="x", which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)

@@ -77,8 +77,8 @@ def test_unknown_method_is_an_argparse_error(capsys):
 
 def test_plot_without_matplotlib_is_one_clear_line(capsys, monkeypatch, tmp_path):
     # None in sys.modules makes `import matplotlib` raise ImportError, as when it is absent.
-    monkeypatch.setitem(sys.modules, "matplotlib", None)
-    monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)
+    for name in ("matplotlib", "matplotlib.figure", "matplotlib.pyplot"):
+        monkeypatch.setitem(sys.modules, name, None)
     code, out, err = run_cli(capsys, "--plot", str(tmp_path / "x.png"))
     assert code == 2 and out == ""
     line = one_line(err)

@@ -85,9 +85,9 @@ def _validate(args) -> None:
     elif args.tau_q is not None:
         raise ModelError("--tau-q", "applies only to --over tau-v")
     if args.plot:
-        from ..plotting import _pyplot
+        from ..plotting import _figure_class
 
-        _pyplot()  # fail now, with one line, rather than after the solves
+        _figure_class()  # fail now, with one line, rather than after the solves
 
 
 class _Bar:

@@ -43,7 +43,7 @@ _LAZY = {
     "CertifyOptions": "dobcert.certificate", "VerificationReport": "dobcert.verification",
     "certify_af": "dobcert.af_programs", "AfCertificate": "dobcert.af_programs",
     "bisect": "dobcert.driver", "BisectionResult": "dobcert.driver",
-    "bisect_tau_v": "dobcert.driver", "TauVResult": "dobcert.driver",
+    "bisect_tau_v": "dobcert.dual", "TauVResult": "dobcert.dual",
     "simulate": "dobcert.simulation", "SimulationResult": "dobcert.simulation",
 }
 

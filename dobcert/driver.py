@@ -18,8 +18,8 @@ unstable closed loop (a witness, re-checked here from the descriptor form (27));
 certificate can exist for it, so no SDP is spent on it — and ``unresolved`` — the cell
 budget or the deadline stopped the run before the cell was solved.
 
-:func:`bisect_tau_v` answers "how slow may my actuator be?": the largest τ̄_v for which one
-τ_q cell is certified (bracket search, then bisection on τ̄_v).
+The dual question, the largest τ̄_v for which one τ_q cell is certified, is
+:func:`dobcert.dual.bisect_tau_v`.
 
 Examples
 --------
@@ -47,13 +47,14 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .exceptions import DobcertError, ModelError, SolverFailure, VerificationError
+from .exceptions import ModelError, SolverFailure, VerificationError
 from .model import DOBLoop
+from .comparison import Comparison, _Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
 from .status import CellCertifier, CellStatus
 
 __all__ = [
     "bisect", "BisectionResult", "BisectOptions", "Cell", "NotSolved", "Comparison",
-    "bisect_tau_v", "TauVResult", "TauVEvaluation", "SimpleCertificate", "DEFAULT_RTOL",
+    "SimpleCertificate", "DEFAULT_RTOL",
 ]
 
 #: Default relative tolerance on the edges of the certified set (b/a − 1 of the last cell).
@@ -93,7 +94,7 @@ class Cell:
     lo: float
     hi: float
     status: CellStatus | NotSolved
-    certificate: object = None
+    certificate: object = field(default=None, repr=False)  # its P arrays would flood the repr
     witness: object = None
     note: str = ""
 
@@ -152,22 +153,6 @@ class BisectOptions:
             v = getattr(self, key)
             if not (v > 1 and math.isfinite(v)):
                 raise ModelError(key, f"must be a finite number above 1, got {v!r}")
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """The two references of a run: Theorem 2's interval and the sampled exact stable set.
-
-    ``analytic_interval`` is ``None`` exactly when Theorem 2 gives no interval at this τ̄_v;
-    ``analytic_reason`` then says which condition emptied it.
-    """
-
-    analytic_interval: tuple[float, float] | None
-    analytic_reason: str
-    sampled_stable: tuple[tuple[float, float], ...]
-    n_spectra: int
-    analytic_time: float
-    sampled_time: float
 
 
 @dataclass(frozen=True)
@@ -275,118 +260,6 @@ def merge(cells: Sequence[Cell]) -> tuple[tuple[float, float], ...]:
         else:
             out.append([c.lo, c.hi])
     return tuple((lo, hi) for lo, hi in out)
-
-
-class _Refuter:
-    """Cheap answers from the sampled exact set: may a cell hold stable τ_q, and a witness
-    that it holds an unstable one. Witnesses are re-checked before they are used."""
-
-    def __init__(self, loop: DOBLoop, tau_v_max: float, stable: Sequence[tuple[float, float]],
-                 witnesses: Sequence = (), sampled_rtol: float = 1e-3, find: Callable | None = None):
-        self.loop, self.tau_v_max = loop, tau_v_max
-        self.find = find or self._worst
-        self._descriptor = None
-        # Each sampled end is known to sampled_rtol; widen the stable set by twice that so
-        # that "outside" means unstable at a sample, not merely near the boundary.
-        pad = 1.0 + 2.0 * sampled_rtol
-        self.stable = [(lo / pad, hi * pad) for lo, hi in stable]
-        self.known = [w for w in witnesses if self._recheck(w)]
-
-    def may_be_stable(self, a: float, b: float) -> bool:
-        return any(lo < b and hi > a for lo, hi in self.stable)
-
-    def _unstable_parts(self, a: float, b: float) -> list[tuple[float, float]]:
-        parts, x = [], a
-        for lo, hi in sorted(self.stable):
-            if hi <= x or lo >= b:
-                continue
-            if lo > x:
-                parts.append((x, lo))
-            x = max(x, hi)
-        if x < b:
-            parts.append((x, b))
-        return [p for p in parts if p[1] > p[0]]
-
-    def _recheck(self, w) -> bool:
-        """Is the witness's closed loop unstable beyond eigenvalue rounding?
-
-        Recomputed from the descriptor form (27), E⁻¹M(θ), whose spectrum equals the
-        implementable loop's (tests/test_assembly.py) and whose entries stay ~1/τ: the
-        implementable realization has entries ~1/τ_q^(l+ν) and loses digits for small τ_q.
-        """
-        from .assembly import descriptor
-
-        if not (0 < w.tau_v <= self.tau_v_max * (1 + 1e-12) and w.tau_q > 0):
-            return False
-        if self._descriptor is None:
-            self._descriptor = descriptor(self.loop)
-        A = self._descriptor.state_matrix(self.loop.plant.theta(self.loop.point(w.plant)), w.tau_q, w.tau_v)
-        # Backward-stable eigensolvers perturb eigenvalues by ~ n·eps·‖A‖ (times the
-        # eigenvector condition number); 1e3·n·eps·‖A‖ leaves room for moderate
-        # non-normality. A wrongly skipped cell costs completeness only, never soundness.
-        tol = 1e3 * A.shape[0] * np.finfo(float).eps * np.linalg.norm(A, 1)
-        return float(np.linalg.eigvals(A).real.max()) > tol
-
-    def _worst(self, tau_q: float):
-        from .exact import worst_abscissa
-
-        return worst_abscissa(self.loop, tau_q, tau_v_max=self.tau_v_max)
-
-    def witness(self, a: float, b: float):
-        for w in self.known:
-            if a <= w.tau_q <= b:
-                return w
-        parts = self._unstable_parts(a, b)
-        if not parts:
-            return None
-        lo, hi = max(parts, key=lambda p: p[1] / p[0])
-        w = self.find(math.sqrt(lo * hi))
-        if self._recheck(w):
-            self.known.append(w)
-            return w
-        return None
-
-
-def _compare(loop: DOBLoop, tau_q_range, options: BisectOptions):
-    """Theorem 2's interval and the sampled exact stable set; returns (Comparison, SampledStability)."""
-    from .analytic import analytic_bounds
-    from .exact import sampled_stability
-
-    t0 = time.perf_counter()
-    ab = analytic_bounds(loop)
-    t1 = time.perf_counter()
-    kw = {k: getattr(options, k) for k in ("n_random", "n_tau_v", "n_grid") if getattr(options, k) is not None}
-    ss = sampled_stability(loop, tau_q_range=tau_q_range, tau_v_max=loop.tau_v_max, seed=options.seed, **kw)
-    t2 = time.perf_counter()
-    iv = None if ab.interval is None else (float(ab.interval[0]), float(ab.interval[1]))
-    comp = Comparison(iv, str(ab.reason), tuple((float(a), float(b)) for a, b in ss.stable_intervals),
-                      int(ss.n_spectra), t1 - t0, t2 - t1)
-    return comp, ss
-
-
-def conservatism(intervals, comparison: Comparison | None) -> dict:
-    """Ratios certified/sampled and analytic/sampled of lower and upper ends.
-
-    The certified (and analytic) interval is compared with the sampled stable interval
-    that contains its geometric centre; a ratio is ``None`` when there is nothing to compare.
-    Lower ratios are ≥ 1 and upper ratios ≤ 1 when the answers are consistent.
-    """
-    out = {"certified_lower": None, "certified_upper": None, "analytic_lower": None, "analytic_upper": None}
-    if comparison is None:
-        return out
-
-    def against(iv, key):
-        mid = math.sqrt(iv[0] * iv[1])
-        for lo, hi in comparison.sampled_stable:
-            if lo <= mid <= hi:
-                out[f"{key}_lower"], out[f"{key}_upper"] = iv[0] / lo, iv[1] / hi
-                return
-
-    if intervals:
-        against(max(intervals, key=lambda iv: iv[1] / iv[0]), "certified")
-    if comparison.analytic_interval is not None:
-        against(comparison.analytic_interval, "analytic")
-    return out
 
 
 def _coarse(lo: float, hi: float, per_decade: float) -> list[tuple[float, float]]:
@@ -559,7 +432,7 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
         loop = loop.with_tau_v_max(tau_v_max)
     comparison, refuter = None, None
     if compare:
-        comparison, sampled = _compare(loop, (lo, hi), options)
+        comparison, sampled = reference_answers(loop, (lo, hi), options)
         if options.refute:
             refuter = _Refuter(loop, loop.tau_v_max, comparison.sampled_stable, getattr(sampled, "witnesses", ()),
                                float(getattr(sampled, "rtol", 1e-3)))
@@ -578,201 +451,3 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
         wall_time=time.perf_counter() - t_start, compile_time=build_time + search.compile_time,
         certify_time=search.solve_time,
         comparison=comparison, ratios=conservatism(intervals, comparison))
-
-
-# --------------------------------------------------------------------------- the dual question
-
-
-@dataclass(frozen=True)
-class TauVEvaluation:
-    """One certifier call of :func:`bisect_tau_v`."""
-
-    tau_v_max: float
-    status: CellStatus
-    note: str = ""
-
-
-@dataclass(frozen=True)
-class TauVResult:
-    """Outcome of :func:`bisect_tau_v`.
-
-    ``tau_v_max`` is the largest τ̄_v at which the cell holds a verified certificate
-    (``certificate``), or ``None`` when no τ̄_v in the range was certified. ``failed_at`` is
-    the smallest τ̄_v above it that was tried and not certified (``failed_status`` says
-    infeasible or inconclusive), or ``None`` when the top of the range was certified.
-    ``sampled_limit`` (with ``compare=True``) is the smallest τ̄_v, to ``rtol``, at which the
-    sampled exact analysis finds an unstable loop in the cell (``sampled_witness``): no
-    certificate can exist above it. ``None`` when the whole range samples stable.
-    """
-
-    loop_name: str
-    method: str
-    tau_q: tuple[float, float]
-    tau_v_range: tuple[float, float]
-    rtol: float
-    tau_v_max: float | None
-    failed_at: float | None
-    failed_status: CellStatus | None
-    certificate: object
-    evaluations: tuple[TauVEvaluation, ...]
-    stop_reason: str
-    wall_time: float
-    compile_time: float
-    sampled_limit: float | None = None
-    sampled_witness: object = None
-
-    def to_dict(self) -> dict:
-        from .reports import tau_v_dict
-
-        return tau_v_dict(self)
-
-
-class _OutOfBudget(Exception):
-    pass
-
-
-def _bracket_tau_v(ask, lo: float, hi: float, start: float, factor: float = 4.0):
-    """Bracket search: from ``start``, step geometrically up while certified, down while not.
-    Returns (largest certified or None, smallest failed above it or None)."""
-    if ask(start):
-        good = start
-        while good < hi:
-            x = min(good * factor, hi)
-            if not ask(x):
-                return good, x
-            good = x
-        return good, None
-    bad = start
-    while bad > lo:
-        x = max(bad / factor, lo)
-        if ask(x):
-            return x, bad
-        bad = x
-    return None, bad
-
-
-def _bisect_geometric(ask, good: float, bad: float, rtol: float) -> tuple[float, float]:
-    """Bisection on a bracket (certified at ``good``, not at ``bad``) until bad/good − 1 ≤ rtol."""
-    while bad / good - 1.0 > rtol:
-        m = math.sqrt(good * bad)
-        if ask(m):
-            good = m
-        else:
-            bad = m
-    return good, bad
-
-
-def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf", rtol: float = DEFAULT_RTOL, *,
-                 tau_v_range: tuple[float, float] | None = None, certifier: CellCertifier | None = None,
-                 max_solves: int = 60, progress: Callable[[TauVEvaluation, int], None] | None = None,
-                 compare: bool = True) -> TauVResult:
-    """The largest τ̄_v for which one τ_q cell is certified ("how slow may my actuator be?").
-
-    A bracket search from the loop's τ̄_v (geometric steps of 4) finds a certified τ̄_v and a
-    failing one; a geometric bisection then narrows them to ``rtol``. Only a verified
-    certificate counts as success; infeasible and inconclusive answers both stop the
-    bracket and are recorded separately in ``evaluations``.
-
-    Parameters
-    ----------
-    loop : DOBLoop
-    tau_q : (float, float)
-        The τ_q cell [a, b].
-    method : str
-        ``"pdlf"`` or ``"common"`` (default certifier only).
-    rtol : float
-        Relative tolerance on τ̄_v (default 0.01).
-    tau_v_range : (float, float), optional
-        Where to search; default ``(τ̄_v / 1000, 100 τ̄_v)`` around the loop's τ̄_v.
-    certifier : CellCertifier, optional
-    max_solves : int
-        Budget of certifier calls (default 60); ``stop_reason`` says if it was reached.
-    progress : callable, optional
-        ``progress(evaluation, n_solves)`` after each call.
-    compare : bool
-        Also bisect the sampled exact analysis for ``sampled_limit`` (cheap: spectra only).
-
-    Returns
-    -------
-    TauVResult
-
-    Raises
-    ------
-    ModelError
-        On a bad cell, range, tolerance or budget.
-
-    Examples
-    --------
-    A driver-logic run with a test double certifying τ̄_v ≤ 0.03:
-
-    >>> import dobcert
-    >>> class Double:
-    ...     method = "double"
-    ...     def certify(self, tau_q, tau_v_max=None):
-    ...         ok = tau_v_max <= 0.03
-    ...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max)
-    >>> r = bisect_tau_v(dobcert.examples.paper(), (0.1, 0.2), certifier=Double(), compare=False)
-    >>> 0.03 / 1.01 <= r.tau_v_max <= 0.03 < r.failed_at
-    True
-    """
-    t_start = time.perf_counter()
-    cell = _check_range("tau_q", tau_q)
-    rtol = _check_rtol(rtol)
-    tv0 = loop.tau_v_max
-    lo, hi = _check_range("tau_v_range", (tv0 / 1000.0, tv0 * 100.0) if tau_v_range is None else tau_v_range)
-    if isinstance(max_solves, bool) or not isinstance(max_solves, (int, np.integer)) or max_solves < 1:
-        raise ModelError("max_solves", f"must be an integer >= 1, got {max_solves!r}")
-    certifier = _default_certifier(loop, method) if certifier is None else certifier
-    compile_time = 0.0
-    evaluations: list[TauVEvaluation] = []
-    certs: dict[float, object] = {}
-
-    def ask(x: float) -> bool:
-        if len(evaluations) >= max_solves:
-            raise _OutOfBudget
-        nonlocal compile_time
-        status, cert, note = _ask(certifier, cell, x)
-        compile_time += float(getattr(cert, "compile_time", 0.0) or 0.0)
-        evaluations.append(TauVEvaluation(x, status, note))
-        if progress is not None:
-            progress(evaluations[-1], len(evaluations))
-        if status is CellStatus.CERTIFIED:
-            certs[x] = cert
-        return status is CellStatus.CERTIFIED
-
-    stop = "complete"
-    try:
-        good, bad = _bracket_tau_v(ask, lo, hi, min(max(tv0, lo), hi))
-        if good is not None and bad is not None:
-            good, bad = _bisect_geometric(ask, good, bad, rtol)
-    except _OutOfBudget:
-        stop = "max_solves"
-    # Report only what was verified: the largest certified τ̄_v, and the smallest failure above it.
-    good = max(certs, default=None)
-    above = [e for e in evaluations if e.status is not CellStatus.CERTIFIED and (good is None or e.tau_v_max > good)]
-    first = min(above, key=lambda e: e.tau_v_max, default=None)
-    limit, witness = _sampled_tau_v_limit(loop, cell, lo, hi, rtol) if compare else (None, None)
-    return TauVResult(
-        loop_name=loop.name, method=str(getattr(certifier, "method", method)), tau_q=cell, tau_v_range=(lo, hi),
-        rtol=rtol, tau_v_max=good, failed_at=None if first is None else first.tau_v_max,
-        failed_status=None if first is None else first.status, certificate=certs.get(good),
-        evaluations=tuple(evaluations), stop_reason=stop, wall_time=time.perf_counter() - t_start,
-        compile_time=compile_time, sampled_limit=limit, sampled_witness=witness)
-
-
-def _sampled_tau_v_limit(loop: DOBLoop, cell, lo: float, hi: float, rtol: float):
-    """Smallest τ̄_v in [lo, hi] at which sampling finds the cell unstable, and its witness."""
-    from .exact import sampled_stability
-
-    witnesses = {}
-
-    def stable(x: float) -> bool:
-        s = sampled_stability(loop, cell, tau_v_max=x, n_grid=8)
-        if s.witnesses:
-            witnesses[x] = s.witnesses[0]
-        return list(s.stable_intervals) == [tuple(cell)]
-
-    good, bad = _bracket_tau_v(stable, lo, hi, min(max(loop.tau_v_max, lo), hi))
-    if good is not None and bad is not None:
-        good, bad = _bisect_geometric(stable, good, bad, rtol)
-    return bad, witnesses.get(bad)

@@ -1,7 +1,7 @@
 """Reports of the main job: JSON dicts and rich text tables from result objects.
 
 Everything here takes the result objects of :mod:`dobcert.driver`
-(:class:`~dobcert.driver.BisectionResult`, :class:`~dobcert.driver.TauVResult`) and
+(:class:`~dobcert.driver.BisectionResult`, :class:`~dobcert.dual.TauVResult`) and
 never recomputes an answer. The three kinds of answer keep their names: *certified*
 (verified LMI certificates), *sampled* (exact eigenvalues at samples: a necessary
 condition) and *analytic* (Theorem 2).

@@ -13,8 +13,8 @@ import math
 import pytest
 
 import dobcert
-from dobcert.driver import (BisectOptions, Cell, NotSolved, SimpleCertificate, _CellSearch, _Refuter, bisect,
-                            bisect_tau_v, merge)
+from dobcert.driver import BisectOptions, Cell, NotSolved, SimpleCertificate, _CellSearch, _Refuter, bisect, merge
+from dobcert.dual import bisect_tau_v
 from dobcert.exceptions import ModelError, SolverFailure, VerificationError
 from dobcert.status import CellStatus
 

@@ -161,7 +161,7 @@ def _run_tau_q(args, loop) -> int:
 
 def _run_tau_v(args, loop) -> int:
     from .. import reports
-    from ..driver import bisect_tau_v
+    from ..dual import bisect_tau_v
 
     if args.tau_v_max is not None:
         loop = loop.with_tau_v_max(args.tau_v_max)

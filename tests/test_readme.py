@@ -1,0 +1,38 @@
+"""README.md stays true: its two set-up commands, and its Python example runs as written."""
+
+import math
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_readme_opens_with_the_two_commands():
+    text = README.read_text(encoding="utf-8")
+    block = re.match(r"```sh\n(.*?)```", text, re.S)
+    assert block, "README.md must start with the set-up commands"
+    lines = [line for line in block.group(1).splitlines() if line.strip()]
+    assert lines == ["pip install . && dobcert bisect", "pip install '.[test]' && python -m pytest"]
+    ci = (README.parent / ".ci" / "run").read_text(encoding="utf-8")
+    assert lines[1] in ci, ".ci/run must run exactly the README's test command"
+
+
+@pytest.mark.slow
+def test_python_example_runs_and_its_comments_hold(tmp_path):
+    text = README.read_text(encoding="utf-8")
+    code = re.search(r"## Python API\n\n```python\n(.*?)```", text, re.S).group(1)
+    cwd = os.getcwd()
+    os.chdir(tmp_path)  # the example writes cell.json
+    try:
+        ns: dict = {}
+        exec(compile(code, "README.md", "exec"), ns)
+    finally:
+        os.chdir(cwd)
+    # The values the README's comments state (paper example, tau_v_max = 0.02):
+    (lo, hi), = ns["res"].intervals
+    assert math.isclose(lo, 0.05376, rel_tol=1e-3) and hi == 10.0
+    assert ns["cert"].status.value == "certified"
+    assert (tmp_path / "cell.json").is_file()

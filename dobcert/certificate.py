@@ -60,7 +60,9 @@ class CertifyOptions:
     solvers : tuple of str
         cvxpy solver names, tried in order (Clarabel, then SCS).
     formulations : tuple of str
-        "balanced" and/or "plain", tried in order with the first solver.
+        "balanced" and/or "plain", tried in order with the first solver. When a solver
+        reports ``solver_error``, its :data:`~dobcert.solvers.SOLVER_RETRIES` (Clarabel:
+        equilibration off) are tried on the same program before the next formulation.
     exact : bool
         Also re-check in rational arithmetic before calling a cell certified.
     margin_rtol : float
@@ -267,6 +269,7 @@ class Certifier:
         return self._programs[key]
 
     def _plan(self) -> list:
+        """(solver, formulation) pairs in order; a solver_error inserts the solver's retries."""
         first = [(self.solvers[0], f) for f in self.options.formulations]
         return first + [(s, self.options.formulations[0]) for s in self.solvers[1:]]
 
@@ -292,18 +295,23 @@ class Certifier:
             raise ModelError("tau_v_max", f"must be a positive number, got {tau_v_max!r}")
         attempts, decided = [], None
         infeasible = None
-        for solver, formulation in self._plan():
+        plan = self._plan()
+        while plan:
+            solver, formulation = plan.pop(0)
             prog = self.program(formulation, getattr(solver, "name", type(solver).__name__))
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()
             try:
                 out = prog.solve(solver)
             except Exception as exc:  # an injected or broken solver: never certified
-                attempts.append(Attempt(getattr(solver, "name", type(solver).__name__), formulation,
-                                        SolverStatus.RAISED, time.perf_counter() - t0,
+                attempts.append(Attempt(getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__),
+                                        formulation, SolverStatus.RAISED, time.perf_counter() - t0,
                                         message=f"{type(exc).__name__}: {exc}"))
                 continue
-            name = getattr(solver, "name", type(solver).__name__)
+            name = getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__)
+            if out.status is SolverStatus.SOLVER_ERROR and hasattr(solver, "retries"):
+                # same program, other settings (solvers.SOLVER_RETRIES), before the next formulation
+                plan[:0] = [(r, formulation) for r in solver.retries()]
             if out.status.proves_infeasible:
                 attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time, None, out.message))
                 infeasible = (name, formulation, out, prog.compile_time)

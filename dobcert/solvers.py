@@ -31,7 +31,7 @@ from typing import Protocol, runtime_checkable
 
 from .exceptions import SolverFailure
 
-__all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver", "CvxpySolver", "SOLVER_DEFAULTS"]
+__all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver", "CvxpySolver", "SOLVER_DEFAULTS", "SOLVER_RETRIES"]
 
 
 class SolverStatus(str, Enum):
@@ -143,6 +143,26 @@ class Attempt:
 #: iterations (~5 s per cell), so it is capped to keep a failed fallback cheap.
 SOLVER_DEFAULTS = {"SCS": (("max_iters", 2000),)}
 
+#: Named retries of a solver with other settings, run on the *same* compiled program
+#: right after it reports ``solver_error`` (:meth:`CvxpySolver.retries`).
+#:
+#: Clarabel: its Ruiz equilibration (on by default; ``equilibrate_max_iter`` = 10,
+#: scalings in [1e-4, 1e4]) breaks the full-loop programs at τ̄_v ≲ 1e-8, where the
+#: τ_v-scaled coefficients (τ̄_v × entries of M, down to ~3e-9) sit next to O(1) ones:
+#: Clarabel stops with NumericalError at its first iteration (step length 0) in both
+#: formulations (zero_dynamics: at every τ_q tried). The same program with ``equilibrate_enable=False``
+#: solves (30–45 iterations on zero_dynamics' Theorem 2 cell) and its P verifies.
+#: Measured on pdlf cells [τ, 2τ], τ = 1e-1 … 1e-5, τ̄_v = 1e-2 … 1e-10: with
+#: equilibration 10 of 10 zero_dynamics and 8 of 10 paper cells with τ̄_v ≤ 1e-8 failed;
+#: without it every cell solved and verified. Milder equilibration
+#: (``equilibrate_max_iter=1``, or scalings in [1e-2, 1e2]) reached only
+#: optimal_inaccurate there; 3 iterations or [1e-6, 1e6] failed again. The default keeps
+#: equilibration (the normal case never hits this), so the retry costs one re-solve, only
+#: where the default already failed. A state congruence diag(I, σ_q I, σ_v I) as a
+#: formulation does not help: it commutes with E, so τ_v still multiplies the same
+#: blocks of M (tried: σ from the cell's τ, default settings still failed).
+SOLVER_RETRIES = {"CLARABEL": (("no-equilibration", (("equilibrate_enable", False),)),)}
+
 
 @runtime_checkable
 class Solver(Protocol):
@@ -165,10 +185,31 @@ class CvxpySolver:
 
     name: str = "CLARABEL"
     options: tuple | None = None  # (key, value) pairs for problem.solve; None: SOLVER_DEFAULTS
+    variant: str = ""  # names a retry of SOLVER_RETRIES; "" for the default settings
 
     def __post_init__(self):
         if self.options is None:
             object.__setattr__(self, "options", SOLVER_DEFAULTS.get(self.name.upper(), ()))
+
+    @property
+    def label(self) -> str:
+        """``name``, or ``name[variant]`` for a retry (what attempts record)."""
+        return f"{self.name}[{self.variant}]" if self.variant else self.name
+
+    def retries(self) -> tuple:
+        """The :data:`SOLVER_RETRIES` of this solver, as solvers (none for a retry itself).
+
+        Examples
+        --------
+        >>> [r.label for r in CvxpySolver("CLARABEL").retries()]
+        ['CLARABEL[no-equilibration]']
+        >>> CvxpySolver("SCS").retries()
+        ()
+        """
+        if self.variant:
+            return ()
+        return tuple(CvxpySolver(self.name, tuple(self.options) + tuple(extra), variant)
+                     for variant, extra in SOLVER_RETRIES.get(self.name.upper(), ()))
 
     def solve(self, problem) -> SolveOutcome:
         import cvxpy as cp

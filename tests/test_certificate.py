@@ -172,3 +172,50 @@ def test_verifying_a_file_needs_no_cvxpy(tmp_path, pdlf):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["True", "True"]
+
+
+class ErrorsWithRetry:
+    """Reports solver_error; its one retry (like CvxpySolver.retries()) claims garbage optimal."""
+
+    name = label = "erroring"
+
+    def __init__(self, status=SolverStatus.SOLVER_ERROR):
+        self.status = status
+
+    def solve(self, problem):
+        return SolveOutcome(self.status, 0.0, 0.0, self.status.value)
+
+    def retries(self):
+        retry = Garbage()
+        retry.label = "erroring[retry]"
+        return (retry,)
+
+
+def test_a_solver_error_is_retried_on_the_same_formulation_before_the_next(paper_loop):
+    cert = Certifier(paper_loop, "pdlf", solver=ErrorsWithRetry()).certify((0.1, 0.12))
+    assert [(a.solver, a.formulation) for a in cert.attempts] == [
+        ("erroring", "balanced"), ("erroring[retry]", "balanced"), ("erroring", "plain"), ("erroring[retry]", "plain")]
+    assert cert.status is CellStatus.INCONCLUSIVE  # the retry's garbage P fails verification
+    assert all(a.verified is not True for a in cert.attempts)
+    # other statuses are not retried
+    cert = Certifier(paper_loop, "pdlf", solver=ErrorsWithRetry(SolverStatus.USER_LIMIT)).certify((0.1, 0.12))
+    assert [a.solver for a in cert.attempts] == ["erroring", "erroring"]
+
+
+@pytest.mark.slow
+def test_zero_dynamics_certifies_at_its_analytic_scale():
+    """Issue 4: Theorem 2's interval for zero_dynamics exists only at τ̄_v = τ*/2 ≈ 7e-9,
+    τ_q ≈ 6e-6 … 1.2e-5. There Clarabel's default settings stopped with NumericalError for
+    both formulations (solvers.SOLVER_RETRIES); the cell must certify, and its P must pass
+    the numpy check in the original coordinates and the exact rational re-check."""
+    from dobcert.analytic import analytic_bounds, tau_v_threshold
+
+    loop = dobcert.examples.zero_dynamics()
+    tv = tau_v_threshold(loop) / 2
+    cell = analytic_bounds(loop, tau_v_max=tv).interval
+    assert cell is not None and 1e-6 < cell[0] < cell[1] < 1e-4 and 1e-9 < tv < 1e-8
+    cert = Certifier(loop, "pdlf").certify(cell, tau_v_max=tv)
+    assert cert.status is CellStatus.CERTIFIED, [(a.solver, a.formulation, a.status.value) for a in cert.attempts]
+    assert cert.verification.ok and cert.attempts[-1].verified is True
+    report = verify(cert, exact=True)  # rebuilt from builtin:zero_dynamics, numpy + rationals
+    assert report.ok and report.exact is True

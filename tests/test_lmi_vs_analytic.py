@@ -22,12 +22,7 @@ from dobcert.analytic import analytic_bounds, tau_v_threshold
 from dobcert.driver import bisect
 from dobcert.reports import format_intervals
 
-ZERO_DYNAMICS_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "certifier numerics (issue 4): at tau_q ~ 1e-5, tau_v_max ~ 7e-9 every zero_dynamics cell is "
-    "inconclusive (Clarabel solver_error for both formulations, SCS optimal_inaccurate failing "
-    "verification); Theorem 2's interval exists only at that scale"))
-
-SYSTEMS = ["paper", pytest.param("zero_dynamics", marks=ZERO_DYNAMICS_XFAIL), "triple"]
+SYSTEMS = ["paper", "zero_dynamics", "triple"]
 
 
 def contains(outer, inner) -> bool:

@@ -88,3 +88,34 @@ def test_unknown_names_are_errors(data):
     for kw in ({"method": "quadratic"}, {"curvature": "loose"}, {"formulation": "fancy"}):
         with pytest.raises(ValueError):
             build_program(data, **{"method": "pdlf", **kw})
+
+
+def test_the_clarabel_retry_only_switches_equilibration_off():
+    """solvers.SOLVER_RETRIES: the retry keeps the solver and its defaults, adds one setting."""
+    base = CvxpySolver("CLARABEL")
+    (retry,) = base.retries()
+    assert retry.name == "CLARABEL" and retry.label == "CLARABEL[no-equilibration]"
+    assert dict(retry.options) == {**dict(base.options), "equilibrate_enable": False}
+    assert retry.retries() == () and CvxpySolver("SCS").retries() == ()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("formulation", ["plain", "balanced"])
+def test_unequilibrated_clarabel_solves_zero_dynamics_at_tau_v_7e_9(formulation):
+    """Issue 4 (zero_dynamics at Theorem 2's scale, τ̄_v = τ*/2 ≈ 7.06e-9): the program solves
+    with the no-equilibration retry, and P — mapped back for "balanced" — passes the check in
+    the original descriptor coordinates (check_solution never sees the solver's coordinates)."""
+    from dobcert.analytic import analytic_bounds, tau_v_threshold
+
+    loop = dobcert.examples.zero_dynamics()
+    tv = tau_v_threshold(loop) / 2
+    cell = analytic_bounds(loop, tau_v_max=tv).interval
+    d = LoopData.from_loop(loop)
+    prog = build_program(d, "pdlf", "strict", formulation)
+    prog.set_cell(cell, tv, 1e-5)
+    (retry,) = CvxpySolver("CLARABEL").retries()
+    out = prog.solve(retry)
+    assert out.status.has_solution, out.message
+    report = check_solution(d, prog.solution(), cell, tv)
+    assert report.ok, report.reasons
+    assert report.margins()["decay"] > 0 and report.margins()["pe"] > 0

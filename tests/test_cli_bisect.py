@@ -87,6 +87,7 @@ def test_plot_without_matplotlib_is_one_clear_line(capsys, monkeypatch, tmp_path
 
 
 def test_json_on_a_short_range_has_the_documented_keys(capsys, tmp_path):
+    pytest.importorskip("matplotlib")  # --plot needs the 'plot' extra (the 'test' extra includes it)
     png = tmp_path / "intervals.png"
     code, out, err = run_cli(capsys, "--tau-min", "0.1", "--tau-max", "0.3", "--json", "--plot", str(png))
     assert code == 0

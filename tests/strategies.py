@@ -26,3 +26,18 @@ def loops(draw, max_l: int = 5, max_uncertain: int = 4):
     seed = draw(st.integers(0, 2**31 - 1))
     n_unc = draw(st.integers(1, max_uncertain))
     return synthetic(seed=seed, n_uncertain=n_unc, **d)
+
+
+def box_samples(loop, n_random: int, rng):
+    """Every vertex of the loop's box plus ``n_random`` uniform box points (from ``rng``).
+
+    Written here, apart from dobcert.exact.plant_samples, so that tests sampling the
+    exact loop do not depend on the module they check.
+    """
+    import itertools
+
+    box = loop.plant
+    names = [p.name for p in box.parameters]
+    fracs = [dict(zip(names, bits)) for bits in itertools.product((0.0, 1.0), repeat=len(names))]
+    fracs += [dict(zip(names, rng.uniform(size=len(names)))) for _ in range(n_random)]
+    return [box.point_from_fraction(f) for f in fracs]

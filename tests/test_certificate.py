@@ -1,7 +1,6 @@
 """Certificates: the paper's boundary, solver failures, files, and the driver's interface."""
 
 import dataclasses
-import itertools
 
 import numpy as np
 import pytest
@@ -11,6 +10,7 @@ from dobcert.certificate import Certificate, Certifier, CertifyOptions, certify,
 from dobcert.model import spectral_abscissa
 from dobcert.solvers import SolveOutcome, SolverStatus
 from dobcert.status import CellCertifier, CellStatus
+from strategies import box_samples
 
 
 def sampled_boundary(loop, lo=0.05, hi=0.06, steps=18, n_random=8, n_tv=16, seed=0):
@@ -21,11 +21,7 @@ def sampled_boundary(loop, lo=0.05, hi=0.06, steps=18, n_random=8, n_tv=16, seed
     robust stability, so no certified cell may reach below it.
     """
     rng = np.random.default_rng(seed)
-    box = loop.plant
-    names = [p.name for p in box.parameters]
-    fracs = [dict(zip(names, b)) for b in itertools.product((0.0, 1.0), repeat=len(names))]
-    fracs += [dict(zip(names, rng.uniform(size=len(names)))) for _ in range(n_random)]
-    plants = [box.point_from_fraction(f) for f in fracs]
+    plants = box_samples(loop, n_random, rng)
     tvs = np.linspace(loop.tau_v_max / n_tv, loop.tau_v_max, n_tv)
     worst = lambda tq: max(spectral_abscissa(dobcert.closed_loop(loop, tq, tv, p)) for p in plants for tv in tvs)
     assert worst(lo) > 0 > worst(hi)  # the paper's Fig. 4: 0.05 unstable, 0.06 stable

@@ -2,7 +2,6 @@
 the floating-point bound against high-precision eigenvalues, and the exact mode."""
 
 import dataclasses
-import itertools
 import json
 from fractions import Fraction
 
@@ -18,7 +17,8 @@ from dobcert.exact_check import exact_check, is_positive_definite, sqrt_bounds
 from dobcert.exceptions import VerificationError
 from dobcert.model import PlantBox, spectral_abscissa
 from dobcert.status import CellStatus
-from dobcert.verification import EPS, LoopData, LyapunovSolution, check_solution, fp_bound
+from strategies import box_samples
+from dobcert.verification import LoopData, LyapunovSolution, check_solution, fp_bound
 
 
 def sampled_worst(loop, cell, tau_v_max, seed=0, n_random=6, n_tq=5, n_tv=6):
@@ -30,11 +30,7 @@ def sampled_worst(loop, cell, tau_v_max, seed=0, n_random=6, n_tq=5, n_tv=6):
     independent of the descriptor form the LMI was written for.
     """
     rng = np.random.default_rng(seed)
-    box = loop.plant
-    names = [p.name for p in box.parameters]
-    fracs = [dict(zip(names, bits)) for bits in itertools.product((0.0, 1.0), repeat=len(names))]
-    fracs += [dict(zip(names, rng.uniform(size=len(names)))) for _ in range(n_random)]
-    plants = [box.point_from_fraction(f) for f in fracs]
+    plants = box_samples(loop, n_random, rng)
     tqs = np.concatenate([cell, rng.uniform(*cell, size=max(0, n_tq - 2))])
     tvs = np.concatenate([[tau_v_max, tau_v_max * 1e-3], rng.uniform(0, tau_v_max, size=max(0, n_tv - 2))])
     tvs = tvs[tvs > 0]

@@ -45,9 +45,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import dobcert  # noqa: E402
-from dobcert.certificate import Certifier, CertifyOptions  # noqa: E402
-from dobcert.examples import synthetic  # noqa: E402
-from dobcert.status import CellStatus  # noqa: E402
+from dobcert.lmi.certificate import Certifier, CertifyOptions  # noqa: E402
+from dobcert.model.examples import synthetic  # noqa: E402
+from dobcert.lmi.status import CellStatus  # noqa: E402
 
 #: Certified cells of the paper example at τ̄_v = 0.02 used for the per-cell timing.
 PAPER_CELLS = [(0.1, 0.12), (0.2, 0.25), (0.3, 0.4), (0.5, 0.7), (1.0, 1.5), (2.0, 3.0), (0.07, 0.08), (4.0, 6.0)]
@@ -145,7 +145,7 @@ def _size(certifier: Certifier, formulation="balanced") -> dict:
 
 def _one_cell(loop, method: str, cell, time_limit: float) -> dict:
     """First certify (build + compile + solve) and one re-solve, each solve capped at time_limit."""
-    from dobcert.solvers import CvxpySolver
+    from dobcert.lmi.solvers import CvxpySolver
 
     solver = CvxpySolver("CLARABEL", options=(("time_limit", float(time_limit)),))
     c = Certifier(loop, method, options=CertifyOptions(formulations=("balanced",)), solver=solver)

@@ -25,26 +25,26 @@ from __future__ import annotations
 
 import importlib
 
-from . import examples
-from .assembly import closed_loop, closed_loop_system, descriptor, reduced
-from .config import load
-from .exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
-from .model import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
+from dobcert.model import examples
+from dobcert.systems.realizations import closed_loop, closed_loop_system, descriptor, reduced
+from dobcert.model.config import load
+from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
+from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 
 __version__ = "0.1.0"
 
 # name -> module of the pipeline stage that defines it
 _LAZY = {
-    "af_exact": "dobcert.lemma1", "AfExact": "dobcert.lemma1",
-    "sampled_stability": "dobcert.exact", "SampledStability": "dobcert.exact",
-    "analytic_bounds": "dobcert.analytic", "AnalyticBounds": "dobcert.analytic",
-    "certify": "dobcert.certificate", "verify": "dobcert.certificate",
-    "Certificate": "dobcert.certificate", "Certifier": "dobcert.certificate",
-    "CertifyOptions": "dobcert.certificate", "VerificationReport": "dobcert.verification",
-    "certify_af": "dobcert.af_programs", "AfCertificate": "dobcert.af_programs",
-    "bisect": "dobcert.driver", "BisectionResult": "dobcert.driver",
-    "bisect_tau_v": "dobcert.dual", "TauVResult": "dobcert.dual",
-    "simulate": "dobcert.simulation", "SimulationResult": "dobcert.simulation",
+    "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",
+    "sampled_stability": "dobcert.references.sampled", "SampledStability": "dobcert.references.sampled",
+    "analytic_bounds": "dobcert.references.theorem2", "AnalyticBounds": "dobcert.references.theorem2",
+    "certify": "dobcert.lmi.certificate", "verify": "dobcert.lmi.certificate",
+    "Certificate": "dobcert.lmi.certificate", "Certifier": "dobcert.lmi.certificate",
+    "CertifyOptions": "dobcert.lmi.certificate", "VerificationReport": "dobcert.lmi.check",
+    "certify_af": "dobcert.lmi.af", "AfCertificate": "dobcert.lmi.af",
+    "bisect": "dobcert.search.intervals", "BisectionResult": "dobcert.search.intervals",
+    "bisect_tau_v": "dobcert.search.tau_v", "TauVResult": "dobcert.search.tau_v",
+    "simulate": "dobcert.systems.simulation", "SimulationResult": "dobcert.systems.simulation",
 }
 
 __all__ = [

@@ -1,12 +1,12 @@
 """Hypothesis strategies for random loops of the paper's class (1)–(9).
 
-A drawn loop is :func:`dobcert.examples.synthetic` at drawn dimensions and seed, so the
+A drawn loop is :func:`dobcert.model.examples.synthetic` at drawn dimensions and seed, so the
 same systems serve the property tests and the scaling benchmarks.
 """
 
 from hypothesis import strategies as st
 
-from dobcert.examples import synthetic
+from dobcert.model.examples import synthetic
 
 
 @st.composite
@@ -31,7 +31,7 @@ def loops(draw, max_l: int = 5, max_uncertain: int = 4):
 def box_samples(loop, n_random: int, rng):
     """Every vertex of the loop's box plus ``n_random`` uniform box points (from ``rng``).
 
-    Written here, apart from dobcert.exact.plant_samples, so that tests sampling the
+    Written here, apart from dobcert.references.sampled.plant_samples, so that tests sampling the
     exact loop do not depend on the module they check.
     """
     import itertools

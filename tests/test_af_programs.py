@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import dobcert
-from dobcert.af_programs import af_matrices, certify_af
-from dobcert.examples import synthetic
-from dobcert.status import CellStatus
+from dobcert.lmi.af import af_matrices, certify_af
+from dobcert.model.examples import synthetic
+from dobcert.lmi.status import CellStatus
 
 
 def grid_abscissa(loop, g_range, n=200):

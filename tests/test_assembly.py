@@ -7,7 +7,7 @@ from hypothesis import given, settings, strategies as st
 from scipy.optimize import linear_sum_assignment
 
 import dobcert
-from dobcert.assembly import closed_loop, descriptor, nominal_closed_loop, reduced
+from dobcert.systems.realizations import closed_loop, descriptor, nominal_closed_loop, reduced
 from strategies import loops
 
 
@@ -56,7 +56,7 @@ def test_paper_spectra_agree(paper_loop):
 @given(loop=loops(), frac=st.floats(0, 1))
 def test_descriptor_is_affine_in_theta(loop, frac):
     """M(θ) = M_0 + Σ θ_j M_j reproduces the matrix built directly at the point."""
-    from dobcert.assembly import _descriptor_raw
+    from dobcert.systems.realizations import _descriptor_raw
 
     pt = loop.plant.point_from_fraction({p.name: frac for p in loop.plant.parameters})
     M, _, _ = _descriptor_raw(loop, pt.g, pt.F1, pt.F2, pt.G)

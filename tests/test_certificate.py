@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import dobcert
-from dobcert.certificate import Certificate, Certifier, CertifyOptions, certify, verify
-from dobcert.model import spectral_abscissa
-from dobcert.solvers import SolveOutcome, SolverStatus
-from dobcert.status import CellCertifier, CellStatus
+from dobcert.lmi.certificate import Certificate, Certifier, CertifyOptions, certify, verify
+from dobcert.model.loop import spectral_abscissa
+from dobcert.lmi.solvers import SolveOutcome, SolverStatus
+from dobcert.lmi.status import CellCertifier, CellStatus
 from strategies import box_samples
 
 
@@ -60,7 +60,7 @@ def test_common_is_infeasible_on_the_paper_box_but_certifies_a_narrower_box(pape
 
 
 def test_infeasible_is_documented_as_no_claim_of_instability():
-    for doc in (Certificate.__doc__, dobcert.certificate.__doc__):
+    for doc in (Certificate.__doc__, dobcert.lmi.certificate.__doc__):
         assert "not a claim of instability" in " ".join(doc.split())
 
 
@@ -105,7 +105,7 @@ def test_solver_failure_is_inconclusive_never_certified(paper_loop, solver):
 
 
 def test_a_raising_first_solver_falls_back_and_records_attempts(paper_loop):
-    from dobcert.solvers import CvxpySolver
+    from dobcert.lmi.solvers import CvxpySolver
 
     cert = Certifier(paper_loop, "pdlf", solver=[Raising(), CvxpySolver("CLARABEL")],
                      options=CertifyOptions(formulations=("plain",))).certify((0.1, 0.12))
@@ -204,7 +204,7 @@ def test_zero_dynamics_certifies_at_its_analytic_scale():
     τ_q ≈ 6e-6 … 1.2e-5. There Clarabel's default settings stopped with NumericalError for
     both formulations (solvers.SOLVER_RETRIES); the cell must certify, and its P must pass
     the numpy check in the original coordinates and the exact rational re-check."""
-    from dobcert.analytic import analytic_bounds, tau_v_threshold
+    from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
 
     loop = dobcert.examples.zero_dynamics()
     tv = tau_v_threshold(loop) / 2

@@ -3,7 +3,7 @@
 import json
 
 from dobcert.cli import main
-from dobcert.examples import config_path
+from dobcert.model.examples import config_path
 
 
 def test_certify_writes_a_file_that_verifies(tmp_path, capsys):

@@ -105,8 +105,8 @@ def test_plot_axes_stay_readable_when_runs_diverge(paper_loop):
     unstable run outgrows the stable ones 4× (Fig. 6 settings at τ_q = 0.1); the time
     axis cut after the last stop when every run diverged (Fig. 6 as printed)."""
     pytest.importorskip("matplotlib")
-    from dobcert.simplot import plot_simulation
-    from dobcert.simulation import simulate
+    from dobcert.systems.plots import plot_simulation
+    from dobcert.systems.simulation import simulate
 
     fig2 = [simulate(paper_loop, tq, 0.02, t_final=20.0, dt=1e-2) for tq in (0.1, 0.3)]
     assert [ax.get_yscale() for ax in plot_simulation(fig2).axes] == ["linear", "linear"]

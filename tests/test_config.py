@@ -6,9 +6,9 @@ import sys
 import pytest
 
 import dobcert
-from dobcert.config import dumps, loads
-from dobcert.exceptions import ConfigError
-from dobcert.examples import BUILTIN, config_path
+from dobcert.model.config import dumps, loads
+from dobcert.core.exceptions import ConfigError
+from dobcert.model.examples import BUILTIN, config_path
 
 LAYOUT = '''
 name = "paper example"

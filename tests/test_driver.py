@@ -1,10 +1,10 @@
-"""Driver-logic tests of dobcert.driver with TEST-DOUBLE certifiers.
+"""Driver-logic tests of dobcert.search.intervals with TEST-DOUBLE certifiers.
 
 These tests check the cell bookkeeping of :func:`dobcert.bisect` and
 :func:`dobcert.bisect_tau_v` (splitting, merging, edge tolerance, budget and deadline,
 the three statuses never mixed) against certifiers whose truth is defined here. They say
 nothing about the loop's stability: the integration tests with the real
-``dobcert.certificate.Certifier`` are in test_lmi_vs_analytic.py and
+``dobcert.lmi.certificate.Certifier`` are in test_lmi_vs_analytic.py and
 test_driver_soundness.py.
 """
 
@@ -13,10 +13,10 @@ import math
 import pytest
 
 import dobcert
-from dobcert.driver import BisectOptions, Cell, NotSolved, SimpleCertificate, _CellSearch, _Refuter, bisect, merge
-from dobcert.dual import bisect_tau_v
-from dobcert.exceptions import ModelError, SolverFailure, VerificationError
-from dobcert.status import CellStatus
+from dobcert.search.intervals import BisectOptions, Cell, NotSolved, SimpleCertificate, _CellSearch, _Refuter, bisect, merge
+from dobcert.search.tau_v import bisect_tau_v
+from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
+from dobcert.lmi.status import CellStatus
 
 
 class TruthDouble:
@@ -237,7 +237,7 @@ def test_merge_keeps_gaps():
 
 
 class Witness:
-    """A stand-in for dobcert.exact.Witness (tau_q, tau_v, plant, abscissa)."""
+    """A stand-in for dobcert.references.sampled.Witness (tau_q, tau_v, plant, abscissa)."""
 
     def __init__(self, tau_q, tau_v, plant, abscissa=float("nan")):
         self.tau_q, self.tau_v, self.plant, self.abscissa = tau_q, tau_v, plant, abscissa
@@ -249,7 +249,7 @@ def test_refuted_cells_are_not_solved_and_keep_their_label(loop):
     not counted as infeasible."""
     stable = [(0.0545, 10.0)]  # roughly the sampled set of the paper example
     true_plant = {"g": 4.0, "F2": [0.0, -2.0]}
-    # Stand-in for dobcert.exact.worst_abscissa: the true plant at tau_v = 0.02.
+    # Stand-in for dobcert.references.sampled.worst_abscissa: the true plant at tau_v = 0.02.
     refuter = _Refuter(loop, 0.02, stable, [Witness(0.05, 0.02, true_plant)],
                        find=lambda tq: Witness(tq, 0.02, true_plant))
     assert refuter.known  # the witness is re-checked with closed_loop eigenvalues

@@ -2,7 +2,7 @@
 
 A certificate claims stability for every plant of the box, every 0 < τ_v ≤ τ̄_v and every
 τ_q of its cell, so every closed loop sampled inside a certified interval must be
-Hurwitz. The samples are drawn here, independently of dobcert.exact: seeded τ_q points
+Hurwitz. The samples are drawn here, independently of dobcert.references.sampled: seeded τ_q points
 (both ends of each interval, a geometric grid and log-uniform random points), the box's
 vertices, seeded random box points and the actual plant, and a τ_v grid in (0, τ̄_v] —
 a few thousand spectra of :func:`dobcert.closed_loop` per system. A single unstable
@@ -18,7 +18,7 @@ import pytest
 from scipy.linalg import matrix_balance
 
 import dobcert
-from dobcert.driver import bisect
+from dobcert.search.intervals import bisect
 
 SYSTEMS = ["paper", "zero_dynamics", "triple"]
 
@@ -75,7 +75,7 @@ def test_certified_intervals_hold_no_unstable_sample(run):
 
 @pytest.mark.slow
 def test_certified_intervals_lie_inside_the_sampled_stable_set(run):
-    """The same claim against dobcert.exact's sampled stable set (another sampler: its own
+    """The same claim against dobcert.references.sampled's sampled stable set (another sampler: its own
     plants, τ_v grid and bisected ends), computed by the run itself."""
     loop, result = run
     stable = result.comparison.sampled_stable

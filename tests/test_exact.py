@@ -1,4 +1,4 @@
-"""Sampled exact stability (dobcert.exact): a necessary condition, checked against the
+"""Sampled exact stability (dobcert.references.sampled): a necessary condition, checked against the
 implementable closed loop, an independent root finder and the paper's Fig. 4."""
 
 import math
@@ -9,9 +9,9 @@ from hypothesis import given, settings, strategies as st
 from scipy.optimize import brentq
 
 import dobcert
-from dobcert.exact import plant_samples, sampled_stability, tau_v_grid, worst_abscissa
-from dobcert.exceptions import ModelError
-from dobcert.model import spectral_abscissa
+from dobcert.references.sampled import plant_samples, sampled_stability, tau_v_grid, worst_abscissa
+from dobcert.core.exceptions import ModelError
+from dobcert.model.loop import spectral_abscissa
 from strategies import loops
 
 
@@ -113,7 +113,7 @@ def test_spectral_abscissae_against_an_exactly_known_defective_matrix(sign):
     spurious +0.013 (the Jordan pair is split by √(eps·coupling)); the decided value must
     have the right sign and, from the extended-precision step, be 2⁻²⁰ to ~1e-8 relative
     (40 digits resolve a defective pair to ~√(1e-40)·‖A‖ ~ 1e-16 absolute)."""
-    from dobcert.exact import spectral_abscissae
+    from dobcert.references.sampled import spectral_abscissae
 
     A = exact_nonnormal_matrix(sign)
     if sign < 0:

@@ -1,4 +1,4 @@
-"""Lemma 1, exact (dobcert.lemma1) against eigenvalues of A_f and a case solved by hand."""
+"""Lemma 1, exact (dobcert.references.lemma1) against eigenvalues of A_f and a case solved by hand."""
 
 import dataclasses
 import math
@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import dobcert
-from dobcert.examples.synthetic import hurwitz_poly
-from dobcert.lemma1 import af_exact
-from dobcert.model import NominalModel, PlantBox, QFilter
+from dobcert.model.examples.synthetic import hurwitz_poly
+from dobcert.references.lemma1 import af_exact
+from dobcert.model.loop import NominalModel, PlantBox, QFilter
 from strategies import loops
 
 # Points of the g grid this close (relatively) to an interval end are not classified.
@@ -72,7 +72,7 @@ def test_intervals_match_af_eigenvalues_on_random_qfilters(seed, l, data):
 @settings(max_examples=25, deadline=None)
 @given(loop=loops(max_l=5))
 def test_intervals_match_af_eigenvalues_on_random_loops(loop):
-    """The random loops of tests/strategies.py (dobcert.examples.synthetic)."""
+    """The random loops of tests/strategies.py (dobcert.model.examples.synthetic)."""
     af = check_against_eigenvalues(loop)
     # Theorem 1's condition agrees with the intervals
     lo, hi = af.g_box

@@ -2,7 +2,7 @@
 
 Theorem 2 (Joo 2024; equations.md) gives an interval only for very small τ̄_v: on the
 shipped examples it is empty at τ̄_v = 0.02, and non-empty below a threshold τ* of order
-1e-8 (:func:`dobcert.analytic.tau_v_threshold`). At τ̄_v = τ*/2 the interval spans a factor
+1e-8 (:func:`dobcert.references.theorem2.tau_v_threshold`). At τ̄_v = τ*/2 the interval spans a factor
 of two in τ_q. There, on each system:
 
 * the certified set (driver + real pdlf Certifier over [τ_lo/2, 2 τ_hi]) contains the
@@ -18,9 +18,9 @@ Systems: the paper example, ``zero_dynamics()`` (zero dynamics + PI controller) 
 import pytest
 
 import dobcert
-from dobcert.analytic import analytic_bounds, tau_v_threshold
-from dobcert.driver import bisect
-from dobcert.reports import format_intervals
+from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
+from dobcert.search.intervals import bisect
+from dobcert.report.tables import format_intervals
 
 SYSTEMS = ["paper", "zero_dynamics", "triple"]
 

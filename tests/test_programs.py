@@ -7,9 +7,9 @@ import pytest
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL as CvxpyClarabel
 
 import dobcert
-from dobcert.programs import build_program
-from dobcert.solvers import CLARABEL_STATUS_MAP, STATUS_MAP, CvxpySolver, SolverStatus, map_status
-from dobcert.verification import LoopData, check_solution
+from dobcert.lmi.programs import build_program
+from dobcert.lmi.solvers import CLARABEL_STATUS_MAP, STATUS_MAP, CvxpySolver, SolverStatus, map_status
+from dobcert.lmi.check import LoopData, check_solution
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def test_unequilibrated_clarabel_solves_zero_dynamics_at_tau_v_7e_9(formulation)
     """Issue 4 (zero_dynamics at Theorem 2's scale, τ̄_v = τ*/2 ≈ 7.06e-9): the program solves
     with the no-equilibration retry, and P — mapped back for "balanced" — passes the check in
     the original descriptor coordinates (check_solution never sees the solver's coordinates)."""
-    from dobcert.analytic import analytic_bounds, tau_v_threshold
+    from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
 
     loop = dobcert.examples.zero_dynamics()
     tv = tau_v_threshold(loop) / 2

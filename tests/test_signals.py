@@ -1,10 +1,10 @@
-"""Signals: the paper's presets and safe expressions in t (dobcert.signals)."""
+"""Signals: the paper's presets and safe expressions in t (dobcert.systems.signals)."""
 
 import numpy as np
 import pytest
 
-from dobcert.exceptions import DobcertError
-from dobcert.signals import PRESETS, SignalError, parse_signal
+from dobcert.core.exceptions import DobcertError
+from dobcert.systems.signals import PRESETS, SignalError, parse_signal
 
 T = np.linspace(-1.0, 10.0, 23)
 
@@ -103,7 +103,7 @@ def test_evaluation_never_uses_eval(monkeypatch):
 
 
 def test_a_signal_checks_itself_when_built_directly():
-    from dobcert.signals import Signal
+    from dobcert.systems.signals import Signal
 
     with pytest.raises(SignalError, match="bad expression 'x'"):
         Signal("x", "__import__('os')", field="reference")

@@ -1,4 +1,4 @@
-"""Time-domain simulation (dobcert.simulation): the integrator against closed forms, a
+"""Time-domain simulation (dobcert.systems.simulation): the integrator against closed forms, a
 stiff ODE solver and its own convergence order; the paper's Figs. 2–6 (Joo 2024,
 Section 5); tail errors against the steady-state frequency response."""
 
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from dobcert.assembly import closed_loop_system
+from dobcert.systems.realizations import closed_loop_system
 from dobcert.cli.common import jsonable
-from dobcert.exceptions import ModelError
-from dobcert.signals import SignalError
-from dobcert.simulation import (PAPER_EXPONENT, lsim, simulate, stable_tau_q_intervals,
+from dobcert.core.exceptions import ModelError
+from dobcert.systems.signals import SignalError
+from dobcert.systems.simulation import (PAPER_EXPONENT, lsim, simulate, stable_tau_q_intervals,
                               tail_error_sweep)
 
 FIG2 = dict(reference="tanh", disturbance="1+0.5sin")   # Joo 2024, Figs. 2–3 captions

@@ -11,14 +11,14 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import dobcert
-from dobcert.certificate import Certificate, Certifier, certify, verify
-from dobcert.examples import synthetic
-from dobcert.exact_check import exact_check, is_positive_definite, sqrt_bounds
-from dobcert.exceptions import VerificationError
-from dobcert.model import PlantBox, spectral_abscissa
-from dobcert.status import CellStatus
+from dobcert.lmi.certificate import Certificate, Certifier, certify, verify
+from dobcert.model.examples import synthetic
+from dobcert.lmi.rational import exact_check, is_positive_definite, sqrt_bounds
+from dobcert.core.exceptions import VerificationError
+from dobcert.model.loop import PlantBox, spectral_abscissa
+from dobcert.lmi.status import CellStatus
 from strategies import box_samples
-from dobcert.verification import LoopData, LyapunovSolution, check_solution, fp_bound
+from dobcert.lmi.check import LoopData, LyapunovSolution, check_solution, fp_bound
 
 
 def sampled_worst(loop, cell, tau_v_max, seed=0, n_random=6, n_tq=5, n_tv=6):

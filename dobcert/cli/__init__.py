@@ -19,7 +19,7 @@ import argparse
 import importlib
 import sys
 
-from ..exceptions import DobcertError
+from dobcert.core.exceptions import DobcertError
 
 __all__ = ["main", "COMMANDS"]
 
@@ -43,7 +43,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _build() -> argparse.ArgumentParser:
-    from .. import __version__
+    from dobcert import __version__
 
     parser = _Parser(prog="dobcert", description="Certified robust stability of disturbance-observer loops "
                                                  "under unmodeled dynamics (Joo 2024).")
@@ -68,7 +68,7 @@ def _build() -> argparse.ArgumentParser:
 
 
 def _not_implemented(name: str, args) -> int:
-    from .common import load_loop
+    from dobcert.cli.common import load_loop
 
     if args.config is not None and not args.config.startswith("-"):
         load_loop(args)  # a bad config still fails with one line and status 2

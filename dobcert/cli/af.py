@@ -24,8 +24,8 @@ Examples
 
 from __future__ import annotations
 
-from ..lemma1 import af_exact
-from .common import add_config_argument, load_loop, print_json
+from dobcert.references.lemma1 import af_exact
+from dobcert.cli.common import add_config_argument, load_loop, print_json
 
 HELP = "Lemma 1: the exact set of g for which A_f is Hurwitz, and whether the g-box lies inside it"
 
@@ -36,7 +36,7 @@ def add_arguments(parser) -> None:
 
 
 def summary(af) -> dict:
-    """JSON-ready content of an :class:`~dobcert.lemma1.AfExact`."""
+    """JSON-ready content of an :class:`~dobcert.references.lemma1.AfExact`."""
     return {"g_intervals": [list(iv) for iv in af.g_intervals], "box_inside": af.box_inside,
             "g_box": list(af.g_box), "g_n": af.g_n, "critical_points": list(af.critical_points),
             "minors": list(af.minors)}

@@ -8,7 +8,7 @@ It also reports the τ̄_v below which the interval is non-empty.
 
 ``--json`` prints one object with keys ``gammas`` (keyed "1" … "12"), ``delta``,
 ``interval`` (``[lo, hi]`` or ``null``) and ``reason``, plus the diagnostics of
-:meth:`dobcert.analytic.AnalyticBounds.as_dict` and ``tau_v_max_nonempty_below``.
+:meth:`dobcert.references.theorem2.AnalyticBounds.as_dict` and ``tau_v_max_nonempty_below``.
 
 Examples
 --------
@@ -19,8 +19,8 @@ Examples
 
 from __future__ import annotations
 
-from ..analytic import analytic_bounds, tau_v_threshold
-from .common import add_config_argument, load_loop, print_json
+from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
+from dobcert.cli.common import add_config_argument, load_loop, print_json
 
 HELP = "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, tau_hi) or why it is empty"
 

@@ -23,9 +23,9 @@ from __future__ import annotations
 import sys
 import time
 
-from ..driver import DEFAULT_MAX_CELLS, DEFAULT_RTOL
-from ..exceptions import ModelError
-from .common import add_config_argument, load_loop, print_json
+from dobcert.search.intervals import DEFAULT_MAX_CELLS, DEFAULT_RTOL
+from dobcert.core.exceptions import ModelError
+from dobcert.cli.common import add_config_argument, load_loop, print_json
 
 HELP = "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled exact set"
 
@@ -85,7 +85,7 @@ def _validate(args) -> None:
     elif args.tau_q is not None:
         raise ModelError("--tau-q", "applies only to --over tau-v")
     if args.plot:
-        from ..plotting import _figure_class
+        from dobcert.search.plots import _figure_class
 
         _figure_class()  # fail now, with one line, rather than after the solves
 
@@ -132,8 +132,8 @@ def _methods(args) -> list[str]:
 
 
 def _run_tau_q(args, loop) -> int:
-    from .. import reports
-    from ..driver import bisect
+    from dobcert.report import tables as reports
+    from dobcert.search.intervals import bisect
 
     t0 = time.perf_counter()
     results = []
@@ -144,7 +144,7 @@ def _run_tau_q(args, loop) -> int:
                                   progress=bar.cells(m)))
     wall = time.perf_counter() - t0
     if args.plot:
-        from ..plotting import plot_intervals
+        from dobcert.search.plots import plot_intervals
 
         plot_intervals(results, args.plot)
     if args.json:
@@ -160,8 +160,8 @@ def _run_tau_q(args, loop) -> int:
 
 
 def _run_tau_v(args, loop) -> int:
-    from .. import reports
-    from ..dual import bisect_tau_v
+    from dobcert.report import tables as reports
+    from dobcert.search.tau_v import bisect_tau_v
 
     if args.tau_v_max is not None:
         loop = loop.with_tau_v_max(args.tau_v_max)

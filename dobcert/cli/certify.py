@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
-from ..exceptions import ModelError
-from .common import add_config_argument, load_loop, print_json
+from dobcert.core.exceptions import ModelError
+from dobcert.cli.common import add_config_argument, load_loop, print_json
 
 HELP = "certify one tau_q cell with an LMI, verified outside the solver"
 
@@ -44,7 +44,7 @@ def _margin_line(c) -> str:
 
 
 def run(args) -> int:
-    from ..certificate import certify
+    from dobcert.lmi.certificate import certify
 
     a, b = args.tau_q
     if not (math.isfinite(a) and math.isfinite(b) and 0 < a <= b):

@@ -16,8 +16,8 @@ import sys
 
 import numpy as np
 
-from .. import examples
-from ..config import load
+from dobcert.model import examples
+from dobcert.model.config import load
 
 __all__ = ["add_config_argument", "load_loop", "print_json", "jsonable"]
 

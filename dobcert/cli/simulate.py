@@ -30,9 +30,9 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..exceptions import ModelError
-from ..simulation import HOLDS, PAPER_EXPONENT, simulate, stable_tau_q_intervals, tail_error_sweep
-from .common import add_config_argument, load_loop, print_json
+from dobcert.core.exceptions import ModelError
+from dobcert.systems.simulation import HOLDS, PAPER_EXPONENT, simulate, stable_tau_q_intervals, tail_error_sweep
+from dobcert.cli.common import add_config_argument, load_loop, print_json
 
 HELP = "simulate the DOB loop against the nominal loop and the loop without DOB (Figs. 2-6)"
 
@@ -108,13 +108,13 @@ def _run_sweep(args, loop, s, plant) -> int:
     if s["tau_q"] is not None and len(s["tau_q"]) != 2:
         raise ModelError("--tau-q", "with --sweep give the two ends of the sweep, e.g. --tau-q 0.08 0.3")
     if args.plot:
-        from ..simplot import require_matplotlib
+        from dobcert.systems.plots import require_matplotlib
         require_matplotlib()
     sw = tail_error_sweep(loop, s["tau_v"][0], tau_q_range=s["tau_q"], n=args.sweep_points,
                           reference=s["reference"], disturbance=s["disturbance"], plant=plant,
                           t_final=args.t_final, dt=args.dt, hold=args.hold)
     if args.plot:
-        from ..simplot import plot_sweep
+        from dobcert.systems.plots import plot_sweep
         plot_sweep(sw, args.plot)
     if args.json:
         print_json({"sweep": sw.summary()})
@@ -140,14 +140,14 @@ def run(args) -> int:
     if not s["tau_q"]:
         raise ModelError("--tau-q", "give at least one tau_q (or --figure 2|4|6, or --sweep)")
     if args.plot:
-        from ..simplot import require_matplotlib
+        from dobcert.systems.plots import require_matplotlib
         require_matplotlib()  # fail before simulating, with one line
     results = [simulate(loop, tq, tv, reference=s["reference"], disturbance=s["disturbance"], plant=plant,
                         t_final=args.t_final, dt=args.dt, hold=args.hold)
                for tv in s["tau_v"] for tq in s["tau_q"]]
     stable_iv = {tv: stable_tau_q_intervals(loop, tv, plant) for tv in s["tau_v"]}
     if args.plot:
-        from ..simplot import plot_simulation
+        from dobcert.systems.plots import plot_simulation
         plot_simulation(results, args.plot, panels=s["panels"])
     first = results[0]
     wo = {tv: next(r for r in results if r.tau_v == tv).summary_without_dob() for tv in s["tau_v"]}

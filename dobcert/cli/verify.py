@@ -19,8 +19,8 @@ verified        yes
 
 from __future__ import annotations
 
-from .certify import _margin_line
-from .common import print_json
+from dobcert.cli.certify import _margin_line
+from dobcert.cli.common import print_json
 
 HELP = "re-check a saved certificate outside the solver (exit 0 verified, 1 not, 2 bad input)"
 
@@ -34,8 +34,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..certificate import Certificate, verify
-    from ..config import load
+    from dobcert.lmi.certificate import Certificate, verify
+    from dobcert.model.config import load
 
     cert = Certificate.from_json(args.file)
     loop = load(args.config) if args.config else None

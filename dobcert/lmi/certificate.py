@@ -1,0 +1,458 @@
+"""Certificates for one τ_q cell: solve the LMI program, verify outside the solver, save.
+
+A :class:`Certificate` claims: for every plant in the box (constant parameters), every
+τ_v in (0, τ̄_v] and every τ_q in the cell [a, b], the DOB loop (27) is exponentially
+stable, because ``V = Zᵀ P E Z`` (structure in :mod:`dobcert.lmi.check`) is a
+Lyapunov function. Its status is
+
+* ``certified`` only when :func:`dobcert.lmi.check.check_solution` (numpy, stated
+  floating-point bound) — and in exact mode the rational re-check — passed;
+* ``infeasible`` when the solver *proved* the LMI program infeasible. **This is not a
+  claim of instability**: another Lyapunov structure, cell or margin may succeed, and
+  the loop may well be stable;
+* ``inconclusive`` otherwise (solver error, garbage, inaccurate and unverifiable).
+
+:class:`Certifier` builds the cvxpy program once per loop and structure (DPP) and
+re-solves it per cell; it satisfies :class:`dobcert.lmi.status.CellCertifier`.
+
+Examples
+--------
+>>> import dobcert
+>>> cert = dobcert.certify(dobcert.examples.paper(), tau_q=(0.1, 0.12), method="pdlf")
+>>> cert.status.value, cert.verification.ok
+('certified', True)
+>>> dobcert.verify(cert).ok
+True
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
+from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
+from dobcert.lmi.status import CellStatus
+from dobcert.lmi.check import METHODS, Condition, LoopData, LyapunovSolution, VerificationReport, check_solution
+
+__all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "FORMAT"]
+
+#: File format tag of saved certificates.
+FORMAT = "dobcert-certificate/1"
+
+
+@dataclass(frozen=True)
+class CertifyOptions:
+    """Options of :class:`Certifier` (immutable).
+
+    Parameters
+    ----------
+    decay_margin : float
+        μ / scale: He(P M) ⪯ −μ I with scale = ‖M_c‖₂ + Σ‖M̃_j‖₂ (default 1e-5).
+    curvature : {"strict", "relaxed"}
+        pdlf multiconvexity (see :mod:`dobcert.lmi.programs`).
+    solvers : tuple of str
+        cvxpy solver names, tried in order (Clarabel, then SCS).
+    formulations : tuple of str
+        "balanced" and/or "plain", tried in order with the first solver. When a solver
+        reports ``solver_error``, its :data:`~dobcert.lmi.solvers.SOLVER_RETRIES` (Clarabel:
+        equilibration off) are tried on the same program before the next formulation.
+    exact : bool
+        Also re-check in rational arithmetic before calling a cell certified.
+    margin_rtol : float
+        Relative tolerance when comparing a file's recorded margins with recomputed ones.
+    """
+
+    decay_margin: float = 1e-5
+    curvature: str = "strict"
+    solvers: tuple = ("CLARABEL", "SCS")
+    formulations: tuple = ("balanced", "plain")
+    exact: bool = False
+    margin_rtol: float = 1e-6
+
+    def __post_init__(self):
+        if not (np.isfinite(self.decay_margin) and self.decay_margin > 0):
+            raise ValueError(f"decay_margin must be a positive number, got {self.decay_margin!r}")
+        if not self.solvers or not self.formulations:
+            raise ValueError("solvers and formulations must each name at least one entry")
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate:
+    """One cell's answer. ``INFEASIBLE`` is not a claim of instability (module docstring).
+
+    Attributes
+    ----------
+    status : CellStatus
+    tau_q : (a, b)
+    tau_v_max : float
+    method : str
+    fingerprint, source : str
+        ``loop.fingerprint()`` and ``loop.source`` (config path or "builtin:NAME").
+    lyapunov : LyapunovSolution or None
+        P's blocks (numpy) and the curvature matrices; None when no P was obtained.
+    solver : str
+        Solver of the deciding attempt.
+    solver_status : SolverStatus
+    formulation : str
+    attempts : tuple of Attempt
+        Everything that was tried, in order.
+    compile_time, solve_time, verify_time : float
+        cvxpy compilation of the deciding attempt, the solver's own solve time
+        (``problem.solver_stats.solve_time``) and the numpy check.
+    verification : VerificationReport or None
+    """
+
+    status: CellStatus
+    tau_q: tuple
+    tau_v_max: float
+    method: str
+    fingerprint: str
+    source: str
+    lyapunov: LyapunovSolution | None
+    solver: str
+    solver_status: SolverStatus
+    formulation: str = ""
+    curvature: str = ""
+    attempts: tuple = ()
+    compile_time: float = 0.0
+    solve_time: float | None = None
+    verify_time: float = 0.0
+    verification: VerificationReport | None = None
+    margins: dict = field(default_factory=dict)
+    digest: str = ""
+
+    @property
+    def blocks(self) -> tuple:
+        """P's terms, each a dict of blocks (empty when there is no P)."""
+        return () if self.lyapunov is None else self.lyapunov.terms
+
+    def _payload(self) -> dict:
+        return {"format": FORMAT, "status": self.status.value, "tau_q": list(self.tau_q),
+                "tau_v_max": self.tau_v_max, "method": self.method, "fingerprint": self.fingerprint,
+                "source": self.source, "solver": self.solver, "solver_status": self.solver_status.value,
+                "formulation": self.formulation, "curvature": self.curvature,
+                "attempts": [a.to_dict() for a in self.attempts], "compile_time": self.compile_time,
+                "solve_time": self.solve_time, "verify_time": self.verify_time,
+                "margins": dict(self.margins),
+                "verification": None if self.verification is None else self.verification.to_dict(),
+                "lyapunov": None if self.lyapunov is None else self.lyapunov.to_dict()}
+
+    def to_dict(self) -> dict:
+        """Plain-JSON form, with a SHA-256 digest of its content."""
+        from dobcert.cli.common import jsonable
+
+        d = jsonable(self._payload())
+        d["digest"] = _digest(d)
+        return d
+
+    def to_json(self, path) -> Path:
+        """Write the certificate to ``path`` (JSON); returns the path."""
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
+        return path
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Certificate":
+        """Rebuild from :meth:`to_dict` output. The stored verification is kept as recorded."""
+        try:
+            if d.get("format") != FORMAT:
+                raise VerificationError(f"certificate.format: expected {FORMAT!r}, got {d.get('format')!r}")
+            ver = d.get("verification")
+            report = None
+            if ver is not None:
+                conds = tuple(Condition(c["name"], _num(c["margin"]), _num(c["required"]), _num(c["relative"]),
+                                        int(c["vertices"]), str(c["worst_vertex"])) for c in ver["conditions"])
+                report = VerificationReport(ok=bool(ver["ok"]), conditions=conds,
+                                            curvature_deficit=tuple(float(x) for x in ver["curvature_deficit"]),
+                                            bound=str(ver["bound"]), exact=ver.get("exact"),
+                                            reasons=tuple(ver["reasons"]), scale=float(ver["scale"]))
+            lyap = None if d.get("lyapunov") is None else LyapunovSolution.from_dict(d["lyapunov"])
+            return cls(status=CellStatus(d["status"]), tau_q=(float(d["tau_q"][0]), float(d["tau_q"][1])),
+                       tau_v_max=float(d["tau_v_max"]), method=str(d["method"]), fingerprint=str(d["fingerprint"]),
+                       source=str(d["source"]), lyapunov=lyap, solver=str(d["solver"]),
+                       solver_status=SolverStatus(d["solver_status"]), formulation=str(d.get("formulation", "")),
+                       curvature=str(d.get("curvature", "")),
+                       attempts=tuple(Attempt.from_dict(a) for a in d.get("attempts", [])),
+                       compile_time=float(d.get("compile_time") or 0.0), solve_time=d.get("solve_time"),
+                       verify_time=float(d.get("verify_time") or 0.0), verification=report,
+                       margins={str(k): _num(v) for k, v in d.get("margins", {}).items()},
+                       digest=str(d.get("digest", "")))
+        except VerificationError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise VerificationError(f"certificate: malformed field ({type(exc).__name__}: {exc}); "
+                                    "regenerate it with `dobcert certify`") from exc
+
+    @classmethod
+    def from_json(cls, path) -> "Certificate":
+        """Read a certificate written by :meth:`to_json`.
+
+        Raises
+        ------
+        VerificationError
+            If the file is unreadable, not JSON, or malformed.
+        """
+        try:
+            d = json.loads(Path(path).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise VerificationError(f"{path}: cannot read a certificate ({exc})") from exc
+        if not isinstance(d, dict):
+            raise VerificationError(f"{path}: a certificate is a JSON object")
+        return cls.from_dict(d)
+
+
+def _num(x) -> float:
+    if x == "inf":
+        return float("inf")
+    if x == "-inf":
+        return float("-inf")
+    return float("nan") if x is None else float(x)
+
+
+def _digest(d: dict) -> str:
+    body = {k: v for k, v in d.items() if k != "digest"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+class Certifier:
+    """Certify τ_q cells of one loop with one Lyapunov structure; the program is built once.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    method : {"pdlf", "common"}
+    options : CertifyOptions, optional
+    solver : Solver or sequence of Solver, optional
+        Replaces ``options.solvers`` (for tests: a solver that raises, or returns garbage).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> c = Certifier(dobcert.examples.paper(), "pdlf")
+    >>> [c.certify(cell).status.value for cell in [(0.1, 0.12), (0.2, 0.25)]]
+    ['certified', 'certified']
+    """
+
+    def __init__(self, loop, method: str = "pdlf", *, options: CertifyOptions | None = None, solver=None):
+        if method not in METHODS:
+            raise ModelError("method", f"must be one of {METHODS}, got {method!r}")
+        self.loop = loop
+        self.method = method
+        self.options = options or CertifyOptions()
+        if solver is None:
+            self.solvers = tuple(CvxpySolver(name) for name in self.options.solvers)
+        else:
+            self.solvers = tuple(solver) if isinstance(solver, (list, tuple)) else (solver,)
+        self.data = LoopData.from_loop(loop)
+        self._programs = {}
+        self._fingerprint = loop.fingerprint()
+
+    def program(self, formulation: str, solver_name: str = "CLARABEL"):
+        """The (cached) cvxpy program for a formulation and solver.
+
+        One program per solver too: a cvxpy Problem keeps the compiled parameter program
+        of the last solver only, so sharing one between Clarabel and SCS would recompile
+        on every switch.
+        """
+        from dobcert.lmi.programs import build_program
+
+        key = (formulation, str(solver_name))
+        if key not in self._programs:
+            self._programs[key] = build_program(self.data, self.method, self.options.curvature, formulation)
+        return self._programs[key]
+
+    def _plan(self) -> list:
+        """(solver, formulation) pairs in order; a solver_error inserts the solver's retries."""
+        first = [(self.solvers[0], f) for f in self.options.formulations]
+        return first + [(s, self.options.formulations[0]) for s in self.solvers[1:]]
+
+    def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
+        """Certify the cell ``tau_q = (a, b)`` for τ_v in (0, τ̄_v] (default: the loop's τ̄_v).
+
+        Returns
+        -------
+        Certificate
+            CERTIFIED only after verification; INFEASIBLE if a solver proved the program
+            infeasible; INCONCLUSIVE otherwise.
+
+        Raises
+        ------
+        ModelError
+            If the cell is not 0 < a <= b or τ̄_v is not positive.
+        """
+        a, b = (float(x) for x in tau_q)
+        tv = self.loop.tau_v_max if tau_v_max is None else float(tau_v_max)
+        if not (np.isfinite(a) and np.isfinite(b) and 0 < a <= b):
+            raise ModelError("tau_q", f"need a cell (a, b) with 0 < a <= b, got {tuple(tau_q)!r}")
+        if not (np.isfinite(tv) and tv > 0):
+            raise ModelError("tau_v_max", f"must be a positive number, got {tau_v_max!r}")
+        attempts, decided = [], None
+        infeasible = None
+        plan = self._plan()
+        while plan:
+            solver, formulation = plan.pop(0)
+            prog = self.program(formulation, getattr(solver, "name", type(solver).__name__))
+            prog.set_cell((a, b), tv, self.options.decay_margin)
+            t0 = time.perf_counter()
+            try:
+                out = prog.solve(solver)
+            except Exception as exc:  # an injected or broken solver: never certified
+                attempts.append(Attempt(getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__),
+                                        formulation, SolverStatus.RAISED, time.perf_counter() - t0,
+                                        message=f"{type(exc).__name__}: {exc}"))
+                continue
+            name = getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__)
+            if out.status is SolverStatus.SOLVER_ERROR and hasattr(solver, "retries"):
+                # same program, other settings (solvers.SOLVER_RETRIES), before the next formulation
+                plan[:0] = [(r, formulation) for r in solver.retries()]
+            if out.status.proves_infeasible:
+                attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time, None, out.message))
+                infeasible = (name, formulation, out, prog.compile_time)
+                break
+            sol, report, vt, msg = None, None, 0.0, out.message
+            if out.status not in (SolverStatus.RAISED, SolverStatus.SOLVER_ERROR, SolverStatus.INFEASIBLE_INACCURATE,
+                                  SolverStatus.UNBOUNDED, SolverStatus.INFEASIBLE_OR_UNBOUNDED):
+                try:
+                    sol = prog.solution()
+                    t1 = time.perf_counter()
+                    report = check_solution(self.data, sol, (a, b), tv)
+                    if report.ok and self.options.exact:
+                        from dobcert.lmi.rational import exact_check
+
+                        report = replace(report, exact=exact_check(self.data, sol, (a, b), tv).ok)
+                        if not report.exact:
+                            report = replace(report, ok=False, reasons=("exact rational check failed",))
+                    vt = time.perf_counter() - t1
+                except DobcertError as exc:
+                    msg = str(exc)
+            attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time,
+                                    None if report is None else report.ok, msg))
+            if report is not None and (report.ok or decided is None):
+                decided = (name, formulation, out, prog.compile_time, sol, report, vt)
+            if report is not None and report.ok:
+                break
+        common = dict(tau_q=(a, b), tau_v_max=tv, method=self.method, fingerprint=self._fingerprint,
+                      source=self.loop.source, attempts=tuple(attempts),
+                      curvature=self.options.curvature if self.method == "pdlf" else "none")
+        if decided is not None and decided[5].ok:
+            name, formulation, out, ct, sol, report, vt = decided
+            return Certificate(status=CellStatus.CERTIFIED, lyapunov=sol, solver=name, solver_status=out.status,
+                               formulation=formulation, compile_time=ct, solve_time=out.solve_time,
+                               verify_time=vt, verification=report, margins=report.margins(), **common)
+        if infeasible is not None:
+            name, formulation, out, ct = infeasible
+            return Certificate(status=CellStatus.INFEASIBLE, lyapunov=None, solver=name, solver_status=out.status,
+                               formulation=formulation, compile_time=ct, solve_time=out.solve_time, **common)
+        if decided is not None:
+            name, formulation, out, ct, sol, report, vt = decided
+            return Certificate(status=CellStatus.INCONCLUSIVE, lyapunov=sol, solver=name, solver_status=out.status,
+                               formulation=formulation, compile_time=ct, solve_time=out.solve_time,
+                               verify_time=vt, verification=report, margins=report.margins(), **common)
+        last = attempts[-1]
+        return Certificate(status=CellStatus.INCONCLUSIVE, lyapunov=None, solver=last.solver,
+                           solver_status=last.status, formulation=last.formulation, **common)
+
+
+def certify(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
+            options: CertifyOptions | None = None, solver=None, **kw) -> Certificate:
+    """One-shot :class:`Certifier`: certify the cell ``tau_q = (a, b)``.
+
+    Extra keywords are :class:`CertifyOptions` fields, e.g. ``exact=True``.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> certify(dobcert.examples.paper(), (0.1, 0.12), method="common").status.value
+    'infeasible'
+    """
+    if kw:
+        options = replace(options or CertifyOptions(), **kw)
+    return Certifier(loop, method, options=options, solver=solver).certify(tau_q, tau_v_max)
+
+
+def _loop_for(certificate: Certificate):
+    from dobcert.model import examples
+    from dobcert.model.config import load
+
+    src = certificate.source
+    if src.startswith("builtin:"):
+        name = src.split(":", 1)[1]
+        if name not in examples.BUILTIN:
+            raise VerificationError(f"certificate.source: unknown built-in example {name!r}; pass the loop or --config")
+        return examples.BUILTIN[name]()
+    if Path(src).is_file():
+        return load(src)
+    raise VerificationError(f"certificate.source: {src!r} is neither a built-in example nor a readable config; "
+                            "pass the loop (or --config CONFIG)")
+
+
+def verify(certificate: Certificate, loop=None, *, exact: bool = False) -> VerificationReport:
+    """Re-check a certificate from its P and the loop, with numpy only (no cvxpy).
+
+    Checks the content digest (a file edited by hand fails), rebuilds every vertex
+    condition (:func:`dobcert.lmi.check.check_solution`), compares the recorded
+    margins with the recomputed ones, and with ``exact=True`` re-checks in rational
+    arithmetic (:mod:`dobcert.lmi.rational`).
+
+    Parameters
+    ----------
+    certificate : Certificate
+    loop : DOBLoop, optional
+        Default: rebuilt from ``certificate.source`` (a built-in example or a config path).
+    exact : bool
+
+    Returns
+    -------
+    VerificationReport
+
+    Raises
+    ------
+    VerificationError
+        If the loop cannot be found, or its fingerprint differs from the certificate's.
+
+    Examples
+    --------
+    >>> import dataclasses, dobcert
+    >>> cert = certify(dobcert.examples.paper(), (0.1, 0.12))
+    >>> verify(cert, exact=True).exact
+    True
+    >>> verify(dataclasses.replace(cert, tau_q=(0.04, 0.12))).ok   # 0.04 is unstable
+    False
+    """
+    loop = _loop_for(certificate) if loop is None else loop
+    if loop.fingerprint() != certificate.fingerprint:
+        raise VerificationError(f"certificate.fingerprint: the certificate was made for another loop "
+                                f"({certificate.fingerprint[:12]}..., this loop is {loop.fingerprint()[:12]}...)")
+    problems = []
+    if certificate.digest and certificate.digest != _digest(certificate.to_dict()):
+        problems.append("digest: the certificate's content does not match its digest (edited after it was made)")
+    if certificate.lyapunov is None:
+        return VerificationReport(ok=False, conditions=(), reasons=(*problems, f"no P to verify (status "
+                                                                    f"{certificate.status.value})"))
+    if certificate.lyapunov.method != certificate.method:
+        problems.append(f"method: P is {certificate.lyapunov.method}, the certificate says {certificate.method}")
+    data = LoopData.from_loop(loop)
+    report = check_solution(data, certificate.lyapunov, certificate.tau_q, certificate.tau_v_max)
+    rtol = CertifyOptions().margin_rtol
+    for name, value in certificate.margins.items():
+        new = report.margins().get(name)
+        if new is None or not np.isclose(value, new, rtol=rtol, atol=rtol * 1e-3):
+            problems.append(f"margins.{name}: recorded {value:.6g}, recomputed {new if new is None else f'{new:.6g}'}")
+    if report.ok and certificate.status is not CellStatus.CERTIFIED:
+        problems.append(f"status: recorded {certificate.status.value}, the check passes but the file does not claim it")
+    ex = None
+    if exact and report.ok:
+        from dobcert.lmi.rational import exact_check
+
+        ex = exact_check(data, certificate.lyapunov, certificate.tau_q, certificate.tau_v_max).ok
+        if not ex:
+            problems.append("exact: the rational re-check failed")
+    reasons = (*problems, *report.reasons)
+    return replace(report, ok=bool(report.ok and not problems), exact=ex, reasons=tuple(reasons))

@@ -1,0 +1,207 @@
+"""Exact re-check of a full-loop certificate in rational arithmetic.
+
+Every vertex condition of :mod:`dobcert.lmi.check` is rebuilt from the float64 P
+(each float is a dyadic rational, ``fractions.Fraction`` converts it exactly) and the
+loop's affine family M(θ) = M_0 + Σ_j θ_j M_j (the float64 matrices of
+:func:`dobcert.descriptor` and the box ends, taken as exact rationals), and each
+"≻ 0" is decided exactly by Sylvester's criterion: a symmetric matrix is positive
+definite iff all its leading principal minors are positive. The minors come from
+fraction-free Bareiss elimination on the matrix scaled to integers (the k-th pivot of
+Bareiss elimination without pivoting is the k-th leading principal minor), so no
+rounding happens anywhere.
+
+What is checked (u ∈ {±1}^p, θ_j = c_j + r_j u_j exactly):
+
+* curvature (pdlf): Λ'_j = Λ_j + δ_j I ≻ 0 and He(P_j(τ) r_j M_j) + Λ'_j ≻ 0 at the
+  four τ vertices, where δ_j ≥ 0 is a rational *chosen* from a float estimate (a hint
+  only: the conditions themselves are exact); this is the curvature-deficit bound;
+* decay: −(He(P(u, τ) M(u)) + Σ_j Λ'_j) ≻ 0 at every u and τ ∈ {a, b} × {0, τ̄_v};
+* pe: Q(u, s) ≻ 0 at s ∈ {s_lo, s_hi} × {0, s_v}, with rationals s_lo ≤ √a, s_hi ≥ √b,
+  s_v ≥ √τ̄_v (√ is irrational; Q is multi-affine in s, so positivity at the vertices of
+  this slightly larger box implies it on [√a, √b] × [0, √τ̄_v]).
+
+The argument that these imply stability is the one in :mod:`dobcert.lmi.check`.
+The one thing taken on trust is the float64 assembly of M_0, M_j from the loop data.
+
+Examples
+--------
+>>> from fractions import Fraction
+>>> is_positive_definite([[Fraction(2), Fraction(1)], [Fraction(1), Fraction(2)]])
+True
+>>> is_positive_definite([[1, 2], [2, 1]])
+False
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Sequence
+
+import numpy as np
+
+from dobcert.lmi.check import SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
+
+__all__ = ["ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds"]
+
+_SQRT_BITS = 60
+
+
+@dataclass(frozen=True)
+class ExactReport:
+    """Result of the rational re-check: ``ok``, how many matrices, and which failed."""
+
+    ok: bool
+    checked: int
+    failures: tuple = ()
+
+
+def _q(a) -> np.ndarray:
+    """Float array → object array of exact Fractions."""
+    a = np.asarray(a, dtype=float)
+    out = np.empty(a.shape, dtype=object)
+    for idx, x in np.ndenumerate(a):
+        out[idx] = Fraction(float(x))
+    return out
+
+
+def _obmat(rows):
+    return np.block([[np.asarray(x, dtype=object) for x in row] for row in rows])
+
+
+def is_positive_definite(a) -> bool:
+    """Exact Sylvester test of a symmetric matrix of rationals (or ints).
+
+    The matrix is scaled by the lcm of its denominators to integers and reduced by
+    Bareiss elimination; PD iff every pivot (= leading principal minor) is > 0.
+    """
+    rows = [[Fraction(x) for x in row] for row in a]
+    n = len(rows)
+    if n == 0:
+        return True
+    den = 1
+    for row in rows:
+        for x in row:
+            den = den * x.denominator // math.gcd(den, x.denominator)
+    m = [[int(x * den) for x in row] for row in rows]
+    prev = 1
+    for k in range(n):
+        piv = m[k][k]
+        if piv <= 0:
+            return False
+        for i in range(k + 1, n):
+            mik = m[i][k]
+            row_i, row_k = m[i], m[k]
+            for j in range(k + 1, n):
+                row_i[j] = (row_i[j] * piv - mik * row_k[j]) // prev
+        prev = piv
+    return True
+
+
+def sqrt_bounds(x: Fraction) -> tuple[Fraction, Fraction]:
+    """Dyadic rationals lo ≤ √x ≤ hi with hi − lo ≤ 2^-59 (x ≥ 0)."""
+    x = Fraction(x)
+    if x < 0:
+        raise ValueError("sqrt_bounds needs x >= 0")
+    D = 1 << _SQRT_BITS
+    scaled = x * D * D
+    fl = scaled.numerator // scaled.denominator
+    lo = math.isqrt(fl)
+    hi = lo if lo * lo == scaled else lo + 1
+    return Fraction(lo, D), Fraction(hi, D)
+
+
+def _he(A):
+    return A + A.T
+
+
+def _deficit_hint(sol: LyapunovSolution, data: LoopData, j: int, taus) -> Fraction:
+    """A rational δ_j > 0 estimated in floats (a hint; the exact test decides)."""
+    n = data.n
+    L = np.asarray(sol.curvature[j]) if sol.curvature else np.zeros((n, n))
+    L = (L + L.T) / 2
+    worst = float(np.linalg.eigvalsh(L)[0]) if n else 0.0
+    size = float(np.linalg.norm(L))
+    for tq, tv in taus:
+        H = p_matrix(sol.terms[j + 1], tq, tv) @ data.Mt[j]
+        H = H + H.T + L
+        worst = min(worst, float(np.linalg.eigvalsh(H)[0]))
+        size = max(size, float(np.linalg.norm(H)))
+    return Fraction(max(0.0, -2 * worst) + 1e-12 * max(size, 1e-300))
+
+
+def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], tau_v_max: float) -> ExactReport:
+    """Re-check every vertex condition of ``sol`` exactly (module docstring).
+
+    Parameters
+    ----------
+    data : LoopData
+    sol : LyapunovSolution
+    tau_q : (a, b)
+    tau_v_max : float
+
+    Returns
+    -------
+    ExactReport
+        ``ok`` iff every matrix passed Sylvester's test (or the P is malformed: not ok).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> cert = dobcert.certify(dobcert.examples.paper(), (0.1, 0.12))
+    >>> exact_check(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, 0.02).ok
+    True
+    """
+    a, b, tv = (Fraction(float(x)) for x in (*tau_q, tau_v_max))
+    p, n = data.p, data.n
+    asym = [f"P term {i} block {k} is not exactly symmetric" for i, t in enumerate(sol.terms)
+            for k in SYMMETRIC if not np.array_equal(np.asarray(t[k]), np.asarray(t[k]).T)]
+    if asym:
+        return ExactReport(ok=False, checked=0, failures=tuple(asym))
+    K = len(sol.terms)
+    terms = [{k: _q(v) for k, v in t.items()} for t in sol.terms]
+    M0, Mj = _q(data.M0), [_q(m) for m in data.Mj]
+    lo = [Fraction(float(x)) for x in data.lo]
+    hi = [Fraction(float(x)) for x in data.hi]
+    c = [(x + y) / 2 for x, y in zip(lo, hi)]
+    r = [(y - x) / 2 for x, y in zip(lo, hi)]
+    Mt = [rj * m for rj, m in zip(r, Mj)]
+    eye = np.array([[Fraction(int(i == k)) for k in range(n)] for i in range(n)], dtype=object)
+    taus = tau_vertices(a, b, tv)
+    failures, checked = [], 0
+
+    def need_pd(A, label):
+        nonlocal checked
+        checked += 1
+        if not is_positive_definite(A.tolist()):
+            failures.append(label)
+
+    lam_total = np.zeros((n, n), dtype=object) + Fraction(0)
+    if sol.method == "pdlf":
+        ftaus = tau_vertices(float(a), float(b), float(tv))
+        for j in range(p):
+            L = _q(sol.curvature[j]) if sol.curvature else np.zeros((n, n), dtype=object) + Fraction(0)
+            L = (L + L.T) / 2 + _deficit_hint(sol, data, j, ftaus) * eye
+            need_pd(L, f"curvature Lambda'_{j} not positive definite")
+            for tq, tvv in taus:
+                need_pd(_he(p_matrix(terms[j + 1], tq, tvv, _obmat) @ Mt[j]) + L,
+                        f"curvature {data.names[j]} at tau=({float(tq):g}, {float(tvv):g})")
+            lam_total = lam_total + L
+    for u in u_vertices(p):
+        qu = [Fraction(int(x)) for x in u]
+        coef = [Fraction(1), *qu][:K]
+        M = M0 + sum((cj * m for cj, m in zip(c, Mj)), np.zeros((n, n), dtype=object)) \
+            + sum((uj * m for uj, m in zip(qu, Mt)), np.zeros((n, n), dtype=object))
+        for tq, tvv in taus:
+            P = sum(cf * p_matrix(t, tq, tvv, _obmat) for cf, t in zip(coef, terms))
+            need_pd(-(_he(P @ M) + lam_total), f"decay at u={u}, tau=({float(tq):g}, {float(tvv):g})")
+    s_lo, _ = sqrt_bounds(a)
+    _, s_hi = sqrt_bounds(b)
+    _, s_v = sqrt_bounds(tv)
+    for u in u_vertices(p):
+        coef = [Fraction(1), *(Fraction(int(x)) for x in u)][:K]
+        for s in s_vertices(s_lo, s_hi, s_v):
+            Q = sum(cf * pe_scaled(t, *s, bmat=_obmat) for cf, t in zip(coef, terms))
+            need_pd((Q + Q.T) / 2, f"pe at u={u}, s=({float(s[0]):.6g}, {float(s[1]):.6g})")
+    return ExactReport(ok=not failures, checked=checked, failures=tuple(failures))

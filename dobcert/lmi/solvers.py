@@ -1,0 +1,229 @@
+"""Convex solvers behind one small interface, with every status mapped explicitly.
+
+A solver is anything with a ``name`` and ``solve(problem) -> SolveOutcome`` (the
+:class:`Solver` protocol); :class:`CvxpySolver` wraps an installed cvxpy solver
+(Clarabel by default, SCS as the alternative). Tests inject solvers that raise or that
+return garbage, and the certificate must then come out ``inconclusive``.
+
+The cvxpy status strings are mapped to :class:`SolverStatus` by :data:`STATUS_MAP`, in
+the manner of cvxpy's ``reductions/solvers/conic_solvers/clarabel_conif.py`` STATUS_MAP
+(which maps Clarabel's own statuses — Solved, AlmostSolved, PrimalInfeasible,
+AlmostPrimalInfeasible, DualInfeasible, MaxIterations, MaxTime, NumericalError,
+InsufficientProgress — onto the cvxpy strings below). An unknown string maps to
+``UNKNOWN``, never to a success. A solver status is only a hint: the certificate's
+status is decided by :mod:`dobcert.lmi.check`.
+
+Examples
+--------
+>>> map_status("optimal_inaccurate")
+<SolverStatus.OPTIMAL_INACCURATE: 'optimal_inaccurate'>
+>>> map_status("something new")
+<SolverStatus.UNKNOWN: 'unknown'>
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass
+from enum import Enum
+from typing import Protocol, runtime_checkable
+
+from dobcert.core.exceptions import SolverFailure
+
+__all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver", "CvxpySolver", "SOLVER_DEFAULTS", "SOLVER_RETRIES"]
+
+
+class SolverStatus(str, Enum):
+    """What the solver said, mapped from cvxpy's status strings."""
+
+    OPTIMAL = "optimal"
+    OPTIMAL_INACCURATE = "optimal_inaccurate"
+    INFEASIBLE = "infeasible"
+    INFEASIBLE_INACCURATE = "infeasible_inaccurate"
+    UNBOUNDED = "unbounded"
+    UNBOUNDED_INACCURATE = "unbounded_inaccurate"
+    INFEASIBLE_OR_UNBOUNDED = "infeasible_or_unbounded"
+    USER_LIMIT = "user_limit"
+    SOLVER_ERROR = "solver_error"
+    RAISED = "raised"  # the solver raised an exception
+    UNKNOWN = "unknown"
+
+    def __str__(self) -> str:  # pragma: no cover - trivial
+        return self.value
+
+    @property
+    def has_solution(self) -> bool:
+        """A primal point worth verifying was returned."""
+        return self in (SolverStatus.OPTIMAL, SolverStatus.OPTIMAL_INACCURATE)
+
+    @property
+    def proves_infeasible(self) -> bool:
+        """The solver returned an (accurate) certificate of primal infeasibility."""
+        return self is SolverStatus.INFEASIBLE
+
+
+#: cvxpy status string → SolverStatus (cvxpy/settings.py names every one of these).
+STATUS_MAP = {
+    "optimal": SolverStatus.OPTIMAL,
+    "optimal_inaccurate": SolverStatus.OPTIMAL_INACCURATE,
+    "infeasible": SolverStatus.INFEASIBLE,
+    "infeasible_inaccurate": SolverStatus.INFEASIBLE_INACCURATE,
+    "unbounded": SolverStatus.UNBOUNDED,
+    "unbounded_inaccurate": SolverStatus.UNBOUNDED_INACCURATE,
+    "infeasible_or_unbounded": SolverStatus.INFEASIBLE_OR_UNBOUNDED,
+    "user_limit": SolverStatus.USER_LIMIT,
+    "solver_error": SolverStatus.SOLVER_ERROR,
+}
+
+#: Clarabel's own statuses (clarabel.SolverStatus names) → SolverStatus, through the cvxpy
+#: strings of clarabel_conif.py; kept here so that a raw Clarabel result maps the same way.
+CLARABEL_STATUS_MAP = {
+    "Solved": SolverStatus.OPTIMAL,
+    "AlmostSolved": SolverStatus.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": SolverStatus.INFEASIBLE,
+    "AlmostPrimalInfeasible": SolverStatus.INFEASIBLE_INACCURATE,
+    "DualInfeasible": SolverStatus.UNBOUNDED,
+    "AlmostDualInfeasible": SolverStatus.UNBOUNDED_INACCURATE,
+    "MaxIterations": SolverStatus.USER_LIMIT,
+    "MaxTime": SolverStatus.USER_LIMIT,
+    "NumericalError": SolverStatus.SOLVER_ERROR,
+    "InsufficientProgress": SolverStatus.SOLVER_ERROR,
+    "Unsolved": SolverStatus.SOLVER_ERROR,
+}
+
+
+def map_status(status: str | None) -> SolverStatus:
+    """Map a cvxpy status string; anything unrecognised is ``UNKNOWN``."""
+    if status is None:
+        return SolverStatus.UNKNOWN
+    return STATUS_MAP.get(str(status).lower(), SolverStatus.UNKNOWN)
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """What one solve returned (the solution itself is left in the problem's variables)."""
+
+    status: SolverStatus
+    solve_time: float | None = None  # the solver's own time (problem.solver_stats.solve_time)
+    wall_time: float = 0.0
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One thing tried for a cell: solver, formulation, status, times, verified or not."""
+
+    solver: str
+    formulation: str
+    status: SolverStatus
+    wall_time: float
+    solve_time: float | None = None
+    verified: bool | None = None
+    message: str = ""
+
+    def to_dict(self) -> dict:
+        return {"solver": self.solver, "formulation": self.formulation, "status": self.status.value,
+                "wall_time": self.wall_time, "solve_time": self.solve_time, "verified": self.verified,
+                "message": self.message}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Attempt":
+        try:
+            status = SolverStatus(d["status"])
+        except ValueError:
+            status = SolverStatus.UNKNOWN
+        return cls(solver=str(d["solver"]), formulation=str(d["formulation"]), status=status,
+                   wall_time=float(d["wall_time"]),
+                   solve_time=d.get("solve_time"), verified=d.get("verified"), message=str(d.get("message", "")))
+
+
+#: Default options per solver name. SCS is a first-order method: on the paper example it
+#: returned optimal_inaccurate points that failed verification even after 10 000
+#: iterations (~5 s per cell), so it is capped to keep a failed fallback cheap.
+SOLVER_DEFAULTS = {"SCS": (("max_iters", 2000),)}
+
+#: Named retries of a solver with other settings, run on the *same* compiled program
+#: right after it reports ``solver_error`` (:meth:`CvxpySolver.retries`).
+#:
+#: Clarabel: its Ruiz equilibration (on by default; ``equilibrate_max_iter`` = 10,
+#: scalings in [1e-4, 1e4]) breaks the full-loop programs at τ̄_v ≲ 1e-8, where the
+#: τ_v-scaled coefficients (τ̄_v × entries of M, down to ~3e-9) sit next to O(1) ones:
+#: Clarabel stops with NumericalError at its first iteration (step length 0) in both
+#: formulations (zero_dynamics: at every τ_q tried). The same program with ``equilibrate_enable=False``
+#: solves (30–45 iterations on zero_dynamics' Theorem 2 cell) and its P verifies.
+#: Measured on pdlf cells [τ, 2τ], τ = 1e-1 … 1e-5, τ̄_v = 1e-2 … 1e-10: with
+#: equilibration 10 of 10 zero_dynamics and 8 of 10 paper cells with τ̄_v ≤ 1e-8 failed;
+#: without it every cell solved and verified. Milder equilibration
+#: (``equilibrate_max_iter=1``, or scalings in [1e-2, 1e2]) reached only
+#: optimal_inaccurate there; 3 iterations or [1e-6, 1e6] failed again. The default keeps
+#: equilibration (the normal case never hits this), so the retry costs one re-solve, only
+#: where the default already failed. A state congruence diag(I, σ_q I, σ_v I) as a
+#: formulation does not help: it commutes with E, so τ_v still multiplies the same
+#: blocks of M (tried: σ from the cell's τ, default settings still failed).
+SOLVER_RETRIES = {"CLARABEL": (("no-equilibration", (("equilibrate_enable", False),)),)}
+
+
+@runtime_checkable
+class Solver(Protocol):
+    """Solves a cvxpy problem in place; returns the mapped status."""
+
+    name: str
+
+    def solve(self, problem) -> SolveOutcome: ...
+
+
+@dataclass(frozen=True)
+class CvxpySolver:
+    """An installed cvxpy solver by name (``"CLARABEL"``, ``"SCS"``, ...), with options.
+
+    Examples
+    --------
+    >>> CvxpySolver("CLARABEL").name
+    'CLARABEL'
+    """
+
+    name: str = "CLARABEL"
+    options: tuple | None = None  # (key, value) pairs for problem.solve; None: SOLVER_DEFAULTS
+    variant: str = ""  # names a retry of SOLVER_RETRIES; "" for the default settings
+
+    def __post_init__(self):
+        if self.options is None:
+            object.__setattr__(self, "options", SOLVER_DEFAULTS.get(self.name.upper(), ()))
+
+    @property
+    def label(self) -> str:
+        """``name``, or ``name[variant]`` for a retry (what attempts record)."""
+        return f"{self.name}[{self.variant}]" if self.variant else self.name
+
+    def retries(self) -> tuple:
+        """The :data:`SOLVER_RETRIES` of this solver, as solvers (none for a retry itself).
+
+        Examples
+        --------
+        >>> [r.label for r in CvxpySolver("CLARABEL").retries()]
+        ['CLARABEL[no-equilibration]']
+        >>> CvxpySolver("SCS").retries()
+        ()
+        """
+        if self.variant:
+            return ()
+        return tuple(CvxpySolver(self.name, tuple(self.options) + tuple(extra), variant)
+                     for variant, extra in SOLVER_RETRIES.get(self.name.upper(), ()))
+
+    def solve(self, problem) -> SolveOutcome:
+        import cvxpy as cp
+
+        t0 = time.perf_counter()
+        try:
+            with warnings.catch_warnings():  # "solution may be inaccurate": the status says so
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=self.name, **dict(self.options))
+        except cp.error.SolverError as exc:
+            return SolveOutcome(SolverStatus.SOLVER_ERROR, None, time.perf_counter() - t0, str(exc).splitlines()[0])
+        except (ArithmeticError, ValueError, RuntimeError, SolverFailure) as exc:
+            return SolveOutcome(SolverStatus.RAISED, None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
+        wall = time.perf_counter() - t0
+        stats = getattr(problem, "solver_stats", None)
+        st = getattr(stats, "solve_time", None) if stats is not None else None
+        return SolveOutcome(map_status(problem.status), None if st is None else float(st), wall, str(problem.status))

@@ -1,0 +1,53 @@
+"""The three-valued answer shared by certificates, the driver and reports.
+
+A cell (a τ_q interval [a, b] at a given τ̄_v) is exactly one of:
+
+* ``CERTIFIED`` — an LMI solution was verified outside the solver;
+* ``INFEASIBLE`` — the solver *proved* the LMI program infeasible. This is a statement
+  about the program (this Lyapunov structure, these margins), **not** a claim that the
+  loop is unstable;
+* ``INCONCLUSIVE`` — anything else: solver failure, inaccurate solution, failed
+  verification, budget exhausted.
+
+Only ``CERTIFIED`` may be reported as stable. ``INCONCLUSIVE`` never counts as stable
+or as unstable.
+
+Examples
+--------
+>>> CellStatus("certified") is CellStatus.CERTIFIED
+True
+>>> CellStatus.INFEASIBLE.value
+'infeasible'
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import Protocol, runtime_checkable
+
+__all__ = ["CellStatus", "CellCertifier"]
+
+
+class CellStatus(str, Enum):
+    """Final status of one certified cell."""
+
+    CERTIFIED = "certified"
+    INFEASIBLE = "infeasible"
+    INCONCLUSIVE = "inconclusive"
+
+    def __str__(self) -> str:  # pragma: no cover - trivial
+        return self.value
+
+
+@runtime_checkable
+class CellCertifier(Protocol):
+    """What the driver needs: certify one τ_q cell, optionally at another τ̄_v.
+
+    Implementations build their convex program once and re-solve it per cell
+    (``dobcert.lmi.certificate.Certifier``). The returned object has at least ``.status``
+    (a :class:`CellStatus`) and ``.tau_q`` (the cell).
+    """
+
+    method: str
+
+    def certify(self, tau_q: tuple[float, float], tau_v_max: float | None = None): ...

@@ -1,0 +1,96 @@
+"""Built-in example loops: one factory per published (or documented) example.
+
+Each factory returns a fresh, validated :class:`~dobcert.model.loop.DOBLoop`; tests, docs,
+the CLI and the benchmarks all use these, so the numbers they report are of one loop.
+
+* :func:`paper` — Section 5 of Joo (2024), shipped as ``paper.toml`` (a template);
+* :func:`zero_dynamics` — ν = 1 with one zero (n − ν = 1) and a PI controller (h = 1);
+* :func:`triple` — ν = 3, Q(s) = 1/(τs + 1)³, whose Lemma 1 interval has a finite end (g/g_n < 9);
+* :func:`~dobcert.model.examples.synthetic.synthetic` — seeded random loops of any dimensions.
+
+The last three are not from the paper; they are documented test cases of its class.
+
+Examples
+--------
+>>> import dobcert
+>>> loop = dobcert.examples.paper()
+>>> loop.name, loop.source, loop.tau_v_max
+('paper example', 'builtin:paper', 0.02)
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+__all__ = ["paper", "zero_dynamics", "triple", "synthetic", "config_path", "paper_config_path", "BUILTIN"]
+
+
+def config_path(name: str) -> Path:
+    """Path of a shipped example config, e.g. ``config_path("paper")``."""
+    return Path(str(resources.files(__package__).joinpath(f"{name}.toml")))
+
+
+def paper_config_path() -> Path:
+    """Path of the shipped ``paper.toml`` (copy it as a template for a config file)."""
+    return config_path("paper")
+
+
+def _builtin(name: str):
+    from dobcert.model.config import loads
+
+    return loads(config_path(name).read_text(encoding="utf-8"), f"builtin:{name}")
+
+
+def paper():
+    """The example of Joo (2024), Section 5, in the box spanned by plant and nominal model.
+
+    Plant ẋ = [[0, 1], [0, f]] x + [0; g](u + d), y = x_1 with g ∈ [1, 4], f ∈ [−3, −2]
+    (the true plant is g = 4, f = −2); nominal g_n = 1, F̄2 = [0, −3]; outer loop
+    u_r = 3(y_r − y); Q(s) = 1/(τ_q s + 1)²; actuator τ_v v̇ = [[0, 1], [−1, −2]] v + [0; 1] u_v,
+    u = v_1, with τ̄_v = 0.02 (equations.md, "The paper's example").
+
+    Returns
+    -------
+    DOBLoop
+
+    Examples
+    --------
+    >>> paper().actual.g
+    4.0
+    """
+    return _builtin("paper")
+
+
+def zero_dynamics():
+    """ν = 1 plant with one stable zero (S = −2), PI outer loop, second-order actuator.
+
+    Box: g ∈ [1, 2], F1 ∈ [0.5, 1], F2 ∈ [−1.5, −0.5]; nominal g_n = 1, F̄2 = −1 with no
+    zero dynamics (n̄ = ν ≠ n); τ̄_v = 0.02. Shipped as ``zero_dynamics.toml``.
+
+    Examples
+    --------
+    >>> zero_dynamics().controller.h, zero_dynamics().plant.nz
+    (1, 1)
+    """
+    return _builtin("zero_dynamics")
+
+
+def triple():
+    """ν = 3 plant, Q(s) = 1/(τs + 1)³, static outer loop u_r = y_r − y, τ̄_v = 0.02.
+
+    Lemma 1 by hand: p_b(s) = s³ + 3s² + 3s + g/g_n is Hurwitz iff 0 < g/g_n < 9 (Routh:
+    3·3 > g/g_n). Shipped as ``triple.toml``.
+
+    Examples
+    --------
+    >>> triple().plant.nu
+    3
+    """
+    return _builtin("triple")
+
+
+from dobcert.model.examples.synthetic import synthetic  # noqa: E402
+
+#: Name → factory, for ``--example NAME`` style look-ups.
+BUILTIN = {"paper": paper, "zero_dynamics": zero_dynamics, "triple": triple}

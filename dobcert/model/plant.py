@@ -1,0 +1,231 @@
+"""The uncertain plant (1)–(2): a box of parameters and its points (Assumption 1).
+
+* :class:`PlantBox` — normal form with g and every entry of F1, F2, G a number or an
+  interval; its vertices are the vertex systems;
+* :class:`PlantPoint` — one plant of the box;
+* :class:`UncertainParameter` — one uncertain scalar (a θ_j of M(θ), (27)).
+
+Examples
+--------
+>>> box = PlantBox(nu=2, g=(1.0, 4.0), F2=(0.0, (-3.0, -2.0)))
+>>> box.center().g
+2.5
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from dobcert.model.validate import _bounds, _bounds_vector, _check_hurwitz, _finite_array, _fmt
+from dobcert.core.exceptions import ModelError
+
+__all__ = ["PlantPoint", "PlantBox", "UncertainParameter"]
+
+
+@dataclass(frozen=True, eq=False)
+class PlantPoint:
+    """One plant of the class (1)–(2): g, F1, F2, G (S is fixed by the box).
+
+    Parameters
+    ----------
+    g : float
+        High-frequency gain, ``g > 0``.
+    F1 : array_like, shape (n-ν,)
+    F2 : array_like, shape (ν,)
+    G : array_like, shape (n-ν,)
+
+    Raises
+    ------
+    ModelError
+        If g ≤ 0, an entry is not finite, or F1 and G differ in length.
+
+    Examples
+    --------
+    >>> PlantPoint(g=4.0, F1=(), F2=(0.0, -2.0), G=()).F2
+    array([ 0., -2.])
+    """
+
+    g: float
+    F1: np.ndarray
+    F2: np.ndarray
+    G: np.ndarray
+
+    def __post_init__(self):
+        try:
+            g = float(self.g)
+        except (TypeError, ValueError) as exc:
+            raise ModelError("plant.g", f"must be a number, got {self.g!r}") from exc
+        if not math.isfinite(g):
+            raise ModelError("plant.g", "must be finite")
+        if g <= 0:
+            raise ModelError("plant.g", f"must be positive (Assumption 1: 0 < g_lo <= g), got {_fmt(g)}")
+        object.__setattr__(self, "g", g)
+        for key in ("F1", "F2", "G"):
+            object.__setattr__(self, key, _finite_array(f"plant.{key}", getattr(self, key), 1))
+        if self.F1.shape != self.G.shape:
+            raise ModelError("plant.G", f"must have the same length as F1 (n-nu = {self.F1.size}), got {self.G.size}")
+        if self.F2.size < 1:
+            raise ModelError("plant.F2", "must have length nu >= 1")
+
+    def as_dict(self) -> dict:
+        """Plain-Python form, for JSON."""
+        return {"g": self.g, "F1": self.F1.tolist(), "F2": self.F2.tolist(), "G": self.G.tolist()}
+
+
+@dataclass(frozen=True)
+class UncertainParameter:
+    """One uncertain scalar of the box: ``field[index]`` ranges over ``[lo, hi]``."""
+
+    name: str
+    field: str
+    index: int
+    lo: float
+    hi: float
+
+
+@dataclass(frozen=True, eq=False)
+class PlantBox:
+    """The uncertain plant (1)–(2) as a box of parameters (Assumption 1).
+
+    Parameters
+    ----------
+    nu : int
+        Relative degree ν ≥ 1.
+    g : float or (lo, hi)
+        High-frequency gain, or its interval; ``lo > 0``.
+    F1, G : sequence, length n − ν
+        Entries are numbers or intervals ``(lo, hi)``.
+    F2 : sequence, length ν
+        Entries are numbers or intervals.
+    S : array_like, shape (n − ν, n − ν)
+        Fixed zero dynamics; must be Hurwitz (minimum phase).
+
+    Raises
+    ------
+    ModelError
+        On a dimension mismatch, ``lo > hi``, ``g_lo <= 0``, NaN/inf, or S not Hurwitz.
+
+    Examples
+    --------
+    >>> box = PlantBox(nu=2, g=(1.0, 4.0), F2=(0.0, (-3.0, -2.0)))
+    >>> [p.name for p in box.parameters]
+    ['g', 'F2[1]']
+    >>> len(box.vertices())
+    4
+    """
+
+    nu: int
+    g: tuple
+    F2: tuple
+    F1: tuple = ()
+    G: tuple = ()
+    S: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    def __post_init__(self):
+        if isinstance(self.nu, bool) or not isinstance(self.nu, (int, np.integer)) or self.nu < 1:
+            raise ModelError("plant.nu", f"relative degree must be an integer >= 1, got {self.nu!r}")
+        object.__setattr__(self, "nu", int(self.nu))
+        glo, ghi = _bounds("plant.g", self.g)
+        if glo <= 0:
+            raise ModelError("plant.g", f"must be positive (Assumption 1: 0 < g_lo), got lower end {_fmt(glo)}")
+        g = np.array([[glo, ghi]])
+        g.setflags(write=False)
+        object.__setattr__(self, "g", g)
+        for key in ("F1", "F2", "G"):
+            object.__setattr__(self, key, _bounds_vector(f"plant.{key}", getattr(self, key)))
+        if self.F2.shape[0] != self.nu:
+            raise ModelError("plant.F2", f"must have length nu = {self.nu}, got {self.F2.shape[0]}")
+        nz = self.F1.shape[0]
+        if self.G.shape[0] != nz:
+            raise ModelError("plant.G", f"must have length n-nu = {nz} (the length of F1), got {self.G.shape[0]}")
+        S = _finite_array("plant.S", self.S, 2, (nz, nz))
+        object.__setattr__(self, "S", S)
+        if nz:
+            _check_hurwitz("plant.S", S, "the zero dynamics S (minimum phase, Assumption 1)")
+
+    # ---- derived sizes
+    @property
+    def n(self) -> int:
+        """Plant order n = ν + dim z."""
+        return self.nu + self.F1.shape[0]
+
+    @property
+    def nz(self) -> int:
+        """Zero-dynamics order n − ν."""
+        return self.F1.shape[0]
+
+    @property
+    def parameters(self) -> tuple[UncertainParameter, ...]:
+        """The uncertain scalars (entries with lo < hi), in the order g, F1, F2, G."""
+        out = []
+        for key in ("g", "F1", "F2", "G"):
+            arr = getattr(self, key)
+            for i, (lo, hi) in enumerate(arr):
+                if lo < hi:
+                    name = "g" if key == "g" else f"{key}[{i}]"
+                    out.append(UncertainParameter(name, key, i, float(lo), float(hi)))
+        return tuple(out)
+
+    def point_from_fraction(self, frac: Mapping[str, float] | None = None) -> PlantPoint:
+        """Plant at fractions in [0, 1] of each uncertain range (missing → 0.5, the centre)."""
+        frac = dict(frac or {})
+        vals = {key: ((getattr(self, key)[:, 0] + getattr(self, key)[:, 1]) / 2).copy() for key in ("g", "F1", "F2", "G")}
+        for p in self.parameters:
+            t = frac.pop(p.name, 0.5)
+            vals[p.field][p.index] = p.lo + t * (p.hi - p.lo)
+        if frac:
+            raise ModelError("plant", f"unknown uncertain parameter(s) {sorted(frac)}; known: {[p.name for p in self.parameters]}")
+        return PlantPoint(g=float(vals["g"][0]), F1=vals["F1"], F2=vals["F2"], G=vals["G"])
+
+    def center(self) -> PlantPoint:
+        """The box centre."""
+        return self.point_from_fraction()
+
+    def vertices(self) -> list[PlantPoint]:
+        """All 2^p vertex plants (p = number of uncertain scalars), in binary order."""
+        names = [p.name for p in self.parameters]
+        return [self.point_from_fraction(dict(zip(names, bits)))
+                for bits in itertools.product((0.0, 1.0), repeat=len(names))]
+
+    def theta(self, point: PlantPoint) -> np.ndarray:
+        """Values of the uncertain parameters at ``point`` (the θ of M(θ))."""
+        vals = {"g": np.array([point.g]), "F1": point.F1, "F2": point.F2, "G": point.G}
+        return np.array([vals[p.field][p.index] for p in self.parameters])
+
+    def contains(self, point: PlantPoint, rtol: float = 1e-12) -> str | None:
+        """Return ``None`` if ``point`` lies in the box, else the first offending field name."""
+        vals = {"g": np.array([point.g]), "F1": point.F1, "F2": point.F2, "G": point.G}
+        for key in ("g", "F1", "F2", "G"):
+            b = getattr(self, key)
+            v = vals[key]
+            if v.shape[0] != b.shape[0]:
+                return key
+            tol = rtol * np.maximum(1.0, np.abs(b).max(axis=1))
+            bad = np.nonzero((v < b[:, 0] - tol) | (v > b[:, 1] + tol))[0]
+            if bad.size:
+                return key if key == "g" else f"{key}[{bad[0]}]"
+        return None
+
+    def make_point(self, values: Mapping[str, object] | PlantPoint | None, default: PlantPoint | None = None) -> PlantPoint:
+        """Build a plant point from a partial mapping of "g", "F1", "F2", "G".
+
+        Missing keys take their value from ``default`` (or the box centre).
+        """
+        if isinstance(values, PlantPoint):
+            return values
+        base = default or self.center()
+        values = dict(values or {})
+        unknown = set(values) - {"g", "F1", "F2", "G"}
+        if unknown:
+            raise ModelError("plant", f"unknown key(s) {sorted(unknown)}; a plant point has g, F1, F2, G")
+        pt = PlantPoint(g=values.get("g", base.g), F1=values.get("F1", base.F1),
+                        F2=values.get("F2", base.F2), G=values.get("G", base.G))
+        for key, n in (("F1", self.nz), ("F2", self.nu), ("G", self.nz)):
+            if getattr(pt, key).size != n:
+                raise ModelError(f"plant.{key}", f"must have length {n}, got {getattr(pt, key).size}")
+        return pt

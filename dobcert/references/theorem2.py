@@ -1,0 +1,522 @@
+"""Theorem 2 of Joo (2024): the analytic τ_q interval, from the paper's γ's.
+
+Everything follows ``shared/spec/equations.md`` ("Theorem 2: the analytic τ_q
+interval"), which restores the signs the paper's text lost:
+
+* the Lyapunov matrices (Theorem 2's proof): P_s F_s + F_sᵀ P_s = −2I,
+  P_f A_f + A_fᵀ P_f = −2I, P_v A_v + A_vᵀ P_v = −2I, with F_s (23), A_f (24) and the
+  reduced matrices of :func:`dobcert.reduced`;
+* γ1 … γ12 (induced 2-norms)::
+
+      γ1 = ‖P_s A_xq + F_qᵀ P_f‖     γ2 = ‖P_s A_xv‖              γ3 = ‖P_f A_f⁻¹ A_qx A_xq‖
+      γ4 = ‖P_f A_qv‖                γ5 = ‖P_f A_f⁻¹ A_qx A_xv‖    γ6 = ‖P_f B_r‖ · sup‖θ‖
+      γ7 = ‖F_vᵀ P_v‖                γ8 = ‖P_v A_v⁻¹ A_vq A_f‖     γ9 = ‖P_v A_v⁻¹ A_vx A_xq‖
+      γ10 = ‖P_v A_v⁻¹ A_vq A_qv‖    γ11 = ‖P_v A_v⁻¹ A_vx A_xv‖   γ12 = ‖P_v B̄_r‖ · sup‖θ‖
+
+  **γ9 is the restored form of equations.md**, ‖P_v A_v⁻¹ A_vx A_xq‖: the printed
+  ‖P_v A_f⁻¹ A_qx A_xq‖ does not conform (P_v is m×m, A_f⁻¹ is 2l×2l), and the Y2
+  equation of (28) has A_v⁻¹ A_vx A_xq as the coefficient of Y1 (re-derived below);
+* δ with 32 γ2² τ̄_v ≤ δ ≤ 1/(32 γ7² τ̄_v), the requirement τ̄_v ≤ 1/(16 γ11), and
+
+      τ_lo = max{16 γ10 τ̄_v, 64 γ4² τ̄_v/δ, 64 γ8² δ τ̄_v}
+      τ_hi = min{1/(8(2γ1² + γ3)), δ/(64 γ5² τ̄_v), 1/(64 δ γ9² τ̄_v)}
+
+  (a γ equal to 0 removes its term). Every τ_q in (τ_lo, τ_hi) is then stable for
+  every 0 < τ_v ≤ τ̄_v.
+
+γ6 and γ12 need a bound sup_t ‖θ(t)‖ on θ = [X_N; V; V̇] (``signal_bounds``); they are 0
+when y_r = d = 0 (the default). They enter only the ultimate bound, not the interval.
+The ultimate bound itself (garbled in the text) is not implemented.
+
+Re-derivation (equations.md asks for it)
+----------------------------------------
+With Y1 = Z1 − h1, Y2 = Z2 − h2 and X̃ = X − X_N, (27) gives exactly (28) with the
+coefficient A_v⁻¹ A_vx A_xq of Y1 in the Y2 equation (hence γ9 above) and F_v X̃ (the
+text prints F_v X). For V2 = ½X̃ᵀP_sX̃ + ½Y1ᵀP_fY1 + ½δY2ᵀP_vY2, writing a = ‖X̃‖,
+b = ‖Y1‖, c = ‖Y2‖ and θ = 0,
+
+    V̇2 ≤ −a² − b²/τ_q − δc²/τ_v + γ1 ab + (γ2 + δγ7) ac + (γ4/τ_q + γ5 + δγ8/τ_q + δγ9) bc
+         + γ3 b² + δ(γ10/τ_q + γ11) c²,
+
+as printed. Young's inequality on each cross term, with the weights below, charges
+a² at most 1/4 + 1/8 + 1/8, b² at most γ1² + γ3 + 4/(16τ_q), and c² eight times
+δ/(16τ̄_v) ≤ δ/(16τ_v): γ1ab ≤ a²/4 + γ1²b²; γ2ac ≤ a²/8 + 2γ2²c² (needs δ ≥ 32γ2²τ̄_v);
+δγ7ac ≤ a²/8 + 2δ²γ7²c² (needs δ ≤ 1/(32γ7²τ̄_v)); γ4bc/τ_q ≤ b²/(16τ_q) + 4γ4²c²/τ_q
+(needs τ_q ≥ 64γ4²τ̄_v/δ); δγ8bc/τ_q (needs τ_q ≥ 64γ8²δτ̄_v); γ5bc (needs
+τ_q ≤ δ/(64γ5²τ̄_v)); δγ9bc (needs τ_q ≤ 1/(64δγ9²τ̄_v)); δγ10c²/τ_q (needs
+τ_q ≥ 16γ10τ̄_v); δγ11c² (needs τ̄_v ≤ 1/(16γ11)); and 2γ1² + γ3 < 1/(8τ_q) gives
+γ1² + γ3 < 1/(8τ_q). Altogether V̇2 ≤ −a²/2 − (5/8) b²/τ_q − δc²/(2τ_v) < 0: **the
+conditions of Theorem 2 are sufficient, as stated; no disagreement was found.** They
+are not tight: the b² budget alone would allow γ1² + γ3 < 3/(4τ_q), i.e. a first τ_hi
+term six to twelve times larger. This module implements the paper's conditions unchanged.
+
+Robust evaluation
+-----------------
+The γ's depend on the plant, and so do P_s, P_f, P_v: each plant has its own V2
+(time-invariant uncertainty), so an interval valid for several plants is the
+intersection of their intervals for one common δ. With ``plant=None`` the points are
+the box's vertices and a tensor grid of ``n_grid`` (≥ 5) points per uncertain
+parameter (the vertices are on it). This is a sampled robust bound: it holds at the
+evaluated points, not provably between them.
+
+The choice of δ: every τ_lo term depends on one γ and increases with it, so the
+intersection over points is τ_lo(δ) = max{L0, L1/δ, L2·δ} with L0 = max 16γ10τ̄_v,
+L1 = max 64γ4²τ̄_v, L2 = max 64γ8²τ̄_v over the points; likewise τ_hi(δ) =
+min{H0, H1·δ, H2/δ} and the δ range is [max 32γ2²τ̄_v, min 1/(32γ7²τ̄_v)]. The per-point
+optimal δ differ, but log(τ_hi/τ_lo) of the intersection is a concave piecewise-linear
+function of log δ, so its maximum over the common range is attained at a range end or
+at a kink (L0 = L1/δ, L0 = L2δ, L1/δ = L2δ, and the same for H): :func:`analytic_bounds`
+evaluates all of those candidates and takes the best. This is exactly the δ that
+maximises log(τ_hi/τ_lo) of the intersected interval. When the δ range is empty, the
+reported δ is the geometric mean of its two ends (where both violations are equal)
+and τ_lo, τ_hi are evaluated there for information only.
+
+Examples
+--------
+>>> import dobcert
+>>> b = analytic_bounds(dobcert.examples.paper())         # robust over the box, τ̄_v = 0.02
+>>> b.interval is None, [v.split(":")[0] for v in b.violations]
+(True, ['delta range empty', 'tau_lo >= tau_hi'])
+>>> b2 = analytic_bounds(dobcert.examples.paper(), tau_v_max=1e-8)
+>>> b2.interval is not None and b2.interval[0] < b2.interval[1]
+True
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
+
+from dobcert.systems.realizations import reduced
+from dobcert.references.sampled import resolve_tau_v_max
+from dobcert.core.exceptions import ModelError
+from dobcert.model.loop import DOBLoop, PlantPoint, spectral_abscissa
+
+__all__ = ["AnalyticBounds", "PointGammas", "analytic_bounds", "gammas_at", "analytic_points", "tau_v_threshold"]
+
+#: Names of the three τ_lo and τ_hi terms, in the order of Theorem 2.
+TAU_LO_TERMS = ("16 gamma10 tau_v", "64 gamma4^2 tau_v / delta", "64 gamma8^2 delta tau_v")
+TAU_HI_TERMS = ("1/(8 (2 gamma1^2 + gamma3))", "delta / (64 gamma5^2 tau_v)", "1/(64 delta gamma9^2 tau_v)")
+
+
+def _norm(a: np.ndarray) -> float:
+    """Induced 2-norm (largest singular value); 0 for an empty matrix."""
+    return float(np.linalg.norm(a, 2)) if a.size else 0.0
+
+
+def _lyap(a: np.ndarray) -> np.ndarray:
+    """P with P a + aᵀ P = −2I (a Hurwitz), symmetrised."""
+    p = solve_continuous_lyapunov(a.T, -2.0 * np.eye(a.shape[0]))
+    return (p + p.T) / 2
+
+
+@dataclass(frozen=True, eq=False)
+class PointGammas:
+    """γ1 … γ12 and the Lyapunov matrices at one plant point.
+
+    Attributes
+    ----------
+    plant : dict
+        The plant point (``PlantPoint.as_dict()``).
+    gammas : dict
+        γ_i keyed 1 … 12.
+    P_s, P_f, P_v : ndarray
+        Solutions of P F_s + F_sᵀ P = −2I, P A_f + A_fᵀ P = −2I, P A_v + A_vᵀ P = −2I.
+    """
+
+    plant: dict
+    gammas: dict
+    P_s: np.ndarray
+    P_f: np.ndarray
+    P_v: np.ndarray
+
+
+def gammas_at(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, theta_sup: float = 0.0) -> PointGammas:
+    """γ1 … γ12 of Theorem 2 at one plant (γ9 as restored in equations.md).
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    plant : mapping or PlantPoint, optional
+        Default: the actual plant (or the box centre).
+    theta_sup : float
+        sup_t ‖θ(t)‖, θ = [X_N; V; V̇]; 0 when y_r = d = 0. Scales γ6 and γ12.
+
+    Returns
+    -------
+    PointGammas
+
+    Raises
+    ------
+    ModelError
+        If A_f (24) is not Hurwitz at this plant (Lemma 1 fails: Theorem 2 does not apply),
+        or F_s (23) is not Hurwitz.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> pg = gammas_at(dobcert.examples.paper())
+    >>> pg.gammas[9], pg.gammas[10], pg.gammas[11]    # C B = 0 and C_ξ B_ξ = 0: structurally zero
+    (0.0, 0.0, 0.0)
+    """
+    pt = loop.point(plant)
+    r = reduced(loop, pt)
+    for name, a, eq in (("A_f", r.A_f, "(24)"), ("F_s", r.F_s, "(23)")):
+        alpha = spectral_abscissa(a)
+        if not alpha < 0:
+            raise ModelError("plant", f"{name} {eq} is not Hurwitz at g = {pt.g:g} (spectral abscissa {alpha:.3g}); "
+                                      "Theorem 2 does not apply (see Lemma 1: dobcert af)")
+    P_s, P_f, P_v = _lyap(r.F_s), _lyap(r.A_f), _lyap(r.A_v)
+    Afi, Avi = np.linalg.inv(r.A_f), np.linalg.inv(r.A_v)
+    th = float(theta_sup)
+    g = {
+        1: _norm(P_s @ r.A_xq + r.F_q.T @ P_f),
+        2: _norm(P_s @ r.A_xv),
+        3: _norm(P_f @ Afi @ r.A_qx @ r.A_xq),
+        4: _norm(P_f @ r.A_qv),
+        5: _norm(P_f @ Afi @ r.A_qx @ r.A_xv),
+        6: _norm(P_f @ r.B_r) * th,
+        7: _norm(r.F_v.T @ P_v),
+        8: _norm(P_v @ Avi @ r.A_vq @ r.A_f),
+        9: _norm(P_v @ Avi @ r.A_vx @ r.A_xq),
+        10: _norm(P_v @ Avi @ r.A_vq @ r.A_qv),
+        11: _norm(P_v @ Avi @ r.A_vx @ r.A_xv),
+        12: _norm(P_v @ r.Bbar_r) * th,
+    }
+    return PointGammas(plant=pt.as_dict(), gammas=g, P_s=P_s, P_f=P_f, P_v=P_v)
+
+
+def analytic_points(loop: DOBLoop, n_grid: int = 5) -> list[PlantPoint]:
+    """The box's vertices and a tensor grid of ``n_grid`` points per uncertain parameter.
+
+    The grid includes both ends of every range, so the vertices are among its points.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> len(analytic_points(dobcert.examples.paper()))   # 5 × 5, vertices included
+    25
+    """
+    if n_grid < 2:
+        raise ModelError("n_grid", f"must be >= 2, got {n_grid}")
+    box = loop.plant
+    names = [p.name for p in box.parameters]
+    fr = np.linspace(0.0, 1.0, n_grid)
+    return [box.point_from_fraction(dict(zip(names, c))) for c in itertools.product(fr.tolist(), repeat=len(names))]
+
+
+# --------------------------------------------------------------------------- the interval
+
+
+@dataclass(frozen=True)
+class _Constants:
+    """τ̄_v-free constants of the intersected conditions (see the module docstring)."""
+
+    L: tuple    # τ_lo = max{L0 τ̄, L1 τ̄/δ, L2 τ̄ δ}
+    H: tuple    # τ_hi = min{H0, H1 δ/τ̄, H2/(δ τ̄)}   (inf: term removed)
+    d_lo: float  # δ ≥ d_lo τ̄
+    d_hi: float  # δ ≤ d_hi / τ̄
+    g11: float   # max γ11
+    argmax: dict  # which point index gives each constant
+
+
+def _constants(points: list[PointGammas]) -> _Constants:
+    def inv(x):
+        return math.inf if x == 0 else 1.0 / x
+
+    cols = {
+        "L0": [16 * p.gammas[10] for p in points],
+        "L1": [64 * p.gammas[4] ** 2 for p in points],
+        "L2": [64 * p.gammas[8] ** 2 for p in points],
+        "H0": [inv(8 * (2 * p.gammas[1] ** 2 + p.gammas[3])) for p in points],
+        "H1": [inv(64 * p.gammas[5] ** 2) for p in points],
+        "H2": [inv(64 * p.gammas[9] ** 2) for p in points],
+        "dlo": [32 * p.gammas[2] ** 2 for p in points],
+        "dhi": [inv(32 * p.gammas[7] ** 2) for p in points],
+        "g11": [p.gammas[11] for p in points],
+    }
+    pick = {k: (int(np.argmax(v)) if k in ("L0", "L1", "L2", "dlo", "g11") else int(np.argmin(v))) for k, v in cols.items()}
+    val = {k: cols[k][i] for k, i in pick.items()}
+    return _Constants(L=(val["L0"], val["L1"], val["L2"]), H=(val["H0"], val["H1"], val["H2"]),
+                      d_lo=val["dlo"], d_hi=val["dhi"], g11=val["g11"], argmax=pick)
+
+
+def _terms(c: _Constants, tv: float, delta: float) -> tuple[tuple, tuple]:
+    lo = (c.L[0] * tv, c.L[1] * tv / delta, c.L[2] * tv * delta)
+    hi = (c.H[0], c.H[1] * delta / tv, c.H[2] / (delta * tv))
+    return lo, hi
+
+
+def _best_delta(c: _Constants, tv: float) -> float:
+    """δ in [d_lo τ̄, d_hi/τ̄] maximising log τ_hi(δ) − log τ_lo(δ) (assumes the range is non-empty)."""
+    lo, hi = c.d_lo * tv, c.d_hi / tv
+    L0, L1, L2 = (x * tv for x in c.L)
+    H0, H1, H2 = c.H[0], c.H[1] / tv, c.H[2] / tv
+    cand = [lo, hi, 1.0]
+    for num, den in ((L1, L0), (L0, L2), (H0, H1), (H2, H0)):       # L1/δ = L0, L2 δ = L0, H1 δ = H0, H2/δ = H0
+        if 0 < num < math.inf and 0 < den < math.inf:
+            cand.append(num / den)
+    for a, b in ((L1, L2), (H2, H1)):                                # L1/δ = L2 δ, H2/δ = H1 δ
+        if 0 < a < math.inf and 0 < b < math.inf:
+            cand.append(math.sqrt(a / b))
+    cand = [min(max(x, lo), hi) for x in cand]
+    cand = [x for x in cand if 0 < x < math.inf]
+    if not cand:
+        return 1.0
+
+    def score(d):
+        tl, th = _terms(c, tv, d)
+        tlo, thi = max(tl), min(th)
+        if tlo <= 0:
+            return (math.inf, thi)
+        return (math.log(thi) - math.log(tlo) if thi > 0 else -math.inf, thi)
+
+    return max(cand, key=score)
+
+
+@dataclass(frozen=True, eq=False)
+class AnalyticBounds:
+    """Theorem 2's interval at one τ̄_v, at one plant or robustly over sampled box points.
+
+    Attributes
+    ----------
+    gammas : dict
+        γ_i keyed 1 … 12: at the plant, or (robust) the largest value over the points.
+    delta : float
+        The chosen δ (the maximiser of log(τ_hi/τ_lo); see the module docstring).
+    delta_range : (float, float)
+        [32 γ2² τ̄_v, 1/(32 γ7² τ̄_v)] (robust: intersected over the points; may be empty, lo > hi).
+    interval : (float, float) or None
+        (τ_lo, τ_hi) when every condition holds; None when the interval is empty.
+    reason : str
+        "all conditions hold", or every violated condition with its numbers, "; "-separated.
+    violations : tuple of str
+        The violated conditions one by one (empty when ``interval`` is not None).
+    tau_lo, tau_hi : float
+        max and min of their terms at ``delta`` (also when the interval is empty).
+    tau_lo_terms, tau_hi_terms : dict
+        Each term of Theorem 2 by name (:data:`TAU_LO_TERMS`, :data:`TAU_HI_TERMS`) at ``delta``.
+    tau_lo_active, tau_hi_active : str
+        The name of the term that attains τ_lo and τ_hi.
+    active_plants : dict
+        ``{"tau_lo": plant, "tau_hi": plant}``: the evaluated plant whose γ's give the active terms.
+    tau_v_max : float
+    gamma11_bound : float
+        1/(16 γ11) (inf when γ11 = 0).
+    P_s, P_f, P_v : ndarray
+        Lyapunov matrices at the plant (robust: at the loop's default plant, the actual
+        plant or the box centre; per-point matrices are in ``points``).
+    points : tuple of PointGammas
+        Every evaluated plant.
+    robust : bool
+        True when evaluated over the box (``plant=None``).
+    theta_sup : float
+        The signal bound used for γ6 and γ12.
+    """
+
+    gammas: dict
+    delta: float
+    delta_range: tuple
+    interval: tuple | None
+    reason: str
+    violations: tuple
+    tau_lo: float
+    tau_hi: float
+    tau_lo_terms: dict
+    tau_hi_terms: dict
+    tau_lo_active: str
+    tau_hi_active: str
+    tau_v_max: float
+    gamma11_bound: float
+    P_s: np.ndarray
+    P_f: np.ndarray
+    P_v: np.ndarray
+    active_plants: dict = field(repr=False)
+    points: tuple = field(repr=False)
+    robust: bool = False
+    theta_sup: float = 0.0
+
+    def as_dict(self) -> dict:
+        """Plain-Python form (for JSON; see ``dobcert.cli.common.jsonable`` for inf)."""
+        return {"gammas": {str(k): v for k, v in self.gammas.items()}, "delta": self.delta,
+                "delta_range": list(self.delta_range), "interval": None if self.interval is None else list(self.interval),
+                "reason": self.reason, "violations": list(self.violations), "tau_lo": self.tau_lo, "tau_hi": self.tau_hi,
+                "tau_lo_terms": dict(self.tau_lo_terms), "tau_hi_terms": dict(self.tau_hi_terms),
+                "tau_lo_active": self.tau_lo_active, "tau_hi_active": self.tau_hi_active,
+                "active_plants": dict(self.active_plants),
+                "tau_v_max": self.tau_v_max, "gamma11_bound": self.gamma11_bound, "robust": self.robust,
+                "n_points": len(self.points), "theta_sup": self.theta_sup}
+
+
+def _evaluate(c: _Constants, tv: float) -> dict:
+    """The interval and its diagnostics at τ̄_v = tv from the point-independent constants."""
+    g11_bound = math.inf if c.g11 == 0 else 1.0 / (16 * c.g11)
+    d_lo, d_hi = c.d_lo * tv, c.d_hi / tv
+    violations = []
+    if tv > g11_bound:
+        violations.append(f"tau_v_max > 1/(16*gamma11): {tv:.6g} > {g11_bound:.6g}")
+    if d_lo > d_hi:
+        violations.append(f"delta range empty: 32 gamma2^2 tau_v = {d_lo:.6g} > 1/(32 gamma7^2 tau_v) = {d_hi:.6g}")
+        delta = math.sqrt(d_lo * d_hi)
+        at = f"at delta = {delta:.6g}, the geometric mean of the empty range"
+    else:
+        delta = _best_delta(c, tv)
+        at = f"at the best delta = {delta:.6g}"
+    lo_t, hi_t = _terms(c, tv, delta)
+    tau_lo, tau_hi = max(lo_t), min(hi_t)
+    ilo, ihi = int(np.argmax(lo_t)), int(np.argmin(hi_t))
+    if not tau_lo < tau_hi:
+        violations.append(f"tau_lo >= tau_hi: tau_lo = {TAU_LO_TERMS[ilo]} = {tau_lo:.6g} >= "
+                          f"tau_hi = {TAU_HI_TERMS[ihi]} = {tau_hi:.6g} ({at})")
+    lo_key, hi_key = ("L0", "L1", "L2")[ilo], ("H0", "H1", "H2")[ihi]
+    return dict(delta=delta, delta_range=(d_lo, d_hi), violations=tuple(violations),
+                active_points={"tau_lo": c.argmax[lo_key], "tau_hi": c.argmax[hi_key]},
+                interval=None if violations else (tau_lo, tau_hi), tau_lo=tau_lo, tau_hi=tau_hi,
+                tau_lo_terms=dict(zip(TAU_LO_TERMS, lo_t)), tau_hi_terms=dict(zip(TAU_HI_TERMS, hi_t)),
+                tau_lo_active=TAU_LO_TERMS[ilo], tau_hi_active=TAU_HI_TERMS[ihi], gamma11_bound=g11_bound)
+
+
+def _theta_sup(signal_bounds) -> float:
+    th = 0.0 if signal_bounds is None else signal_bounds
+    try:
+        th = float(th)
+    except (TypeError, ValueError) as exc:
+        raise ModelError("signal_bounds", f"must be a number sup ||theta(t)|| >= 0, got {signal_bounds!r}") from exc
+    if not (math.isfinite(th) and th >= 0):
+        raise ModelError("signal_bounds", f"must be a finite number >= 0 (sup ||theta(t)||), got {signal_bounds!r}")
+    return th
+
+
+def _points(loop: DOBLoop, plant, theta_sup: float, n_grid: int) -> tuple[list[PointGammas], list[str], bool]:
+    """γ's at the evaluated plants, and the messages of the plants where Theorem 2 does not apply."""
+    pts = analytic_points(loop, n_grid) if plant is None else [loop.point(plant)]
+    ok, failed = [], []
+    for p in pts:
+        try:
+            ok.append(gammas_at(loop, p, theta_sup))
+        except ModelError as exc:  # A_f or F_s not Hurwitz there
+            failed.append(exc.reason)
+    return ok, failed, plant is None
+
+
+def _not_applicable(failed: list[str], n: int) -> str:
+    return f"Theorem 2 does not apply at {len(failed)} of {n} plant points, e.g. {failed[0]}"
+
+
+def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mapping | PlantPoint | None = None, *,
+                    signal_bounds: float | None = None, n_grid: int = 5) -> AnalyticBounds:
+    """Theorem 2's τ_q interval (equations.md; γ9 as restored there, not as printed).
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_v_max : float, optional
+        τ̄_v; default the loop's.
+    plant : mapping or PlantPoint, optional
+        One plant point. ``None`` (default): robust over the box, at the vertices and a
+        tensor grid of ``n_grid`` points per uncertain parameter, with one common δ.
+    signal_bounds : float, optional
+        sup_t ‖θ(t)‖ for γ6 and γ12 (default 0: y_r = d = 0). They do not affect the interval.
+    n_grid : int
+        Grid points per uncertain parameter (>= 5 as the issue asks; 2 gives the vertices only).
+
+    Returns
+    -------
+    AnalyticBounds
+        ``interval`` is None when empty, and ``reason`` says which condition emptied it.
+        Where A_f (24) or F_s (23) is not Hurwitz at an evaluated plant (Lemma 1 fails
+        there), Theorem 2 does not apply: the interval is None and the reason says so
+        first; the γ's of the other points are still reported (NaN when there are none).
+
+    Raises
+    ------
+    ModelError
+        On a bad argument.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> b = analytic_bounds(dobcert.examples.paper(), plant={"g": 1.0, "F2": [0.0, -3.0]}, tau_v_max=1e-4)
+    >>> b.tau_lo_active, b.tau_hi_active
+    ('64 gamma4^2 tau_v / delta', '1/(8 (2 gamma1^2 + gamma3))')
+    """
+    tv = resolve_tau_v_max(loop, tau_v_max)
+    th = _theta_sup(signal_bounds)
+    points, failed, robust = _points(loop, plant, th, n_grid)
+    n = len(points) + len(failed)
+    if not points:
+        nan, empty = math.nan, np.zeros((0, 0))
+        return AnalyticBounds(gammas={i: nan for i in range(1, 13)}, delta=nan, delta_range=(nan, nan), interval=None,
+                              reason=_not_applicable(failed, n), violations=(_not_applicable(failed, n),), tau_lo=nan,
+                              tau_hi=nan, tau_lo_terms={k: nan for k in TAU_LO_TERMS},
+                              tau_hi_terms={k: nan for k in TAU_HI_TERMS}, tau_lo_active="", tau_hi_active="",
+                              tau_v_max=tv, gamma11_bound=nan, P_s=empty, P_f=empty, P_v=empty, active_plants={},
+                              points=(), robust=robust, theta_sup=th)
+    ev = _evaluate(_constants(points), tv)
+    if failed:  # the interval over the points where it applies is for information only
+        ev["violations"] = (_not_applicable(failed, n),) + ev["violations"]
+        ev["interval"] = None
+    ev["active_plants"] = {k: points[i].plant for k, i in ev.pop("active_points").items()}
+    gam = {i: max(p.gammas[i] for p in points) for i in range(1, 13)}
+    ref = points[0]
+    if robust:
+        try:
+            ref = gammas_at(loop, None, th)
+        except ModelError:
+            pass
+    reason = "; ".join(ev["violations"]) or "all conditions hold"
+    return AnalyticBounds(gammas=gam, reason=reason,
+                          tau_v_max=tv, P_s=ref.P_s, P_f=ref.P_f, P_v=ref.P_v, points=tuple(points), robust=robust,
+                          theta_sup=th, **ev)
+
+
+def tau_v_threshold(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, *, n_grid: int = 5,
+                    rtol: float = 1e-9) -> float:
+    """The τ̄_v below which Theorem 2's interval is non-empty (sup of such τ̄_v).
+
+    The γ's do not depend on τ̄_v, and every condition of Theorem 2 relaxes when τ̄_v
+    decreases (at a fixed δ, τ_lo terms scale with τ̄_v, τ_hi terms with 1/τ̄_v or not at
+    all, and the δ range widens), so the set of good τ̄_v is an interval (0, τ*); τ* is
+    found by bisection to relative tolerance ``rtol``. Robust over the box when
+    ``plant`` is None (the points of :func:`analytic_bounds`).
+
+    Returns
+    -------
+    float
+        τ*, reported as the largest τ̄_v found with a non-empty interval; 0.0 when
+        Theorem 2 does not apply at some evaluated plant (A_f or F_s not Hurwitz there).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> t = tau_v_threshold(dobcert.examples.paper())
+    >>> analytic_bounds(dobcert.examples.paper(), tau_v_max=t).interval is not None
+    True
+    """
+    points, failed, _ = _points(loop, plant, 0.0, n_grid)
+    if failed:
+        return 0.0
+    c = _constants(points)
+
+    def ok(tv):
+        return _evaluate(c, tv)["interval"] is not None
+
+    lo = loop.tau_v_max
+    while not ok(lo):
+        lo /= 2
+        if lo < 1e-300:
+            raise ModelError("loop", "Theorem 2's interval is empty for every tau_v_max")
+    hi = 2 * lo
+    while ok(hi):
+        lo, hi = hi, 2 * hi
+        if hi > 1e300:
+            return math.inf
+    while hi / lo - 1 > rtol:
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo

@@ -1,0 +1,190 @@
+"""Reports of the main job: JSON dicts and rich text tables from result objects.
+
+Everything here takes the result objects of :mod:`dobcert.search.intervals`
+(:class:`~dobcert.search.intervals.BisectionResult`, :class:`~dobcert.search.tau_v.TauVResult`) and
+never recomputes an answer. The three kinds of answer keep their names: *certified*
+(verified LMI certificates), *sampled* (exact eigenvalues at samples: a necessary
+condition) and *analytic* (Theorem 2).
+
+Examples
+--------
+>>> format_intervals([(0.0538, 10.0)])
+'[0.0538, 10]'
+>>> format_intervals([])
+'none'
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Sequence
+
+__all__ = ["bisection_dict", "both_dict", "tau_v_dict", "bisection_table", "tau_v_table",
+           "format_intervals", "print_table", "short_reason", "tau_v_summary"]
+
+
+def format_intervals(intervals, digits: int = 4) -> str:
+    """Intervals as text, e.g. ``[0.0538, 10] ∪ [20, 30]``; ``none`` when empty."""
+    if not intervals:
+        return "none"
+    return " ∪ ".join(f"[{lo:.{digits}g}, {hi:.{digits}g}]" for lo, hi in intervals)
+
+
+def _cell_dict(cell) -> dict:
+    d = {"tau_q": [cell.lo, cell.hi], "status": cell.status.value}
+    if cell.witness is not None:
+        w = cell.witness
+        d["witness"] = {"tau_q": w.tau_q, "tau_v": w.tau_v, "plant": dict(w.plant) if w.plant else w.plant,
+                        "abscissa": getattr(w, "abscissa", None)}
+    if cell.note:
+        d["note"] = cell.note
+    return d
+
+
+def bisection_dict(result) -> dict:
+    """The JSON object of ``dobcert bisect --json`` for one method.
+
+    Keys: ``loop``, ``method``, ``tau_q_range``, ``tau_v_max``, ``rtol``, ``certified``
+    (list of [lo, hi]), ``sampled_stable`` (list of [lo, hi], or null without comparison),
+    ``analytic`` ({``interval``: [lo, hi] or null, ``reason``}, or null), ``ratios``,
+    ``cells`` (the leaf partition, {``tau_q``, ``status``} with ``witness`` for refuted
+    cells), ``status_counts``, ``unfinished``, ``stop_reason``, ``finished``, ``n_solves``,
+    ``n_spectra`` and ``wall_time`` / ``timing`` (seconds).
+    """
+    comp = result.comparison
+    return {
+        "loop": result.loop_name,
+        "method": result.method,
+        "tau_q_range": list(result.tau_q_range),
+        "tau_v_max": result.tau_v_max,
+        "rtol": result.rtol,
+        "certified": [list(iv) for iv in result.intervals],
+        "sampled_stable": None if comp is None else [list(iv) for iv in comp.sampled_stable],
+        "analytic": None if comp is None else {
+            "interval": None if comp.analytic_interval is None else list(comp.analytic_interval),
+            "reason": comp.analytic_reason},
+        "ratios": dict(result.ratios),
+        "cells": [_cell_dict(c) for c in result.cells],
+        "status_counts": dict(Counter(c.status.value for c in result.cells)),
+        "unfinished": [_cell_dict(c) for c in result.unfinished],
+        "stop_reason": result.stop_reason,
+        "finished": result.finished,
+        "n_solves": result.n_solves,
+        "n_spectra": None if comp is None else comp.n_spectra,
+        "wall_time": result.wall_time,
+        "timing": {"certify": result.certify_time, "compile": result.compile_time,
+                   "sampled": None if comp is None else comp.sampled_time,
+                   "analytic": None if comp is None else comp.analytic_time},
+    }
+
+
+def both_dict(results: Sequence, wall_time: float) -> dict:
+    """JSON object of ``--method both``: one :func:`bisection_dict` per method under ``runs``,
+    with the shared comparison (taken from the first run) at the top level."""
+    first = bisection_dict(results[0])
+    return {"method": "both", "tau_q_range": first["tau_q_range"], "tau_v_max": first["tau_v_max"],
+            "sampled_stable": first["sampled_stable"], "analytic": first["analytic"],
+            "runs": {r.method: bisection_dict(r) for r in results}, "wall_time": wall_time}
+
+
+def tau_v_dict(result) -> dict:
+    """JSON object of ``dobcert bisect --over tau-v``."""
+    return {
+        "loop": result.loop_name, "method": result.method, "tau_q": list(result.tau_q),
+        "tau_v_range": list(result.tau_v_range), "rtol": result.rtol,
+        "tau_v_max": result.tau_v_max, "failed_at": result.failed_at,
+        "failed_status": None if result.failed_status is None else result.failed_status.value,
+        "evaluations": [{"tau_v_max": e.tau_v_max, "status": e.status.value, **({"note": e.note} if e.note else {})}
+                        for e in result.evaluations],
+        "stop_reason": result.stop_reason, "wall_time": result.wall_time, "compile_time": result.compile_time,
+        "sampled_limit": result.sampled_limit,
+        "ratio": None if result.tau_v_max is None or result.sampled_limit is None
+        else result.tau_v_max / result.sampled_limit,
+    }
+
+
+def _ratio(x) -> str:
+    return "–" if x is None else f"{x:.4f}"
+
+
+def bisection_table(results: Sequence, title: str | None = None):
+    """A rich Table, one row per answer: certified (one row per method), analytic, sampled.
+
+    The ratio columns are lower end / sampled lower end and upper end / sampled upper end
+    (≥ 1 and ≤ 1 when the answers agree; an end at the range edge is the range's, not a
+    stability boundary).
+    """
+    from rich.table import Table
+
+    results = list(results)
+    r0 = results[0]
+    lo, hi = r0.tau_q_range
+    table = Table(title=title or f"{r0.loop_name}: tau_q in [{lo:g}, {hi:g}], tau_v_max = {r0.tau_v_max:g}")
+    for col, just in (("answer", "left"), ("tau_q set", "left"), ("lo/sampled", "right"),
+                      ("hi/sampled", "right"), ("solved", "right"), ("time", "right")):
+        table.add_column(col, justify=just, overflow="fold")
+    notes = ["lo/sampled, hi/sampled: ends over the sampled exact ends (an end at the range edge is the range's)"]
+    for r in results:
+        extra = "" if r.finished else f" ({r.stop_reason}: {len(r.unfinished)} unfinished)"
+        table.add_row(f"certified ({r.method})", format_intervals(r.intervals) + extra,
+                      _ratio(r.ratios.get("certified_lower")), _ratio(r.ratios.get("certified_upper")),
+                      str(r.n_solves), f"{r.wall_time:.2f} s")
+    comp = r0.comparison
+    if comp is not None:
+        a = comp.analytic_interval
+        if a is None:
+            notes.append(f"analytic interval empty: {comp.analytic_reason}")
+        table.add_row("analytic (Theorem 2)", format_intervals([a]) if a else "empty (see below)",
+                      _ratio(r0.ratios.get("analytic_lower")), _ratio(r0.ratios.get("analytic_upper")),
+                      "", f"{comp.analytic_time:.2f} s")
+        table.add_row("sampled exact (necessary)", format_intervals(comp.sampled_stable), "1", "1",
+                      f"{comp.n_spectra} spectra", f"{comp.sampled_time:.2f} s")
+    table.caption = "\n".join(notes)
+    table.caption_justify = "left"
+    return table
+
+
+def tau_v_table(result):
+    """A rich Table of the τ̄_v bisection: the answer and every evaluation."""
+    from rich.table import Table
+
+    a, b = result.tau_q
+    table = Table(title=f"{result.loop_name}: largest tau_v_max certified for tau_q in [{a:g}, {b:g}] ({result.method})")
+    table.add_column("tau_v_max", justify="right")
+    table.add_column("status")
+    for e in sorted(result.evaluations, key=lambda e: e.tau_v_max):
+        table.add_row(f"{e.tau_v_max:.5g}", e.status.value)
+    return table
+
+
+def tau_v_summary(result) -> str:
+    """One line: the largest certified τ̄_v, the first failure above it, the stop reason and time."""
+    ans = "nothing in range" if result.tau_v_max is None else f"tau_v_max <= {result.tau_v_max:.5g}"
+    nxt = "the top of the range is certified" if result.failed_at is None else \
+        f"not certified at {result.failed_at:.5g} ({result.failed_status.value})"
+    samp = "" if result.sampled_limit is None else \
+        f"; sampled exact: unstable from tau_v_max = {result.sampled_limit:.5g}"
+    return (f"{result.method}: certified for {ans}; {nxt}{samp}; {result.stop_reason}; "
+            f"wall time {result.wall_time:.2f} s")
+
+
+def print_table(table, file=None) -> None:
+    """Print a rich renderable to ``file`` (default stdout). Off a terminal (a pipe, a file)
+    the width is 160 columns, so that cells are not folded."""
+    from rich.console import Console
+
+    console = Console(file=file, soft_wrap=False)
+    if not console.is_terminal:
+        console = Console(file=file, soft_wrap=False, width=160)
+    console.print(table)
+
+
+def short_reason(reason: str) -> str:
+    """The names of the violated conditions of a Theorem 2 reason, without the numbers.
+
+    Examples
+    --------
+    >>> short_reason("delta range empty: 32 gamma2^2 tau_v = 3.2 > 0.017; tau_lo >= tau_hi: tau_lo = 102")
+    'delta range empty; tau_lo >= tau_hi'
+    """
+    return "; ".join(part.split(":")[0].strip() for part in reason.split(";"))

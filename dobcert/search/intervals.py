@@ -1,0 +1,453 @@
+"""The main job: certified τ_q intervals by cell refinement, and the dual question over τ̄_v.
+
+A *cell* is a τ_q interval [a, b] at a given τ̄_v; a certifier (``dobcert.lmi.status.CellCertifier``,
+by default ``dobcert.lmi.certificate.Certifier``) answers for the whole cell × (0, τ̄_v] × box
+with one of the three :class:`~dobcert.lmi.status.CellStatus` values (design.md, "Cells").
+
+:func:`bisect` partitions the τ_q range into geometric cells, splits failing cells at their
+geometric midpoints, refines the edges of the certified set to a relative tolerance and
+merges adjacent certified cells into intervals, so every point of a reported interval lies
+in a cell whose certificate was verified. It is organised like cvxpy's
+``reductions/solvers/bisection.py``: a *bracket search* (split failing cells, coarse to
+fine, until certified cells are found) is kept apart from the *edge bisection* (halve the
+non-certified neighbour of a certified cell until it is narrower than ``rtol``).
+
+Cells that are not solved get their own labels (:class:`NotSolved`), never a certificate
+status: ``refuted`` — the cell contains a τ_q at which the sampled exact analysis found an
+unstable closed loop (a witness, re-checked here from the descriptor form (27)); no
+certificate can exist for it, so no SDP is spent on it — and ``unresolved`` — the cell
+budget or the deadline stopped the run before the cell was solved.
+
+The dual question, the largest τ̄_v for which one τ_q cell is certified, is
+:func:`dobcert.search.tau_v.bisect_tau_v`.
+
+Examples
+--------
+A driver-logic run with a test double that certifies exactly the cells inside [0.05, 10]:
+
+>>> from dobcert.lmi.status import CellStatus
+>>> class Double:
+...     method = "double"
+...     def certify(self, tau_q, tau_v_max=None):
+...         ok = 0.05 <= tau_q[0] and tau_q[1] <= 10.0
+...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE)
+>>> import dobcert
+>>> r = bisect(dobcert.examples.paper(), (0.01, 10.0), certifier=Double(), compare=False)
+>>> [(round(lo, 3), hi) for lo, hi in r.intervals]
+[(0.05, 10.0)]
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Callable, Sequence
+
+import numpy as np
+
+from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
+from dobcert.model.loop import DOBLoop
+from dobcert.search.comparison import Comparison, _Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
+from dobcert.lmi.status import CellCertifier, CellStatus
+
+__all__ = [
+    "bisect", "BisectionResult", "BisectOptions", "Cell", "NotSolved", "Comparison",
+    "SimpleCertificate", "DEFAULT_RTOL",
+]
+
+#: Default relative tolerance on the edges of the certified set (b/a − 1 of the last cell).
+DEFAULT_RTOL = 0.01
+#: Default budget: at most this many cells are solved in one run.
+DEFAULT_MAX_CELLS = 300
+
+
+class NotSolved(str, Enum):
+    """Label of a cell that was not solved (distinct from the three certificate statuses)."""
+
+    REFUTED = "refuted"        #: contains a τ_q with a re-checked unstable sampled witness
+    UNRESOLVED = "unresolved"  #: budget or deadline reached before it was solved
+
+    def __str__(self) -> str:  # pragma: no cover - trivial
+        return self.value
+
+
+@dataclass(frozen=True)
+class SimpleCertificate:
+    """Minimal certifier answer (for test doubles): the cell and its status."""
+
+    tau_q: tuple[float, float]
+    status: CellStatus
+    tau_v_max: float | None = None
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One leaf of the τ_q partition.
+
+    ``status`` is a :class:`CellStatus` when the cell itself was solved (``certificate``
+    holds the certifier's answer), or a :class:`NotSolved` label (``witness`` holds the
+    unstable sample of a refuted cell). ``note`` records a solver failure message.
+    """
+
+    lo: float
+    hi: float
+    status: CellStatus | NotSolved
+    certificate: object = field(default=None, repr=False)  # its P arrays would flood the repr
+    witness: object = None
+    note: str = ""
+
+    @property
+    def tau_q(self) -> tuple[float, float]:
+        return (self.lo, self.hi)
+
+    @property
+    def ratio(self) -> float:
+        """Relative width b/a."""
+        return self.hi / self.lo
+
+    @property
+    def certified(self) -> bool:
+        return self.status is CellStatus.CERTIFIED
+
+    @property
+    def solved(self) -> bool:
+        return isinstance(self.status, CellStatus)
+
+
+@dataclass(frozen=True)
+class BisectOptions:
+    """Knobs of :func:`bisect` (defaults tuned on the built-in examples; see docs).
+
+    Parameters
+    ----------
+    cells_per_decade : float
+        Coarse grid: ``ceil(cells_per_decade · log10(hi/lo))`` geometric cells.
+    bracket_ratio : float
+        The bracket search splits every failing cell that may hold stable τ_q until
+        b/a ≤ ``bracket_ratio``; below that only neighbours of certified cells are split.
+    search_ratio : float
+        While no cell at all is certified, the bracket search goes on down to b/a ≤
+        ``search_ratio`` before it gives up.
+    refute : bool
+        Skip (label ``refuted``) cells holding a re-checked unstable sample. Needs the
+        sampled exact set, which ``compare=True`` computes anyway.
+    n_random, n_tau_v, n_grid, seed : int
+        Passed to :func:`dobcert.references.sampled.sampled_stability` (``None``: its defaults).
+    """
+
+    cells_per_decade: float = 2.0
+    bracket_ratio: float = 2.0
+    search_ratio: float = 1.25
+    refute: bool = True
+    n_random: int | None = None
+    n_tau_v: int | None = None
+    n_grid: int | None = None
+    seed: int = 0
+
+    def __post_init__(self):
+        if not (self.cells_per_decade > 0 and math.isfinite(self.cells_per_decade)):
+            raise ModelError("cells_per_decade", f"must be a positive number, got {self.cells_per_decade!r}")
+        for key in ("bracket_ratio", "search_ratio"):
+            v = getattr(self, key)
+            if not (v > 1 and math.isfinite(v)):
+                raise ModelError(key, f"must be a finite number above 1, got {v!r}")
+
+
+@dataclass(frozen=True)
+class BisectionResult:
+    """Outcome of :func:`bisect`; :func:`dobcert.report.tables.bisection_dict` gives its JSON form.
+
+    ``intervals`` are the certified τ_q intervals (merged certified cells); ``cells`` the leaf
+    partition of the range; ``unfinished`` the cells the run would still have solved or
+    split when it stopped (``stop_reason`` is ``"complete"``, ``"max_cells"`` or ``"deadline"``).
+    Times are wall-clock seconds: ``wall_time`` the whole call, ``certify_time`` inside the
+    certifier (including the compilation on first use, reported as ``compile_time``), the
+    rest mostly the comparison (``comparison.sampled_time``, ``analytic_time``).
+    ``ratios`` holds the conservatism figures of :func:`conservatism`.
+    """
+
+    loop_name: str
+    method: str
+    tau_q_range: tuple[float, float]
+    tau_v_max: float
+    rtol: float
+    intervals: tuple[tuple[float, float], ...]
+    cells: tuple[Cell, ...]
+    unfinished: tuple[Cell, ...]
+    stop_reason: str
+    n_solves: int
+    wall_time: float
+    compile_time: float
+    certify_time: float
+    comparison: Comparison | None = None
+    ratios: dict = field(default_factory=dict)
+
+    @property
+    def finished(self) -> bool:
+        return self.stop_reason == "complete"
+
+    def to_dict(self) -> dict:
+        """The JSON object of ``dobcert bisect --json``."""
+        from dobcert.report.tables import bisection_dict
+
+        return bisection_dict(self)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _check_range(name: str, rng) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in rng)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(name, f"must be two numbers (lo, hi), got {rng!r}") from exc
+    if not (0 < lo < hi and math.isfinite(hi)):
+        raise ModelError(name, f"must satisfy 0 < lo < hi < inf, got ({lo:g}, {hi:g})")
+    return lo, hi
+
+
+def _check_rtol(rtol) -> float:
+    if not (isinstance(rtol, (int, float)) and 0 < rtol and math.isfinite(rtol)):
+        raise ModelError("rtol", f"must be a positive number, got {rtol!r}")
+    return float(rtol)
+
+
+def _default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
+    from dobcert.lmi.certificate import Certifier
+    from dobcert.lmi.check import METHODS
+
+    if method not in METHODS:
+        raise ModelError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    return Certifier(loop, method)
+
+
+def _ask(certifier: CellCertifier, cell: tuple[float, float], tau_v_max: float):
+    """One certifier call; returns (status, certificate, note). Only a CERTIFIED answer for a
+    cell covering the one asked (at least the asked τ̄_v) counts as certified."""
+    try:
+        cert = certifier.certify(cell, tau_v_max=tau_v_max)
+    except SolverFailure as exc:  # a solver failure is inconclusive (status.py), not a crash
+        return CellStatus.INCONCLUSIVE, None, f"solver failure: {exc}"
+    status = getattr(cert, "status", None)
+    if not isinstance(status, CellStatus):
+        raise TypeError(f"certifier {certifier!r} returned status {status!r}; expected a CellStatus")
+    if status is CellStatus.CERTIFIED:
+        a, b = (float(x) for x in cert.tau_q)
+        tv = getattr(cert, "tau_v_max", None)
+        if a > cell[0] or b < cell[1] or (tv is not None and tv < tau_v_max):
+            raise VerificationError(f"certifier answered for tau_q = [{a:g}, {b:g}], tau_v_max = {tv}; "
+                                    f"asked [{cell[0]:g}, {cell[1]:g}], tau_v_max = {tau_v_max:g}")
+    return status, cert, ""
+
+
+def merge(cells: Sequence[Cell]) -> tuple[tuple[float, float], ...]:
+    """Merge adjacent certified leaves into intervals (leaves are sorted and contiguous).
+
+    Examples
+    --------
+    >>> c = [Cell(1, 2, CellStatus.CERTIFIED), Cell(2, 4, CellStatus.CERTIFIED), Cell(4, 8, NotSolved.REFUTED)]
+    >>> merge(c)
+    ((1, 4),)
+    """
+    out: list[list[float]] = []
+    for c in cells:
+        if not c.certified:
+            continue
+        if out and out[-1][1] == c.lo:
+            out[-1][1] = c.hi
+        else:
+            out.append([c.lo, c.hi])
+    return tuple((lo, hi) for lo, hi in out)
+
+
+def _coarse(lo: float, hi: float, per_decade: float) -> list[tuple[float, float]]:
+    n = max(1, math.ceil(per_decade * math.log10(hi / lo) - 1e-9))
+    edges = np.geomspace(lo, hi, n + 1)
+    edges[0], edges[-1] = lo, hi
+    return [(float(a), float(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+class _CellSearch:
+    """The leaf partition and the two refinement phases of :func:`bisect`."""
+
+    def __init__(self, certifier, tau_v_max, rtol, options, refuter, max_cells, deadline, progress):
+        self.certifier, self.tau_v_max, self.rtol, self.options = certifier, tau_v_max, rtol, options
+        self.refuter, self.max_cells, self.deadline, self.progress = refuter, max_cells, deadline, progress
+        self.leaves: list[Cell] = []
+        self.n_solves, self.solve_time, self.compile_time, self.stop_reason = 0, 0.0, 0.0, "complete"
+
+    # ---- one cell
+    def _budget_left(self) -> bool:
+        if self.stop_reason == "complete":
+            if self.n_solves >= self.max_cells:
+                self.stop_reason = "max_cells"
+            elif self.deadline is not None and time.perf_counter() >= self.deadline:
+                self.stop_reason = "deadline"
+        return self.stop_reason == "complete"
+
+    def _evaluate(self, a: float, b: float) -> Cell:
+        w = None if self.refuter is None else self.refuter.witness(a, b)
+        if w is not None:
+            cell = Cell(a, b, NotSolved.REFUTED, witness=w)
+        elif not self._budget_left():
+            return Cell(a, b, NotSolved.UNRESOLVED)
+        else:
+            t0 = time.perf_counter()
+            status, cert, note = _ask(self.certifier, (a, b), self.tau_v_max)
+            self.solve_time += time.perf_counter() - t0
+            self.compile_time += float(getattr(cert, "compile_time", 0.0) or 0.0)
+            self.n_solves += 1
+            cell = Cell(a, b, status, certificate=cert, note=note)
+        if self.progress is not None:
+            self.progress(cell, self.n_solves)
+        return cell
+
+    def _split(self, i: int) -> None:
+        """Replace leaf i by its two geometric halves, evaluating the one beside a certified cell first."""
+        c = self.leaves[i]
+        m = math.sqrt(c.lo * c.hi)
+        upper_first = i + 1 < len(self.leaves) and self.leaves[i + 1].certified
+        halves = [(m, c.hi), (c.lo, m)] if upper_first else [(c.lo, m), (m, c.hi)]
+        done = {h: self._evaluate(*h) for h in halves}
+        self.leaves[i:i + 1] = [done[(c.lo, m)], done[(m, c.hi)]]
+
+    # ---- which leaves still need work
+    def _open(self, c: Cell) -> bool:
+        """Not certified, solved or refuted, wider than rtol, and possibly holding stable τ_q."""
+        return (not c.certified and c.status is not NotSolved.UNRESOLVED and c.ratio - 1.0 > self.rtol
+                and (self.refuter is None or self.refuter.may_be_stable(c.lo, c.hi)))
+
+    def _bracket_cells(self) -> list[int]:
+        found = any(c.certified for c in self.leaves)
+        limit = self.options.bracket_ratio if found else min(self.options.bracket_ratio, self.options.search_ratio)
+        return [i for i, c in enumerate(self.leaves) if self._open(c) and c.ratio > limit]
+
+    def _edge_cells(self) -> list[int]:
+        def beside_certified(i):
+            return (i > 0 and self.leaves[i - 1].certified) or (i + 1 < len(self.leaves) and self.leaves[i + 1].certified)
+
+        return [i for i, c in enumerate(self.leaves) if self._open(c) and beside_certified(i)]
+
+    # ---- the two phases
+    def bracket(self, coarse: list[tuple[float, float]]) -> None:
+        """Bracket search: solve the coarse cells, then split every open cell wider than
+        ``bracket_ratio`` (``search_ratio`` while nothing is certified), coarse to fine, so
+        that certified cells and their failing neighbours are found wherever the sampled
+        set allows stability."""
+        self.leaves = [self._evaluate(a, b) for a, b in coarse]
+        while self._budget_left():
+            todo = self._bracket_cells()
+            if not todo:
+                return
+            for i in reversed(todo):  # right to left keeps the indices of the rest valid
+                if not self._budget_left():
+                    return
+                self._split(i)
+
+    def refine_edges(self) -> None:
+        """Edge bisection: halve the widest non-certified neighbour of a certified cell
+        until every such neighbour is narrower than ``rtol`` (or holds no stable sample)."""
+        while self._budget_left():
+            todo = self._edge_cells()
+            if not todo:
+                return
+            self._split(max(todo, key=lambda i: self.leaves[i].ratio))
+
+    def unfinished(self) -> tuple[Cell, ...]:
+        work = set(self._bracket_cells()) | set(self._edge_cells())
+        return tuple(c for i, c in enumerate(self.leaves) if i in work or c.status is NotSolved.UNRESOLVED)
+
+
+def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), method: str = "pdlf",
+           rtol: float = DEFAULT_RTOL, *, tau_v_max: float | None = None, certifier: CellCertifier | None = None,
+           max_cells: int = DEFAULT_MAX_CELLS, deadline: float | None = None,
+           progress: Callable[[Cell, int], None] | None = None, compare: bool = True,
+           options: BisectOptions | None = None) -> BisectionResult:
+    """Certified τ_q intervals over a range, beside Theorem 2's interval and the sampled exact set.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_q_range : (float, float)
+        ``(lo, hi)`` with ``0 < lo < hi``; default ``(0.01, 10)`` (the CLI's default).
+    method : str
+        Lyapunov structure of the default certifier, ``"pdlf"`` (parameter-dependent P(θ),
+        the less conservative) or ``"common"``. Ignored when ``certifier`` is given.
+    rtol : float
+        Relative tolerance of the edges: a failing neighbour of a certified cell is split
+        until its b/a − 1 ≤ rtol. Default 0.01.
+    tau_v_max : float, optional
+        τ̄_v (default: the loop's). The cells are certified for every 0 < τ_v ≤ τ̄_v.
+    certifier : CellCertifier, optional
+        Injected certifier; default ``dobcert.lmi.certificate.Certifier(loop, method)``, built
+        once so that every cell re-solves one compiled program.
+    max_cells : int
+        Budget of solved cells (default 300).
+    deadline : float, optional
+        Wall-clock budget in seconds from the call. Budget or deadline stop the run; the
+        result lists the unfinished cells and ``stop_reason``.
+    progress : callable, optional
+        ``progress(cell, n_solves)`` after each evaluated cell.
+    compare : bool
+        Compute Theorem 2's interval and the sampled exact stable set (and use the latter
+        to skip refuted cells, see ``options.refute``).
+    options : BisectOptions, optional
+
+    Returns
+    -------
+    BisectionResult
+
+    Raises
+    ------
+    ModelError
+        On a bad range, tolerance, budget or τ̄_v (naming the argument).
+    VerificationError
+        If the certifier answers for a cell other than the one asked.
+
+    Examples
+    --------
+    A driver-logic run with a test double that certifies cells inside [0.1, 1]:
+
+    >>> import dobcert
+    >>> class Double:
+    ...     method = "double"
+    ...     def certify(self, tau_q, tau_v_max=None):
+    ...         ok = 0.1 <= tau_q[0] and tau_q[1] <= 1.0
+    ...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE)
+    >>> r = bisect(dobcert.examples.paper(), (0.05, 0.5), certifier=Double(), compare=False)
+    >>> r.intervals, r.stop_reason
+    (((0.1, 0.5),), 'complete')
+    """
+    t_start = time.perf_counter()
+    lo, hi = _check_range("tau_q_range", tau_q_range)
+    rtol = _check_rtol(rtol)
+    if isinstance(max_cells, bool) or not isinstance(max_cells, (int, np.integer)) or max_cells < 1:
+        raise ModelError("max_cells", f"must be an integer >= 1, got {max_cells!r}")
+    if deadline is not None and not (deadline > 0):
+        raise ModelError("deadline", f"must be a positive number of seconds, got {deadline!r}")
+    options = options or BisectOptions()
+    if tau_v_max is not None:
+        loop = loop.with_tau_v_max(tau_v_max)
+    comparison, refuter = None, None
+    if compare:
+        comparison, sampled = reference_answers(loop, (lo, hi), options)
+        if options.refute:
+            refuter = _Refuter(loop, loop.tau_v_max, comparison.sampled_stable, getattr(sampled, "witnesses", ()),
+                               float(getattr(sampled, "rtol", 1e-3)))
+    t0 = time.perf_counter()
+    certifier = _default_certifier(loop, method) if certifier is None else certifier
+    build_time = time.perf_counter() - t0
+    search = _CellSearch(certifier, loop.tau_v_max, rtol, options, refuter, int(max_cells),
+                         None if deadline is None else t_start + float(deadline), progress)
+    search.bracket(_coarse(lo, hi, options.cells_per_decade))
+    search.refine_edges()
+    intervals = merge(search.leaves)
+    return BisectionResult(
+        loop_name=loop.name, method=str(getattr(certifier, "method", method)), tau_q_range=(lo, hi),
+        tau_v_max=loop.tau_v_max, rtol=rtol, intervals=intervals, cells=tuple(search.leaves),
+        unfinished=search.unfinished(), stop_reason=search.stop_reason, n_solves=search.n_solves,
+        wall_time=time.perf_counter() - t_start, compile_time=build_time + search.compile_time,
+        certify_time=search.solve_time,
+        comparison=comparison, ratios=conservatism(intervals, comparison))

@@ -1,0 +1,236 @@
+"""The dual question: the largest τ̄_v for which one τ_q cell is certified.
+
+Users ask "how slow may my actuator be?". :func:`bisect_tau_v` answers it for one τ_q cell
+with the same certifier as :func:`dobcert.search.intervals.bisect`: a *bracket search* (geometric
+steps from the loop's τ̄_v) finds a certified τ̄_v and a failing one, then a geometric
+*bisection* narrows them to ``rtol``. Only a verified certificate counts as success;
+infeasible and inconclusive answers are recorded separately, never mixed. With
+``compare=True`` the sampled exact analysis gives the τ̄_v above which no certificate can
+exist (a necessary condition).
+
+Examples
+--------
+>>> from dobcert.search.intervals import SimpleCertificate
+>>> from dobcert.lmi.status import CellStatus
+>>> class Double:
+...     method = "double"
+...     def certify(self, tau_q, tau_v_max=None):
+...         ok = tau_v_max <= 0.03
+...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max)
+>>> import dobcert
+>>> r = bisect_tau_v(dobcert.examples.paper(), (0.1, 0.2), certifier=Double(), compare=False)
+>>> round(r.tau_v_max, 3)
+0.03
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from dobcert.search.intervals import DEFAULT_RTOL, SimpleCertificate, _ask, _check_range, _check_rtol, _default_certifier  # noqa: F401
+from dobcert.core.exceptions import ModelError
+from dobcert.model.loop import DOBLoop
+from dobcert.lmi.status import CellCertifier, CellStatus
+
+__all__ = ["bisect_tau_v", "TauVResult", "TauVEvaluation"]
+
+
+
+@dataclass(frozen=True)
+class TauVEvaluation:
+    """One certifier call of :func:`bisect_tau_v`."""
+
+    tau_v_max: float
+    status: CellStatus
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class TauVResult:
+    """Outcome of :func:`bisect_tau_v`.
+
+    ``tau_v_max`` is the largest τ̄_v at which the cell holds a verified certificate
+    (``certificate``), or ``None`` when no τ̄_v in the range was certified. ``failed_at`` is
+    the smallest τ̄_v above it that was tried and not certified (``failed_status`` says
+    infeasible or inconclusive), or ``None`` when the top of the range was certified.
+    ``sampled_limit`` (with ``compare=True``) is the smallest τ̄_v, to ``rtol``, at which the
+    sampled exact analysis finds an unstable loop in the cell (``sampled_witness``): no
+    certificate can exist above it. ``None`` when the whole range samples stable.
+    """
+
+    loop_name: str
+    method: str
+    tau_q: tuple[float, float]
+    tau_v_range: tuple[float, float]
+    rtol: float
+    tau_v_max: float | None
+    failed_at: float | None
+    failed_status: CellStatus | None
+    certificate: object
+    evaluations: tuple[TauVEvaluation, ...]
+    stop_reason: str
+    wall_time: float
+    compile_time: float
+    sampled_limit: float | None = None
+    sampled_witness: object = None
+
+    def to_dict(self) -> dict:
+        from dobcert.report.tables import tau_v_dict
+
+        return tau_v_dict(self)
+
+
+class _OutOfBudget(Exception):
+    pass
+
+
+def _bracket_tau_v(ask, lo: float, hi: float, start: float, factor: float = 4.0):
+    """Bracket search: from ``start``, step geometrically up while certified, down while not.
+    Returns (largest certified or None, smallest failed above it or None)."""
+    if ask(start):
+        good = start
+        while good < hi:
+            x = min(good * factor, hi)
+            if not ask(x):
+                return good, x
+            good = x
+        return good, None
+    bad = start
+    while bad > lo:
+        x = max(bad / factor, lo)
+        if ask(x):
+            return x, bad
+        bad = x
+    return None, bad
+
+
+def _bisect_geometric(ask, good: float, bad: float, rtol: float) -> tuple[float, float]:
+    """Bisection on a bracket (certified at ``good``, not at ``bad``) until bad/good − 1 ≤ rtol."""
+    while bad / good - 1.0 > rtol:
+        m = math.sqrt(good * bad)
+        if ask(m):
+            good = m
+        else:
+            bad = m
+    return good, bad
+
+
+def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf", rtol: float = DEFAULT_RTOL, *,
+                 tau_v_range: tuple[float, float] | None = None, certifier: CellCertifier | None = None,
+                 max_solves: int = 60, progress: Callable[[TauVEvaluation, int], None] | None = None,
+                 compare: bool = True) -> TauVResult:
+    """The largest τ̄_v for which one τ_q cell is certified ("how slow may my actuator be?").
+
+    A bracket search from the loop's τ̄_v (geometric steps of 4) finds a certified τ̄_v and a
+    failing one; a geometric bisection then narrows them to ``rtol``. Only a verified
+    certificate counts as success; infeasible and inconclusive answers both stop the
+    bracket and are recorded separately in ``evaluations``.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_q : (float, float)
+        The τ_q cell [a, b].
+    method : str
+        ``"pdlf"`` or ``"common"`` (default certifier only).
+    rtol : float
+        Relative tolerance on τ̄_v (default 0.01).
+    tau_v_range : (float, float), optional
+        Where to search; default ``(τ̄_v / 1000, 100 τ̄_v)`` around the loop's τ̄_v.
+    certifier : CellCertifier, optional
+    max_solves : int
+        Budget of certifier calls (default 60); ``stop_reason`` says if it was reached.
+    progress : callable, optional
+        ``progress(evaluation, n_solves)`` after each call.
+    compare : bool
+        Also bisect the sampled exact analysis for ``sampled_limit`` (cheap: spectra only).
+
+    Returns
+    -------
+    TauVResult
+
+    Raises
+    ------
+    ModelError
+        On a bad cell, range, tolerance or budget.
+
+    Examples
+    --------
+    A driver-logic run with a test double certifying τ̄_v ≤ 0.03:
+
+    >>> import dobcert
+    >>> class Double:
+    ...     method = "double"
+    ...     def certify(self, tau_q, tau_v_max=None):
+    ...         ok = tau_v_max <= 0.03
+    ...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max)
+    >>> r = bisect_tau_v(dobcert.examples.paper(), (0.1, 0.2), certifier=Double(), compare=False)
+    >>> 0.03 / 1.01 <= r.tau_v_max <= 0.03 < r.failed_at
+    True
+    """
+    t_start = time.perf_counter()
+    cell = _check_range("tau_q", tau_q)
+    rtol = _check_rtol(rtol)
+    tv0 = loop.tau_v_max
+    lo, hi = _check_range("tau_v_range", (tv0 / 1000.0, tv0 * 100.0) if tau_v_range is None else tau_v_range)
+    if isinstance(max_solves, bool) or not isinstance(max_solves, (int, np.integer)) or max_solves < 1:
+        raise ModelError("max_solves", f"must be an integer >= 1, got {max_solves!r}")
+    certifier = _default_certifier(loop, method) if certifier is None else certifier
+    compile_time = 0.0
+    evaluations: list[TauVEvaluation] = []
+    certs: dict[float, object] = {}
+
+    def ask(x: float) -> bool:
+        if len(evaluations) >= max_solves:
+            raise _OutOfBudget
+        nonlocal compile_time
+        status, cert, note = _ask(certifier, cell, x)
+        compile_time += float(getattr(cert, "compile_time", 0.0) or 0.0)
+        evaluations.append(TauVEvaluation(x, status, note))
+        if progress is not None:
+            progress(evaluations[-1], len(evaluations))
+        if status is CellStatus.CERTIFIED:
+            certs[x] = cert
+        return status is CellStatus.CERTIFIED
+
+    stop = "complete"
+    try:
+        good, bad = _bracket_tau_v(ask, lo, hi, min(max(tv0, lo), hi))
+        if good is not None and bad is not None:
+            good, bad = _bisect_geometric(ask, good, bad, rtol)
+    except _OutOfBudget:
+        stop = "max_solves"
+    # Report only what was verified: the largest certified τ̄_v, and the smallest failure above it.
+    good = max(certs, default=None)
+    above = [e for e in evaluations if e.status is not CellStatus.CERTIFIED and (good is None or e.tau_v_max > good)]
+    first = min(above, key=lambda e: e.tau_v_max, default=None)
+    limit, witness = _sampled_tau_v_limit(loop, cell, lo, hi, rtol) if compare else (None, None)
+    return TauVResult(
+        loop_name=loop.name, method=str(getattr(certifier, "method", method)), tau_q=cell, tau_v_range=(lo, hi),
+        rtol=rtol, tau_v_max=good, failed_at=None if first is None else first.tau_v_max,
+        failed_status=None if first is None else first.status, certificate=certs.get(good),
+        evaluations=tuple(evaluations), stop_reason=stop, wall_time=time.perf_counter() - t_start,
+        compile_time=compile_time, sampled_limit=limit, sampled_witness=witness)
+
+
+def _sampled_tau_v_limit(loop: DOBLoop, cell, lo: float, hi: float, rtol: float):
+    """Smallest τ̄_v in [lo, hi] at which sampling finds the cell unstable, and its witness."""
+    from dobcert.references.sampled import sampled_stability
+
+    witnesses = {}
+
+    def stable(x: float) -> bool:
+        s = sampled_stability(loop, cell, tau_v_max=x, n_grid=8)
+        if s.witnesses:
+            witnesses[x] = s.witnesses[0]
+        return list(s.stable_intervals) == [tuple(cell)]
+
+    good, bad = _bracket_tau_v(stable, lo, hi, min(max(loop.tau_v_max, lo), hi))
+    if good is not None and bad is not None:
+        good, bad = _bisect_geometric(stable, good, bad, rtol)
+    return bad, witnesses.get(bad)

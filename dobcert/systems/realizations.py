@@ -1,0 +1,473 @@
+"""Closed-loop matrices of the DOB loop, in numpy.
+
+Three forms of the same loop (Joo 2024; ``shared/spec/equations.md``):
+
+* :func:`closed_loop` / :func:`closed_loop_system` — the *implementable* realization
+  (1)–(3), (5), (6)–(9) as a plain state-space system, states ordered
+  ``[η, x, z, z̄, q, p, v]``.
+* :func:`descriptor` — the analysis form (17)–(18) / (27), ``E(τ_q, τ_v) Ż = M(θ) Z + N(θ) V``
+  with states ``[η, x, z, z̄, ξ, ζ, v]`` and ``M(θ) = M_0 + Σ_j θ_j M_j``.
+* :func:`reduced` — the reduced matrices of the two-time-scale analysis
+  (A_f (24), A_qx, B_q, A_s, A_xq, B_x, F_s (23), F_q, F_v, B_r, B̄_r).
+
+The two realizations differ by the swap of P_n⁻¹ and Q_q ((6)–(7) vs (11)–(12)) and the
+scaling (15); they have the same eigenvalues, which the test-suite checks on random loops.
+
+Examples
+--------
+>>> import numpy as np, dobcert
+>>> loop = dobcert.examples.paper()
+>>> A = closed_loop(loop, tau_q=0.1, tau_v=0.02)
+>>> A.shape, bool(np.linalg.eigvals(A).real.max() < 0)
+((8, 8), True)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from dobcert.core.exceptions import ModelError
+from dobcert.model.loop import DOBLoop, PlantPoint
+
+__all__ = [
+    "Blocks",
+    "closed_loop",
+    "closed_loop_system",
+    "without_dob_system",
+    "nominal_closed_loop",
+    "Descriptor",
+    "descriptor",
+    "Reduced",
+    "reduced",
+]
+
+
+class Blocks:
+    """Index bookkeeping for block matrices: ``blocks.sl("x")`` is the slice of block x."""
+
+    def __init__(self, sizes: list[tuple[str, int]]):
+        self.names = [n for n, _ in sizes]
+        self.sizes = dict(sizes)
+        self.start = {}
+        i = 0
+        for name, size in sizes:
+            self.start[name] = i
+            i += size
+        self.n = i
+
+    def sl(self, name: str) -> slice:
+        s = self.start[name]
+        return slice(s, s + self.sizes[name])
+
+    def idx(self, *names: str) -> np.ndarray:
+        return np.concatenate([np.arange(self.n)[self.sl(n)] for n in names]) if names else np.zeros(0, int)
+
+
+def _check_tau(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(name, f"must be a number, got {value!r}") from exc
+    if not np.isfinite(v) or v <= 0:
+        raise ModelError(name, f"must be a finite positive time constant, got {value!r}")
+    return v
+
+
+def _col(v) -> np.ndarray:
+    return np.asarray(v, dtype=float).reshape(-1, 1)
+
+
+def _row(v) -> np.ndarray:
+    return np.asarray(v, dtype=float).reshape(1, -1)
+
+
+def _shift(nu: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A (ν×ν shift), B = e_ν, C = e_1ᵀ of the normal form (1)–(2)."""
+    A = np.eye(nu, k=1)
+    B = np.zeros((nu, 1))
+    B[-1, 0] = 1.0
+    C = np.zeros((1, nu))
+    C[0, 0] = 1.0
+    return A, B, C
+
+
+# --------------------------------------------------------------------------- implementable form
+
+
+def _point(loop: DOBLoop, plant) -> PlantPoint:
+    return loop.point(plant)
+
+
+def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
+                       plant: Mapping | PlantPoint | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Implementable closed loop (1)–(3), (5), (6)–(9) with inputs ``[y_r, d]`` and output y.
+
+    States are ``[η, x, z, z̄, q, p, v]``. The DOB is realised as printed in (6)–(9):
+    ``q̇ = A_q(τ_q) q + B_q y``, ``w̄ = C_q q``, ``z̄̇ = S̄ z̄ + Ḡ w̄``,
+    ``w = (−F̄1 z̄ − F̄2 w̄_vec + w̄^(ν)) / g_n`` with ``w̄^(j) = C_q A_q^j q`` for j < l − k
+    and ``w̄^(l−k) = C_q A_q^(l−k) q + C_q A_q^(l−k−1) B_q y``; ``ṗ = A_q p + B_q u_v``,
+    ``u_v = u_r + C_q p − w``; the actuator ``τ_v v̇ = A_v v + B_v u_v``, ``u = C_v v``.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_q, tau_v : float
+        Q-filter and unmodeled time constants, both > 0.
+    plant : mapping or PlantPoint, optional
+        Values for some of "g", "F1", "F2", "G"; missing keys take the actual plant's
+        value (or the box centre when the loop has no actual plant).
+
+    Returns
+    -------
+    A, B, C : ndarray
+        ``(N, N)``, ``(N, 2)`` and ``(1, N)`` with N = ``loop.n_states``.
+
+    Raises
+    ------
+    ModelError
+        If a τ is not positive, or the plant point has wrong lengths.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> A, B, C = closed_loop_system(dobcert.examples.paper(), 0.1, 0.02)
+    >>> A.shape, B.shape, C.shape
+    ((8, 8), (8, 2), (1, 8))
+    """
+    tau_q = _check_tau("tau_q", tau_q)
+    tau_v = _check_tau("tau_v", tau_v)
+    pt = _point(loop, plant)
+    nu, nb, ctl, qf, um = loop.plant.nu, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
+    l = qf.order
+    bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("zb", nb.nz),
+                 ("q", l), ("p", l), ("v", um.m), ("yr", 1), ("d", 1)])
+    N = bl.n - 2
+    Ax, Bx, Cx = _shift(nu)
+    Aq, Bq, Cq = qf.A(tau_q), qf.B(), qf.C(tau_q)
+
+    def sig(**parts) -> np.ndarray:
+        """Rows (k × (N+2)) of signals written as sums of block rows."""
+        vals = {k: np.atleast_2d(np.asarray(v, dtype=float)) for k, v in parts.items()}
+        r = np.zeros((max(v.shape[0] for v in vals.values()), bl.n))
+        for name, val in vals.items():
+            r[:, bl.sl(name)] += val
+        return r
+
+    y = sig(x=Cx)
+    u_r = sig(eta=_row(ctl.C), yr=ctl.D) - ctl.H * y
+    # w̄ and its derivatives from the Q_q state (no differentiator: l − k ≥ ν)
+    wvec = np.vstack([sig(q=Cq @ np.linalg.matrix_power(Aq, j)) for j in range(nu)])
+    w_nu = sig(q=Cq @ np.linalg.matrix_power(Aq, nu))
+    if qf.relative_degree == nu:
+        w_nu = w_nu + (Cq @ np.linalg.matrix_power(Aq, nu - 1) @ Bq).item() * y
+    w = sig(zb=-_row(nb.F1)) - _row(nb.F2) @ wvec + w_nu
+    w = w / nb.g
+    u_v = u_r + sig(p=Cq) - w
+    u = sig(v=_row(um.C), d=1.0)
+
+    F = np.zeros((N, bl.n))
+
+    def put(block: str, rows: np.ndarray) -> None:
+        F[bl.sl(block), :] += rows
+
+    if ctl.h:
+        put("eta", sig(eta=ctl.A, yr=_col(ctl.B)) - _col(ctl.E) @ y)
+    put("x", sig(x=Ax + Bx @ _row(pt.F2), z=Bx @ _row(pt.F1)) + Bx @ (pt.g * u))
+    if loop.plant.nz:
+        put("z", sig(z=loop.plant.S) + _col(pt.G) @ y)
+    if nb.nz:
+        put("zb", sig(zb=nb.S) + _col(nb.G) @ sig(q=Cq))
+    put("q", sig(q=Aq) + Bq @ y)
+    put("p", sig(p=Aq) + Bq @ u_v)
+    put("v", (sig(v=um.A) + _col(um.B) @ u_v) / tau_v)
+    C = y[:, :N]
+    return F[:, :N], F[:, N:], C
+
+
+def closed_loop(loop: DOBLoop, tau_q: float, tau_v: float,
+                plant: Mapping | PlantPoint | None = None) -> np.ndarray:
+    """State matrix A_cl(τ_q, τ_v, plant) of the implementable realization (6)–(9).
+
+    See :func:`closed_loop_system` for the realization and the parameters.
+
+    Examples
+    --------
+    >>> import numpy as np, dobcert
+    >>> loop = dobcert.examples.paper()
+    >>> bool(np.linalg.eigvals(closed_loop(loop, 0.05, 0.02)).real.max() > 0)  # Fig. 4: unstable
+    True
+    """
+    return closed_loop_system(loop, tau_q, tau_v, plant)[0]
+
+
+def without_dob_system(loop: DOBLoop, tau_v: float,
+                       plant: Mapping | PlantPoint | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Real loop without DOB: plant (1)–(2), actuator (3) and controller (5) with u_v = u_r.
+
+    States ``[η, x, z, v]``, inputs ``[y_r, d]``, output y.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> without_dob_system(dobcert.examples.paper(), 0.02)[0].shape
+    (4, 4)
+    """
+    tau_v = _check_tau("tau_v", tau_v)
+    pt = _point(loop, plant)
+    nu, ctl, um = loop.plant.nu, loop.controller, loop.unmodeled
+    bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("v", um.m), ("yr", 1), ("d", 1)])
+    N = bl.n - 2
+    Ax, Bx, Cx = _shift(nu)
+    F = np.zeros((N, bl.n))
+    y = np.zeros((1, bl.n)); y[:, bl.sl("x")] = Cx
+    u_r = -ctl.H * y; u_r[:, bl.sl("eta")] += _row(ctl.C); u_r[:, bl.sl("yr")] += ctl.D
+    u = np.zeros((1, bl.n)); u[:, bl.sl("v")] = _row(um.C); u[:, bl.sl("d")] = 1.0
+    if ctl.h:
+        F[bl.sl("eta"), bl.sl("eta")] = ctl.A
+        F[bl.sl("eta"), bl.sl("yr")] = _col(ctl.B)
+        F[bl.sl("eta")] -= _col(ctl.E) @ y
+    F[bl.sl("x"), bl.sl("x")] = Ax + Bx @ _row(pt.F2)
+    F[bl.sl("x"), bl.sl("z")] = Bx @ _row(pt.F1)
+    F[bl.sl("x")] += Bx @ (pt.g * u)
+    if loop.plant.nz:
+        F[bl.sl("z"), bl.sl("z")] = loop.plant.S
+        F[bl.sl("z")] += _col(pt.G) @ y
+    F[bl.sl("v"), bl.sl("v")] = um.A / tau_v
+    F[bl.sl("v")] += _col(um.B) @ u_r / tau_v
+    return F[:, :N], F[:, N:], y[:, :N]
+
+
+def nominal_closed_loop(loop: DOBLoop) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nominal closed loop (4)+(5), states ``[η, x_n, z_n]``, input y_r, output y_n.
+
+    Written directly from (4) and (5), independently of the DOB assembly, so that the
+    reduced system F_s (23) can be checked against it.
+
+    Examples
+    --------
+    >>> import numpy as np, dobcert
+    >>> A, B, C = nominal_closed_loop(dobcert.examples.paper())
+    >>> A
+    array([[ 0.,  1.],
+           [-3., -3.]])
+    """
+    nu, nb, ctl = loop.nominal.nu, loop.nominal, loop.controller
+    h, nz = ctl.h, nb.nz
+    Ax, Bx, Cx = _shift(nu)
+    N = h + nu + nz
+    A = np.zeros((N, N)); B = np.zeros((N, 1))
+    e, x, z = slice(0, h), slice(h, h + nu), slice(h + nu, N)
+    A[e, e] = ctl.A
+    A[e, x] = -_col(ctl.E) @ Cx
+    B[e, 0] = ctl.B
+    A[x, x] = Ax + Bx @ _row(nb.F2) - nb.g * ctl.H * Bx @ Cx
+    A[x, e] = nb.g * Bx @ _row(ctl.C)
+    A[x, z] = Bx @ _row(nb.F1)
+    B[x] = nb.g * ctl.D * Bx
+    A[z, z] = nb.S
+    A[z, x] = _col(nb.G) @ Cx
+    C = np.zeros((1, N)); C[0, h] = 1.0
+    return A, B, C
+
+
+# --------------------------------------------------------------------------- descriptor form (27)
+
+
+@dataclass(frozen=True, eq=False)
+class Descriptor:
+    """Descriptor form (27): ``E(τ_q, τ_v) Ż = M(θ) Z + N(θ) V``, V = [y_r; d].
+
+    Attributes
+    ----------
+    M0, N0 : ndarray
+        Parts of M(θ), N(θ) that do not depend on the uncertain parameters.
+    Mj, Nj : tuple of ndarray
+        ``M(θ) = M0 + Σ_j θ_j Mj[j]`` (likewise N), one per uncertain parameter.
+    names : tuple of str
+        The θ_j, e.g. ``("g", "F2[1]")``.
+    blocks : Blocks
+        State partition ``eta, x, z, zb, xi, zeta, v``.
+    """
+
+    M0: np.ndarray
+    Mj: tuple
+    N0: np.ndarray
+    Nj: tuple
+    names: tuple
+    blocks: Blocks
+    n_slow: int
+    n_fast: int
+    m: int
+
+    def M(self, theta) -> np.ndarray:
+        """M(θ) = M_0 + Σ θ_j M_j."""
+        theta = np.asarray(theta, dtype=float).reshape(-1)
+        return self.M0 + sum((t * Mj for t, Mj in zip(theta, self.Mj)), np.zeros_like(self.M0))
+
+    def N(self, theta) -> np.ndarray:
+        theta = np.asarray(theta, dtype=float).reshape(-1)
+        return self.N0 + sum((t * Nj for t, Nj in zip(theta, self.Nj)), np.zeros_like(self.N0))
+
+    def E(self, tau_q: float, tau_v: float) -> np.ndarray:
+        """E = diag(I, τ_q I_2l, τ_v I_m) of (17)–(18)."""
+        return np.diag(self.e_diag(tau_q, tau_v))
+
+    def e_diag(self, tau_q: float, tau_v: float) -> np.ndarray:
+        return np.concatenate([np.ones(self.n_slow), np.full(self.n_fast, float(tau_q)), np.full(self.m, float(tau_v))])
+
+    def state_matrix(self, theta, tau_q: float, tau_v: float) -> np.ndarray:
+        """E⁻¹ M(θ), the descriptor form's state matrix."""
+        return self.M(theta) / self.e_diag(tau_q, tau_v)[:, None]
+
+
+def _descriptor_raw(loop: DOBLoop, g: float, F1, F2, G) -> tuple[np.ndarray, np.ndarray, Blocks]:
+    """M and N of (27) at raw (unvalidated) parameter values; affine in (g, F1, F2, G)."""
+    nu, nb, ctl, qf, um = loop.plant.nu, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
+    l = qf.order
+    bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("zb", nb.nz),
+                 ("xi", l), ("zeta", l), ("v", um.m)])
+    Ax, Bx, Cx = _shift(nu)
+    Axi, Bxi, Cxi = qf.A(1.0), qf.B(), qf.C(1.0)
+    F1, F2, G = _row(F1), _row(F2), _col(G)
+    Cv, Bv = _row(um.C), _col(um.B)
+    n = bl.n
+    M = np.zeros((n, n)); N = np.zeros((n, 2))
+
+    def blk(r, c, val):
+        M[bl.sl(r), bl.sl(c)] += val
+
+    # X rows: Ā_s, A_xv, B̄_x
+    if ctl.h:
+        blk("eta", "eta", ctl.A); blk("eta", "x", -_col(ctl.E) @ Cx); N[bl.sl("eta"), 0] = ctl.B
+    blk("x", "x", Ax + Bx @ F2); blk("x", "z", Bx @ F1); blk("x", "v", g * Bx @ Cv); N[bl.sl("x"), 1:2] = g * Bx
+    if loop.plant.nz:
+        blk("z", "x", G @ Cx); blk("z", "z", loop.plant.S)
+    if nb.nz:
+        blk("zb", "x", _col(nb.G) @ Cx); blk("zb", "zb", nb.S)
+    # Z1 rows: Ā_qx, Ā_f, A_qv, B̄_q
+    blk("xi", "x", Bxi @ (F2 - _row(nb.F2)) / nb.g); blk("xi", "z", Bxi @ F1 / nb.g)
+    if nb.nz:
+        blk("xi", "zb", -Bxi @ _row(nb.F1) / nb.g)
+    blk("xi", "xi", Axi); blk("xi", "v", (g / nb.g) * Bxi @ Cv); N[bl.sl("xi"), 1:2] = (g / nb.g) * Bxi
+    if ctl.h:
+        blk("zeta", "eta", Bxi @ _row(ctl.C))
+    blk("zeta", "x", -ctl.H * Bxi @ Cx); blk("zeta", "xi", -Bxi @ Cxi); blk("zeta", "zeta", Axi + Bxi @ Cxi)
+    N[bl.sl("zeta"), 0:1] = ctl.D * Bxi
+    # Z2 rows: A_vx, A_vq, A_v, B̄_v
+    if ctl.h:
+        blk("v", "eta", Bv @ _row(ctl.C))
+    blk("v", "x", -ctl.H * Bv @ Cx); blk("v", "xi", -Bv @ Cxi); blk("v", "zeta", Bv @ Cxi); blk("v", "v", um.A)
+    N[bl.sl("v"), 0:1] = ctl.D * Bv
+    return M, N, bl
+
+
+def descriptor(loop: DOBLoop) -> Descriptor:
+    """The descriptor form (17)–(18) / (27) with its affine dependence on θ.
+
+    Every uncertain parameter (g and each uncertain entry of F1, F2, G) enters M and N
+    affinely and never multiplies another, so ``M(θ) = M_0 + Σ_j θ_j M_j`` exactly: M_j is
+    computed as M(e_j) − M(0), which is exact for an affine map.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> d = descriptor(dobcert.examples.paper())
+    >>> d.names, d.M0.shape, len(d.Mj)
+    (('g', 'F2[1]'), (8, 8), 2)
+    """
+    box = loop.plant
+    params = box.parameters
+    base = {key: ((getattr(box, key)[:, 0] + getattr(box, key)[:, 1]) / 2).copy() for key in ("g", "F1", "F2", "G")}
+    for p in params:
+        base[p.field][p.index] = 0.0
+
+    def raw(vals):
+        return _descriptor_raw(loop, float(vals["g"][0]), vals["F1"], vals["F2"], vals["G"])
+
+    M0, N0, bl = raw(base)
+    Mj, Nj = [], []
+    for p in params:
+        vals = {k: v.copy() for k, v in base.items()}
+        vals[p.field][p.index] = 1.0
+        M1, N1, _ = raw(vals)
+        Mj.append(M1 - M0); Nj.append(N1 - N0)
+    for a in (M0, N0, *Mj, *Nj):
+        a.setflags(write=False)
+    return Descriptor(M0=M0, Mj=tuple(Mj), N0=N0, Nj=tuple(Nj), names=tuple(p.name for p in params),
+                      blocks=bl, n_slow=loop.n_slow, n_fast=2 * loop.qfilter.order, m=loop.unmodeled.m)
+
+
+# --------------------------------------------------------------------------- reduced matrices
+
+
+@dataclass(frozen=True, eq=False)
+class Reduced:
+    """Block partition of (27) and the reduced matrices of the singular-perturbation analysis.
+
+    All at one plant point. Names follow ``shared/spec/equations.md``: ``Abar_s`` is Ā_s,
+    ``Bbar_r`` is B̄_r, and so on.
+    """
+
+    Abar_s: np.ndarray; A_xv: np.ndarray; Bbar_x: np.ndarray
+    Abar_qx: np.ndarray; Abar_f: np.ndarray; A_qv: np.ndarray; Bbar_q: np.ndarray
+    A_vx: np.ndarray; A_vq: np.ndarray; A_v: np.ndarray; Bbar_v: np.ndarray
+    A_f: np.ndarray; A_qx: np.ndarray; B_q: np.ndarray
+    A_s: np.ndarray; A_xq: np.ndarray; B_x: np.ndarray
+    F_s: np.ndarray; F_q: np.ndarray; F_v: np.ndarray
+    B_r: np.ndarray; Bbar_r: np.ndarray
+
+
+def reduced(loop: DOBLoop, plant: Mapping | PlantPoint | None = None) -> Reduced:
+    """Reduced matrices of the two-time-scale analysis at one plant point.
+
+    From the blocks of (27), eliminating v (τ_v → 0) and then Z1 (τ_q → 0):
+    ``A_f = Ā_f − A_qv A_v⁻¹ A_vq`` (24), ``A_qx = Ā_qx − A_qv A_v⁻¹ A_vx``,
+    ``B_q = B̄_q − A_qv A_v⁻¹ B̄_v``, ``A_s = Ā_s − A_xv A_v⁻¹ A_vx``,
+    ``A_xq = −A_xv A_v⁻¹ A_vq``, ``B_x = B̄_x − A_xv A_v⁻¹ B̄_v``,
+    ``F_s = A_s − A_xq A_f⁻¹ A_qx`` (23), ``F_q = A_f⁻¹ A_qx F_s``, ``F_v = A_v⁻¹ A_vx F_s``,
+    ``B_r = [F_q, A_f⁻¹ A_qx (B_x − A_xq A_f⁻¹ B_q), A_f⁻¹ B_q]`` and
+    ``B̄_r = [F_v, A_v⁻¹ A_vx (B_x − A_xq A_f⁻¹ B_q), A_v⁻¹ B̄_v]``.
+    The closed forms of equations.md follow from −C_v A_v⁻¹ B_v = 1; the test-suite
+    compares them.
+
+    Raises
+    ------
+    ModelError
+        If A_f is singular at this plant (p_b has a root at 0: g/g_n makes a_0 + (g−g_n)c_0/g_n = 0).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> r = reduced(dobcert.examples.paper(), {"g": 1.0, "F2": [0.0, -3.0]})
+    >>> r.A_f.shape, r.F_s.shape
+    ((4, 4), (2, 2))
+    """
+    pt = loop.point(plant)
+    M, N, bl = _descriptor_raw(loop, pt.g, pt.F1, pt.F2, pt.G)
+    X = bl.idx("eta", "x", "z", "zb"); Z1 = bl.idx("xi", "zeta"); Z2 = bl.idx("v")
+    b = lambda r, c: M[np.ix_(r, c)]
+    Abar_s, A_xv, Abar_qx, Abar_f, A_qv = b(X, X), b(X, Z2), b(Z1, X), b(Z1, Z1), b(Z1, Z2)
+    A_vx, A_vq, A_v = b(Z2, X), b(Z2, Z1), b(Z2, Z2)
+    Bbar_x, Bbar_q, Bbar_v = N[X], N[Z1], N[Z2]
+    Avi = np.linalg.inv(A_v)
+    A_f = Abar_f - A_qv @ Avi @ A_vq
+    A_qx = Abar_qx - A_qv @ Avi @ A_vx
+    B_q = Bbar_q - A_qv @ Avi @ Bbar_v
+    A_s = Abar_s - A_xv @ Avi @ A_vx
+    A_xq = -A_xv @ Avi @ A_vq
+    B_x = Bbar_x - A_xv @ Avi @ Bbar_v
+    if np.linalg.cond(A_f) > 1e13:
+        raise ModelError("plant.g", f"A_f is singular at g = {pt.g:g}: p_b(0) = 0 (Lemma 1)")
+    Afi = np.linalg.inv(A_f)
+    F_s = A_s - A_xq @ Afi @ A_qx
+    F_q = Afi @ A_qx @ F_s
+    F_v = Avi @ A_vx @ F_s
+    Bmid = B_x - A_xq @ Afi @ B_q
+    B_r = np.hstack([F_q, Afi @ A_qx @ Bmid, Afi @ B_q])
+    Bbar_r = np.hstack([F_v, Avi @ A_vx @ Bmid, Avi @ Bbar_v])
+    return Reduced(Abar_s=Abar_s, A_xv=A_xv, Bbar_x=Bbar_x, Abar_qx=Abar_qx, Abar_f=Abar_f, A_qv=A_qv,
+                   Bbar_q=Bbar_q, A_vx=A_vx, A_vq=A_vq, A_v=A_v, Bbar_v=Bbar_v, A_f=A_f, A_qx=A_qx,
+                   B_q=B_q, A_s=A_s, A_xq=A_xq, B_x=B_x, F_s=F_s, F_q=F_q, F_v=F_v, B_r=B_r, Bbar_r=Bbar_r)

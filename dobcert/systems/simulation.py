@@ -1,0 +1,486 @@
+"""Time-domain simulation: nominal performance recovery (Joo 2024, Section 5, Figs. 2–6).
+
+Three linear loops are driven by a reference y_r(t) and a disturbance d(t), all from
+rest (zero initial state):
+
+* the nominal closed loop (4)+(5) (:func:`~dobcert.systems.realizations.nominal_closed_loop`),
+  input y_r — the performance the DOB should recover;
+* the real loop without DOB, plant (1)–(2), actuator (3) and controller (5) with
+  u_v = u_r (:func:`~dobcert.systems.realizations.without_dob_system`);
+* the real loop with DOB, the implementable form (1)–(3), (5), (6)–(9) at given τ_q,
+  τ_v and plant point (:func:`~dobcert.systems.realizations.closed_loop_system`).
+
+Each loop is ẋ = A x + B u, y = C x. It is stiff for small τ_q, τ_v, so it is not
+integrated by a Runge–Kutta method: on a uniform grid of step h it is discretised
+exactly by the matrix exponential of an augmented matrix (Van Loan's trick),
+
+    expm([[A h, B h, 0], [0, 0, I], [0, 0, 0]]) = [[Φ, Γ1, Γ2], [0, I, I], [0, 0, I]],
+    x_{k+1} = Φ x_k + Γ1 u_k + Γ2 (u_{k+1} − u_k)          (first-order hold, "foh")
+    x_{k+1} = Φ x_k + Γ1 u_k                               (zero-order hold, "zoh")
+
+The
+propagation is exact for inputs that are piecewise linear (FOH) or piecewise constant
+(ZOH) on the grid, whatever the stiffness; for smooth inputs the error is O(h²) (FOH)
+or O(h) (ZOH), which the test-suite checks. A run whose state leaves ``|x| ≤ bound``
+is stopped and marked ``diverged``; its samples after the stop are NaN and its error
+metrics are inf, so plots and JSON never see overflowed numbers.
+
+The paper's ultimate bound (Theorem 2) says ‖X − X_N‖ ≲ Γ2 γ̄(τ_q, τ_v), with the
+error ∝ √τ_q; :func:`tail_error_sweep` measures the tail error over a log-spaced
+τ_q sweep and fits its log-log slope (an upper bound need not be tight: the slope is
+reported as measured).
+
+Examples
+--------
+>>> import dobcert
+>>> r = simulate(dobcert.examples.paper(), 0.1, t_final=10.0, dt=1e-2)
+>>> r.stable, r.diverged, bool(r.max_error_tail < r.max_error_tail_without_dob)
+(True, False, True)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import brentq
+
+from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop, without_dob_system
+from dobcert.core.exceptions import ModelError
+from dobcert.model.loop import HURWITZ_TOL, DOBLoop, PlantPoint, spectral_abscissa
+from dobcert.systems.signals import Signal, parse_signal
+
+__all__ = ["simulate", "SimulationResult", "lsim", "Trajectory", "tail_error_sweep", "TailSweep",
+           "stable_tau_q_intervals", "HOLDS", "TAIL_FRACTION", "PAPER_EXPONENT"]
+
+#: Input interpolation between grid points: first-order hold (default) or zero-order hold.
+HOLDS = ("foh", "zoh")
+#: The error metrics' "tail": the last 20 % of the horizon.
+TAIL_FRACTION = 0.2
+#: Theorem 2 (Joo 2024): ultimate error bound ∝ √τ_q, i.e. log-log slope 1/2.
+PAPER_EXPONENT = 0.5
+
+
+# --------------------------------------------------------------------------- integrator
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Output of one linear system on a grid (see :func:`lsim`).
+
+    Attributes
+    ----------
+    y : ndarray
+        Output samples; NaN after ``t_stop`` if the run diverged.
+    diverged : bool
+        The state left ``|x|_∞ ≤ bound`` and the integration stopped.
+    t_stop : float
+        Last time integrated (the horizon, unless the run diverged).
+    """
+
+    y: np.ndarray
+    diverged: bool
+    t_stop: float
+
+
+def _positive(name: str, value, allow_inf: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(name, f"must be a number, got {value!r}") from exc
+    if not v > 0 or (not allow_inf and not math.isfinite(v)):
+        raise ModelError(name, f"must be a finite positive number, got {value!r}")
+    return v
+
+
+def _discretise(A: np.ndarray, B: np.ndarray, dt: float, hold: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Φ, input matrix of u_k and of u_{k+1} for the exact ZOH/FOH discretisation."""
+    n, m = B.shape
+    if hold == "zoh":
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = A * dt, B * dt
+        E = expm(M)
+        return E[:n, :n], E[:n, n:], np.zeros((n, m))
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n], M[:n, n:n + m], M[n:n + m, n + m:] = A * dt, B * dt, np.eye(m)
+    E = expm(M)
+    G1, G2 = E[:n, n:n + m], E[:n, n + m:]
+    return E[:n, :n], G1 - G2, G2
+
+
+def lsim(A, B, C, u, dt: float, *, hold: str = "foh", bound: float = 1e6) -> Trajectory:
+    """Simulate ẋ = A x + B u, y = C x from x(0) = 0 on a uniform grid, exactly for the hold.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        ``(n, n)``, ``(n, m)``, ``(1, n)``.
+    u : array_like, shape (K + 1, m)
+        Input samples at t_k = k·dt.
+    dt : float
+        Grid step.
+    hold : {"foh", "zoh"}
+        Input interpolation between samples (module docstring).
+    bound : float
+        Stop and mark ``diverged`` when ``max |x_i|`` exceeds it.
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    ModelError
+        If ``hold`` is unknown or dt, bound are not positive.
+
+    Examples
+    --------
+    >>> tr = lsim([[-1.0]], [[1.0]], [[1.0]], np.ones((101, 1)), 0.01)   # 1 − e^{−t}
+    >>> round(float(tr.y[-1]), 10) == round(1 - math.exp(-1.0), 10)
+    True
+    """
+    if hold not in HOLDS:
+        raise ModelError("hold", f"must be one of {', '.join(HOLDS)}, got {hold!r}")
+    dt = _positive("dt", dt)
+    bound = _positive("bound", bound, allow_inf=True)
+    A, B, C = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (A, B, C))
+    u = np.asarray(u, dtype=float).reshape(len(u), -1)
+    Phi, Gk, Gk1 = _discretise(A, B, dt, hold)
+    drive = u[:-1] @ Gk.T + u[1:] @ Gk1.T
+    X = np.full((len(u), A.shape[0]), np.nan)
+    x = np.zeros(A.shape[0])
+    X[0] = x
+    diverged, last = False, len(u) - 1
+    for k in range(len(u) - 1):
+        x = Phi @ x + drive[k]
+        if not np.abs(x).max() <= bound:  # also catches NaN
+            diverged, last = True, k
+            break
+        X[k + 1] = x
+    y = X @ C[0]
+    y.setflags(write=False)
+    return Trajectory(y=y, diverged=diverged, t_stop=last * dt)
+
+
+# --------------------------------------------------------------------------- result
+
+
+def _tail_max(t: np.ndarray, e: np.ndarray) -> float:
+    tail = t >= t[-1] * (1.0 - TAIL_FRACTION)
+    vals = np.abs(e[tail])
+    return math.inf if not np.all(np.isfinite(vals)) else float(vals.max())
+
+
+def _rms(e: np.ndarray) -> float:
+    return math.inf if not np.all(np.isfinite(e)) else float(np.sqrt(np.mean(e ** 2)))
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One simulation of the DOB loop beside the nominal loop and the loop without DOB.
+
+    Attributes
+    ----------
+    tau_q, tau_v : float
+        Q-filter and unmodeled time constants.
+    plant : PlantPoint
+        The plant simulated.
+    reference, disturbance : str
+        The signals' expressions.
+    t : ndarray
+        Uniform time grid from 0 to the horizon.
+    y, y_nominal, y_without_dob : ndarray
+        Outputs of the DOB loop, the nominal loop (4)+(5) and the loop without DOB.
+    error, error_without_dob : ndarray
+        ``y − y_nominal`` and ``y_without_dob − y_nominal``.
+    spectral_abscissa, spectral_abscissa_without_dob : float
+        Largest real part of the closed-loop eigenvalues.
+    diverged, diverged_without_dob : bool
+        The run left the state bound and stopped (samples after ``t_stop`` are NaN).
+    t_stop : float
+        Where the DOB run stopped (the horizon if it did not diverge).
+    hold : str
+        "foh" or "zoh".
+
+    Properties ``stable``, ``max_error_tail`` (max |e| over the last 20 % of the
+    horizon), ``rms_error`` (over the whole horizon) and their ``_without_dob``
+    counterparts; the metrics are inf for a diverged run.
+    """
+
+    tau_q: float
+    tau_v: float
+    plant: PlantPoint
+    reference: str
+    disturbance: str
+    t: np.ndarray
+    y: np.ndarray
+    y_nominal: np.ndarray
+    y_without_dob: np.ndarray
+    error: np.ndarray
+    error_without_dob: np.ndarray
+    spectral_abscissa: float
+    spectral_abscissa_without_dob: float
+    diverged: bool
+    diverged_without_dob: bool
+    t_stop: float
+    hold: str = "foh"
+
+    @property
+    def stable(self) -> bool:
+        """The DOB loop's eigenvalues are all in the open left half-plane."""
+        return self.spectral_abscissa < -HURWITZ_TOL
+
+    @property
+    def stable_without_dob(self) -> bool:
+        return self.spectral_abscissa_without_dob < -HURWITZ_TOL
+
+    @property
+    def max_error_tail(self) -> float:
+        """max |y − y_nominal| over the last 20 % of the horizon (inf if diverged)."""
+        return _tail_max(self.t, self.error)
+
+    @property
+    def rms_error(self) -> float:
+        """RMS of y − y_nominal over the whole horizon (inf if diverged)."""
+        return _rms(self.error)
+
+    @property
+    def max_error_tail_without_dob(self) -> float:
+        return _tail_max(self.t, self.error_without_dob)
+
+    @property
+    def rms_error_without_dob(self) -> float:
+        return _rms(self.error_without_dob)
+
+    def summary(self) -> dict:
+        """The run's numbers as plain Python (inf stays inf: convert with cli.common.jsonable)."""
+        return {"tau_q": self.tau_q, "tau_v": self.tau_v, "stable": self.stable,
+                "spectral_abscissa": self.spectral_abscissa, "diverged": self.diverged,
+                "t_stop": self.t_stop, "max_error_tail": self.max_error_tail, "rms_error": self.rms_error}
+
+    def summary_without_dob(self) -> dict:
+        """The loop without DOB: same keys as :meth:`summary` minus τ_q."""
+        return {"tau_v": self.tau_v, "stable": self.stable_without_dob,
+                "spectral_abscissa": self.spectral_abscissa_without_dob, "diverged": self.diverged_without_dob,
+                "max_error_tail": self.max_error_tail_without_dob, "rms_error": self.rms_error_without_dob}
+
+
+def _signal(value, field: str) -> Signal:
+    return value if isinstance(value, Signal) else parse_signal(value, field)
+
+
+def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
+             reference: str | Signal = "tanh", disturbance: str | Signal = "1+0.5sin",
+             plant: Mapping | PlantPoint | None = None, t_final: float = 20.0, dt: float = 1e-3,
+             hold: str = "foh", bound: float = 1e6) -> SimulationResult:
+    """Simulate the DOB loop, the nominal loop and the loop without DOB from rest.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_q : float
+        Q-filter time constant.
+    tau_v : float, optional
+        Unmodeled time constant; default τ̄_v (``loop.tau_v_max``).
+    reference, disturbance : str or Signal
+        Presets (``tanh``, ``1+0.5sin``, ``0.5sin``, ``step``, ``zero``) or expressions
+        in t (:func:`~dobcert.systems.signals.parse_signal`). Defaults: the paper's Fig. 2.
+    plant : mapping or PlantPoint, optional
+        Plant point; default the loop's actual plant (box centre if none).
+    t_final, dt : float
+        Horizon and grid step (s). The default 20 s shows three periods of sin t.
+    hold : {"foh", "zoh"}
+        Input interpolation for the exact discretisation.
+    bound : float
+        A run whose state exceeds it in magnitude is stopped and marked diverged.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ModelError
+        Bad τ, horizon, step, hold or plant point.
+    SignalError
+        Bad reference or disturbance.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> r = simulate(dobcert.examples.paper(), 0.05, disturbance="0.5sin", t_final=60.0, dt=1e-2)
+    >>> r.stable, r.diverged, r.max_error_tail     # Joo 2024, Fig. 4: τ_q = 0.05 is unstable
+    (False, True, inf)
+    """
+    tau_v = loop.tau_v_max if tau_v is None else tau_v
+    t_final, dt = _positive("t_final", t_final), _positive("dt", dt)
+    steps = int(round(t_final / dt))
+    if steps < 10:
+        raise ModelError("dt", f"must be at most t_final/10 = {t_final / 10:g}, got {dt:g}")
+    t = np.linspace(0.0, steps * dt, steps + 1)
+    ref, dist = _signal(reference, "reference"), _signal(disturbance, "disturbance")
+    r, d = ref(t), dist(t)
+    pt = loop.point(plant)
+    A, B, C = closed_loop_system(loop, tau_q, tau_v, pt)
+    Aw, Bw, Cw = without_dob_system(loop, tau_v, pt)
+    An, Bn, Cn = nominal_closed_loop(loop)
+    V = np.column_stack([r, d])
+    dob = lsim(A, B, C, V, dt, hold=hold, bound=bound)
+    wo = lsim(Aw, Bw, Cw, V, dt, hold=hold, bound=bound)
+    nom = lsim(An, Bn, Cn, r[:, None], dt, hold=hold, bound=bound)
+    err, err_wo = dob.y - nom.y, wo.y - nom.y
+    for a in (t, err, err_wo):
+        a.setflags(write=False)
+    return SimulationResult(tau_q=float(tau_q), tau_v=float(tau_v), plant=pt, reference=ref.expression,
+                            disturbance=dist.expression, t=t, y=dob.y, y_nominal=nom.y, y_without_dob=wo.y,
+                            error=err, error_without_dob=err_wo, spectral_abscissa=spectral_abscissa(A),
+                            spectral_abscissa_without_dob=spectral_abscissa(Aw), diverged=dob.diverged,
+                            diverged_without_dob=wo.diverged, t_stop=dob.t_stop, hold=hold)
+
+
+# --------------------------------------------------------------------------- stable range and sweep
+
+
+def stable_tau_q_intervals(loop: DOBLoop, tau_v: float | None = None, plant=None, *,
+                           lo: float = 1e-3, hi: float = 10.0, n: int = 241) -> tuple[tuple[float, float], ...]:
+    """The τ_q intervals inside [lo, hi] where the DOB loop at one plant has Hurwitz eigenvalues.
+
+    The spectral abscissa of :func:`~dobcert.systems.realizations.closed_loop_system` is sampled on
+    ``n`` log-spaced τ_q and each sign change is refined by Brent's method to 1e-10
+    relative. This is the *exact* stability of one loop (one plant, one τ_v), sampled:
+    a sign change narrower than the grid spacing can be missed.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_v : float, optional
+        Unmodeled time constant; default τ̄_v.
+    plant : mapping or PlantPoint, optional
+        Default the loop's actual plant.
+    lo, hi : float
+        Ends of the scan.
+    n : int
+        Number of log-spaced scan points.
+
+    Returns
+    -------
+    tuple of (float, float)
+        Stable intervals, increasing; an end equal to lo or hi means the scan ended there.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> [(round(a, 4), b) for a, b in stable_tau_q_intervals(dobcert.examples.paper(), 0.02)]
+    [(0.0535, 10.0)]
+    """
+    tau_v = loop.tau_v_max if tau_v is None else tau_v
+    pt = loop.point(plant)
+    alpha = lambda tq: spectral_abscissa(closed_loop_system(loop, tq, tau_v, pt)[0]) + HURWITZ_TOL
+    grid = np.geomspace(lo, hi, n)
+    vals = np.array([alpha(tq) for tq in grid])
+    out, start = [], grid[0] if vals[0] < 0 else None
+    for i in range(n - 1):
+        if (vals[i] < 0) != (vals[i + 1] < 0):
+            edge = brentq(alpha, grid[i], grid[i + 1], rtol=1e-10)
+            if vals[i + 1] < 0:
+                start = edge
+            else:
+                out.append((float(start), float(edge)))
+                start = None
+    if start is not None:
+        out.append((float(start), float(grid[-1])))
+    return tuple(out)
+
+
+@dataclass(frozen=True, eq=False)
+class TailSweep:
+    """Tail error over a log-spaced τ_q sweep and its log-log fit ``e ≈ C τ_q^slope``.
+
+    Attributes
+    ----------
+    tau_q, max_error_tail, spectral_abscissa : ndarray
+        One entry per run.
+    slope, log_intercept : float
+        Least-squares fit of ``log e = log_intercept + slope · log τ_q``.
+    tau_v : float
+    stable_interval : (float, float)
+        The eigenvalue-stable τ_q interval the sweep was placed in.
+    paper_exponent : float
+        0.5: Theorem 2's ultimate bound ∝ √τ_q (an upper bound; the measured slope may differ).
+    """
+
+    tau_q: np.ndarray
+    max_error_tail: np.ndarray
+    spectral_abscissa: np.ndarray
+    slope: float
+    log_intercept: float
+    tau_v: float
+    stable_interval: tuple
+    paper_exponent: float = PAPER_EXPONENT
+
+    def summary(self) -> dict:
+        return {"tau_q": self.tau_q.tolist(), "max_error_tail": self.max_error_tail.tolist(),
+                "spectral_abscissa": self.spectral_abscissa.tolist(), "slope": self.slope,
+                "log_intercept": self.log_intercept, "tau_v": self.tau_v,
+                "stable_interval": list(self.stable_interval), "paper_exponent": self.paper_exponent}
+
+
+def tail_error_sweep(loop: DOBLoop, tau_v: float | None = None, *, tau_q_range: tuple | None = None,
+                     n: int = 9, **kwargs) -> TailSweep:
+    """Measure ``max_error_tail`` over a log-spaced τ_q sweep and fit its log-log slope.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_v : float, optional
+        Default τ̄_v.
+    tau_q_range : (float, float), optional
+        Ends of the sweep. Default: from 1.5 × the lower end of the widest stable
+        interval (:func:`stable_tau_q_intervals`) to 4 × that value, capped at the
+        interval's upper end — close enough to the floor to see the trend, far enough
+        for transients to decay within the horizon.
+    n : int
+        Number of τ_q (≥ 3).
+    **kwargs
+        Passed to :func:`simulate` (reference, disturbance, plant, t_final, dt, hold).
+
+    Returns
+    -------
+    TailSweep
+
+    Raises
+    ------
+    ModelError
+        If the range leaves the stable interval, no stable interval exists, or a run diverges.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> s = tail_error_sweep(dobcert.examples.paper(), n=3, t_final=20.0, dt=1e-2)
+    >>> 0.5 < s.slope < 1.2
+    True
+    """
+    if int(n) < 3:
+        raise ModelError("n", f"a slope needs at least 3 sweep points, got {n}")
+    tau_v = loop.tau_v_max if tau_v is None else tau_v
+    intervals = stable_tau_q_intervals(loop, tau_v, kwargs.get("plant"))
+    if not intervals:
+        raise ModelError("tau_q", f"no eigenvalue-stable tau_q in [1e-3, 10] at tau_v = {tau_v:g}")
+    a, b = max(intervals, key=lambda ab: math.log(ab[1] / ab[0]))
+    if tau_q_range is None:
+        lo = 1.5 * a
+        tau_q_range = (lo, min(4.0 * lo, b))
+    lo, hi = sorted(float(x) for x in tau_q_range)
+    if not (a < lo and hi < b) or lo <= 0:
+        raise ModelError("tau_q", f"sweep [{lo:g}, {hi:g}] must lie inside the stable interval ({a:.4g}, {b:.4g})")
+    taus = np.geomspace(lo, hi, int(n))
+    runs = [simulate(loop, tq, tau_v, **kwargs) for tq in taus]
+    if any(r.diverged for r in runs):
+        raise ModelError("tau_q", "a sweep run diverged although its eigenvalues are stable; raise the bound")
+    errs = np.array([r.max_error_tail for r in runs])
+    slope, icpt = np.polyfit(np.log(taus), np.log(errs), 1)
+    return TailSweep(tau_q=taus, max_error_tail=errs, spectral_abscissa=np.array([r.spectral_abscissa for r in runs]),
+                     slope=float(slope), log_intercept=float(icpt), tau_v=float(tau_v), stable_interval=(a, b))

@@ -1,8 +1,8 @@
 """dobcert: certified robust stability of disturbance-observer loops under unmodeled dynamics.
 
 Implements Joo, "Performance Recovery and Stability Analysis of Disturbance Observer
-Under Unmodeled Dynamics", Sensors 24(23), 7850, 2024, with the equations restored in
-``shared/spec/equations.md``.
+Under Unmodeled Dynamics", Sensors 24(23), 7850, 2024; ``docs/theory.md`` restates the
+equations the package uses (with the corrected γ9).
 
 Public API (each name is imported lazily from the module of its pipeline stage):
 
@@ -25,13 +25,14 @@ from __future__ import annotations
 
 import importlib
 
+from dobcert.core.log import version
 from dobcert.model import examples
 from dobcert.systems.realizations import closed_loop, closed_loop_system, descriptor, reduced
 from dobcert.model.config import load
 from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 
-__version__ = "0.1.0"
+__version__ = version()
 
 # name -> module of the pipeline stage that defines it
 _LAZY = {

@@ -9,7 +9,8 @@ import dobcert
 from dobcert.lmi.certificate import Certificate, Certifier, CertifyOptions, certify, verify
 from dobcert.model.loop import spectral_abscissa
 from dobcert.lmi.solvers import SolveOutcome, SolverStatus
-from dobcert.lmi.status import CellCertifier, CellStatus
+from dobcert.lmi.status import CellStatus
+from dobcert.search.common import CellCertifier
 from strategies import box_samples
 
 

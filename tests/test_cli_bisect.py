@@ -69,9 +69,7 @@ def test_bad_flags_are_one_line_naming_the_flag(capsys, argv, flag):
 
 
 def test_unknown_method_is_an_argparse_error(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["bisect", "--method", "magic"])
-    assert info.value.code == 2
+    assert main(["bisect", "--method", "magic"]) == 2
     assert "--method" in one_line(capsys.readouterr().err)
 
 

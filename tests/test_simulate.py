@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from dobcert.systems.realizations import closed_loop_system
-from dobcert.cli.common import jsonable
+from dobcert.core.serial import jsonable
 from dobcert.core.exceptions import ModelError
 from dobcert.systems.signals import SignalError
 from dobcert.systems.simulation import (PAPER_EXPONENT, lsim, simulate, stable_tau_q_intervals,

@@ -1,27 +1,41 @@
 """The ``dobcert`` command line.
 
 Each subcommand lives in its own module of this package and exposes ``HELP`` (one line),
-``add_arguments(parser)`` and ``run(args) -> int``. Errors that dobcert raises on
-purpose (bad config, bad argument) print one line and exit with status 2.
+``add_arguments(parser)`` and ``run(args) -> int``.
 
-``dobcert CONFIG`` with no subcommand runs the main job, ``dobcert bisect CONFIG``.
+``dobcert CONFIG`` with no subcommand runs the main job, ``dobcert bisect CONFIG``, when
+CONFIG names a file (it exists, ends in ``.toml`` or contains a path separator). Any
+other unknown first word is an unknown command: one line naming it and the closest
+valid one, exit status 2.
+
+Exit status: 0 success (for ``verify``: verified); 1 a negative mathematical answer
+(``verify``: not verified); 2 bad input or usage (one line on stderr, never a
+traceback); 130 interrupted.
 
 Examples
 --------
 >>> main(["--version"])  # doctest: +ELLIPSIS
 dobcert ...
 0
+>>> import contextlib, sys
+>>> with contextlib.redirect_stderr(sys.stdout):
+...     main(["certfy", "--tau-q", "0.1", "0.2"])
+dobcert: error: unknown command 'certfy'; did you mean 'certify'? (see dobcert --help)
+2
 """
 
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
+import os
 import sys
 
 from dobcert.core.exceptions import DobcertError
+from dobcert.core.log import version
 
-__all__ = ["main", "COMMANDS"]
+__all__ = ["main", "COMMANDS", "EXIT_CODES"]
 
 #: subcommand -> module (in the order shown by --help)
 COMMANDS = {
@@ -34,6 +48,14 @@ COMMANDS = {
     "check": "dobcert.cli.check",
 }
 
+#: The exit-status contract, printed by ``dobcert --help``.
+EXIT_CODES = {
+    0: "success (verify: the certificate was re-checked and holds)",
+    1: "a negative answer (verify: the certificate does not hold or does not cover the loop)",
+    2: "bad input or usage: one line on stderr naming the file and field",
+    130: "interrupted",
+}
+
 
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr and exit status 2."""
@@ -43,62 +65,60 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _build() -> argparse.ArgumentParser:
-    from dobcert import __version__
-
+    epilog = "exit status:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EXIT_CODES.items())
     parser = _Parser(prog="dobcert", description="Certified robust stability of disturbance-observer loops "
-                                                 "under unmodeled dynamics (Joo 2024).")
-    parser.add_argument("--version", action="store_true", help="print the version and exit")
+                                                 "under unmodeled dynamics (Joo 2024).",
+                     epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"dobcert {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, modname in COMMANDS.items():
-        try:
-            mod = importlib.import_module(modname)
-        except ModuleNotFoundError as exc:
-            if exc.name != modname:
-                raise
-            p = sub.add_parser(name, help="(not implemented yet)")
-            p.add_argument("config", nargs="?", metavar="CONFIG")
-            p.add_argument("rest", nargs=argparse.REMAINDER)
-            p.set_defaults(_run=lambda args, n=name: _not_implemented(n, args))
-            continue
-        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+        mod = importlib.import_module(modname)
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP, epilog=epilog,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
-    parser._version = __version__
     return parser
 
 
-def _not_implemented(name: str, args) -> int:
-    from dobcert.cli.common import load_loop
+def _looks_like_config(word: str) -> bool:
+    return word.endswith(".toml") or os.sep in word or "/" in word or os.path.exists(word)
 
-    if args.config is not None and not args.config.startswith("-"):
-        load_loop(args)  # a bad config still fails with one line and status 2
-    print(f"dobcert {name}: not implemented yet", file=sys.stderr)
-    return 0
+
+def _unknown_command(word: str) -> int:
+    close = difflib.get_close_matches(word, list(COMMANDS), n=1, cutoff=0.5)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; commands: {', '.join(COMMANDS)}"
+    print(f"dobcert: error: unknown command {_safe(word)!r}{hint} (see dobcert --help)", file=sys.stderr)
+    return 2
+
+
+def _safe(text: str) -> str:
+    """One printable line: control characters (newlines, terminal escapes) escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status (see :data:`EXIT_CODES`)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = _build()
     if argv and not argv[0].startswith("-") and argv[0] not in COMMANDS:
+        if not _looks_like_config(argv[0]):
+            return _unknown_command(argv[0])
         argv = ["bisect", *argv]  # `dobcert CONFIG` is the main job
-    args = parser.parse_args(argv)
-    if args.version:
-        print(f"dobcert {parser._version}")
-        return 0
+    parser = _build()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version and usage errors
+        return int(exc.code or 0)
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
     try:
         return int(args._run(args) or 0)
     except DobcertError as exc:
-        print(f"dobcert {args.command}: error: {exc}", file=sys.stderr)
+        print(_safe(f"dobcert {args.command}: error: {exc}"), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"dobcert {args.command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `dobcert bisect | head`: the reader left; not an error of ours
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

@@ -148,7 +148,7 @@ def _run_tau_q(args, loop) -> int:
 
         plot_intervals(results, args.plot)
     if args.json:
-        print_json(reports.bisection_dict(results[0]) if len(results) == 1 else reports.both_dict(results, wall))
+        print_json(results[0].to_dict() if len(results) == 1 else reports.both_dict(results, wall))
     else:
         reports.print_table(reports.bisection_table(results))
         for r in results:
@@ -170,8 +170,8 @@ def _run_tau_v(args, loop) -> int:
         for m in _methods(args):
             results.append(bisect_tau_v(loop, tuple(args.tau_q), method=m, rtol=args.rtol, progress=bar.tau_v(m)))
     if args.json:
-        print_json(reports.tau_v_dict(results[0]) if len(results) == 1 else
-                   {"method": "both", "runs": {r.method: reports.tau_v_dict(r) for r in results}})
+        print_json(results[0].to_dict() if len(results) == 1 else
+                   {"method": "both", "runs": {r.method: r.to_dict() for r in results}})
     else:
         for r in results:
             reports.print_table(reports.tau_v_table(r))

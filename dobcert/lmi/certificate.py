@@ -13,7 +13,7 @@ Lyapunov function. Its status is
 * ``inconclusive`` otherwise (solver error, garbage, inaccurate and unverifiable).
 
 :class:`Certifier` builds the cvxpy program once per loop and structure (DPP) and
-re-solves it per cell; it satisfies :class:`dobcert.lmi.status.CellCertifier`.
+re-solves it per cell; it satisfies :class:`dobcert.search.common.CellCertifier`.
 
 Examples
 --------
@@ -146,7 +146,7 @@ class Certificate:
 
     def to_dict(self) -> dict:
         """Plain-JSON form, with a SHA-256 digest of its content."""
-        from dobcert.cli.common import jsonable
+        from dobcert.core.serial import jsonable
 
         d = jsonable(self._payload())
         d["digest"] = _digest(d)

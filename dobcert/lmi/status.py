@@ -1,4 +1,4 @@
-"""The three-valued answer shared by certificates, the driver and reports.
+"""The three-valued answer of a certificate: certified, infeasible or inconclusive.
 
 A cell (a τ_q interval [a, b] at a given τ̄_v) is exactly one of:
 
@@ -23,9 +23,8 @@ True
 from __future__ import annotations
 
 from enum import Enum
-from typing import Protocol, runtime_checkable
 
-__all__ = ["CellStatus", "CellCertifier"]
+__all__ = ["CellStatus"]
 
 
 class CellStatus(str, Enum):
@@ -37,17 +36,3 @@ class CellStatus(str, Enum):
 
     def __str__(self) -> str:  # pragma: no cover - trivial
         return self.value
-
-
-@runtime_checkable
-class CellCertifier(Protocol):
-    """What the driver needs: certify one τ_q cell, optionally at another τ̄_v.
-
-    Implementations build their convex program once and re-solve it per cell
-    (``dobcert.lmi.certificate.Certifier``). The returned object has at least ``.status``
-    (a :class:`CellStatus`) and ``.tau_q`` (the cell).
-    """
-
-    method: str
-
-    def certify(self, tau_q: tuple[float, float], tau_v_max: float | None = None): ...

@@ -39,6 +39,7 @@ import numpy as np
 from dobcert.model.validate import (DC_GAIN_RTOL, HURWITZ_TOL, _check_hurwitz, _companion, _finite_array, _fmt,  # noqa: F401
                       spectral_abscissa)
 from dobcert.core.exceptions import ModelError
+from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
 
 __all__ = [
@@ -309,8 +310,6 @@ class DOBLoop:
             bad = self.plant.contains(self.actual)
             if bad is not None:
                 raise ModelError(f"plant.actual.{bad}", "the actual plant lies outside the plant box; widen the box or move the point")
-        from dobcert.systems.realizations import nominal_closed_loop  # local import: assembly depends on this module
-
         alpha = spectral_abscissa(nominal_closed_loop(self)[0])
         if alpha >= -HURWITZ_TOL:
             raise ModelError("controller", f"the nominal closed loop (4)+(5) must be exponentially stable (Assumption 3); "

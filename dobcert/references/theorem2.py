@@ -520,3 +520,14 @@ def tau_v_threshold(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, *,
         mid = math.sqrt(lo * hi)
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     return lo
+
+
+def short_reason(reason: str) -> str:
+    """The names of the violated conditions of a Theorem 2 reason, without the numbers.
+
+    Examples
+    --------
+    >>> short_reason("delta range empty: 32 gamma2^2 tau_v = 3.2 > 0.017; tau_lo >= tau_hi: tau_lo = 102")
+    'delta range empty; tau_lo >= tau_hi'
+    """
+    return "; ".join(part.split(":")[0].strip() for part in reason.split(";"))

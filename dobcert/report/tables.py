@@ -19,8 +19,8 @@ from __future__ import annotations
 from collections import Counter
 from typing import Sequence
 
-__all__ = ["bisection_dict", "both_dict", "tau_v_dict", "bisection_table", "tau_v_table",
-           "format_intervals", "print_table", "short_reason", "tau_v_summary"]
+__all__ = ["both_dict", "bisection_table", "tau_v_table",
+           "format_intervals", "print_table", "tau_v_summary"]
 
 
 def format_intervals(intervals, digits: int = 4) -> str:
@@ -30,77 +30,13 @@ def format_intervals(intervals, digits: int = 4) -> str:
     return " ∪ ".join(f"[{lo:.{digits}g}, {hi:.{digits}g}]" for lo, hi in intervals)
 
 
-def _cell_dict(cell) -> dict:
-    d = {"tau_q": [cell.lo, cell.hi], "status": cell.status.value}
-    if cell.witness is not None:
-        w = cell.witness
-        d["witness"] = {"tau_q": w.tau_q, "tau_v": w.tau_v, "plant": dict(w.plant) if w.plant else w.plant,
-                        "abscissa": getattr(w, "abscissa", None)}
-    if cell.note:
-        d["note"] = cell.note
-    return d
-
-
-def bisection_dict(result) -> dict:
-    """The JSON object of ``dobcert bisect --json`` for one method.
-
-    Keys: ``loop``, ``method``, ``tau_q_range``, ``tau_v_max``, ``rtol``, ``certified``
-    (list of [lo, hi]), ``sampled_stable`` (list of [lo, hi], or null without comparison),
-    ``analytic`` ({``interval``: [lo, hi] or null, ``reason``}, or null), ``ratios``,
-    ``cells`` (the leaf partition, {``tau_q``, ``status``} with ``witness`` for refuted
-    cells), ``status_counts``, ``unfinished``, ``stop_reason``, ``finished``, ``n_solves``,
-    ``n_spectra`` and ``wall_time`` / ``timing`` (seconds).
-    """
-    comp = result.comparison
-    return {
-        "loop": result.loop_name,
-        "method": result.method,
-        "tau_q_range": list(result.tau_q_range),
-        "tau_v_max": result.tau_v_max,
-        "rtol": result.rtol,
-        "certified": [list(iv) for iv in result.intervals],
-        "sampled_stable": None if comp is None else [list(iv) for iv in comp.sampled_stable],
-        "analytic": None if comp is None else {
-            "interval": None if comp.analytic_interval is None else list(comp.analytic_interval),
-            "reason": comp.analytic_reason},
-        "ratios": dict(result.ratios),
-        "cells": [_cell_dict(c) for c in result.cells],
-        "status_counts": dict(Counter(c.status.value for c in result.cells)),
-        "unfinished": [_cell_dict(c) for c in result.unfinished],
-        "stop_reason": result.stop_reason,
-        "finished": result.finished,
-        "n_solves": result.n_solves,
-        "n_spectra": None if comp is None else comp.n_spectra,
-        "wall_time": result.wall_time,
-        "timing": {"certify": result.certify_time, "compile": result.compile_time,
-                   "sampled": None if comp is None else comp.sampled_time,
-                   "analytic": None if comp is None else comp.analytic_time},
-    }
-
-
 def both_dict(results: Sequence, wall_time: float) -> dict:
-    """JSON object of ``--method both``: one :func:`bisection_dict` per method under ``runs``,
+    """JSON object of ``--method both``: one ``BisectionResult.to_dict()`` per method under ``runs``,
     with the shared comparison (taken from the first run) at the top level."""
-    first = bisection_dict(results[0])
+    first = results[0].to_dict()
     return {"method": "both", "tau_q_range": first["tau_q_range"], "tau_v_max": first["tau_v_max"],
             "sampled_stable": first["sampled_stable"], "analytic": first["analytic"],
-            "runs": {r.method: bisection_dict(r) for r in results}, "wall_time": wall_time}
-
-
-def tau_v_dict(result) -> dict:
-    """JSON object of ``dobcert bisect --over tau-v``."""
-    return {
-        "loop": result.loop_name, "method": result.method, "tau_q": list(result.tau_q),
-        "tau_v_range": list(result.tau_v_range), "rtol": result.rtol,
-        "tau_v_max": result.tau_v_max, "failed_at": result.failed_at,
-        "failed_status": None if result.failed_status is None else result.failed_status.value,
-        "evaluations": [{"tau_v_max": e.tau_v_max, "status": e.status.value, **({"note": e.note} if e.note else {})}
-                        for e in result.evaluations],
-        "stop_reason": result.stop_reason, "wall_time": result.wall_time, "compile_time": result.compile_time,
-        "sampled_limit": result.sampled_limit,
-        "ratio": None if result.tau_v_max is None or result.sampled_limit is None
-        else result.tau_v_max / result.sampled_limit,
-    }
+            "runs": {r.method: r.to_dict() for r in results}, "wall_time": wall_time}
 
 
 def _ratio(x) -> str:
@@ -177,14 +113,3 @@ def print_table(table, file=None) -> None:
     if not console.is_terminal:
         console = Console(file=file, soft_wrap=False, width=160)
     console.print(table)
-
-
-def short_reason(reason: str) -> str:
-    """The names of the violated conditions of a Theorem 2 reason, without the numbers.
-
-    Examples
-    --------
-    >>> short_reason("delta range empty: 32 gamma2^2 tau_v = 3.2 > 0.017; tau_lo >= tau_hi: tau_lo = 102")
-    'delta range empty; tau_lo >= tau_hi'
-    """
-    return "; ".join(part.split(":")[0].strip() for part in reason.split(";"))

@@ -1,6 +1,6 @@
 """The main job: certified τ_q intervals by cell refinement, and the dual question over τ̄_v.
 
-A *cell* is a τ_q interval [a, b] at a given τ̄_v; a certifier (``dobcert.lmi.status.CellCertifier``,
+A *cell* is a τ_q interval [a, b] at a given τ̄_v; a certifier (:class:`dobcert.search.common.CellCertifier`,
 by default ``dobcert.lmi.certificate.Certifier``) answers for the whole cell × (0, τ̄_v] × box
 with one of the three :class:`~dobcert.lmi.status.CellStatus` values (design.md, "Cells").
 
@@ -25,12 +25,13 @@ Examples
 --------
 A driver-logic run with a test double that certifies exactly the cells inside [0.05, 10]:
 
+>>> from types import SimpleNamespace
 >>> from dobcert.lmi.status import CellStatus
 >>> class Double:
 ...     method = "double"
 ...     def certify(self, tau_q, tau_v_max=None):
 ...         ok = 0.05 <= tau_q[0] and tau_q[1] <= 10.0
-...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE)
+...         return SimpleNamespace(tau_q=tau_q, status=CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE)
 >>> import dobcert
 >>> r = bisect(dobcert.examples.paper(), (0.01, 10.0), certifier=Double(), compare=False)
 >>> [(round(lo, 3), hi) for lo, hi in r.intervals]
@@ -41,6 +42,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Callable, Sequence
@@ -50,17 +52,14 @@ import numpy as np
 from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
 from dobcert.model.loop import DOBLoop
 from dobcert.search.comparison import Comparison, _Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
-from dobcert.lmi.status import CellCertifier, CellStatus
+from dobcert.lmi.status import CellStatus
+from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, CellCertifier, ask, check_range, check_rtol, default_certifier
 
 __all__ = [
     "bisect", "BisectionResult", "BisectOptions", "Cell", "NotSolved", "Comparison",
-    "SimpleCertificate", "DEFAULT_RTOL",
+    "DEFAULT_RTOL", "DEFAULT_MAX_CELLS",
 ]
 
-#: Default relative tolerance on the edges of the certified set (b/a − 1 of the last cell).
-DEFAULT_RTOL = 0.01
-#: Default budget: at most this many cells are solved in one run.
-DEFAULT_MAX_CELLS = 300
 
 
 class NotSolved(str, Enum):
@@ -71,15 +70,6 @@ class NotSolved(str, Enum):
 
     def __str__(self) -> str:  # pragma: no cover - trivial
         return self.value
-
-
-@dataclass(frozen=True)
-class SimpleCertificate:
-    """Minimal certifier answer (for test doubles): the cell and its status."""
-
-    tau_q: tuple[float, float]
-    status: CellStatus
-    tau_v_max: float | None = None
 
 
 @dataclass(frozen=True)
@@ -157,7 +147,7 @@ class BisectOptions:
 
 @dataclass(frozen=True)
 class BisectionResult:
-    """Outcome of :func:`bisect`; :func:`dobcert.report.tables.bisection_dict` gives its JSON form.
+    """Outcome of :func:`bisect`; :meth:`to_dict` gives its JSON form.
 
     ``intervals`` are the certified τ_q intervals (merged certified cells); ``cells`` the leaf
     partition of the range; ``unfinished`` the cells the run would still have solved or
@@ -189,57 +179,55 @@ class BisectionResult:
         return self.stop_reason == "complete"
 
     def to_dict(self) -> dict:
-        """The JSON object of ``dobcert bisect --json``."""
-        from dobcert.report.tables import bisection_dict
+        """The JSON object of ``dobcert bisect --json`` for one method.
 
-        return bisection_dict(self)
+        Keys: ``loop``, ``method``, ``tau_q_range``, ``tau_v_max``, ``rtol``, ``certified``
+        (list of [lo, hi]), ``sampled_stable`` (list of [lo, hi], or null without comparison),
+        ``analytic`` ({``interval``: [lo, hi] or null, ``reason``}, or null), ``ratios``,
+        ``cells`` (the leaf partition, {``tau_q``, ``status``} with ``witness`` for refuted
+        cells), ``status_counts``, ``unfinished``, ``stop_reason``, ``finished``, ``n_solves``,
+        ``n_spectra`` and ``wall_time`` / ``timing`` (seconds).
+        """
+        result = self
+        comp = result.comparison
+        return {
+            "loop": result.loop_name,
+            "method": result.method,
+            "tau_q_range": list(result.tau_q_range),
+            "tau_v_max": result.tau_v_max,
+            "rtol": result.rtol,
+            "certified": [list(iv) for iv in result.intervals],
+            "sampled_stable": None if comp is None else [list(iv) for iv in comp.sampled_stable],
+            "analytic": None if comp is None else {
+                "interval": None if comp.analytic_interval is None else list(comp.analytic_interval),
+                "reason": comp.analytic_reason},
+            "ratios": dict(result.ratios),
+            "cells": [_cell_dict(c) for c in result.cells],
+            "status_counts": dict(Counter(c.status.value for c in result.cells)),
+            "unfinished": [_cell_dict(c) for c in result.unfinished],
+            "stop_reason": result.stop_reason,
+            "finished": result.finished,
+            "n_solves": result.n_solves,
+            "n_spectra": None if comp is None else comp.n_spectra,
+            "wall_time": result.wall_time,
+            "timing": {"certify": result.certify_time, "compile": result.compile_time,
+                       "sampled": None if comp is None else comp.sampled_time,
+                       "analytic": None if comp is None else comp.analytic_time},
+        }
 
 
 # --------------------------------------------------------------------------- helpers
 
 
-def _check_range(name: str, rng) -> tuple[float, float]:
-    try:
-        lo, hi = (float(x) for x in rng)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(name, f"must be two numbers (lo, hi), got {rng!r}") from exc
-    if not (0 < lo < hi and math.isfinite(hi)):
-        raise ModelError(name, f"must satisfy 0 < lo < hi < inf, got ({lo:g}, {hi:g})")
-    return lo, hi
-
-
-def _check_rtol(rtol) -> float:
-    if not (isinstance(rtol, (int, float)) and 0 < rtol and math.isfinite(rtol)):
-        raise ModelError("rtol", f"must be a positive number, got {rtol!r}")
-    return float(rtol)
-
-
-def _default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
-    from dobcert.lmi.certificate import Certifier
-    from dobcert.lmi.check import METHODS
-
-    if method not in METHODS:
-        raise ModelError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
-    return Certifier(loop, method)
-
-
-def _ask(certifier: CellCertifier, cell: tuple[float, float], tau_v_max: float):
-    """One certifier call; returns (status, certificate, note). Only a CERTIFIED answer for a
-    cell covering the one asked (at least the asked τ̄_v) counts as certified."""
-    try:
-        cert = certifier.certify(cell, tau_v_max=tau_v_max)
-    except SolverFailure as exc:  # a solver failure is inconclusive (status.py), not a crash
-        return CellStatus.INCONCLUSIVE, None, f"solver failure: {exc}"
-    status = getattr(cert, "status", None)
-    if not isinstance(status, CellStatus):
-        raise TypeError(f"certifier {certifier!r} returned status {status!r}; expected a CellStatus")
-    if status is CellStatus.CERTIFIED:
-        a, b = (float(x) for x in cert.tau_q)
-        tv = getattr(cert, "tau_v_max", None)
-        if a > cell[0] or b < cell[1] or (tv is not None and tv < tau_v_max):
-            raise VerificationError(f"certifier answered for tau_q = [{a:g}, {b:g}], tau_v_max = {tv}; "
-                                    f"asked [{cell[0]:g}, {cell[1]:g}], tau_v_max = {tau_v_max:g}")
-    return status, cert, ""
+def _cell_dict(cell) -> dict:
+    d = {"tau_q": [cell.lo, cell.hi], "status": cell.status.value}
+    if cell.witness is not None:
+        w = cell.witness
+        d["witness"] = {"tau_q": w.tau_q, "tau_v": w.tau_v, "plant": dict(w.plant) if w.plant else w.plant,
+                        "abscissa": getattr(w, "abscissa", None)}
+    if cell.note:
+        d["note"] = cell.note
+    return d
 
 
 def merge(cells: Sequence[Cell]) -> tuple[tuple[float, float], ...]:
@@ -295,7 +283,7 @@ class _CellSearch:
             return Cell(a, b, NotSolved.UNRESOLVED)
         else:
             t0 = time.perf_counter()
-            status, cert, note = _ask(self.certifier, (a, b), self.tau_v_max)
+            status, cert, note = ask(self.certifier, (a, b), self.tau_v_max)
             self.solve_time += time.perf_counter() - t0
             self.compile_time += float(getattr(cert, "compile_time", 0.0) or 0.0)
             self.n_solves += 1
@@ -411,18 +399,19 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
     A driver-logic run with a test double that certifies cells inside [0.1, 1]:
 
     >>> import dobcert
+    >>> from types import SimpleNamespace
     >>> class Double:
     ...     method = "double"
     ...     def certify(self, tau_q, tau_v_max=None):
     ...         ok = 0.1 <= tau_q[0] and tau_q[1] <= 1.0
-    ...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE)
+    ...         return SimpleNamespace(tau_q=tau_q, status=CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE)
     >>> r = bisect(dobcert.examples.paper(), (0.05, 0.5), certifier=Double(), compare=False)
     >>> r.intervals, r.stop_reason
     (((0.1, 0.5),), 'complete')
     """
     t_start = time.perf_counter()
-    lo, hi = _check_range("tau_q_range", tau_q_range)
-    rtol = _check_rtol(rtol)
+    lo, hi = check_range("tau_q_range", tau_q_range)
+    rtol = check_rtol(rtol)
     if isinstance(max_cells, bool) or not isinstance(max_cells, (int, np.integer)) or max_cells < 1:
         raise ModelError("max_cells", f"must be an integer >= 1, got {max_cells!r}")
     if deadline is not None and not (deadline > 0):
@@ -437,7 +426,7 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
             refuter = _Refuter(loop, loop.tau_v_max, comparison.sampled_stable, getattr(sampled, "witnesses", ()),
                                float(getattr(sampled, "rtol", 1e-3)))
     t0 = time.perf_counter()
-    certifier = _default_certifier(loop, method) if certifier is None else certifier
+    certifier = default_certifier(loop, method) if certifier is None else certifier
     build_time = time.perf_counter() - t0
     search = _CellSearch(certifier, loop.tau_v_max, rtol, options, refuter, int(max_cells),
                          None if deadline is None else t_start + float(deadline), progress)

@@ -66,7 +66,7 @@ def plot_intervals(results, path) -> None:
     rows: list[tuple[str, list, str]] = []  # (label, intervals, note)
     if comp is not None:
         a = comp.analytic_interval
-        from dobcert.report.tables import short_reason
+        from dobcert.references.theorem2 import short_reason
 
         rows.append(("analytic (Thm 2)", [a] if a else [], "" if a else f"empty: {short_reason(comp.analytic_reason)}"))
     order = {m: i for i, m in enumerate(ROW_ORDER)}

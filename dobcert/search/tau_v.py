@@ -10,13 +10,13 @@ exist (a necessary condition).
 
 Examples
 --------
->>> from dobcert.search.intervals import SimpleCertificate
+>>> from types import SimpleNamespace
 >>> from dobcert.lmi.status import CellStatus
 >>> class Double:
 ...     method = "double"
 ...     def certify(self, tau_q, tau_v_max=None):
 ...         ok = tau_v_max <= 0.03
-...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max)
+...         return SimpleNamespace(tau_q=tau_q, status=CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max=tau_v_max)
 >>> import dobcert
 >>> r = bisect_tau_v(dobcert.examples.paper(), (0.1, 0.2), certifier=Double(), compare=False)
 >>> round(r.tau_v_max, 3)
@@ -32,10 +32,11 @@ from typing import Callable
 
 import numpy as np
 
-from dobcert.search.intervals import DEFAULT_RTOL, SimpleCertificate, _ask, _check_range, _check_rtol, _default_certifier  # noqa: F401
+from dobcert.search.common import DEFAULT_RTOL, CellCertifier, check_range, check_rtol, default_certifier
+from dobcert.search.common import ask as ask_certifier
 from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import DOBLoop
-from dobcert.lmi.status import CellCertifier, CellStatus
+from dobcert.lmi.status import CellStatus
 
 __all__ = ["bisect_tau_v", "TauVResult", "TauVEvaluation"]
 
@@ -80,9 +81,20 @@ class TauVResult:
     sampled_witness: object = None
 
     def to_dict(self) -> dict:
-        from dobcert.report.tables import tau_v_dict
-
-        return tau_v_dict(self)
+        """JSON object of ``dobcert bisect --over tau-v``."""
+        result = self
+        return {
+            "loop": result.loop_name, "method": result.method, "tau_q": list(result.tau_q),
+            "tau_v_range": list(result.tau_v_range), "rtol": result.rtol,
+            "tau_v_max": result.tau_v_max, "failed_at": result.failed_at,
+            "failed_status": None if result.failed_status is None else result.failed_status.value,
+            "evaluations": [{"tau_v_max": e.tau_v_max, "status": e.status.value, **({"note": e.note} if e.note else {})}
+                            for e in result.evaluations],
+            "stop_reason": result.stop_reason, "wall_time": result.wall_time, "compile_time": result.compile_time,
+            "sampled_limit": result.sampled_limit,
+            "ratio": None if result.tau_v_max is None or result.sampled_limit is None
+            else result.tau_v_max / result.sampled_limit,
+        }
 
 
 class _OutOfBudget(Exception):
@@ -164,23 +176,24 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
     A driver-logic run with a test double certifying τ̄_v ≤ 0.03:
 
     >>> import dobcert
+    >>> from types import SimpleNamespace
     >>> class Double:
     ...     method = "double"
     ...     def certify(self, tau_q, tau_v_max=None):
     ...         ok = tau_v_max <= 0.03
-    ...         return SimpleCertificate(tau_q, CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max)
+    ...         return SimpleNamespace(tau_q=tau_q, status=CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max=tau_v_max)
     >>> r = bisect_tau_v(dobcert.examples.paper(), (0.1, 0.2), certifier=Double(), compare=False)
     >>> 0.03 / 1.01 <= r.tau_v_max <= 0.03 < r.failed_at
     True
     """
     t_start = time.perf_counter()
-    cell = _check_range("tau_q", tau_q)
-    rtol = _check_rtol(rtol)
+    cell = check_range("tau_q", tau_q)
+    rtol = check_rtol(rtol)
     tv0 = loop.tau_v_max
-    lo, hi = _check_range("tau_v_range", (tv0 / 1000.0, tv0 * 100.0) if tau_v_range is None else tau_v_range)
+    lo, hi = check_range("tau_v_range", (tv0 / 1000.0, tv0 * 100.0) if tau_v_range is None else tau_v_range)
     if isinstance(max_solves, bool) or not isinstance(max_solves, (int, np.integer)) or max_solves < 1:
         raise ModelError("max_solves", f"must be an integer >= 1, got {max_solves!r}")
-    certifier = _default_certifier(loop, method) if certifier is None else certifier
+    certifier = default_certifier(loop, method) if certifier is None else certifier
     compile_time = 0.0
     evaluations: list[TauVEvaluation] = []
     certs: dict[float, object] = {}
@@ -189,7 +202,7 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
         if len(evaluations) >= max_solves:
             raise _OutOfBudget
         nonlocal compile_time
-        status, cert, note = _ask(certifier, cell, x)
+        status, cert, note = ask_certifier(certifier, cell, x)
         compile_time += float(getattr(cert, "compile_time", 0.0) or 0.0)
         evaluations.append(TauVEvaluation(x, status, note))
         if progress is not None:

@@ -31,6 +31,7 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import DOBLoop, PlantPoint
+from dobcert.model.normal_form import col, nominal_closed_loop, row, shift_matrices
 
 __all__ = [
     "Blocks",
@@ -74,24 +75,6 @@ def _check_tau(name: str, value: float) -> float:
     if not np.isfinite(v) or v <= 0:
         raise ModelError(name, f"must be a finite positive time constant, got {value!r}")
     return v
-
-
-def _col(v) -> np.ndarray:
-    return np.asarray(v, dtype=float).reshape(-1, 1)
-
-
-def _row(v) -> np.ndarray:
-    return np.asarray(v, dtype=float).reshape(1, -1)
-
-
-def _shift(nu: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A (ν×ν shift), B = e_ν, C = e_1ᵀ of the normal form (1)–(2)."""
-    A = np.eye(nu, k=1)
-    B = np.zeros((nu, 1))
-    B[-1, 0] = 1.0
-    C = np.zeros((1, nu))
-    C[0, 0] = 1.0
-    return A, B, C
 
 
 # --------------------------------------------------------------------------- implementable form
@@ -145,7 +128,7 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
     bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("zb", nb.nz),
                  ("q", l), ("p", l), ("v", um.m), ("yr", 1), ("d", 1)])
     N = bl.n - 2
-    Ax, Bx, Cx = _shift(nu)
+    Ax, Bx, Cx = shift_matrices(nu)
     Aq, Bq, Cq = qf.A(tau_q), qf.B(), qf.C(tau_q)
 
     def sig(**parts) -> np.ndarray:
@@ -157,16 +140,16 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
         return r
 
     y = sig(x=Cx)
-    u_r = sig(eta=_row(ctl.C), yr=ctl.D) - ctl.H * y
+    u_r = sig(eta=row(ctl.C), yr=ctl.D) - ctl.H * y
     # w̄ and its derivatives from the Q_q state (no differentiator: l − k ≥ ν)
     wvec = np.vstack([sig(q=Cq @ np.linalg.matrix_power(Aq, j)) for j in range(nu)])
     w_nu = sig(q=Cq @ np.linalg.matrix_power(Aq, nu))
     if qf.relative_degree == nu:
         w_nu = w_nu + (Cq @ np.linalg.matrix_power(Aq, nu - 1) @ Bq).item() * y
-    w = sig(zb=-_row(nb.F1)) - _row(nb.F2) @ wvec + w_nu
+    w = sig(zb=-row(nb.F1)) - row(nb.F2) @ wvec + w_nu
     w = w / nb.g
     u_v = u_r + sig(p=Cq) - w
-    u = sig(v=_row(um.C), d=1.0)
+    u = sig(v=row(um.C), d=1.0)
 
     F = np.zeros((N, bl.n))
 
@@ -174,15 +157,15 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
         F[bl.sl(block), :] += rows
 
     if ctl.h:
-        put("eta", sig(eta=ctl.A, yr=_col(ctl.B)) - _col(ctl.E) @ y)
-    put("x", sig(x=Ax + Bx @ _row(pt.F2), z=Bx @ _row(pt.F1)) + Bx @ (pt.g * u))
+        put("eta", sig(eta=ctl.A, yr=col(ctl.B)) - col(ctl.E) @ y)
+    put("x", sig(x=Ax + Bx @ row(pt.F2), z=Bx @ row(pt.F1)) + Bx @ (pt.g * u))
     if loop.plant.nz:
-        put("z", sig(z=loop.plant.S) + _col(pt.G) @ y)
+        put("z", sig(z=loop.plant.S) + col(pt.G) @ y)
     if nb.nz:
-        put("zb", sig(zb=nb.S) + _col(nb.G) @ sig(q=Cq))
+        put("zb", sig(zb=nb.S) + col(nb.G) @ sig(q=Cq))
     put("q", sig(q=Aq) + Bq @ y)
     put("p", sig(p=Aq) + Bq @ u_v)
-    put("v", (sig(v=um.A) + _col(um.B) @ u_v) / tau_v)
+    put("v", (sig(v=um.A) + col(um.B) @ u_v) / tau_v)
     C = y[:, :N]
     return F[:, :N], F[:, N:], C
 
@@ -220,57 +203,24 @@ def without_dob_system(loop: DOBLoop, tau_v: float,
     nu, ctl, um = loop.plant.nu, loop.controller, loop.unmodeled
     bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("v", um.m), ("yr", 1), ("d", 1)])
     N = bl.n - 2
-    Ax, Bx, Cx = _shift(nu)
+    Ax, Bx, Cx = shift_matrices(nu)
     F = np.zeros((N, bl.n))
     y = np.zeros((1, bl.n)); y[:, bl.sl("x")] = Cx
-    u_r = -ctl.H * y; u_r[:, bl.sl("eta")] += _row(ctl.C); u_r[:, bl.sl("yr")] += ctl.D
-    u = np.zeros((1, bl.n)); u[:, bl.sl("v")] = _row(um.C); u[:, bl.sl("d")] = 1.0
+    u_r = -ctl.H * y; u_r[:, bl.sl("eta")] += row(ctl.C); u_r[:, bl.sl("yr")] += ctl.D
+    u = np.zeros((1, bl.n)); u[:, bl.sl("v")] = row(um.C); u[:, bl.sl("d")] = 1.0
     if ctl.h:
         F[bl.sl("eta"), bl.sl("eta")] = ctl.A
-        F[bl.sl("eta"), bl.sl("yr")] = _col(ctl.B)
-        F[bl.sl("eta")] -= _col(ctl.E) @ y
-    F[bl.sl("x"), bl.sl("x")] = Ax + Bx @ _row(pt.F2)
-    F[bl.sl("x"), bl.sl("z")] = Bx @ _row(pt.F1)
+        F[bl.sl("eta"), bl.sl("yr")] = col(ctl.B)
+        F[bl.sl("eta")] -= col(ctl.E) @ y
+    F[bl.sl("x"), bl.sl("x")] = Ax + Bx @ row(pt.F2)
+    F[bl.sl("x"), bl.sl("z")] = Bx @ row(pt.F1)
     F[bl.sl("x")] += Bx @ (pt.g * u)
     if loop.plant.nz:
         F[bl.sl("z"), bl.sl("z")] = loop.plant.S
-        F[bl.sl("z")] += _col(pt.G) @ y
+        F[bl.sl("z")] += col(pt.G) @ y
     F[bl.sl("v"), bl.sl("v")] = um.A / tau_v
-    F[bl.sl("v")] += _col(um.B) @ u_r / tau_v
+    F[bl.sl("v")] += col(um.B) @ u_r / tau_v
     return F[:, :N], F[:, N:], y[:, :N]
-
-
-def nominal_closed_loop(loop: DOBLoop) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Nominal closed loop (4)+(5), states ``[η, x_n, z_n]``, input y_r, output y_n.
-
-    Written directly from (4) and (5), independently of the DOB assembly, so that the
-    reduced system F_s (23) can be checked against it.
-
-    Examples
-    --------
-    >>> import numpy as np, dobcert
-    >>> A, B, C = nominal_closed_loop(dobcert.examples.paper())
-    >>> A
-    array([[ 0.,  1.],
-           [-3., -3.]])
-    """
-    nu, nb, ctl = loop.nominal.nu, loop.nominal, loop.controller
-    h, nz = ctl.h, nb.nz
-    Ax, Bx, Cx = _shift(nu)
-    N = h + nu + nz
-    A = np.zeros((N, N)); B = np.zeros((N, 1))
-    e, x, z = slice(0, h), slice(h, h + nu), slice(h + nu, N)
-    A[e, e] = ctl.A
-    A[e, x] = -_col(ctl.E) @ Cx
-    B[e, 0] = ctl.B
-    A[x, x] = Ax + Bx @ _row(nb.F2) - nb.g * ctl.H * Bx @ Cx
-    A[x, e] = nb.g * Bx @ _row(ctl.C)
-    A[x, z] = Bx @ _row(nb.F1)
-    B[x] = nb.g * ctl.D * Bx
-    A[z, z] = nb.S
-    A[z, x] = _col(nb.G) @ Cx
-    C = np.zeros((1, N)); C[0, h] = 1.0
-    return A, B, C
 
 
 # --------------------------------------------------------------------------- descriptor form (27)
@@ -329,10 +279,10 @@ def _descriptor_raw(loop: DOBLoop, g: float, F1, F2, G) -> tuple[np.ndarray, np.
     l = qf.order
     bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("zb", nb.nz),
                  ("xi", l), ("zeta", l), ("v", um.m)])
-    Ax, Bx, Cx = _shift(nu)
+    Ax, Bx, Cx = shift_matrices(nu)
     Axi, Bxi, Cxi = qf.A(1.0), qf.B(), qf.C(1.0)
-    F1, F2, G = _row(F1), _row(F2), _col(G)
-    Cv, Bv = _row(um.C), _col(um.B)
+    F1, F2, G = row(F1), row(F2), col(G)
+    Cv, Bv = row(um.C), col(um.B)
     n = bl.n
     M = np.zeros((n, n)); N = np.zeros((n, 2))
 
@@ -341,24 +291,24 @@ def _descriptor_raw(loop: DOBLoop, g: float, F1, F2, G) -> tuple[np.ndarray, np.
 
     # X rows: Ā_s, A_xv, B̄_x
     if ctl.h:
-        blk("eta", "eta", ctl.A); blk("eta", "x", -_col(ctl.E) @ Cx); N[bl.sl("eta"), 0] = ctl.B
+        blk("eta", "eta", ctl.A); blk("eta", "x", -col(ctl.E) @ Cx); N[bl.sl("eta"), 0] = ctl.B
     blk("x", "x", Ax + Bx @ F2); blk("x", "z", Bx @ F1); blk("x", "v", g * Bx @ Cv); N[bl.sl("x"), 1:2] = g * Bx
     if loop.plant.nz:
         blk("z", "x", G @ Cx); blk("z", "z", loop.plant.S)
     if nb.nz:
-        blk("zb", "x", _col(nb.G) @ Cx); blk("zb", "zb", nb.S)
+        blk("zb", "x", col(nb.G) @ Cx); blk("zb", "zb", nb.S)
     # Z1 rows: Ā_qx, Ā_f, A_qv, B̄_q
-    blk("xi", "x", Bxi @ (F2 - _row(nb.F2)) / nb.g); blk("xi", "z", Bxi @ F1 / nb.g)
+    blk("xi", "x", Bxi @ (F2 - row(nb.F2)) / nb.g); blk("xi", "z", Bxi @ F1 / nb.g)
     if nb.nz:
-        blk("xi", "zb", -Bxi @ _row(nb.F1) / nb.g)
+        blk("xi", "zb", -Bxi @ row(nb.F1) / nb.g)
     blk("xi", "xi", Axi); blk("xi", "v", (g / nb.g) * Bxi @ Cv); N[bl.sl("xi"), 1:2] = (g / nb.g) * Bxi
     if ctl.h:
-        blk("zeta", "eta", Bxi @ _row(ctl.C))
+        blk("zeta", "eta", Bxi @ row(ctl.C))
     blk("zeta", "x", -ctl.H * Bxi @ Cx); blk("zeta", "xi", -Bxi @ Cxi); blk("zeta", "zeta", Axi + Bxi @ Cxi)
     N[bl.sl("zeta"), 0:1] = ctl.D * Bxi
     # Z2 rows: A_vx, A_vq, A_v, B̄_v
     if ctl.h:
-        blk("v", "eta", Bv @ _row(ctl.C))
+        blk("v", "eta", Bv @ row(ctl.C))
     blk("v", "x", -ctl.H * Bv @ Cx); blk("v", "xi", -Bv @ Cxi); blk("v", "zeta", Bv @ Cxi); blk("v", "v", um.A)
     N[bl.sl("v"), 0:1] = ctl.D * Bv
     return M, N, bl

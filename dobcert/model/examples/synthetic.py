@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled, spectral_abscissa
 
 __all__ = ["synthetic", "hurwitz_poly"]
@@ -98,8 +99,6 @@ def synthetic(seed: int, nu: int = 2, nz: int = 0, nz_bar: int = 0, h: int = 0, 
     D = float(rng.uniform(0.5, 2.0))
     H = float(rng.uniform(0.5, 2.0))
     scale = 1.0
-    from dobcert.systems.realizations import nominal_closed_loop
-
     for _ in range(60):
         nom = NominalModel(g=g_n, F1=scale * F1n, F2=F2n, G=Gn, S=Sn)
         ctl = Controller(D=scale * D, H=scale * H, A=Ac, B=Bc, C=scale * Cc, E=scale * Ec)
@@ -135,7 +134,7 @@ def synthetic(seed: int, nu: int = 2, nz: int = 0, nz_bar: int = 0, h: int = 0, 
 
 
 class _Probe:
-    """Just enough of a loop for :func:`~dobcert.systems.realizations.nominal_closed_loop`."""
+    """Just enough of a loop for :func:`~dobcert.model.normal_form.nominal_closed_loop`."""
 
     def __init__(self, nominal, controller):
         self.nominal, self.controller = nominal, controller

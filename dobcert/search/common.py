@@ -1,0 +1,90 @@
+"""What the τ_q and τ̄_v searches share: the certifier interface, argument checks, one call.
+
+The searches take any object with ``certify(tau_q, tau_v_max=None)`` (a
+:class:`CellCertifier`, injected as dkpy injects its D-K steps); the default is
+:class:`dobcert.lmi.certificate.Certifier`. :func:`ask` makes one call and refuses an
+answer that covers less than was asked.
+
+Examples
+--------
+>>> check_range("tau_q", (0.1, 0.2))
+(0.1, 0.2)
+>>> check_range("tau_q", (0.2, 0.1))
+Traceback (most recent call last):
+...
+dobcert.core.exceptions.ModelError: tau_q: must satisfy 0 < lo < hi < inf, got (0.2, 0.1)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol, runtime_checkable
+
+from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
+from dobcert.lmi.status import CellStatus
+from dobcert.model.loop import DOBLoop
+
+__all__ = ["CellCertifier", "DEFAULT_RTOL", "DEFAULT_MAX_CELLS", "check_range", "check_rtol", "default_certifier", "ask"]
+
+#: Default relative tolerance on the edges of the certified set (b/a − 1 of the last cell).
+DEFAULT_RTOL = 0.01
+#: Default budget: at most this many cells are solved in one run.
+DEFAULT_MAX_CELLS = 300
+
+
+@runtime_checkable
+class CellCertifier(Protocol):
+    """What the driver needs: certify one τ_q cell, optionally at another τ̄_v.
+
+    Implementations build their convex program once and re-solve it per cell
+    (``dobcert.lmi.certificate.Certifier``). The returned object has at least ``.status``
+    (a :class:`CellStatus`) and ``.tau_q`` (the cell).
+    """
+
+    method: str
+
+    def certify(self, tau_q: tuple[float, float], tau_v_max: float | None = None): ...
+
+
+def check_range(name: str, rng) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in rng)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(name, f"must be two numbers (lo, hi), got {rng!r}") from exc
+    if not (0 < lo < hi and math.isfinite(hi)):
+        raise ModelError(name, f"must satisfy 0 < lo < hi < inf, got ({lo:g}, {hi:g})")
+    return lo, hi
+
+
+def check_rtol(rtol) -> float:
+    if not (isinstance(rtol, (int, float)) and 0 < rtol and math.isfinite(rtol)):
+        raise ModelError("rtol", f"must be a positive number, got {rtol!r}")
+    return float(rtol)
+
+
+def default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
+    from dobcert.lmi.certificate import Certifier
+    from dobcert.lmi.check import METHODS
+
+    if method not in METHODS:
+        raise ModelError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    return Certifier(loop, method)
+
+
+def ask(certifier: CellCertifier, cell: tuple[float, float], tau_v_max: float):
+    """One certifier call; returns (status, certificate, note). Only a CERTIFIED answer for a
+    cell covering the one asked (at least the asked τ̄_v) counts as certified."""
+    try:
+        cert = certifier.certify(cell, tau_v_max=tau_v_max)
+    except SolverFailure as exc:  # a solver failure is inconclusive (status.py), not a crash
+        return CellStatus.INCONCLUSIVE, None, f"solver failure: {exc}"
+    status = getattr(cert, "status", None)
+    if not isinstance(status, CellStatus):
+        raise TypeError(f"certifier {certifier!r} returned status {status!r}; expected a CellStatus")
+    if status is CellStatus.CERTIFIED:
+        a, b = (float(x) for x in cert.tau_q)
+        tv = getattr(cert, "tau_v_max", None)
+        if a > cell[0] or b < cell[1] or (tv is not None and tv < tau_v_max):
+            raise VerificationError(f"certifier answered for tau_q = [{a:g}, {b:g}], tau_v_max = {tv}; "
+                                    f"asked [{cell[0]:g}, {cell[1]:g}], tau_v_max = {tau_v_max:g}")
+    return status, cert, ""

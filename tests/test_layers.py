@@ -1,0 +1,115 @@
+"""The package's import graph points one way and has no cycle.
+
+Layers, lowest first: ``core → model → systems → references → lmi → search → report →
+cli``. A module may import from its own layer or a lower one, never a higher one. Every
+import counts, including those inside functions (a lazy import is still a dependency),
+and the module-level graph must be acyclic. The package's ``__init__`` is the public
+facade and sits above every layer.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "dobcert"
+LAYERS = ("core", "model", "systems", "references", "lmi", "search", "report", "cli")
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _imports(path: Path) -> set[str]:
+    """Every dobcert module that ``path`` imports, anywhere in the file."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    me = _module_name(path).split(".")
+    package = me if path.name == "__init__.py" else me[:-1]
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name.split(".")[0] == "dobcert")
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            if mod.split(".")[0] != "dobcert":
+                continue
+            found.add(mod)
+            for a in node.names:  # "from dobcert.x import y" may import the submodule y
+                if (PACKAGE.parent / (mod.replace(".", "/") + "/" + a.name + ".py")).exists() or \
+                        (PACKAGE.parent / (mod.replace(".", "/") + "/" + a.name)).is_dir():
+                    found.add(f"{mod}.{a.name}")
+    return found
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    if len(parts) == 1:
+        return len(LAYERS)  # the facade
+    if parts[1] == "__main__":
+        return len(LAYERS)
+    assert parts[1] in LAYERS, f"{module} is in no layer; place it in one of {LAYERS}"
+    return LAYERS.index(parts[1])
+
+
+GRAPH = {_module_name(p): _imports(p) for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def test_every_module_is_in_a_layer():
+    for module in GRAPH:
+        _layer(module)
+
+
+@pytest.mark.parametrize("module", sorted(GRAPH))
+def test_imports_point_down(module):
+    mine = _layer(module)
+    upward = sorted(t for t in GRAPH[module] if _layer(t) > mine)
+    assert not upward, f"{module} (layer {LAYERS[mine] if mine < len(LAYERS) else 'facade'}) imports a higher layer: {upward}"
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle among the package's modules, or None (iterative DFS)."""
+    state: dict[str, int] = {}
+    for start in graph:
+        if state.get(start):
+            continue
+        stack = [(start, iter(sorted(graph[start])))]
+        path = [start]
+        state[start] = 1
+        while stack:
+            node, it = stack[-1]
+            nxt = next((t for t in it if t in graph), None)
+            if nxt is None:
+                state[node] = 2
+                stack.pop(); path.pop()
+            elif state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            elif not state.get(nxt):
+                state[nxt] = 1
+                stack.append((nxt, iter(sorted(graph[nxt])))); path.append(nxt)
+    return None
+
+
+def _without_parents(graph):
+    """Drop the edge from a module to its own package ``__init__`` (Python runs it first anyway)."""
+    return {m: {t for t in ts if not m.startswith(t + ".")} for m, ts in graph.items()}
+
+
+def test_no_import_cycle():
+    cycle = _cycle(_without_parents(GRAPH))
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_the_checks_can_fail():
+    """The cycle finder and the layer rule flag a planted violation (the test is not vacuous)."""
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
+    assert _layer("dobcert.cli.main") > _layer("dobcert.model.loop")

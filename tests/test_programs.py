@@ -9,7 +9,8 @@ from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL as Cv
 import dobcert
 from dobcert.lmi.programs import build_program
 from dobcert.lmi.solvers import CLARABEL_STATUS_MAP, STATUS_MAP, CvxpySolver, SolverStatus, map_status
-from dobcert.lmi.check import LoopData, check_solution
+from dobcert.lmi.check import check_solution
+from dobcert.lmi.structure import LoopData
 
 
 @pytest.fixture(scope="module")

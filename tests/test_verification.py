@@ -18,7 +18,8 @@ from dobcert.core.exceptions import VerificationError
 from dobcert.model.loop import PlantBox, spectral_abscissa
 from dobcert.lmi.status import CellStatus
 from strategies import box_samples
-from dobcert.lmi.check import LoopData, LyapunovSolution, check_solution, fp_bound
+from dobcert.lmi.check import check_solution, fp_bound
+from dobcert.lmi.structure import LoopData, LyapunovSolution
 
 
 def sampled_worst(loop, cell, tau_v_max, seed=0, n_random=6, n_tq=5, n_tv=6):

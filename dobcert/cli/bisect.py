@@ -20,7 +20,6 @@ Examples
 
 from __future__ import annotations
 
-import sys
 import time
 
 from dobcert.search.intervals import DEFAULT_MAX_CELLS, DEFAULT_RTOL

@@ -27,7 +27,6 @@ DOB loop, y_r = tanh(t), d = 1 + 0.5*sin(t), ...
 
 from __future__ import annotations
 
-import argparse
 import math
 
 from dobcert.core.exceptions import ModelError

@@ -36,7 +36,7 @@ from dobcert.systems.realizations import reduced
 from dobcert.lmi.rational import is_positive_definite
 from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
 from dobcert.lmi.status import CellStatus
-from dobcert.lmi.check import EPS, fp_bound
+from dobcert.lmi.check import fp_bound
 
 __all__ = ["AfCertificate", "certify_af", "af_matrices"]
 

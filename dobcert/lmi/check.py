@@ -1,26 +1,5 @@
 """Independent (numpy-only) verification of a full-loop Lyapunov certificate.
 
-The certificate claims, for the descriptor form (27) ``E(τ_q, τ_v) Ż = M(θ) Z`` of
-``shared/spec/equations.md`` (``E = diag(I, τ_q I, τ_v I)``, ``M(θ) = M_0 + Σ_j θ_j M_j``),
-that ``V = Zᵀ P E Z`` is a Lyapunov function for every τ_q in the cell [a, b], every
-τ_v in (0, τ̄_v] and every *constant* θ in the box. This module rebuilds each vertex
-condition from the loop and the numeric P, and checks eigenvalues against a stated
-floating-point bound. It never imports cvxpy.
-
-**Structure of P** (design notes, "The full loop as a descriptor system"): with the
-state blocks (slow X | fast Z1 = (ξ, ζ) | v),
-
-    P(τ) = [[P11, P12, P13], [τ_q P12ᵀ, P22, τ_q X], [τ_v P13ᵀ, τ_v Xᵀ, P33]],
-
-P11, P22, P33 symmetric, so that ``P E`` is symmetric and ``He(P M)`` is affine in
-(τ_q, τ_v). After the congruence diag(I, τ_q^-1/2 I, τ_v^-1/2 I), ``P E ≻ 0`` is
-
-    Q(s_q, s_v) = [[P11, s_q P12, s_v P13], [·, P22, s_q s_v X], [·, ·, P33]],   s = √τ,
-
-multi-affine in (s_q, s_v). The box parameters are normalised, θ_j = c_j + r_j u_j with
-u ∈ [−1, 1]^p, so ``M(u) = M_c + Σ u_j M̃_j`` (``M̃_j = r_j M_j``). ``common`` has one P;
-``pdlf`` has ``P(u) = P_0 + Σ_j u_j P_j``, each term of the structure above.
-
 **Conditions checked** (T = {a, b} × {0, τ̄_v}, S = {√a, √b} × {0, √τ̄_v}, U = {±1}^p):
 
 1. ``decay``: λ_max(He(P(u, τ) M(u)) + Σ_j Λ'_j) < 0 for all u ∈ U, τ ∈ T;
@@ -56,169 +35,30 @@ bounds with p(n) = n. The loop data M_0, M_j are the float64 assembly of
 :func:`dobcert.descriptor`; their own rounding (a few ulps relative) is covered by
 the same factor. For a rigorous answer use ``exact=True`` (:mod:`dobcert.lmi.rational`).
 
+The structure of P and the vertex sets are in :mod:`dobcert.lmi.structure`.
+
 Examples
 --------
->>> import numpy as np, dobcert
->>> from dobcert.lmi.check import LoopData
->>> d = LoopData.from_loop(dobcert.examples.paper())
->>> d.sizes, len(d.Mt)
-((2, 4, 2), 2)
+>>> import dobcert
+>>> from dobcert.lmi.certificate import certify
+>>> from dobcert.lmi.structure import LoopData
+>>> cert = certify(dobcert.examples.paper(), (0.1, 0.12))
+>>> check_solution(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, cert.tau_v_max).ok
+True
 """
 
 from __future__ import annotations
 
-import itertools
-from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
-from dobcert.systems.realizations import descriptor
 from dobcert.core.exceptions import VerificationError
+from dobcert.lmi.structure import (BLOCKS, EPS, METHODS, SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, sym,
+                                   s_vertices, tau_vertices, u_vertices)
 
-__all__ = [
-    "BLOCKS", "METHODS", "LoopData", "LyapunovSolution", "Condition", "VerificationReport",
-    "p_matrix", "pe_scaled", "fp_bound", "tau_vertices", "s_vertices", "u_vertices", "check_solution",
-]
-
-#: Names of the blocks of one term of P (see the module docstring).
-BLOCKS = ("P11", "P12", "P13", "P22", "X", "P33")
-#: Lyapunov structures: one P for the box, or P affine in the normalised parameters.
-METHODS = ("common", "pdlf")
-#: Blocks that must be exactly symmetric for P E to be symmetric.
-SYMMETRIC = ("P11", "P22", "P33")
-EPS = float(np.finfo(float).eps)
-
-
-def _sym(a):
-    return (a + a.T) / 2
-
-
-def p_matrix(B, tau_q, tau_v, bmat: Callable = np.block):
-    """P(τ) = [[P11, P12, P13], [τ_q P12ᵀ, P22, τ_q X], [τ_v P13ᵀ, τ_v Xᵀ, P33]].
-
-    Works on numpy arrays, object arrays of Fractions and cvxpy expressions (pass
-    ``bmat=cvxpy.bmat``), so the program, the check and the exact check share one
-    definition of the structure.
-    """
-    return bmat([[B["P11"], B["P12"], B["P13"]],
-                 [tau_q * B["P12"].T, B["P22"], tau_q * B["X"]],
-                 [tau_v * B["P13"].T, tau_v * B["X"].T, B["P33"]]])
-
-
-def pe_scaled(B, s_q, s_v, s_qv, bmat: Callable = np.block):
-    """Q(s) = [[P11, s_q P12, s_v P13], [·, P22, s_qv X], [·, ·, P33]], s_qv = s_q s_v.
-
-    The congruence diag(I, τ_q^-1/2 I, τ_v^-1/2 I) of P E; ``s_qv`` is passed separately
-    so that cvxpy programs stay DPP (a product of two parameters is not).
-    """
-    return bmat([[B["P11"], s_q * B["P12"], s_v * B["P13"]],
-                 [s_q * B["P12"].T, B["P22"], s_qv * B["X"]],
-                 [s_v * B["P13"].T, s_qv * B["X"].T, B["P33"]]])
-
-
-def tau_vertices(a, b, tau_v_max):
-    """T = {a, b} × {0, τ̄_v}: He(P M) is affine in (τ_q, τ_v)."""
-    return [(a, 0.0), (a, tau_v_max), (b, 0.0), (b, tau_v_max)]
-
-
-def s_vertices(s_lo, s_hi, s_v):
-    """S = {√a, √b} × {0, √τ̄_v} as (s_q, s_v, s_q s_v) triples."""
-    return [(s_lo, 0.0, 0.0), (s_lo, s_v, s_lo * s_v), (s_hi, 0.0, 0.0), (s_hi, s_v, s_hi * s_v)]
-
-
-def u_vertices(p: int) -> list[tuple[float, ...]]:
-    """{−1, 1}^p, the vertices of the normalised box."""
-    return list(itertools.product((-1.0, 1.0), repeat=p))
-
-
-@dataclass(frozen=True, eq=False)
-class LoopData:
-    """The descriptor data a certificate is about, in normalised box coordinates.
-
-    Attributes
-    ----------
-    Mc : ndarray
-        M at the box centre, ``M_0 + Σ c_j M_j``.
-    Mt : tuple of ndarray
-        ``M̃_j = r_j M_j`` (r_j the half-width of θ_j).
-    M0, Mj, lo, hi :
-        The raw affine family (for the exact check).
-    sizes : (n_slow, n_fast, m)
-    names : tuple of str
-        The θ_j.
-    scale : float
-        ‖M_c‖₂ + Σ ‖M̃_j‖₂, the data's scale (margins are relative to it).
-    """
-
-    Mc: np.ndarray
-    Mt: tuple
-    M0: np.ndarray
-    Mj: tuple
-    lo: tuple
-    hi: tuple
-    sizes: tuple
-    names: tuple
-    scale: float
-
-    @classmethod
-    def from_loop(cls, loop) -> "LoopData":
-        d = descriptor(loop)
-        pars = loop.plant.parameters
-        c = [(p.lo + p.hi) / 2 for p in pars]
-        r = [(p.hi - p.lo) / 2 for p in pars]
-        Mc = d.M(np.array(c)) if pars else d.M0.copy()
-        Mt = tuple(rj * Mj for rj, Mj in zip(r, d.Mj))
-        scale = float(np.linalg.norm(Mc, 2) + sum(np.linalg.norm(m, 2) for m in Mt))
-        return cls(Mc=Mc, Mt=Mt, M0=d.M0, Mj=d.Mj, lo=tuple(p.lo for p in pars), hi=tuple(p.hi for p in pars),
-                   sizes=(d.n_slow, d.n_fast, d.m), names=d.names, scale=scale)
-
-    @property
-    def n(self) -> int:
-        return sum(self.sizes)
-
-    @property
-    def p(self) -> int:
-        return len(self.Mt)
-
-    def M(self, u) -> np.ndarray:
-        """M at normalised parameters u ∈ [−1, 1]^p."""
-        return self.Mc + sum((uj * m for uj, m in zip(u, self.Mt)), np.zeros_like(self.Mc))
-
-    def block_shapes(self) -> dict:
-        ns, nf, m = self.sizes
-        return {"P11": (ns, ns), "P12": (ns, nf), "P13": (ns, m), "P22": (nf, nf), "X": (nf, m), "P33": (m, m)}
-
-
-@dataclass(frozen=True, eq=False)
-class LyapunovSolution:
-    """Numeric P: ``terms[0]`` is P_0, ``terms[j]`` multiplies u_j (pdlf), each a dict of BLOCKS.
-
-    ``curvature[j]`` is Λ_{j+1} (n × n, pdlf only; zeros for exact multiconvexity).
-    """
-
-    method: str
-    terms: tuple
-    curvature: tuple = ()
-
-    def to_dict(self) -> dict:
-        return {"method": self.method,
-                "terms": [{k: np.asarray(t[k]).tolist() for k in BLOCKS} for t in self.terms],
-                "curvature": [np.asarray(c).tolist() for c in self.curvature]}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "LyapunovSolution":
-        try:
-            terms = tuple({k: np.array(t[k], dtype=float).reshape(np.shape(t[k])) for k in BLOCKS} for t in d["terms"])
-            curv = tuple(np.array(c, dtype=float) for c in d.get("curvature", []))
-            return cls(method=str(d["method"]), terms=terms, curvature=curv)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise VerificationError(f"certificate.lyapunov: malformed P ({exc}); regenerate the certificate") from exc
-
-    def P(self, u, tau_q, tau_v) -> np.ndarray:
-        """P(u, τ) = P_0(τ) + Σ u_j P_j(τ)."""
-        coef = (1.0, *u)[: len(self.terms)]
-        return sum(c * p_matrix(t, tau_q, tau_v) for c, t in zip(coef, self.terms))
+__all__ = ["Condition", "VerificationReport", "fp_bound", "check_solution"]
 
 
 @dataclass(frozen=True)
@@ -393,7 +233,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
     if pdlf:
         worst, worst_at, count = np.inf, "", 0
         for j in range(p):
-            Lj = _sym(sol.curvature[j]) if sol.curvature else np.zeros((n, n))
+            Lj = sym(sol.curvature[j]) if sol.curvature else np.zeros((n, n))
             lam_sum = lam_sum + Lj
             lam_abs = lam_abs + np.abs(Lj)
             need = -float(np.linalg.eigvalsh(Lj)[0]) + 2 * n * EPS * float(np.linalg.norm(Lj))
@@ -430,7 +270,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
         coef = (1.0, *u)[:K]
         for s in s_vertices(sq_lo, sq_hi, sv):
             Q = sum(c * pe_scaled(t, *s) for c, t in zip(coef, sol.terms))
-            Q = _sym(Q)
+            Q = sym(Q)
             lam = float(np.linalg.eigvalsh(Q)[0])
             fp = fp_bound(n, K + 2, sum(np.abs(pe_scaled(t, *s)) for t in sol.terms), Q)
             best.offer(lam, fp, f"u={u}, s=({s[0]:.6g}, {s[1]:.6g})")

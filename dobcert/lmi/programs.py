@@ -27,7 +27,7 @@ P = T⁻ᵀ P̃ T⁻¹ (Λ likewise), so the check always runs in the original c
 Examples
 --------
 >>> import dobcert
->>> from dobcert.lmi.check import LoopData
+>>> from dobcert.lmi.structure import LoopData
 >>> prog = build_program(LoopData.from_loop(dobcert.examples.paper()), "common")
 >>> prog.problem.is_dcp(dpp=True)
 True
@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dobcert.core.exceptions import SolverFailure
-from dobcert.lmi.check import BLOCKS, METHODS, SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
+from dobcert.lmi.structure import BLOCKS, METHODS, SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, tau_vertices, u_vertices
 
 __all__ = ["CURVATURES", "FORMULATIONS", "Program", "build_program", "balancing"]
 

@@ -41,7 +41,7 @@ from typing import Sequence
 
 import numpy as np
 
-from dobcert.lmi.check import SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
+from dobcert.lmi.structure import SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
 
 __all__ = ["ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds"]
 

@@ -52,6 +52,7 @@ __all__ = [
     "DOBLoop",
     "UncertainParameter",
     "spectral_abscissa",
+    "resolve_tau_v_max",
 ]
 
 
@@ -373,3 +374,15 @@ def as_points(loop: DOBLoop, plants: Sequence | None) -> list[PlantPoint]:
     if isinstance(plants, (Mapping, PlantPoint)):
         return [loop.point(plants)]
     return [loop.point(p) for p in plants]
+
+
+def resolve_tau_v_max(loop: DOBLoop, tau_v_max: float | None) -> float:
+    """``tau_v_max`` as a float, or the loop's τ̄_v when None; ModelError unless finite and > 0."""
+    t = loop.tau_v_max if tau_v_max is None else tau_v_max
+    try:
+        t = float(t)
+    except (TypeError, ValueError) as exc:
+        raise ModelError("tau_v_max", f"must be a number, got {tau_v_max!r}") from exc
+    if not (math.isfinite(t) and t > 0):
+        raise ModelError("tau_v_max", f"must be a finite positive number, got {tau_v_max!r}")
+    return t

@@ -47,7 +47,7 @@ import numpy as np
 
 from dobcert.systems.realizations import descriptor
 from dobcert.core.exceptions import ModelError
-from dobcert.model.loop import DOBLoop, PlantPoint
+from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max
 from dobcert.core.spectra import (AMBIGUOUS_FACTOR, BACKWARD_FACTOR, MP_DPS, Abscissae,  # noqa: F401 (re-exported)
                       spectral_abscissae)
 
@@ -230,18 +230,6 @@ class _Sampler:
         t, p = np.unravel_index(int(np.argmax(alpha_tp)), alpha_tp.shape)
         return Witness(tau_q=float(tau_q), tau_v=float(self.tau_vs[t]), plant=self.plants[p].as_dict(),
                        abscissa=float(alpha_tp[t, p]))
-
-
-def resolve_tau_v_max(loop: DOBLoop, tau_v_max: float | None) -> float:
-    """``tau_v_max`` as a float, or the loop's τ̄_v when None; ModelError unless finite and > 0."""
-    t = loop.tau_v_max if tau_v_max is None else tau_v_max
-    try:
-        t = float(t)
-    except (TypeError, ValueError) as exc:
-        raise ModelError("tau_v_max", f"must be a number, got {tau_v_max!r}") from exc
-    if not (math.isfinite(t) and t > 0):
-        raise ModelError("tau_v_max", f"must be a finite positive number, got {tau_v_max!r}")
-    return t
 
 
 def _plants(loop: DOBLoop, plants, n_random: int, seed: int) -> list[PlantPoint]:

@@ -93,9 +93,8 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
 from dobcert.systems.realizations import reduced
-from dobcert.references.sampled import resolve_tau_v_max
 from dobcert.core.exceptions import ModelError
-from dobcert.model.loop import DOBLoop, PlantPoint, spectral_abscissa
+from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max, spectral_abscissa
 
 __all__ = ["AnalyticBounds", "PointGammas", "analytic_bounds", "gammas_at", "analytic_points", "tau_v_threshold"]
 

@@ -16,7 +16,6 @@ Examples
 
 from __future__ import annotations
 
-from collections import Counter
 from typing import Sequence
 
 __all__ = ["both_dict", "bisection_table", "tau_v_table",

@@ -64,7 +64,7 @@ def check_rtol(rtol) -> float:
 
 def default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
     from dobcert.lmi.certificate import Certifier
-    from dobcert.lmi.check import METHODS
+    from dobcert.lmi.structure import METHODS
 
     if method not in METHODS:
         raise ModelError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")

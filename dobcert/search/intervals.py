@@ -49,7 +49,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
+from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import DOBLoop
 from dobcert.search.comparison import Comparison, _Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
 from dobcert.lmi.status import CellStatus

@@ -46,8 +46,8 @@ sys.path.insert(0, str(ROOT))
 
 import dobcert  # noqa: E402
 from dobcert.lmi.certificate import Certifier, CertifyOptions  # noqa: E402
-from dobcert.model.examples import synthetic  # noqa: E402
 from dobcert.lmi.status import CellStatus  # noqa: E402
+from dobcert.model.examples import synthetic  # noqa: E402
 
 #: Certified cells of the paper example at τ̄_v = 0.02 used for the per-cell timing.
 PAPER_CELLS = [(0.1, 0.12), (0.2, 0.25), (0.3, 0.4), (0.5, 0.7), (1.0, 1.5), (2.0, 3.0), (0.07, 0.08), (4.0, 6.0)]
@@ -122,7 +122,7 @@ def bench_solvers(quick: bool) -> dict:
                      "verified": sum(r["status"] == CellStatus.CERTIFIED.value for r in runs),
                      "cells": len(runs)}
     ref = per.get("CLARABEL", {}).get("total_s")
-    for name, d in per.items():
+    for d in per.values():
         d["time_ratio_vs_clarabel"] = d["total_s"] / ref if ref else None
     missing = [s for s in ("SCS", "CVXOPT") if s not in names]
     return {"per_solver": per, "missing": missing}

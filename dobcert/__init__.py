@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import importlib
 
+from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
 from dobcert.core.log import version
 from dobcert.model import examples
-from dobcert.systems.realizations import closed_loop, closed_loop_system, descriptor, reduced
 from dobcert.model.config import load
-from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
+from dobcert.systems.realizations import closed_loop, closed_loop_system, descriptor, reduced
 
 __version__ = version()
 

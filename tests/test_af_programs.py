@@ -3,12 +3,13 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import dobcert
 from dobcert.lmi.af import af_matrices, certify_af
-from dobcert.model.examples import synthetic
 from dobcert.lmi.status import CellStatus
+from dobcert.model.examples import synthetic
 
 
 def grid_abscissa(loop, g_range, n=200):

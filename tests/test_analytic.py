@@ -6,12 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import dobcert
-from dobcert.references.theorem2 import analytic_bounds, analytic_points, gammas_at, tau_v_threshold
-from dobcert.references.sampled import sampled_stability
 from dobcert.core.exceptions import ModelError
+from dobcert.references.sampled import sampled_stability
+from dobcert.references.theorem2 import analytic_bounds, analytic_points, gammas_at, tau_v_threshold
+
 from strategies import loops
 
 # Tolerance of γ comparisons: both sides solve 2×2 … 4×4 Lyapunov equations and take
@@ -184,7 +186,7 @@ def test_robust_interval_lies_in_every_point_interval(paper_loop):
         assert one.interval[0] <= b.interval[0] * (1 + 1e-12) and b.interval[1] <= one.interval[1] * (1 + 1e-12)
 
 
-@pytest.mark.parametrize("factory", [dobcert.model.examples.paper, dobcert.model.examples.zero_dynamics, dobcert.model.examples.triple])
+@pytest.mark.parametrize("factory", [dobcert.examples.paper, dobcert.examples.zero_dynamics, dobcert.examples.triple])
 def test_theorem2_is_sound_against_sampled_exact(factory):
     """Where Theorem 2's interval is non-empty (τ̄_v a tenth of its threshold), the sampled
     exact analysis finds no instability inside it: every sample (vertices, random box
@@ -206,6 +208,7 @@ def test_af_not_hurwitz_means_no_interval():
     assert b.interval is None and b.reason.startswith("Theorem 2 does not apply at 1 of 1") and "A_f" in b.reason
     # a box reaching past g = 9: the points with g ≥ 9 fail, the others still give γ's
     import dataclasses
+
     from dobcert.model.loop import PlantBox
     loop = dobcert.examples.triple()
     wide = dataclasses.replace(loop, plant=PlantBox(nu=3, g=(0.5, 12.0), F2=[-1.0, (-3.5, -2.5), -3.0]), actual=None)

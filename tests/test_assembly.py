@@ -3,11 +3,13 @@ reduced system vs nominal loop, A_f vs Lemma 1, and the paper's Figs. 2 and 4.""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
 import dobcert
 from dobcert.systems.realizations import closed_loop, descriptor, nominal_closed_loop, reduced
+
 from strategies import loops
 
 

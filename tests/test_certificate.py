@@ -7,10 +7,11 @@ import pytest
 
 import dobcert
 from dobcert.lmi.certificate import Certificate, Certifier, CertifyOptions, certify, verify
-from dobcert.model.loop import spectral_abscissa
 from dobcert.lmi.solvers import SolveOutcome, SolverStatus
 from dobcert.lmi.status import CellStatus
+from dobcert.model.loop import spectral_abscissa
 from dobcert.search.common import CellCertifier
+
 from strategies import box_samples
 
 

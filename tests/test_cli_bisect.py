@@ -13,8 +13,8 @@ import pytest
 
 import dobcert
 from dobcert.cli import main
-from dobcert.model.examples import config_path
 from dobcert.lmi.status import CellStatus
+from dobcert.model.examples import config_path
 
 STATUSES = {s.value for s in CellStatus} | {"refuted", "unresolved"}
 

@@ -6,8 +6,8 @@ import sys
 import pytest
 
 import dobcert
-from dobcert.model.config import dumps, loads
 from dobcert.core.exceptions import ConfigError
+from dobcert.model.config import dumps, loads
 from dobcert.model.examples import BUILTIN, config_path
 
 LAYOUT = '''

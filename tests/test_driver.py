@@ -13,11 +13,12 @@ import math
 import pytest
 
 import dobcert
-from dobcert.search.intervals import BisectOptions, Cell, NotSolved, _CellSearch, _Refuter, bisect, merge
-from doubles import SimpleCertificate
-from dobcert.search.tau_v import bisect_tau_v
 from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
 from dobcert.lmi.status import CellStatus
+from dobcert.search.intervals import BisectOptions, Cell, NotSolved, _CellSearch, _Refuter, bisect, merge
+from dobcert.search.tau_v import bisect_tau_v
+
+from doubles import SimpleCertificate
 
 
 class TruthDouble:

@@ -5,13 +5,15 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 import dobcert
-from dobcert.references.sampled import plant_samples, sampled_stability, tau_v_grid, worst_abscissa
 from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import spectral_abscissa
+from dobcert.references.sampled import plant_samples, sampled_stability, tau_v_grid, worst_abscissa
+
 from strategies import loops
 
 
@@ -43,7 +45,7 @@ def test_refined_ends_are_within_rtol(paper_loop):
     """Every inner end is stable and a point a factor (1 + rtol) outside it is not."""
     s = sampled_stability(paper_loop, (0.01, 10.0), n_random=4)
     plants = plant_samples(paper_loop, n_random=4)
-    for lo, hi in s.stable_intervals:
+    for lo, _hi in s.stable_intervals:
         assert worst_abscissa(paper_loop, lo, plants=plants).abscissa < 0
         if lo > s.tau_q_range[0]:
             assert worst_abscissa(paper_loop, lo / (1 + s.rtol), plants=plants).abscissa > 0

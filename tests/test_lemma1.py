@@ -5,12 +5,14 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import dobcert
 from dobcert.model.examples.synthetic import hurwitz_poly
-from dobcert.references.lemma1 import af_exact
 from dobcert.model.loop import NominalModel, PlantBox, QFilter
+from dobcert.references.lemma1 import af_exact
+
 from strategies import loops
 
 # Points of the g grid this close (relatively) to an interval end are not classified.

@@ -19,8 +19,8 @@ import pytest
 
 import dobcert
 from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
-from dobcert.search.intervals import bisect
 from dobcert.report.tables import format_intervals
+from dobcert.search.intervals import bisect
 
 SYSTEMS = ["paper", "zero_dynamics", "triple"]
 

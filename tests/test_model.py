@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import dobcert
-from dobcert.model.config import loop_from_dict, loop_to_dict
 from dobcert.core.exceptions import ModelError
+from dobcert.model.config import loop_from_dict, loop_to_dict
 
 
 def paper_dict():

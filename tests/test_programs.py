@@ -7,9 +7,9 @@ import pytest
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL as CvxpyClarabel
 
 import dobcert
+from dobcert.lmi.check import check_solution
 from dobcert.lmi.programs import build_program
 from dobcert.lmi.solvers import CLARABEL_STATUS_MAP, STATUS_MAP, CvxpySolver, SolverStatus, map_status
-from dobcert.lmi.check import check_solution
 from dobcert.lmi.structure import LoopData
 
 

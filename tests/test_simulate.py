@@ -9,12 +9,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from dobcert.systems.realizations import closed_loop_system
-from dobcert.core.serial import jsonable
 from dobcert.core.exceptions import ModelError
+from dobcert.core.serial import jsonable
+from dobcert.systems.realizations import closed_loop_system
 from dobcert.systems.signals import SignalError
-from dobcert.systems.simulation import (PAPER_EXPONENT, lsim, simulate, stable_tau_q_intervals,
-                              tail_error_sweep)
+from dobcert.systems.simulation import PAPER_EXPONENT, lsim, simulate, stable_tau_q_intervals, tail_error_sweep
 
 FIG2 = dict(reference="tanh", disturbance="1+0.5sin")   # Joo 2024, Figs. 2–3 captions
 FIG4 = dict(reference="tanh", disturbance="0.5sin")     # Joo 2024, Figs. 4–6 captions
@@ -226,7 +225,7 @@ def test_fig_6_caption_holds_for_tau_q_between_the_stability_floors(paper_loop):
         (lo, hi), = stable_tau_q_intervals(paper_loop, tv)
         assert hi == 10.0                    # stable up to the end of the scan
         # Independent check of the bracket: eigenvalues just either side of the floor.
-        sa = lambda tq: np.linalg.eigvals(closed_loop_system(paper_loop, tq, tv)[0]).real.max()
+        sa = lambda tq, tv=tv: np.linalg.eigvals(closed_loop_system(paper_loop, tq, tv)[0]).real.max()
         assert sa(lo * (1 - 1e-6)) > 0 > sa(lo * (1 + 1e-6))
         floors.append(lo)
     assert floors[0] > floors[1] > floors[2]

@@ -8,18 +8,20 @@ from fractions import Fraction
 import mpmath
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 import dobcert
-from dobcert.lmi.certificate import Certificate, Certifier, certify, verify
-from dobcert.model.examples import synthetic
-from dobcert.lmi.rational import exact_check, is_positive_definite, sqrt_bounds
 from dobcert.core.exceptions import VerificationError
-from dobcert.model.loop import PlantBox, spectral_abscissa
-from dobcert.lmi.status import CellStatus
-from strategies import box_samples
+from dobcert.lmi.certificate import Certificate, Certifier, certify, verify
 from dobcert.lmi.check import check_solution, fp_bound
+from dobcert.lmi.rational import exact_check, is_positive_definite, sqrt_bounds
+from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, LyapunovSolution
+from dobcert.model.examples import synthetic
+from dobcert.model.loop import PlantBox, spectral_abscissa
+
+from strategies import box_samples
 
 
 def sampled_worst(loop, cell, tau_v_max, seed=0, n_random=6, n_tq=5, n_tv=6):

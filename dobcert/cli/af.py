@@ -24,8 +24,8 @@ Examples
 
 from __future__ import annotations
 
-from dobcert.references.lemma1 import af_exact
 from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.references.lemma1 import af_exact
 
 HELP = "Lemma 1: the exact set of g for which A_f is Hurwitz, and whether the g-box lies inside it"
 

@@ -19,8 +19,8 @@ Examples
 
 from __future__ import annotations
 
-from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
 from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
 
 HELP = "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, tau_hi) or why it is empty"
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
-from dobcert.core.exceptions import ModelError
 from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.core.exceptions import ModelError
 
 HELP = "certify one tau_q cell with an LMI, verified outside the solver"
 
@@ -60,7 +60,8 @@ def run(args) -> int:
         print_json(cert.to_dict())
     else:
         print(f"status          {cert.status.value}")
-        print(f"cell            tau_q in [{a:g}, {b:g}], tau_v in (0, {cert.tau_v_max:g}], {len(loop.plant.vertices())} box vertices")
+        print(f"cell            tau_q in [{a:g}, {b:g}], tau_v in (0, {cert.tau_v_max:g}], "
+              f"{len(loop.plant.vertices())} box vertices")
         print(f"method          {cert.method} ({cert.formulation}, curvature {cert.curvature})")
         print(f"solver          {cert.solver}: {cert.solver_status.value} in {len(cert.attempts)} attempt(s)")
         st = "n/a" if cert.solve_time is None else f"{cert.solve_time:.3g} s"

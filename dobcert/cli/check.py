@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dobcert.systems.realizations import nominal_closed_loop
 from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.systems.realizations import nominal_closed_loop
 
 HELP = "validate a loop description and summarise its dimensions, box and nominal poles"
 

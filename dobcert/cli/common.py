@@ -13,9 +13,9 @@ from __future__ import annotations
 import json
 import sys
 
+from dobcert.core.serial import jsonable
 from dobcert.model import examples
 from dobcert.model.config import load
-from dobcert.core.serial import jsonable
 
 __all__ = ["add_config_argument", "load_loop", "print_json"]
 

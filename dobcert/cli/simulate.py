@@ -29,9 +29,9 @@ from __future__ import annotations
 
 import math
 
+from dobcert.cli.common import add_config_argument, load_loop, print_json
 from dobcert.core.exceptions import ModelError
 from dobcert.systems.simulation import HOLDS, PAPER_EXPONENT, simulate, stable_tau_q_intervals, tail_error_sweep
-from dobcert.cli.common import add_config_argument, load_loop, print_json
 
 HELP = "simulate the DOB loop against the nominal loop and the loop without DOB (Figs. 2-6)"
 

@@ -32,11 +32,11 @@ from fractions import Fraction
 
 import numpy as np
 
-from dobcert.systems.realizations import reduced
+from dobcert.lmi.check import fp_bound
 from dobcert.lmi.rational import is_positive_definite
 from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
 from dobcert.lmi.status import CellStatus
-from dobcert.lmi.check import fp_bound
+from dobcert.systems.realizations import reduced
 
 __all__ = ["AfCertificate", "certify_af", "af_matrices"]
 

@@ -37,9 +37,9 @@ from typing import Sequence
 import numpy as np
 
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
+from dobcert.lmi.check import Condition, VerificationReport, check_solution
 from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
 from dobcert.lmi.status import CellStatus
-from dobcert.lmi.check import Condition, VerificationReport, check_solution
 from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
 
 __all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "FORMAT"]

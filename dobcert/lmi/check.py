@@ -55,8 +55,20 @@ from typing import Sequence
 import numpy as np
 
 from dobcert.core.exceptions import VerificationError
-from dobcert.lmi.structure import (BLOCKS, EPS, METHODS, SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, sym,
-                                   s_vertices, tau_vertices, u_vertices)
+from dobcert.lmi.structure import (
+    BLOCKS,
+    EPS,
+    METHODS,
+    SYMMETRIC,
+    LoopData,
+    LyapunovSolution,
+    p_matrix,
+    pe_scaled,
+    s_vertices,
+    sym,
+    tau_vertices,
+    u_vertices,
+)
 
 __all__ = ["Condition", "VerificationReport", "fp_bound", "check_solution"]
 

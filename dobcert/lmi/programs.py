@@ -40,7 +40,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from dobcert.core.exceptions import SolverFailure
-from dobcert.lmi.structure import BLOCKS, METHODS, SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, tau_vertices, u_vertices
+from dobcert.lmi.structure import (
+    BLOCKS,
+    METHODS,
+    SYMMETRIC,
+    LoopData,
+    LyapunovSolution,
+    p_matrix,
+    pe_scaled,
+    tau_vertices,
+    u_vertices,
+)
 
 __all__ = ["CURVATURES", "FORMULATIONS", "Program", "build_program", "balancing"]
 

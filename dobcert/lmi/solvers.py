@@ -31,7 +31,8 @@ from typing import Protocol, runtime_checkable
 
 from dobcert.core.exceptions import SolverFailure
 
-__all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver", "CvxpySolver", "SOLVER_DEFAULTS", "SOLVER_RETRIES"]
+__all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver",
+           "CvxpySolver", "SOLVER_DEFAULTS", "SOLVER_RETRIES"]
 
 
 class SolverStatus(str, Enum):

@@ -36,11 +36,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from dobcert.model.validate import (DC_GAIN_RTOL, HURWITZ_TOL, _check_hurwitz, _companion, _finite_array, _fmt,  # noqa: F401
-                      spectral_abscissa)
 from dobcert.core.exceptions import ModelError
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
+from dobcert.model.validate import DC_GAIN_RTOL, HURWITZ_TOL, _check_hurwitz, _companion, _finite_array, _fmt, spectral_abscissa  # noqa: F401
 
 __all__ = [
     "PlantPoint",
@@ -171,7 +170,8 @@ class QFilter:
         if c.size > a.size:
             raise ModelError("qfilter.c", f"numerator degree k = {c.size - 1} must be below the order l = {a.size}")
         if not math.isclose(c[0], a[0], rel_tol=1e-12, abs_tol=0.0):
-            raise ModelError("qfilter.c", f"c[0] must equal a[0] (unity DC gain Q(0) = 1), got c[0] = {_fmt(c[0])} and a[0] = {_fmt(a[0])}")
+            raise ModelError("qfilter.c", f"c[0] must equal a[0] (unity DC gain Q(0) = 1), "
+                                          f"got c[0] = {_fmt(c[0])} and a[0] = {_fmt(a[0])}")
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "c", c)
         _check_hurwitz("qfilter.a", _companion(a), "the Q-filter denominator s^l + a_(l-1) s^(l-1) + ... + a_0")
@@ -310,7 +310,8 @@ class DOBLoop:
                     raise ModelError(f"plant.actual.{key}", f"must have length {n}, got {getattr(self.actual, key).size}")
             bad = self.plant.contains(self.actual)
             if bad is not None:
-                raise ModelError(f"plant.actual.{bad}", "the actual plant lies outside the plant box; widen the box or move the point")
+                raise ModelError(f"plant.actual.{bad}",
+                                 "the actual plant lies outside the plant box; widen the box or move the point")
         alpha = spectral_abscissa(nominal_closed_loop(self)[0])
         if alpha >= -HURWITZ_TOL:
             raise ModelError("controller", f"the nominal closed loop (4)+(5) must be exponentially stable (Assumption 3); "

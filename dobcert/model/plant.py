@@ -21,8 +21,8 @@ from typing import Mapping
 
 import numpy as np
 
-from dobcert.model.validate import _bounds, _bounds_vector, _check_hurwitz, _finite_array, _fmt
 from dobcert.core.exceptions import ModelError
+from dobcert.model.validate import _bounds, _bounds_vector, _check_hurwitz, _finite_array, _fmt
 
 __all__ = ["PlantPoint", "PlantBox", "UncertainParameter"]
 
@@ -179,7 +179,8 @@ class PlantBox:
             t = frac.pop(p.name, 0.5)
             vals[p.field][p.index] = p.lo + t * (p.hi - p.lo)
         if frac:
-            raise ModelError("plant", f"unknown uncertain parameter(s) {sorted(frac)}; known: {[p.name for p in self.parameters]}")
+            raise ModelError("plant", f"unknown uncertain parameter(s) {sorted(frac)}; "
+                                      f"known: {[p.name for p in self.parameters]}")
         return PlantPoint(g=float(vals["g"][0]), F1=vals["F1"], F2=vals["F2"], G=vals["G"])
 
     def center(self) -> PlantPoint:

@@ -45,14 +45,25 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from dobcert.systems.realizations import descriptor
 from dobcert.core.exceptions import ModelError
+from dobcert.core.spectra import AMBIGUOUS_FACTOR, BACKWARD_FACTOR, MP_DPS, Abscissae, spectral_abscissae  # noqa: F401 (re-exported)
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max
-from dobcert.core.spectra import (AMBIGUOUS_FACTOR, BACKWARD_FACTOR, MP_DPS, Abscissae,  # noqa: F401 (re-exported)
-                      spectral_abscissae)
+from dobcert.systems.realizations import descriptor
 
-__all__ = ["Witness", "SampledStability", "Abscissae", "spectral_abscissae", "plant_samples", "tau_v_grid", "worst_abscissa", "sampled_stability",
-           "AMBIGUOUS_FACTOR", "BACKWARD_FACTOR", "MP_DPS", "TAU_V_MIN_RATIO"]
+__all__ = [
+    "Witness",
+    "SampledStability",
+    "Abscissae",
+    "spectral_abscissae",
+    "plant_samples",
+    "tau_v_grid",
+    "worst_abscissa",
+    "sampled_stability",
+    "AMBIGUOUS_FACTOR",
+    "BACKWARD_FACTOR",
+    "MP_DPS",
+    "TAU_V_MIN_RATIO",
+]
 
 #: The smallest sampled τ_v is TAU_V_MIN_RATIO·τ̄_v.
 TAU_V_MIN_RATIO = 1e-3

@@ -92,9 +92,9 @@ from typing import Mapping
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
-from dobcert.systems.realizations import reduced
 from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max, spectral_abscissa
+from dobcert.systems.realizations import reduced
 
 __all__ = ["AnalyticBounds", "PointGammas", "analytic_bounds", "gammas_at", "analytic_points", "tau_v_threshold"]
 

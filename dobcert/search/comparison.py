@@ -112,8 +112,8 @@ class _Refuter:
 
 def reference_answers(loop: DOBLoop, tau_q_range, options):
     """Theorem 2's interval and the sampled exact stable set; returns (Comparison, SampledStability)."""
-    from dobcert.references.theorem2 import analytic_bounds
     from dobcert.references.sampled import sampled_stability
+    from dobcert.references.theorem2 import analytic_bounds
 
     t0 = time.perf_counter()
     ab = analytic_bounds(loop)

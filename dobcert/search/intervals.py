@@ -50,10 +50,10 @@ from typing import Callable, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
-from dobcert.model.loop import DOBLoop
-from dobcert.search.comparison import Comparison, _Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
 from dobcert.lmi.status import CellStatus
+from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, CellCertifier, ask, check_range, check_rtol, default_certifier
+from dobcert.search.comparison import Comparison, _Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
 
 __all__ = [
     "bisect", "BisectionResult", "BisectOptions", "Cell", "NotSolved", "Comparison",

@@ -32,11 +32,11 @@ from typing import Callable
 
 import numpy as np
 
+from dobcert.core.exceptions import ModelError
+from dobcert.lmi.status import CellStatus
+from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_RTOL, CellCertifier, check_range, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
-from dobcert.core.exceptions import ModelError
-from dobcert.model.loop import DOBLoop
-from dobcert.lmi.status import CellStatus
 
 __all__ = ["bisect_tau_v", "TauVResult", "TauVEvaluation"]
 
@@ -181,7 +181,8 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
     ...     method = "double"
     ...     def certify(self, tau_q, tau_v_max=None):
     ...         ok = tau_v_max <= 0.03
-    ...         return SimpleNamespace(tau_q=tau_q, status=CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE, tau_v_max=tau_v_max)
+    ...         status = CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE
+    ...         return SimpleNamespace(tau_q=tau_q, status=status, tau_v_max=tau_v_max)
     >>> r = bisect_tau_v(dobcert.examples.paper(), (0.1, 0.2), certifier=Double(), compare=False)
     >>> 0.03 / 1.01 <= r.tau_v_max <= 0.03 < r.failed_at
     True

@@ -30,7 +30,8 @@ from __future__ import annotations
 import ast
 import math
 import operator
-from dataclasses import dataclass, field as _field
+from dataclasses import dataclass
+from dataclasses import field as _field
 
 import numpy as np
 

@@ -48,9 +48,9 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop, without_dob_system
 from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import HURWITZ_TOL, DOBLoop, PlantPoint, spectral_abscissa
+from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop, without_dob_system
 from dobcert.systems.signals import Signal, parse_signal
 
 __all__ = ["simulate", "SimulationResult", "lsim", "Trajectory", "tail_error_sweep", "TailSweep",

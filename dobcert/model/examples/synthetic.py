@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled, spectral_abscissa
+from dobcert.model.normal_form import nominal_closed_loop
 
 __all__ = ["synthetic", "hurwitz_poly"]
 

@@ -1,5 +1,5 @@
 """Theorem 2 (dobcert.references.theorem2): each γ against an independent numpy evaluation of its
-definition (equations.md), the δ choice against brute force, the emptiness threshold
+definition (docs/theory.md §4), the δ choice against brute force, the emptiness threshold
 against a closed form, and soundness against the sampled exact analysis."""
 
 import math
@@ -37,7 +37,7 @@ def norm2(M):
 
 def paper_gammas(g, f, theta_sup=0.0):
     """γ1 … γ12 of the paper example at (g, F2 = [0, f]) built from the closed forms of
-    equations.md ("Eliminating v", "Theorem 2"), independently of dobcert.reduced.
+    docs/theory.md (§3 reduced matrices, §4 Theorem 2), independently of dobcert.reduced.
     h = 0 and n = n̄ = ν = 2, so X = x; Z1 = [ξ; ζ]; Z2 = v."""
     g_n, H, D = 1.0, 3.0, 3.0
     F2, F2n = np.array([[0.0, f]]), np.array([[0.0, -3.0]])
@@ -67,7 +67,7 @@ def paper_gammas(g, f, theta_sup=0.0):
         1: norm2(Ps @ A_xq + F_q.T @ Pf), 2: norm2(Ps @ A_xv), 3: norm2(Pf @ Afi @ A_qx @ A_xq),
         4: norm2(Pf @ A_qv), 5: norm2(Pf @ Afi @ A_qx @ A_xv), 6: norm2(Pf @ B_r) * theta_sup,
         7: norm2(F_v.T @ Pv), 8: norm2(Pv @ Avi @ A_vq @ A_f),
-        9: norm2(Pv @ Avi @ A_vx @ A_xq),          # γ9 as restored in equations.md
+        9: norm2(Pv @ Avi @ A_vx @ A_xq),          # γ9 as corrected in docs/theory.md §4
         10: norm2(Pv @ Avi @ A_vq @ A_qv), 11: norm2(Pv @ Avi @ A_vx @ A_xv), 12: norm2(Pv @ Bb_r) * theta_sup,
     }, (Ps, Pf, Pv, F_s, A_f, Av)
 

@@ -81,7 +81,7 @@ def test_reduced_system_is_the_nominal_closed_loop(loop):
 
 
 def test_reduced_closed_forms_match_equations_md(paper_loop):
-    """A_f (24), A_s, A_xq against the closed forms of equations.md (−C_v A_v⁻¹ B_v = 1)."""
+    """A_f (24), A_s, A_xq against the closed forms of docs/theory.md §3 (−C_v A_v⁻¹ B_v = 1)."""
     qf = paper_loop.qfilter
     Axi, Bxi, Cxi = qf.A(1.0), qf.B(), qf.C(1.0)
     for pt in paper_loop.plant.vertices():

@@ -1,6 +1,6 @@
 """LMI certificates against Theorem 2's analytic interval, with the sampled exact set as referee.
 
-Theorem 2 (Joo 2024; equations.md) gives an interval only for very small τ̄_v: on the
+Theorem 2 (Joo 2024; docs/theory.md §4) gives an interval only for very small τ̄_v: on the
 shipped examples it is empty at τ̄_v = 0.02, and non-empty below a threshold τ* of order
 1e-8 (:func:`dobcert.references.theorem2.tau_v_threshold`). At τ̄_v = τ*/2 the interval spans a factor
 of two in τ_q. There, on each system:

@@ -1,6 +1,6 @@
 """``dobcert analytic [CONFIG] [--tau-v-max X] [--json]``: Theorem 2's analytic τ_q interval.
 
-Prints γ1 … γ12 (γ9 as restored in ``shared/spec/equations.md``), the δ range and the
+Prints γ1 … γ12 (γ9 as corrected in docs/theory.md §4), the δ range and the
 chosen δ, the τ_lo and τ_hi terms, and the interval, or the conditions that emptied it.
 Without CONFIG it uses the built-in paper example; by default it is robust over the
 plant box (vertices and a 5-point grid per uncertain parameter) at the loop's τ̄_v.
@@ -49,7 +49,7 @@ def run(args) -> int:
     table.add_column("value", justify="right")
     table.add_column("note")
     for i in range(1, 13):
-        note = "restored form (equations.md)" if i == 9 else ("from signal bound" if i in (6, 12) else "")
+        note = "corrected form (docs/theory.md)" if i == 9 else ("from signal bound" if i in (6, 12) else "")
         table.add_row(f"gamma{i}", f"{b.gammas[i]:.6g}", note)
     dlo, dhi = b.delta_range
     table.add_row("delta range", f"[{dlo:.6g}, {dhi:.6g}]", "EMPTY" if dlo > dhi else "")

@@ -1,6 +1,6 @@
 """Theorem 1's fast subsystem: LMI certificates that A_f(g) (24) is Hurwitz on a g-range.
 
-A_f (``shared/spec/equations.md``, (24)) is affine in g, A_f(g) = A_c + u A_r with
+A_f ((24); docs/theory.md §3) is affine in g, A_f(g) = A_c + u A_r with
 g = g_c + u g_r, u ∈ [−1, 1]. Two Lyapunov structures:
 
 * ``common``: one P ≻ 0 with He(P A_f(g)) ≺ 0 at g_lo and g_hi (quadratic stability;

@@ -1,7 +1,7 @@
 """The disturbance-observer loop: validated, immutable descriptions of the paper's class.
 
 Implements the objects of Joo (2024), equations (1)–(9), as restored in
-``shared/spec/equations.md``:
+``docs/theory.md`` §1:
 
 * :class:`PlantBox` (in :mod:`dobcert.model.plant`) — the uncertain plant (1)–(2) in normal form, with g and every
   entry of F1, F2, G a number or an interval (a box; Assumption 1);

@@ -1,6 +1,6 @@
 """Lemma 1, exactly: the set of gains g > 0 for which A_f (24) is Hurwitz.
 
-Lemma 1 of Joo (2024) (``shared/spec/equations.md``, "Lemma 1"): A_f is Hurwitz iff
+Lemma 1 of Joo (2024) (docs/theory.md §3): A_f is Hurwitz iff
 
     p_a(s) = s^l + a_(l−1) s^(l−1) + … + a_0                       and
     p_b(s) = s^l + … + a_(k+1) s^(k+1) + (a_k + r c_k) s^k + … + (a_0 + r c_0),   r = (g − g_n)/g_n
@@ -98,7 +98,7 @@ class AfExact:
 def pb_coefficients(loop: DOBLoop, g: float) -> np.ndarray:
     """Ascending coefficients b_0 … b_(l−1) of the monic p_b of Lemma 1 at gain g.
 
-    ``b_i = a_i + ((g − g_n)/g_n) c_i`` for i ≤ k and ``b_i = a_i`` above (equations.md, Lemma 1).
+    ``b_i = a_i + ((g − g_n)/g_n) c_i`` for i ≤ k and ``b_i = a_i`` above (docs/theory.md §3, Lemma 1).
 
     Examples
     --------

@@ -3,7 +3,7 @@
 **A necessary condition, not a certificate.** Every number here is the spectral
 abscissa of the exact closed loop at one sampled point (τ_q, τ_v, plant). An unstable
 sample refutes robust stability and is reported as a :class:`Witness`; stable samples
-certify nothing about the points between them (design.md, "Three kinds of answer").
+certify nothing about the points between them (docs/design.md, "Three kinds of answer").
 A certified interval must lie inside :attr:`SampledStability.stable_intervals`.
 
 What is sampled: every vertex of the box, ``n_random`` seeded uniform box points and the

@@ -1,6 +1,6 @@
 """Theorem 2 of Joo (2024): the analytic τ_q interval, from the paper's γ's.
 
-Everything follows ``shared/spec/equations.md`` ("Theorem 2: the analytic τ_q
+Everything follows ``docs/theory.md`` §4 ("Theorem 2: the analytic τ_q
 interval"), which restores the signs the paper's text lost:
 
 * the Lyapunov matrices (Theorem 2's proof): P_s F_s + F_sᵀ P_s = −2I,
@@ -13,7 +13,7 @@ interval"), which restores the signs the paper's text lost:
       γ7 = ‖F_vᵀ P_v‖                γ8 = ‖P_v A_v⁻¹ A_vq A_f‖     γ9 = ‖P_v A_v⁻¹ A_vx A_xq‖
       γ10 = ‖P_v A_v⁻¹ A_vq A_qv‖    γ11 = ‖P_v A_v⁻¹ A_vx A_xv‖   γ12 = ‖P_v B̄_r‖ · sup‖θ‖
 
-  **γ9 is the restored form of equations.md**, ‖P_v A_v⁻¹ A_vx A_xq‖: the printed
+  **γ9 is the corrected form (docs/theory.md §4)**, ‖P_v A_v⁻¹ A_vx A_xq‖: the printed
   ‖P_v A_f⁻¹ A_qx A_xq‖ does not conform (P_v is m×m, A_f⁻¹ is 2l×2l), and the Y2
   equation of (28) has A_v⁻¹ A_vx A_xq as the coefficient of Y1 (re-derived below);
 * δ with 32 γ2² τ̄_v ≤ δ ≤ 1/(32 γ7² τ̄_v), the requirement τ̄_v ≤ 1/(16 γ11), and
@@ -28,7 +28,7 @@ interval"), which restores the signs the paper's text lost:
 when y_r = d = 0 (the default). They enter only the ultimate bound, not the interval.
 The ultimate bound itself (garbled in the text) is not implemented.
 
-Re-derivation (equations.md asks for it)
+Re-derivation (the conditions are re-derived, not copied)
 ----------------------------------------
 With Y1 = Z1 − h1, Y2 = Z2 − h2 and X̃ = X − X_N, (27) gives exactly (28) with the
 coefficient A_v⁻¹ A_vx A_xq of Y1 in the Y2 equation (hence γ9 above) and F_v X̃ (the
@@ -136,7 +136,7 @@ class PointGammas:
 
 
 def gammas_at(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, theta_sup: float = 0.0) -> PointGammas:
-    """γ1 … γ12 of Theorem 2 at one plant (γ9 as restored in equations.md).
+    """γ1 … γ12 of Theorem 2 at one plant (γ9 as corrected in docs/theory.md §4).
 
     Parameters
     ----------
@@ -409,7 +409,7 @@ def _not_applicable(failed: list[str], n: int) -> str:
 
 def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mapping | PlantPoint | None = None, *,
                     signal_bounds: float | None = None, n_grid: int = 5) -> AnalyticBounds:
-    """Theorem 2's τ_q interval (equations.md; γ9 as restored there, not as printed).
+    """Theorem 2's τ_q interval (docs/theory.md §4; γ9 as corrected there, not as printed).
 
     Parameters
     ----------

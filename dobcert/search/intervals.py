@@ -2,7 +2,7 @@
 
 A *cell* is a τ_q interval [a, b] at a given τ̄_v; a certifier (:class:`dobcert.search.common.CellCertifier`,
 by default ``dobcert.lmi.certificate.Certifier``) answers for the whole cell × (0, τ̄_v] × box
-with one of the three :class:`~dobcert.lmi.status.CellStatus` values (design.md, "Cells").
+with one of the three :class:`~dobcert.lmi.status.CellStatus` values (docs/design.md §2).
 
 :func:`bisect` partitions the τ_q range into geometric cells, splits failing cells at their
 geometric midpoints, refines the edges of the certified set to a relative tolerance and

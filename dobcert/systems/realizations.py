@@ -1,6 +1,6 @@
 """Closed-loop matrices of the DOB loop, in numpy.
 
-Three forms of the same loop (Joo 2024; ``shared/spec/equations.md``):
+Three forms of the same loop (Joo 2024; docs/theory.md §1–3):
 
 * :func:`closed_loop` / :func:`closed_loop_system` — the *implementable* realization
   (1)–(3), (5), (6)–(9) as a plain state-space system, states ordered
@@ -357,7 +357,7 @@ def descriptor(loop: DOBLoop) -> Descriptor:
 class Reduced:
     """Block partition of (27) and the reduced matrices of the singular-perturbation analysis.
 
-    All at one plant point. Names follow ``shared/spec/equations.md``: ``Abar_s`` is Ā_s,
+    All at one plant point. Names follow docs/theory.md §3: ``Abar_s`` is Ā_s,
     ``Bbar_r`` is B̄_r, and so on.
     """
 
@@ -380,7 +380,7 @@ def reduced(loop: DOBLoop, plant: Mapping | PlantPoint | None = None) -> Reduced
     ``F_s = A_s − A_xq A_f⁻¹ A_qx`` (23), ``F_q = A_f⁻¹ A_qx F_s``, ``F_v = A_v⁻¹ A_vx F_s``,
     ``B_r = [F_q, A_f⁻¹ A_qx (B_x − A_xq A_f⁻¹ B_q), A_f⁻¹ B_q]`` and
     ``B̄_r = [F_v, A_v⁻¹ A_vx (B_x − A_xq A_f⁻¹ B_q), A_v⁻¹ B̄_v]``.
-    The closed forms of equations.md follow from −C_v A_v⁻¹ B_v = 1; the test-suite
+    The closed forms of docs/theory.md §3 follow from −C_v A_v⁻¹ B_v = 1; the test-suite
     compares them.
 
     Raises

@@ -48,7 +48,7 @@ def paper():
     Plant ẋ = [[0, 1], [0, f]] x + [0; g](u + d), y = x_1 with g ∈ [1, 4], f ∈ [−3, −2]
     (the true plant is g = 4, f = −2); nominal g_n = 1, F̄2 = [0, −3]; outer loop
     u_r = 3(y_r − y); Q(s) = 1/(τ_q s + 1)²; actuator τ_v v̇ = [[0, 1], [−1, −2]] v + [0; 1] u_v,
-    u = v_1, with τ̄_v = 0.02 (equations.md, "The paper's example").
+    u = v_1, with τ̄_v = 0.02 (the paper's Section 5).
 
     Returns
     -------

@@ -10,7 +10,6 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from dobcert.core.exceptions import ModelError
-from dobcert.core.serial import jsonable
 from dobcert.systems.realizations import closed_loop_system
 from dobcert.systems.signals import SignalError
 from dobcert.systems.simulation import PAPER_EXPONENT, lsim, simulate, stable_tau_q_intervals, tail_error_sweep
@@ -105,7 +104,7 @@ def test_divergence_stops_the_run_and_never_leaks_nan_or_inf(paper_loop):
     assert np.all(np.isnan(r.y[r.t > r.t_stop + 1e-9]))
     assert np.all(np.isfinite(r.y[r.t <= r.t_stop]))
     assert r.max_error_tail == math.inf and r.rms_error == math.inf
-    json.dumps(jsonable(r.summary()), allow_nan=False)  # raises on NaN/inf
+    json.dumps(r.to_dict(), allow_nan=False)  # raises on NaN/inf
 
 
 def test_result_is_immutable(paper_loop):
@@ -265,3 +264,24 @@ def test_sweep_refuses_a_range_outside_the_stable_interval(paper_loop):
         tail_error_sweep(paper_loop, 0.02, tau_q_range=(0.04, 0.2), n=3, t_final=5.0, dt=1e-2)
     with pytest.raises(ModelError, match="at least 3"):
         tail_error_sweep(paper_loop, 0.02, n=2)
+
+
+@pytest.mark.parametrize("hold", ["foh", "zoh"])
+def test_lsim_agrees_with_scipy_signal_lsim(hold):
+    """Our discretised recursion (built on scipy.signal.cont2discrete, with a divergence
+    stop) against scipy.signal.lsim, an independent implementation, on the paper's
+    closed loop driven by y_r = tanh t, d = 1 + 0.5 sin t. scipy.signal.lsim uses linear
+    interpolation (FOH) by default and ``interp=False`` for ZOH; both are exact for the
+    hold, so they agree to rounding: 1e-9 relative to the output's peak (measured 5.7e-14)."""
+    import scipy.signal
+
+    import dobcert
+
+    A, B, C = closed_loop_system(dobcert.examples.paper(), 0.1, 0.02)[:3]
+    t = np.arange(0.0, 5.0 + 1e-12, 1e-2)
+    u = np.column_stack([np.tanh(t), 1 + 0.5 * np.sin(t)])
+    ours = lsim(A, B, C, u, 1e-2, hold=hold)
+    _, y_ref, _ = scipy.signal.lsim((A, B, C, np.zeros((C.shape[0], B.shape[1]))), u, t, interp=(hold == "foh"))
+    y_ref = np.asarray(y_ref).reshape(-1)
+    assert not ours.diverged
+    assert np.max(np.abs(ours.y - y_ref)) <= 1e-9 * np.max(np.abs(y_ref))

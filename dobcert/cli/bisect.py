@@ -84,9 +84,9 @@ def _validate(args) -> None:
     elif args.tau_q is not None:
         raise ModelError("--tau-q", "applies only to --over tau-v")
     if args.plot:
-        from dobcert.search.plots import _figure_class
+        from dobcert.core.figures import require_matplotlib
 
-        _figure_class()  # fail now, with one line, rather than after the solves
+        require_matplotlib()  # fail now, with one line, rather than after the solves
 
 
 class _Bar:

@@ -107,7 +107,7 @@ def _run_sweep(args, loop, s, plant) -> int:
     if s["tau_q"] is not None and len(s["tau_q"]) != 2:
         raise ModelError("--tau-q", "with --sweep give the two ends of the sweep, e.g. --tau-q 0.08 0.3")
     if args.plot:
-        from dobcert.systems.plots import require_matplotlib
+        from dobcert.core.figures import require_matplotlib
         require_matplotlib()
     sw = tail_error_sweep(loop, s["tau_v"][0], tau_q_range=s["tau_q"], n=args.sweep_points,
                           reference=s["reference"], disturbance=s["disturbance"], plant=plant,
@@ -116,7 +116,7 @@ def _run_sweep(args, loop, s, plant) -> int:
         from dobcert.systems.plots import plot_sweep
         plot_sweep(sw, args.plot)
     if args.json:
-        print_json({"sweep": sw.summary()})
+        print_json({"sweep": sw.to_dict()})
         return 0
     a, b = sw.stable_interval
     print(f"tail-error sweep, tau_v = {sw.tau_v:g}, eigenvalue-stable tau_q in {_intervals_text([(a, b)])}")
@@ -139,7 +139,7 @@ def run(args) -> int:
     if not s["tau_q"]:
         raise ModelError("--tau-q", "give at least one tau_q (or --figure 2|4|6, or --sweep)")
     if args.plot:
-        from dobcert.systems.plots import require_matplotlib
+        from dobcert.core.figures import require_matplotlib
         require_matplotlib()  # fail before simulating, with one line
     results = [simulate(loop, tq, tv, reference=s["reference"], disturbance=s["disturbance"], plant=plant,
                         t_final=args.t_final, dt=args.dt, hold=args.hold)
@@ -149,12 +149,12 @@ def run(args) -> int:
         from dobcert.systems.plots import plot_simulation
         plot_simulation(results, args.plot, panels=s["panels"])
     first = results[0]
-    wo = {tv: next(r for r in results if r.tau_v == tv).summary_without_dob() for tv in s["tau_v"]}
+    wo = {tv: next(r for r in results if r.tau_v == tv).to_dict()["without_dob"] for tv in s["tau_v"]}
     if args.json:
         print_json({"settings": {"reference": first.reference, "disturbance": first.disturbance,
                                  "plant": first.plant.as_dict(), "t_final": float(first.t[-1]), "dt": args.dt,
                                  "hold": args.hold, "figure": args.figure},
-                    "runs": [r.summary() for r in results],
+                    "runs": [r.to_dict() for r in results],
                     "without_dob": wo[s["tau_v"][0]],            # at the first tau_v
                     "without_dob_per_tau_v": list(wo.values()),
                     "stable_tau_q": [{"tau_v": tv, "intervals": [list(i) for i in iv]} for tv, iv in stable_iv.items()]})

@@ -8,25 +8,19 @@ condition) and *analytic* (Theorem 2).
 
 Examples
 --------
+>>> from dobcert.core.text import format_intervals
 >>> format_intervals([(0.0538, 10.0)])
 '[0.0538, 10]'
->>> format_intervals([])
-'none'
 """
 
 from __future__ import annotations
 
 from typing import Sequence
 
+from dobcert.core.text import format_intervals
+
 __all__ = ["both_dict", "bisection_table", "tau_v_table",
            "format_intervals", "print_table", "tau_v_summary"]
-
-
-def format_intervals(intervals, digits: int = 4) -> str:
-    """Intervals as text, e.g. ``[0.0538, 10] ∪ [20, 30]``; ``none`` when empty."""
-    if not intervals:
-        return "none"
-    return " ∪ ".join(f"[{lo:.{digits}g}, {hi:.{digits}g}]" for lo, hi in intervals)
 
 
 def both_dict(results: Sequence, wall_time: float) -> dict:

@@ -50,6 +50,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.text import format_intervals
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, CellCertifier, ask, check_range, check_rtol, default_certifier
@@ -177,6 +178,17 @@ class BisectionResult:
     @property
     def finished(self) -> bool:
         return self.stop_reason == "complete"
+
+    def __repr__(self) -> str:
+        counts = Counter(c.status.value for c in self.cells)
+        return (f"BisectionResult({self.loop_name!r}, method={self.method!r}, certified={format_intervals(self.intervals)}, "
+                f"tau_v_max={self.tau_v_max:g}, cells={dict(counts)}, solves={self.n_solves}, stop={self.stop_reason!r})")
+
+    def plot(self, ax=None):
+        """The certified intervals beside the references on a log τ_q axis; returns the Figure."""
+        from dobcert.search.plots import plot_intervals
+
+        return plot_intervals(self, ax=ax)
 
     def to_dict(self) -> dict:
         """The JSON object of ``dobcert bisect --json`` for one method.

@@ -4,45 +4,40 @@
 certified by each method (common / pdlf), and the sampled exact stable set. It takes
 :class:`~dobcert.search.intervals.BisectionResult` objects and recomputes nothing.
 
-matplotlib is imported lazily; without it :func:`plot_intervals` raises
-:class:`MissingMatplotlib` (a :class:`~dobcert.core.exceptions.DobcertError`) with the fix.
+matplotlib is imported lazily (:mod:`dobcert.core.figures`); without it
+:func:`plot_intervals` raises :class:`~dobcert.core.figures.MissingMatplotlib` with the fix.
+``BisectionResult.plot(ax=None)`` calls it.
 """
 
 from __future__ import annotations
 
 from typing import Sequence
 
-from dobcert.core.exceptions import DobcertError
+from dobcert.core.figures import new_axes, save
+from dobcert.references.theorem2 import short_reason
 
-__all__ = ["plot_intervals", "MissingMatplotlib", "ROW_ORDER"]
+__all__ = ["plot_intervals", "ROW_ORDER"]
 
 #: Rows from top to bottom.
 ROW_ORDER = ("analytic", "common", "pdlf", "sampled")
 
 
-class MissingMatplotlib(DobcertError, ImportError):
-    """matplotlib is not installed (``pip install 'dobcert[plot]'``)."""
-
-
-def _figure_class():
-    """matplotlib's Figure (no pyplot: the caller's backend and global state stay untouched)."""
-    try:
-        from matplotlib.figure import Figure
-    except ImportError as exc:
-        raise MissingMatplotlib("--plot needs matplotlib, which is not installed; "
-                                "install the plot extra: pip install 'dobcert[plot]'") from exc
-    return Figure
-
-
-def plot_intervals(results, path) -> None:
-    """Draw the τ_q intervals of one or more bisection results to ``path`` (png, pdf, svg…).
+def plot_intervals(results, path=None, *, ax=None):
+    """Draw the τ_q intervals of one or more bisection results; save to ``path`` if given.
 
     Parameters
     ----------
     results : BisectionResult or sequence of BisectionResult
         One per method; the analytic interval and the sampled set come from the first
         result that has a comparison.
-    path : str or Path
+    path : str or Path, optional
+        Where to save (png, pdf, svg…).
+    ax : matplotlib Axes, optional
+        Draw there instead of on a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Raises
     ------
@@ -57,17 +52,15 @@ def plot_intervals(results, path) -> None:
     >>> r = BisectionResult("demo", "pdlf", (0.01, 10.0), 0.02, 0.01, ((0.0538, 10.0),), (), (), "complete",
     ...                     7, 1.0, 0.5, 0.8, comp)
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "intervals.png"
-    >>> plot_intervals(r, out); out.stat().st_size > 0
-    True
+    >>> fig = plot_intervals(r, out)
+    >>> out.stat().st_size > 0, len(fig.axes)
+    (True, 1)
     """
-    Figure = _figure_class()
     results = [results] if not isinstance(results, Sequence) else list(results)
     comp = next((r.comparison for r in results if r.comparison is not None), None)
     rows: list[tuple[str, list, str]] = []  # (label, intervals, note)
     if comp is not None:
         a = comp.analytic_interval
-        from dobcert.references.theorem2 import short_reason
-
         rows.append(("analytic (Thm 2)", [a] if a else [], "" if a else f"empty: {short_reason(comp.analytic_reason)}"))
     order = {m: i for i, m in enumerate(ROW_ORDER)}
     for r in sorted(results, key=lambda r: order.get(r.method, len(order))):
@@ -77,8 +70,7 @@ def plot_intervals(results, path) -> None:
         rows.append(("sampled exact", list(comp.sampled_stable), "" if comp.sampled_stable else "no stable sample"))
 
     lo, hi = results[0].tau_q_range
-    fig = Figure(figsize=(8, 0.6 * len(rows) + 1.2))
-    ax = fig.subplots()
+    fig, ax = new_axes(ax, figsize=(8, 0.6 * len(rows) + 1.2))
     colors = {"analytic": "tab:orange", "certified": "tab:green", "sampled": "tab:blue"}
     for i, (label, intervals, note) in enumerate(rows):
         y = len(rows) - 1 - i
@@ -95,5 +87,4 @@ def plot_intervals(results, path) -> None:
     ax.set_xlabel(r"$\tau_q$")
     ax.set_title(f"{results[0].loop_name}: $\\tau_q$ intervals, $\\bar\\tau_v$ = {results[0].tau_v_max:g}")
     ax.grid(True, axis="x", which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
+    return save(fig, path)

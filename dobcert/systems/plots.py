@@ -10,20 +10,22 @@ vertical axis becomes symmetric-logarithmic (linear over the stable lines' range
 shaded), so that one growing line does not flatten the others.
 
 matplotlib is the optional ``plot`` extra (``pip install 'dobcert[plot]'``). It is
-imported only when a plot is drawn; without it, :class:`PlotUnavailable` is raised.
+imported only when a plot is drawn; without it,
+:class:`~dobcert.core.figures.MissingMatplotlib` is raised.
 The figure is built with :class:`matplotlib.figure.Figure` (no pyplot state, no GUI
 backend).
 
 Examples
 --------
 >>> import dobcert, tempfile, os
+>>> from dobcert.core.figures import MissingMatplotlib
 >>> from dobcert.systems.simulation import simulate
 >>> r = simulate(dobcert.examples.paper(), 0.1, t_final=5.0, dt=1e-2)
 >>> with tempfile.TemporaryDirectory() as d:
 ...     try:
 ...         fig = plot_simulation([r], os.path.join(d, "f.png"))
 ...         written = os.path.getsize(os.path.join(d, "f.png")) > 0
-...     except PlotUnavailable:      # matplotlib is optional; the doctest still runs without it
+...     except MissingMatplotlib:    # matplotlib is optional; the doctest still runs without it
 ...         written = True
 >>> written
 True
@@ -36,9 +38,9 @@ from typing import Sequence
 
 import numpy as np
 
-from dobcert.core.exceptions import DobcertError
+from dobcert.core.figures import new_axes, require_matplotlib, save
 
-__all__ = ["plot_simulation", "plot_sweep", "PlotUnavailable", "PANELS", "require_matplotlib"]
+__all__ = ["plot_simulation", "plot_sweep", "PANELS"]
 
 #: Panels that can be drawn.
 PANELS = ("outputs", "errors")
@@ -46,19 +48,6 @@ PANELS = ("outputs", "errors")
 # The paper's line styles (Section 5): runs τ1, τ2, τ3 blue dashed, red dash-dotted, black solid.
 _RUN_STYLES = [("tab:blue", "--"), ("tab:red", "-."), ("black", "-"), ("tab:purple", ":"),
                ("tab:orange", "--"), ("tab:brown", "-.")]
-
-
-class PlotUnavailable(DobcertError, ImportError):
-    """matplotlib is not installed (it is the optional ``plot`` extra)."""
-
-
-def require_matplotlib():
-    """The matplotlib Figure class, or raise :class:`PlotUnavailable` (one readable line)."""
-    try:
-        from matplotlib.figure import Figure
-    except ImportError as exc:
-        raise PlotUnavailable("plotting needs matplotlib: pip install 'dobcert[plot]'") from exc
-    return Figure
 
 
 def _label(r, vary: str) -> str:
@@ -112,7 +101,7 @@ def _set_range(ax, calm, wild) -> None:
 
 
 def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PANELS, title: str | None = None,
-                    dpi: int = 100):
+                    dpi: int = 100, ax=None):
     """Draw simulation results as in Joo (2024), Figs. 2–6; save to ``path`` if given.
 
     Parameters
@@ -129,6 +118,8 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
         Figure title; default names the signals and the fixed τ.
     dpi : int
         Resolution for saving (100 keeps PNGs small).
+    ax : matplotlib Axes or sequence of Axes, optional
+        Draw there (one Axes per panel) instead of on a new figure.
 
     Returns
     -------
@@ -136,10 +127,10 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
 
     Raises
     ------
-    PlotUnavailable
+    MissingMatplotlib
         If matplotlib is not installed.
     ValueError
-        If ``results`` is empty or a panel name is unknown.
+        If ``results`` is empty, a panel name is unknown, or ``ax`` does not match the panels.
     """
     results = list(results)
     if not results:
@@ -147,9 +138,14 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
     bad = [p for p in panels if p not in PANELS]
     if bad or not panels:
         raise ValueError(f"unknown panel(s) {bad}; choose from {PANELS}")
-    Figure = require_matplotlib()
-    fig = Figure(figsize=(7.5, 3.2 * len(panels)), layout="constrained")
-    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    if ax is None:
+        fig = require_matplotlib()(figsize=(7.5, 3.2 * len(panels)), layout="constrained")
+        axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    else:
+        axes = list(ax) if isinstance(ax, (list, tuple, np.ndarray)) else [ax]
+        if len(axes) != len(panels):
+            raise ValueError(f"{len(panels)} panel(s) need as many Axes, got {len(axes)}")
+        fig = axes[0].figure
     vary = _varying(results)
     first = results[0]
     for ax, panel in zip(axes, panels):
@@ -179,13 +175,14 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
     if title is None:
         fixed = f"τ_v = {first.tau_v:g}" if vary == "tau_q" else f"τ_q = {first.tau_q:g}" if vary == "tau_v" else ""
         title = f"y_r = {first.reference}, d = {first.disturbance}" + (f", {fixed}" if fixed else "")
-    fig.suptitle(title, fontsize=10)
-    if path is not None:
-        fig.savefig(path, dpi=dpi)
-    return fig
+    if ax is None:
+        fig.suptitle(title, fontsize=10)
+    else:
+        axes[0].set_title(title, fontsize=10)
+    return save(fig, path, dpi)
 
 
-def plot_sweep(sweep, path=None, *, dpi: int = 100):
+def plot_sweep(sweep, path=None, *, dpi: int = 100, ax=None):
     """Log-log plot of a :class:`~dobcert.systems.simulation.TailSweep`: measured tail error, the
     fitted line, and a √τ_q line (Theorem 2's scaling) through the first point.
 
@@ -194,6 +191,7 @@ def plot_sweep(sweep, path=None, *, dpi: int = 100):
     sweep : TailSweep
     path : str or path-like, optional
     dpi : int
+    ax : matplotlib Axes, optional
 
     Returns
     -------
@@ -201,12 +199,10 @@ def plot_sweep(sweep, path=None, *, dpi: int = 100):
 
     Raises
     ------
-    PlotUnavailable
+    MissingMatplotlib
         If matplotlib is not installed.
     """
-    Figure = require_matplotlib()
-    fig = Figure(figsize=(5.5, 4.0), layout="constrained")
-    ax = fig.subplots()
+    fig, ax = new_axes(ax, figsize=(5.5, 4.0))
     tq, e = sweep.tau_q, sweep.max_error_tail
     ax.loglog(tq, e, "o", color="tab:blue", label="simulated max |e| over last 20 %")
     ax.loglog(tq, np.exp(sweep.log_intercept) * tq ** sweep.slope, "-", color="tab:blue",
@@ -218,6 +214,4 @@ def plot_sweep(sweep, path=None, *, dpi: int = 100):
     ax.set_title(f"tail error vs τ_q (τ_v = {sweep.tau_v:g})", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    if path is not None:
-        fig.savefig(path, dpi=dpi)
-    return fig
+    return save(fig, path, dpi)

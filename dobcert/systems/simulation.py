@@ -45,10 +45,11 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-from scipy.linalg import expm
 from scipy.optimize import brentq
+from scipy.signal import cont2discrete
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.serial import jsonable
 from dobcert.model.loop import HURWITZ_TOL, DOBLoop, PlantPoint, spectral_abscissa
 from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop, without_dob_system
 from dobcert.systems.signals import Signal, parse_signal
@@ -97,18 +98,19 @@ def _positive(name: str, value, allow_inf: bool = False) -> float:
 
 
 def _discretise(A: np.ndarray, B: np.ndarray, dt: float, hold: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Φ, input matrix of u_k and of u_{k+1} for the exact ZOH/FOH discretisation."""
+    """Φ and the input matrices of u_k and u_{k+1}: x_{k+1} = Φ x_k + G_k u_k + G_{k+1} u_{k+1}.
+
+    The exact ZOH/FOH discretisation of :func:`scipy.signal.cont2discrete`. For FOH scipy
+    returns the shifted-state form x̃ = x − Γ₂ u (its ``D`` is Γ₂ when ``C = I``), so
+    Γ₂ = D, Φ = A_d and G_k = B_d − A_d Γ₂ recover the unshifted recursion, whose state is
+    the loop's own and can be checked against the divergence bound.
+    """
     n, m = B.shape
+    method = "zoh" if hold == "zoh" else "foh"
+    Ad, Bd, _, Dd, _ = cont2discrete((A, B, np.eye(n), np.zeros((n, m))), dt, method=method)
     if hold == "zoh":
-        M = np.zeros((n + m, n + m))
-        M[:n, :n], M[:n, n:] = A * dt, B * dt
-        E = expm(M)
-        return E[:n, :n], E[:n, n:], np.zeros((n, m))
-    M = np.zeros((n + 2 * m, n + 2 * m))
-    M[:n, :n], M[:n, n:n + m], M[n:n + m, n + m:] = A * dt, B * dt, np.eye(m)
-    E = expm(M)
-    G1, G2 = E[:n, n:n + m], E[:n, n + m:]
-    return E[:n, :n], G1 - G2, G2
+        return Ad, Bd, np.zeros((n, m))
+    return Ad, Bd - Ad @ Dd, Dd
 
 
 def lsim(A, B, C, u, dt: float, *, hold: str = "foh", bound: float = 1e6) -> Trajectory:
@@ -255,17 +257,27 @@ class SimulationResult:
     def rms_error_without_dob(self) -> float:
         return _rms(self.error_without_dob)
 
-    def summary(self) -> dict:
-        """The run's numbers as plain Python (inf stays inf: convert with cli.common.jsonable)."""
-        return {"tau_q": self.tau_q, "tau_v": self.tau_v, "stable": self.stable,
-                "spectral_abscissa": self.spectral_abscissa, "diverged": self.diverged,
-                "t_stop": self.t_stop, "max_error_tail": self.max_error_tail, "rms_error": self.rms_error}
+    def to_dict(self) -> dict:
+        """The run's numbers, JSON-ready (inf is written "inf"); the loop without DOB under ``without_dob``."""
+        return jsonable({"tau_q": self.tau_q, "tau_v": self.tau_v, "stable": self.stable,
+                         "spectral_abscissa": self.spectral_abscissa, "diverged": self.diverged,
+                         "t_stop": self.t_stop, "max_error_tail": self.max_error_tail, "rms_error": self.rms_error,
+                         "without_dob": {"tau_v": self.tau_v, "stable": self.stable_without_dob,
+                                         "spectral_abscissa": self.spectral_abscissa_without_dob,
+                                         "diverged": self.diverged_without_dob,
+                                         "max_error_tail": self.max_error_tail_without_dob,
+                                         "rms_error": self.rms_error_without_dob}})
 
-    def summary_without_dob(self) -> dict:
-        """The loop without DOB: same keys as :meth:`summary` minus τ_q."""
-        return {"tau_v": self.tau_v, "stable": self.stable_without_dob,
-                "spectral_abscissa": self.spectral_abscissa_without_dob, "diverged": self.diverged_without_dob,
-                "max_error_tail": self.max_error_tail_without_dob, "rms_error": self.rms_error_without_dob}
+    def __repr__(self) -> str:
+        state = "diverged" if self.diverged else "stable" if self.stable else "unstable"
+        return (f"SimulationResult(tau_q={self.tau_q:g}, tau_v={self.tau_v:g}, {state}, "
+                f"max_error_tail={self.max_error_tail:.4g}, t=[0, {self.t[-1]:g}] in {self.t.size} steps)")
+
+    def plot(self, ax=None, panel: str = "errors"):
+        """One panel ("errors" or "outputs") of :func:`dobcert.systems.plots.plot_simulation`; returns the Figure."""
+        from dobcert.systems.plots import plot_simulation
+
+        return plot_simulation([self], panels=(panel,), ax=ax)
 
 
 def _signal(value, field: str) -> Signal:
@@ -421,11 +433,22 @@ class TailSweep:
     stable_interval: tuple
     paper_exponent: float = PAPER_EXPONENT
 
-    def summary(self) -> dict:
-        return {"tau_q": self.tau_q.tolist(), "max_error_tail": self.max_error_tail.tolist(),
-                "spectral_abscissa": self.spectral_abscissa.tolist(), "slope": self.slope,
-                "log_intercept": self.log_intercept, "tau_v": self.tau_v,
-                "stable_interval": list(self.stable_interval), "paper_exponent": self.paper_exponent}
+    def to_dict(self) -> dict:
+        """JSON-ready: the sweep points and the fit."""
+        return jsonable({"tau_q": self.tau_q, "max_error_tail": self.max_error_tail,
+                         "spectral_abscissa": self.spectral_abscissa, "slope": self.slope,
+                         "log_intercept": self.log_intercept, "tau_v": self.tau_v,
+                         "stable_interval": list(self.stable_interval), "paper_exponent": self.paper_exponent})
+
+    def __repr__(self) -> str:
+        return (f"TailSweep(tau_v={self.tau_v:g}, tau_q=[{self.tau_q[0]:.4g}, {self.tau_q[-1]:.4g}] x {self.tau_q.size}, "
+                f"slope={self.slope:.3f}, paper_exponent={self.paper_exponent:g})")
+
+    def plot(self, ax=None):
+        """Log-log tail error against τ_q with the fit and a √τ_q line; returns the Figure."""
+        from dobcert.systems.plots import plot_sweep
+
+        return plot_sweep(self, ax=ax)
 
 
 def tail_error_sweep(loop: DOBLoop, tau_v: float | None = None, *, tau_q_range: tuple | None = None,

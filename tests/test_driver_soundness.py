@@ -62,7 +62,7 @@ def test_certified_intervals_hold_no_unstable_sample(run):
                     A = dobcert.closed_loop(loop, float(tq), float(tv), plant=pt)
                     alpha = float(np.linalg.eigvals(A).real.max())
                     n_spectra += 1
-                    witness = (alpha, dict(tau_q=float(tq), tau_v=float(tv), plant=pt.as_dict()))
+                    witness = (alpha, dict(tau_q=float(tq), tau_v=float(tv), plant=pt.to_dict()))
                     worst = max(worst, witness, key=lambda w: w[0])
                     assert alpha <= rounding_tol(A), (
                         f"{loop.name}: certified interval [{interval[0]:.6g}, {interval[1]:.6g}] holds an unstable "

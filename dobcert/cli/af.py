@@ -35,13 +35,6 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def summary(af) -> dict:
-    """JSON-ready content of an :class:`~dobcert.references.lemma1.AfExact`."""
-    return {"g_intervals": [list(iv) for iv in af.g_intervals], "box_inside": af.box_inside,
-            "g_box": list(af.g_box), "g_n": af.g_n, "critical_points": list(af.critical_points),
-            "minors": list(af.minors)}
-
-
 def _fmt_interval(lo: float, hi: float) -> str:
     return f"({lo:.10g}, {hi:.10g})"
 
@@ -52,7 +45,7 @@ def run(args) -> int:
     loop = load_loop(args)
     af = af_exact(loop)
     if args.json:
-        print_json(summary(af))
+        print_json(af.to_dict())
         return 0
     table = Table(title=f"{loop.name}: Lemma 1, g > 0 with A_f Hurwitz (exact)")
     table.add_column("quantity")

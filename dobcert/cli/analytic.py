@@ -39,7 +39,7 @@ def run(args) -> int:
     b = analytic_bounds(loop, tau_v_max=args.tau_v_max)
     threshold = tau_v_threshold(loop)
     if args.json:
-        d = b.as_dict()
+        d = b.to_dict()
         d["tau_v_max_nonempty_below"] = threshold
         print_json(d)
         return 0

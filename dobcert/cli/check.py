@@ -11,10 +11,7 @@ loop            paper example (builtin:paper)
 
 from __future__ import annotations
 
-import numpy as np
-
 from dobcert.cli.common import add_config_argument, load_loop, print_json
-from dobcert.systems.realizations import nominal_closed_loop
 
 HELP = "validate a loop description and summarise its dimensions, box and nominal poles"
 
@@ -24,25 +21,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def summary(loop) -> dict:
-    """Plain summary of a loop (dimensions, uncertain parameters, nominal poles)."""
-    poles = np.linalg.eigvals(nominal_closed_loop(loop)[0])
-    return {
-        "name": loop.name, "source": loop.source, "fingerprint": loop.fingerprint(),
-        "dimensions": {"nu": loop.plant.nu, "n": loop.plant.n, "n_bar": loop.nominal.nz + loop.plant.nu,
-                       "h": loop.controller.h, "l": loop.qfilter.order, "k": loop.qfilter.k,
-                       "m": loop.unmodeled.m, "states": loop.n_states},
-        "uncertain": [{"name": p.name, "lo": p.lo, "hi": p.hi} for p in loop.plant.parameters],
-        "vertices": len(loop.plant.vertices()),
-        "tau_v_max": loop.tau_v_max,
-        "nominal_poles": [[float(z.real), float(z.imag)] for z in sorted(poles, key=lambda z: (z.real, z.imag))],
-        "actual": None if loop.actual is None else loop.actual.as_dict(),
-    }
-
-
 def run(args) -> int:
     loop = load_loop(args)
-    s = summary(loop)
+    s = loop.to_dict()
     if args.json:
         print_json(s)
         return 0

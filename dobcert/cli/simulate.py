@@ -152,14 +152,14 @@ def run(args) -> int:
     wo = {tv: next(r for r in results if r.tau_v == tv).to_dict()["without_dob"] for tv in s["tau_v"]}
     if args.json:
         print_json({"settings": {"reference": first.reference, "disturbance": first.disturbance,
-                                 "plant": first.plant.as_dict(), "t_final": float(first.t[-1]), "dt": args.dt,
+                                 "plant": first.plant.to_dict(), "t_final": float(first.t[-1]), "dt": args.dt,
                                  "hold": args.hold, "figure": args.figure},
                     "runs": [r.to_dict() for r in results],
                     "without_dob": wo[s["tau_v"][0]],            # at the first tau_v
                     "without_dob_per_tau_v": list(wo.values()),
                     "stable_tau_q": [{"tau_v": tv, "intervals": [list(i) for i in iv]} for tv, iv in stable_iv.items()]})
         return 0
-    p = first.plant.as_dict()
+    p = first.plant.to_dict()
     print(f"DOB loop, y_r = {first.reference}, d = {first.disturbance}, plant g = {p['g']:g}, F2 = {p['F2']}, "
           f"horizon {first.t[-1]:g} s, dt {args.dt:g} ({args.hold})")
     print(f"{'tau_q':>8} {'tau_v':>8} {'eig':>9} {'max Re(eig)':>12} {'simulation':>20} {'max|e| tail':>12} {'rms e':>10}")

@@ -32,6 +32,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from dobcert.core.serial import jsonable
 from dobcert.lmi.check import fp_bound
 from dobcert.lmi.rational import is_positive_definite
 from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
@@ -70,6 +71,18 @@ class AfCertificate:
     lemma1_box_inside: bool | None = None
     lemma1_intervals: tuple = ()
     attempts: tuple = ()
+
+    def to_dict(self) -> dict:
+        """JSON-ready; P's terms as nested lists."""
+        return jsonable({"status": self.status.value, "method": self.method, "g_range": list(self.g_range),
+                         "P": [np.asarray(p).tolist() for p in self.P], "solver_status": self.solver_status.value,
+                         "margins": dict(self.margins), "exact": self.exact, "lemma1_box_inside": self.lemma1_box_inside,
+                         "lemma1_intervals": [list(iv) for iv in self.lemma1_intervals],
+                         "attempts": [a.to_dict() for a in self.attempts]})
+
+    def __repr__(self) -> str:
+        return (f"AfCertificate({self.status.value}, method={self.method!r}, g in [{self.g_range[0]:g}, {self.g_range[1]:g}], "
+                f"exact={self.exact}, lemma1_box_inside={self.lemma1_box_inside})")
 
 
 def _lemma1(loop, g_range):

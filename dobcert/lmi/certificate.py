@@ -129,6 +129,12 @@ class Certificate:
     margins: dict = field(default_factory=dict)
     digest: str = ""
 
+    def __repr__(self) -> str:
+        worst = ", ".join(f"{k} {v:.3g}" for k, v in self.margins.items())
+        return (f"Certificate({self.status.value}, tau_q=[{self.tau_q[0]:g}, {self.tau_q[1]:g}], "
+                f"tau_v_max={self.tau_v_max:g}, method={self.method!r}, solver={self.solver} {self.solver_status.value}"
+                + (f", margins: {worst}" if worst else "") + ")")
+
     @property
     def blocks(self) -> tuple:
         """P's terms, each a dict of blocks (empty when there is no P)."""

@@ -55,6 +55,7 @@ from typing import Sequence
 import numpy as np
 
 from dobcert.core.exceptions import VerificationError
+from dobcert.core.serial import jsonable
 from dobcert.lmi.structure import (
     BLOCKS,
     EPS,
@@ -122,16 +123,21 @@ class VerificationReport:
     reasons: tuple = ()
     scale: float = 1.0
 
+    def __repr__(self) -> str:
+        parts = ", ".join(f"{c.name} {'ok' if c.ok else 'FAILED'} ({c.margin:.3g} > {c.required:.3g})" for c in self.conditions)
+        return f"VerificationReport(ok={self.ok}, {parts}" + (f", exact={self.exact}" if self.exact is not None else "") + ")"
+
     def margins(self) -> dict:
         """{condition: relative margin}, as stored in certificates."""
         return {c.name: c.relative for c in self.conditions}
 
     def to_dict(self) -> dict:
-        return {"ok": self.ok, "bound": self.bound, "exact": self.exact, "reasons": list(self.reasons),
+        """JSON-ready (a non-finite margin or bound is written "inf"/"-inf")."""
+        return jsonable({"ok": self.ok, "bound": self.bound, "exact": self.exact, "reasons": list(self.reasons),
                 "scale": self.scale, "curvature_deficit": list(self.curvature_deficit),
                 "conditions": [{"name": c.name, "margin": c.margin, "required": c.required,
                                 "relative": c.relative, "vertices": c.vertices, "worst_vertex": c.worst_vertex,
-                                "ok": c.ok} for c in self.conditions]}
+                                "ok": c.ok} for c in self.conditions]})
 
 
 class _Worst:

@@ -179,7 +179,7 @@ def loop_to_dict(loop: DOBLoop) -> dict:
         "unmodeled": {"A": um.A.tolist(), "B": um.B.tolist(), "C": um.C.tolist(), "tau_max": um.tau_max},
     }
     if loop.actual is not None:
-        out["plant"]["actual"] = loop.actual.as_dict()
+        out["plant"]["actual"] = loop.actual.to_dict()
     return out
 
 

@@ -37,6 +37,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.serial import jsonable
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
 from dobcert.model.validate import DC_GAIN_RTOL, HURWITZ_TOL, _check_hurwitz, _companion, _finite_array, _fmt, spectral_abscissa  # noqa: F401
@@ -346,6 +347,30 @@ class DOBLoop:
         """Copy with another τ̄_v."""
         u = self.unmodeled
         return _replace(self, unmodeled=Unmodeled(A=u.A, B=u.B, C=u.C, tau_max=tau_max))
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary: dimensions, uncertain parameters, vertices, τ̄_v, nominal poles (4)+(5).
+
+        The config file form (which :func:`dobcert.load` reads back) is
+        :func:`dobcert.model.config.loop_to_dict`.
+        """
+        poles = np.linalg.eigvals(nominal_closed_loop(self)[0])
+        return jsonable({
+            "name": self.name, "source": self.source, "fingerprint": self.fingerprint(),
+            "dimensions": {"nu": self.plant.nu, "n": self.plant.n, "n_bar": self.nominal.nz + self.plant.nu,
+                           "h": self.controller.h, "l": self.qfilter.order, "k": self.qfilter.k,
+                           "m": self.unmodeled.m, "states": self.n_states},
+            "uncertain": [{"name": p.name, "lo": p.lo, "hi": p.hi} for p in self.plant.parameters],
+            "vertices": len(self.plant.vertices()),
+            "tau_v_max": self.tau_v_max,
+            "nominal_poles": [[float(z.real), float(z.imag)] for z in sorted(poles, key=lambda z: (z.real, z.imag))],
+            "actual": None if self.actual is None else self.actual.to_dict(),
+        })
+
+    def __repr__(self) -> str:
+        unc = ", ".join(f"{p.name} in [{p.lo:g}, {p.hi:g}]" for p in self.plant.parameters) or "no uncertainty"
+        return (f"DOBLoop({self.name!r}, nu={self.plant.nu}, {self.n_states} states, {unc}, "
+                f"tau_v_max={self.tau_v_max:g}, source={self.source!r})")
 
     def fingerprint(self) -> str:
         """SHA-256 of every matrix and bound of the loop (not of its name or source)."""

@@ -72,7 +72,7 @@ class PlantPoint:
         if self.F2.size < 1:
             raise ModelError("plant.F2", "must have length nu >= 1")
 
-    def as_dict(self) -> dict:
+    def to_dict(self) -> dict:
         """Plain-Python form, for JSON."""
         return {"g": self.g, "F1": self.F1.tolist(), "F2": self.F2.tolist(), "G": self.G.tolist()}
 

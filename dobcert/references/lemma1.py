@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop
 
 __all__ = ["AfExact", "af_exact", "pb_coefficients", "hurwitz_minors"]
@@ -81,6 +82,16 @@ class AfExact:
     g_n: float
     critical_points: tuple
     minors: tuple
+
+    def to_dict(self) -> dict:
+        """JSON-ready: the intervals (inf written "inf"), the box test, the critical points, Δ_i as text."""
+        return jsonable({"g_intervals": [list(iv) for iv in self.g_intervals], "box_inside": self.box_inside,
+                         "g_box": list(self.g_box), "g_n": self.g_n, "critical_points": list(self.critical_points),
+                         "minors": list(self.minors)})
+
+    def __repr__(self) -> str:
+        sets = " ∪ ".join(f"({lo:.6g}, {hi:.6g})" for lo, hi in self.g_intervals) or "empty"
+        return f"AfExact(g in {sets}, g_box=[{self.g_box[0]:g}, {self.g_box[1]:g}], box_inside={self.box_inside})"
 
     def contains(self, g: float) -> bool:
         """True iff g lies in one of :attr:`g_intervals` (float comparison).

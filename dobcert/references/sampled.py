@@ -46,7 +46,9 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.serial import jsonable
 from dobcert.core.spectra import AMBIGUOUS_FACTOR, BACKWARD_FACTOR, MP_DPS, Abscissae, spectral_abscissae  # noqa: F401 (re-exported)
+from dobcert.core.text import format_intervals
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max
 from dobcert.systems.realizations import descriptor
 
@@ -87,6 +89,9 @@ class Witness:
     @property
     def stable(self) -> bool:
         return self.abscissa < 0
+
+    def to_dict(self) -> dict:
+        return jsonable({"tau_q": self.tau_q, "tau_v": self.tau_v, "plant": dict(self.plant), "abscissa": self.abscissa})
 
 
 @dataclass(frozen=True)
@@ -134,6 +139,18 @@ class SampledStability:
     def is_stable(self, tau_q: float) -> bool:
         """True iff tau_q lies in one of the sampled-stable intervals (closed)."""
         return any(lo <= tau_q <= hi for lo, hi in self.stable_intervals)
+
+    def to_dict(self) -> dict:
+        """JSON-ready, labelled as the necessary condition it is."""
+        return jsonable({"kind": self.kind, "stable_intervals": [list(iv) for iv in self.stable_intervals],
+                         "witnesses": [w.to_dict() for w in self.witnesses], "tau_q_range": list(self.tau_q_range),
+                         "tau_v_max": self.tau_v_max, "rtol": self.rtol, "n_spectra": self.n_spectra,
+                         "n_plants": self.n_plants, "n_tau_v": self.n_tau_v, "n_extended": self.n_extended,
+                         "n_marginal": self.n_marginal})
+
+    def __repr__(self) -> str:
+        return (f"SampledStability(stable={format_intervals(self.stable_intervals)}, witnesses={len(self.witnesses)}, "
+                f"tau_v_max={self.tau_v_max:g}, spectra={self.n_spectra}; necessary condition only)")
 
 
 # --------------------------------------------------------------------------- samples
@@ -239,7 +256,7 @@ class _Sampler:
 
     def witness(self, tau_q: float, alpha_tp: np.ndarray) -> "Witness":
         t, p = np.unravel_index(int(np.argmax(alpha_tp)), alpha_tp.shape)
-        return Witness(tau_q=float(tau_q), tau_v=float(self.tau_vs[t]), plant=self.plants[p].as_dict(),
+        return Witness(tau_q=float(tau_q), tau_v=float(self.tau_vs[t]), plant=self.plants[p].to_dict(),
                        abscissa=float(alpha_tp[t, p]))
 
 

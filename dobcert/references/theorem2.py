@@ -93,6 +93,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max, spectral_abscissa
 from dobcert.systems.realizations import reduced
 
@@ -121,7 +122,7 @@ class PointGammas:
     Attributes
     ----------
     plant : dict
-        The plant point (``PlantPoint.as_dict()``).
+        The plant point (``PlantPoint.to_dict()``).
     gammas : dict
         γ_i keyed 1 … 12.
     P_s, P_f, P_v : ndarray
@@ -187,7 +188,7 @@ def gammas_at(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, theta_su
         11: _norm(P_v @ Avi @ r.A_vx @ r.A_xv),
         12: _norm(P_v @ r.Bbar_r) * th,
     }
-    return PointGammas(plant=pt.as_dict(), gammas=g, P_s=P_s, P_f=P_f, P_v=P_v)
+    return PointGammas(plant=pt.to_dict(), gammas=g, P_s=P_s, P_f=P_f, P_v=P_v)
 
 
 def analytic_points(loop: DOBLoop, n_grid: int = 5) -> list[PlantPoint]:
@@ -340,16 +341,21 @@ class AnalyticBounds:
     robust: bool = False
     theta_sup: float = 0.0
 
-    def as_dict(self) -> dict:
-        """Plain-Python form (for JSON; see ``dobcert.cli.common.jsonable`` for inf)."""
-        return {"gammas": {str(k): v for k, v in self.gammas.items()}, "delta": self.delta,
+    def to_dict(self) -> dict:
+        """JSON-ready (inf written "inf")."""
+        return jsonable({"gammas": {str(k): v for k, v in self.gammas.items()}, "delta": self.delta,
                 "delta_range": list(self.delta_range), "interval": None if self.interval is None else list(self.interval),
                 "reason": self.reason, "violations": list(self.violations), "tau_lo": self.tau_lo, "tau_hi": self.tau_hi,
                 "tau_lo_terms": dict(self.tau_lo_terms), "tau_hi_terms": dict(self.tau_hi_terms),
                 "tau_lo_active": self.tau_lo_active, "tau_hi_active": self.tau_hi_active,
                 "active_plants": dict(self.active_plants),
                 "tau_v_max": self.tau_v_max, "gamma11_bound": self.gamma11_bound, "robust": self.robust,
-                "n_points": len(self.points), "theta_sup": self.theta_sup}
+                "n_points": len(self.points), "theta_sup": self.theta_sup})
+
+    def __repr__(self) -> str:
+        iv = "empty" if self.interval is None else f"[{self.interval[0]:.4g}, {self.interval[1]:.4g}]"
+        why = "" if self.interval is not None else f", reason={short_reason(self.reason)!r}"
+        return f"AnalyticBounds(tau_v_max={self.tau_v_max:g}, interval={iv}, robust={self.robust}{why})"
 
 
 def _evaluate(c: _Constants, tv: float) -> dict:

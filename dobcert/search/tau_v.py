@@ -80,6 +80,11 @@ class TauVResult:
     sampled_limit: float | None = None
     sampled_witness: object = None
 
+    def __repr__(self) -> str:
+        got = "none certified" if self.tau_v_max is None else f"certified up to {self.tau_v_max:.5g}"
+        return (f"TauVResult({self.loop_name!r}, tau_q=[{self.tau_q[0]:g}, {self.tau_q[1]:g}], {got}, "
+                f"failed_at={self.failed_at}, sampled_limit={self.sampled_limit}, stop={self.stop_reason!r})")
+
     def to_dict(self) -> dict:
         """JSON object of ``dobcert bisect --over tau-v``."""
         result = self

@@ -55,7 +55,8 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 
-__all__ = ["Abscissae", "spectral_abscissae", "AMBIGUOUS_FACTOR", "BACKWARD_FACTOR", "MP_DPS"]
+__all__ = ["Abscissae", "spectral_abscissae", "spectral_abscissa", "is_hurwitz", "AMBIGUOUS_FACTOR", "BACKWARD_FACTOR",
+           "MP_DPS"]
 
 #: Eigenvalues with Re λ ≥ −AMBIGUOUS_FACTOR·‖A‖_F need an error bound before a verdict (√eps).
 AMBIGUOUS_FACTOR = math.sqrt(np.finfo(float).eps)
@@ -173,6 +174,31 @@ def spectral_abscissae(A: np.ndarray, inverse=None) -> Abscissae:
         n_marg += marginal
     a[sus] = vals
     return Abscissae(values=a, n_extended=n_ext, n_marginal=n_marg)
+
+
+def spectral_abscissa(a) -> float:
+    """The spectral abscissa of one matrix, its sign decided as :func:`spectral_abscissae` does.
+
+    This is the package's one stability-sign rule: a matrix is Hurwitz iff this is
+    negative (:func:`is_hurwitz`). A matrix that even extended precision cannot resolve
+    gets a value ≥ 0 (not stable). −inf for an empty matrix.
+
+    Examples
+    --------
+    >>> spectral_abscissa(np.array([[-1.0, 0.0], [0.0, -3.0]]))
+    -1.0
+    >>> spectral_abscissa(np.zeros((0, 0)))
+    -inf
+    """
+    a = np.asarray(a, dtype=float)
+    if a.size == 0:
+        return -math.inf
+    return float(spectral_abscissae(a.reshape(1, *a.shape)).values[0])
+
+
+def is_hurwitz(a) -> bool:
+    """True iff every eigenvalue of ``a`` lies in the open left half-plane, beyond rounding."""
+    return spectral_abscissa(a) < 0
 
 
 def _extended_abscissa(A: np.ndarray, norm: float) -> tuple[float, bool]:

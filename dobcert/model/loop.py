@@ -40,7 +40,7 @@ from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
-from dobcert.model.validate import DC_GAIN_RTOL, HURWITZ_TOL, _check_hurwitz, _companion, _finite_array, _fmt, spectral_abscissa  # noqa: F401
+from dobcert.model.validate import DC_GAIN_RTOL, _check_hurwitz, _companion, _finite_array, _fmt, spectral_abscissa  # noqa: F401
 
 __all__ = [
     "PlantPoint",
@@ -314,7 +314,7 @@ class DOBLoop:
                 raise ModelError(f"plant.actual.{bad}",
                                  "the actual plant lies outside the plant box; widen the box or move the point")
         alpha = spectral_abscissa(nominal_closed_loop(self)[0])
-        if alpha >= -HURWITZ_TOL:
+        if not alpha < 0:  # the rounding-safe sign (dobcert.core.spectra)
             raise ModelError("controller", f"the nominal closed loop (4)+(5) must be exponentially stable (Assumption 3); "
                                            f"its spectral abscissa is {alpha:.6g}. Redesign the controller for the nominal model")
 

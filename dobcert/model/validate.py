@@ -7,8 +7,10 @@ Examples
 --------
 >>> _bounds("plant.g", [1.0, 4.0])
 (1.0, 4.0)
->>> spectral_abscissa(np.array([[-1.0, 0.0], [0.0, -3.0]]))
--1.0
+>>> _check_hurwitz("plant.S", np.array([[0.5]]), "S")
+Traceback (most recent call last):
+...
+dobcert.core.exceptions.ModelError: plant.S: S must be Hurwitz (...); its spectral abscissa is 0.5
 """
 
 from __future__ import annotations
@@ -18,27 +20,12 @@ import math
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.spectra import spectral_abscissa
 
-__all__ = ["HURWITZ_TOL", "DC_GAIN_RTOL", "spectral_abscissa"]
+__all__ = ["DC_GAIN_RTOL", "spectral_abscissa"]
 
-#: Tolerance used to decide that a spectral abscissa is negative (Hurwitz checks).
-HURWITZ_TOL = 1e-10
 #: Relative tolerance on the DC gain −C_v A_v⁻¹ B_v = 1 (Assumption 2).
 DC_GAIN_RTOL = 1e-9
-
-
-def spectral_abscissa(a: np.ndarray) -> float:
-    """Largest real part of the eigenvalues of ``a`` (−inf for an empty matrix).
-
-    Examples
-    --------
-    >>> spectral_abscissa(np.array([[-1.0, 0.0], [0.0, -3.0]]))
-    -1.0
-    """
-    a = np.asarray(a, dtype=float)
-    if a.size == 0:
-        return -math.inf
-    return float(np.max(np.linalg.eigvals(a).real))
 
 
 # --------------------------------------------------------------------------- helpers
@@ -107,8 +94,8 @@ def _bounds_vector(name: str, value) -> np.ndarray:
 
 
 def _check_hurwitz(name: str, a: np.ndarray, what: str) -> None:
-    alpha = spectral_abscissa(a)
-    if alpha >= -HURWITZ_TOL:
+    alpha = spectral_abscissa(a)  # the rounding-safe sign (dobcert.core.spectra)
+    if not alpha < 0:
         raise ModelError(name, f"{what} must be Hurwitz (all eigenvalues in the open left half-plane); "
                                f"its spectral abscissa is {alpha:.6g}")
 

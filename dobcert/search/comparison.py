@@ -19,6 +19,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from dobcert.core.spectra import spectral_abscissae
 from dobcert.model.loop import DOBLoop
 
 __all__ = ["Comparison", "reference_answers", "conservatism"]
@@ -83,12 +84,14 @@ class _Refuter:
             return False
         if self._descriptor is None:
             self._descriptor = descriptor(self.loop)
-        A = self._descriptor.state_matrix(self.loop.plant.theta(self.loop.point(w.plant)), w.tau_q, w.tau_v)
-        # Backward-stable eigensolvers perturb eigenvalues by ~ n·eps·‖A‖ (times the
-        # eigenvector condition number); 1e3·n·eps·‖A‖ leaves room for moderate
-        # non-normality. A wrongly skipped cell costs completeness only, never soundness.
-        tol = 1e3 * A.shape[0] * np.finfo(float).eps * np.linalg.norm(A, 1)
-        return float(np.linalg.eigvals(A).real.max()) > tol
+        d = self._descriptor
+        M = d.M(self.loop.plant.theta(self.loop.point(w.plant)))
+        e = d.e_diag(w.tau_q, w.tau_v)
+        # The package's one sign rule (dobcert.core.spectra), with A⁻¹ = M⁻¹E for stiff
+        # samples; only a resolved positive abscissa confirms the witness (a marginal one
+        # would only cost completeness: the cell is then solved, never wrongly skipped).
+        ab = spectral_abscissae((M / e[:, None])[None], inverse=np.linalg.solve(M, np.diag(e))[None])
+        return bool(ab.values[0] > 0 and ab.n_marginal == 0)
 
     def _worst(self, tau_q: float):
         from dobcert.references.sampled import worst_abscissa

@@ -50,7 +50,7 @@ from scipy.signal import cont2discrete
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
-from dobcert.model.loop import HURWITZ_TOL, DOBLoop, PlantPoint, spectral_abscissa
+from dobcert.model.loop import DOBLoop, PlantPoint, spectral_abscissa
 from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop, without_dob_system
 from dobcert.systems.signals import Signal, parse_signal
 
@@ -233,11 +233,11 @@ class SimulationResult:
     @property
     def stable(self) -> bool:
         """The DOB loop's eigenvalues are all in the open left half-plane."""
-        return self.spectral_abscissa < -HURWITZ_TOL
+        return self.spectral_abscissa < 0  # rounding-safe (dobcert.core.spectra)
 
     @property
     def stable_without_dob(self) -> bool:
-        return self.spectral_abscissa_without_dob < -HURWITZ_TOL
+        return self.spectral_abscissa_without_dob < 0
 
     @property
     def max_error_tail(self) -> float:
@@ -390,7 +390,7 @@ def stable_tau_q_intervals(loop: DOBLoop, tau_v: float | None = None, plant=None
     """
     tau_v = loop.tau_v_max if tau_v is None else tau_v
     pt = loop.point(plant)
-    alpha = lambda tq: spectral_abscissa(closed_loop_system(loop, tq, tau_v, pt)[0]) + HURWITZ_TOL
+    alpha = lambda tq: spectral_abscissa(closed_loop_system(loop, tq, tau_v, pt)[0])
     grid = np.geomspace(lo, hi, n)
     vals = np.array([alpha(tq) for tq in grid])
     out, start = [], grid[0] if vals[0] < 0 else None

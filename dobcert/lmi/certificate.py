@@ -41,6 +41,7 @@ from dobcert.lmi.check import Condition, VerificationReport, check_solution
 from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
+from dobcert.model.validate import check_cell, check_positive
 
 __all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "FORMAT"]
 
@@ -294,12 +295,8 @@ class Certifier:
         ModelError
             If the cell is not 0 < a <= b or τ̄_v is not positive.
         """
-        a, b = (float(x) for x in tau_q)
-        tv = self.loop.tau_v_max if tau_v_max is None else float(tau_v_max)
-        if not (np.isfinite(a) and np.isfinite(b) and 0 < a <= b):
-            raise ModelError("tau_q", f"need a cell (a, b) with 0 < a <= b, got {tuple(tau_q)!r}")
-        if not (np.isfinite(tv) and tv > 0):
-            raise ModelError("tau_v_max", f"must be a positive number, got {tau_v_max!r}")
+        a, b = check_cell("tau_q", tau_q)
+        tv = self.loop.tau_v_max if tau_v_max is None else check_positive("tau_v_max", tau_v_max)
         attempts, decided = [], None
         infeasible = None
         plan = self._plan()

@@ -1,12 +1,24 @@
-"""Validation helpers shared by the model classes (internal).
+"""The package's one set of argument checks: model fields and the numbers every layer takes.
 
-Each helper raises :class:`~dobcert.core.exceptions.ModelError` naming the field, so every
-model class reports bad input the same way.
+Each check raises :class:`~dobcert.core.exceptions.ModelError` naming the field, so the
+model classes, the simulator, the references and the searches report bad input the same
+way (the CLI turns it into one line and exit status 2). The ``check_*`` functions are
+used above the model layer; the underscored ones parse model fields.
 
 Examples
 --------
 >>> _bounds("plant.g", [1.0, 4.0])
 (1.0, 4.0)
+>>> check_range("tau_q", (0.1, 0.2))
+(0.1, 0.2)
+>>> check_range("tau_q", (0.2, 0.1))
+Traceback (most recent call last):
+...
+dobcert.core.exceptions.ModelError: tau_q: must satisfy 0 < lo < hi < inf, got (0.2, 0.1)
+>>> check_positive("dt", -1)
+Traceback (most recent call last):
+...
+dobcert.core.exceptions.ModelError: dt: must be a finite positive number, got -1
 >>> _check_hurwitz("plant.S", np.array([[0.5]]), "S")
 Traceback (most recent call last):
 ...
@@ -22,13 +34,79 @@ import numpy as np
 from dobcert.core.exceptions import ModelError
 from dobcert.core.spectra import spectral_abscissa
 
-__all__ = ["DC_GAIN_RTOL", "spectral_abscissa"]
+__all__ = ["DC_GAIN_RTOL", "spectral_abscissa", "check_positive", "check_range", "check_cell", "check_rtol",
+           "check_fraction", "check_count"]
 
 #: Relative tolerance on the DC gain −C_v A_v⁻¹ B_v = 1 (Assumption 2).
 DC_GAIN_RTOL = 1e-9
 
 
-# --------------------------------------------------------------------------- helpers
+# --------------------------------------------------------------------------- numbers
+
+
+def _number(name: str, value) -> float:
+    if isinstance(value, bool):
+        raise ModelError(name, f"must be a number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(name, f"must be a number, got {value!r}") from exc
+
+
+def check_positive(name: str, value, allow_inf: bool = False) -> float:
+    """``value`` as a float > 0 (finite unless ``allow_inf``), or ModelError naming ``name``."""
+    v = _number(name, value)
+    if not v > 0 or (not allow_inf and not math.isfinite(v)):
+        raise ModelError(name, f"must be a {'' if allow_inf else 'finite '}positive number, got {value!r}")
+    return v
+
+
+def check_range(name: str, rng) -> tuple[float, float]:
+    """A search range ``(lo, hi)`` with 0 < lo < hi < inf."""
+    try:
+        lo, hi = (float(x) for x in rng)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(name, f"must be two numbers (lo, hi), got {rng!r}") from exc
+    if not (0 < lo < hi and math.isfinite(hi)):
+        raise ModelError(name, f"must satisfy 0 < lo < hi < inf, got ({lo:g}, {hi:g})")
+    return lo, hi
+
+
+def check_cell(name: str, cell) -> tuple[float, float]:
+    """A certification cell ``(a, b)`` with 0 < a <= b < inf (a single point is a cell)."""
+    try:
+        a, b = (float(x) for x in cell)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(name, f"must be two numbers (a, b), got {cell!r}") from exc
+    if not (0 < a <= b and math.isfinite(b)):
+        raise ModelError(name, f"need a cell (a, b) with 0 < a <= b < inf, got ({a:g}, {b:g})")
+    return a, b
+
+
+def check_rtol(rtol, name: str = "rtol") -> float:
+    """A relative tolerance: a finite positive number."""
+    return check_positive(name, rtol)
+
+
+def check_fraction(name: str, value) -> float:
+    """A number in the open interval (0, 1)."""
+    v = _number(name, value)
+    if not 0 < v < 1:
+        raise ModelError(name, f"must lie in (0, 1), got {value!r}")
+    return v
+
+
+def check_count(name: str, value, minimum: int = 0) -> int:
+    """An integer >= ``minimum`` (bools and non-integral floats refused)."""
+    integral = isinstance(value, (int, np.integer)) or (isinstance(value, (float, np.floating)) and float(value).is_integer())
+    if isinstance(value, bool) or not integral:
+        raise ModelError(name, f"must be an integer >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise ModelError(name, f"must be >= {minimum}, got {value}")
+    return int(value)
+
+
+# --------------------------------------------------------------------------- model fields
 
 
 def _finite_array(name: str, value, ndim: int, shape: tuple | None = None) -> np.ndarray:

@@ -19,7 +19,7 @@ The implementable closed loop A_cl(τ_q, τ_v, θ) of :func:`dobcert.closed_loop
 swapping two LTI blocks in series ((6)–(7) vs (11)–(12)), which preserves the
 characteristic polynomial (the assembly test-suite checks the spectra agree). The
 descriptor form is used because it is much better scaled (entries O(1/τ) instead of
-O(1/τ_q^l)) and because M(θ) = M_0 + Σ θ_j M_j is built once per plant; the spectra of
+O(1/τ_q^(l+ν))) and because M(θ) = M_0 + Σ θ_j M_j is built once per plant; the spectra of
 all samples are then computed by one batched ``np.linalg.eigvals`` call on a stacked
 (K, N, N) array.
 
@@ -39,18 +39,17 @@ True
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.core.spectra import AMBIGUOUS_FACTOR, BACKWARD_FACTOR, MP_DPS, Abscissae, spectral_abscissae  # noqa: F401 (re-exported)
 from dobcert.core.text import format_intervals
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max
-from dobcert.systems.realizations import descriptor
+from dobcert.model.validate import check_count, check_fraction, check_positive, check_range
+from dobcert.systems.scan import DescriptorSpectra, scan_tau_q
 
 __all__ = [
     "Witness",
@@ -69,8 +68,6 @@ __all__ = [
 
 #: The smallest sampled τ_v is TAU_V_MIN_RATIO·τ̄_v.
 TAU_V_MIN_RATIO = 1e-3
-#: Matrices per batched eigvals call (bounds memory).
-_CHUNK = 20000
 
 
 @dataclass(frozen=True)
@@ -183,8 +180,7 @@ def plant_samples(loop: DOBLoop, n_random: int = 16, seed: int = 0) -> list[Plan
     >>> len(plant_samples(dobcert.examples.paper(), n_random=3))   # 4 vertices + 3 + actual
     8
     """
-    if n_random < 0:
-        raise ModelError("n_random", f"must be >= 0, got {n_random}")
+    n_random = check_count("n_random", n_random, 0)
     box = loop.plant
     pts = list(box.vertices())
     names = [p.name for p in box.parameters]
@@ -205,54 +201,15 @@ def tau_v_grid(tau_v_max: float, n: int = 12) -> np.ndarray:
     >>> tau_v_grid(0.02, 3)
     array([2.00000000e-05, 6.32455532e-04, 2.00000000e-02])
     """
-    if not (math.isfinite(tau_v_max) and tau_v_max > 0):
-        raise ModelError("tau_v_max", f"must be a finite positive number, got {tau_v_max!r}")
-    if n < 1:
-        raise ModelError("n_tau_v", f"must be >= 1, got {n}")
+    tau_v_max = check_positive("tau_v_max", tau_v_max)
+    n = check_count("n_tau_v", n, 1)
     if n == 1:
         return np.array([float(tau_v_max)])
     return np.geomspace(TAU_V_MIN_RATIO * tau_v_max, tau_v_max, n)
 
 
-class _Sampler:
-    """Batched spectral abscissas of E(τ_q, τ_v)⁻¹ M(θ_p) over τ_v samples and plants."""
-
-    def __init__(self, loop: DOBLoop, plants: Sequence[PlantPoint], tau_vs: np.ndarray):
-        d = descriptor(loop)
-        self.plants = list(plants)
-        self.M = np.stack([d.M(loop.plant.theta(p)) for p in self.plants])  # (P, N, N)
-        with np.errstate(all="ignore"):
-            try:
-                self.Minv = np.linalg.inv(self.M)
-            except np.linalg.LinAlgError:
-                self.Minv = None
-        self.tau_vs = np.asarray(tau_vs, dtype=float)
-        self.n_slow, self.n_fast, self.m = d.n_slow, d.n_fast, d.m
-        self.n_spectra = 0
-        self.n_marginal = 0
-        self.n_extended = 0
-
-    def abscissae(self, tau_qs: np.ndarray) -> np.ndarray:
-        """Resolved abscissas, shape (Q, T, P) for Q τ_q values, T τ_v values, P plants."""
-        tau_qs = np.asarray(tau_qs, dtype=float).reshape(-1)
-        Q, T, P = tau_qs.size, self.tau_vs.size, len(self.plants)
-        N = self.M.shape[1]
-        e = np.ones((Q, T, P, N))
-        e[..., self.n_slow:self.n_slow + self.n_fast] = tau_qs[:, None, None, None]
-        e[..., self.n_slow + self.n_fast:] = self.tau_vs[None, :, None, None]
-        e = e.reshape(-1, N)
-        pidx = np.broadcast_to(np.arange(P), (Q, T, P)).reshape(-1)
-        alpha = np.empty(e.shape[0])
-        for s in range(0, e.shape[0], _CHUNK):
-            es, ps = e[s:s + _CHUNK], pidx[s:s + _CHUNK]
-            A = self.M[ps] / es[:, :, None]                              # E⁻¹M: row i of M divided by e_i
-            inverse = None if self.Minv is None else (lambda idx, es=es, ps=ps: self.Minv[ps[idx]] * es[idx][:, None, :])
-            r = spectral_abscissae(A, inverse=inverse)                   # A⁻¹ = M⁻¹E: column j times e_j
-            alpha[s:s + _CHUNK] = r.values
-            self.n_extended += r.n_extended
-            self.n_marginal += r.n_marginal
-        self.n_spectra += e.shape[0]
-        return alpha.reshape(Q, T, P)
+class _Sampler(DescriptorSpectra):
+    """The scanner's spectra, plus the worst sample of one τ_q as a :class:`Witness`."""
 
     def witness(self, tau_q: float, alpha_tp: np.ndarray) -> "Witness":
         t, p = np.unravel_index(int(np.argmax(alpha_tp)), alpha_tp.shape)
@@ -303,9 +260,7 @@ def worst_abscissa(loop: DOBLoop, tau_q: float, *, tau_v_max: float | None = Non
     >>> w.tau_v, w.abscissa > 0
     (0.02, True)
     """
-    tq = float(tau_q)
-    if not (math.isfinite(tq) and tq > 0):
-        raise ModelError("tau_q", f"must be a finite positive number, got {tau_q!r}")
+    tq = check_positive("tau_q", tau_q)
     s = _Sampler(loop, _plants(loop, plants, n_random, seed), tau_v_grid(resolve_tau_v_max(loop, tau_v_max), n_tau_v))
     return s.witness(tq, s.abscissae(np.array([tq]))[0])
 
@@ -358,55 +313,19 @@ def sampled_stability(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 1
     >>> 0.05 < lo < 0.06, hi   # Fig. 4 (actual plant, τ_v up to 0.02): 0.05 unstable, 0.06 stable
     (True, 0.3)
     """
-    try:
-        lo, hi = (float(v) for v in tau_q_range)
-    except (TypeError, ValueError) as exc:
-        raise ModelError("tau_q_range", f"must be two numbers (lo, hi), got {tau_q_range!r}") from exc
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise ModelError("tau_q_range", f"must satisfy 0 < lo < hi (finite), got ({lo:g}, {hi:g})")
-    if not (0 < rtol < 1):
-        raise ModelError("rtol", f"must lie in (0, 1), got {rtol!r}")
-    if n_grid < 2:
-        raise ModelError("n_grid", f"must be >= 2, got {n_grid}")
+    lo, hi = check_range("tau_q_range", tau_q_range)
+    rtol = check_fraction("rtol", rtol)
     tv = resolve_tau_v_max(loop, tau_v_max)
     pts = _plants(loop, plants, n_random, seed)
     s = _Sampler(loop, pts, tau_v_grid(tv, n_tau_v))
 
-    grid = np.geomspace(lo, hi, n_grid)
-    alpha = s.abscissae(grid)                        # (Q, T, P)
-    worst = alpha.reshape(grid.size, -1).max(axis=1)
-    stable = worst < 0
-    # samples kept for witnesses: τ_q -> (T, P) abscissas
-    seen = {float(t): a for t, a in zip(grid, alpha)}
-
-    # bisect every verdict change, all brackets at once
-    brackets = [[grid[i], grid[i + 1]] for i in range(grid.size - 1) if stable[i] != stable[i + 1]]
-    left_stable = [bool(stable[i]) for i in range(grid.size - 1) if stable[i] != stable[i + 1]]
-    while brackets:
-        open_ = [i for i, (a, b) in enumerate(brackets) if b / a - 1 > rtol]
-        if not open_:
-            break
-        mids = np.array([math.sqrt(brackets[i][0] * brackets[i][1]) for i in open_])
-        am = s.abscissae(mids)
-        for i, m, a in zip(open_, mids, am):
-            seen[float(m)] = a
-            if (a.max() < 0) == left_stable[i]:
-                brackets[i][0] = m
-            else:
-                brackets[i][1] = m
-
-    # runs of equal verdicts on the grid; bracket r lies between run r and run r + 1
-    cuts = [0] + [i + 1 for i in range(grid.size - 1) if stable[i] != stable[i + 1]] + [grid.size]
+    scan = scan_tau_q(s, (lo, hi), n_grid=n_grid, rtol=rtol)
     intervals, witnesses = [], []
-    for r in range(len(cuts) - 1):
-        left = brackets[r - 1] if r > 0 else None
-        right = brackets[r] if r < len(brackets) else None
-        if stable[cuts[r]]:  # inner ends: the stable side of each bracket
-            intervals.append((lo if left is None else float(left[1]), hi if right is None else float(right[0])))
-        else:
-            a = grid[cuts[r]] if left is None else left[0]
-            b = grid[cuts[r + 1] - 1] if right is None else right[1]
-            region = {t: v for t, v in seen.items() if a <= t <= b and v.max() >= 0}
+    for stable, a, b in scan.runs():
+        if stable:
+            intervals.append((a, b))
+        else:  # the worst evaluated sample of the unstable run
+            region = {t: v for t, v in scan.seen.items() if a <= t <= b and v.max() >= 0}
             t_w = max(region, key=lambda t: region[t].max())
             witnesses.append(s.witness(t_w, region[t_w]))
     return SampledStability(stable_intervals=intervals, witnesses=witnesses, tau_q_range=(lo, hi), tau_v_max=tv,

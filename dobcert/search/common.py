@@ -5,24 +5,17 @@ The searches take any object with ``certify(tau_q, tau_v_max=None)`` (a
 :class:`dobcert.lmi.certificate.Certifier`. :func:`ask` makes one call and refuses an
 answer that covers less than was asked.
 
-Examples
---------
->>> check_range("tau_q", (0.1, 0.2))
-(0.1, 0.2)
->>> check_range("tau_q", (0.2, 0.1))
-Traceback (most recent call last):
-...
-dobcert.core.exceptions.ModelError: tau_q: must satisfy 0 < lo < hi < inf, got (0.2, 0.1)
+The argument checks are :mod:`dobcert.model.validate`'s (``check_range``, ``check_rtol``).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Protocol, runtime_checkable
 
 from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
+from dobcert.model.validate import check_range, check_rtol  # the one set of checks, re-exported for the searches
 
 __all__ = ["CellCertifier", "DEFAULT_RTOL", "DEFAULT_MAX_CELLS", "check_range", "check_rtol", "default_certifier", "ask"]
 
@@ -44,22 +37,6 @@ class CellCertifier(Protocol):
     method: str
 
     def certify(self, tau_q: tuple[float, float], tau_v_max: float | None = None): ...
-
-
-def check_range(name: str, rng) -> tuple[float, float]:
-    try:
-        lo, hi = (float(x) for x in rng)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(name, f"must be two numbers (lo, hi), got {rng!r}") from exc
-    if not (0 < lo < hi and math.isfinite(hi)):
-        raise ModelError(name, f"must satisfy 0 < lo < hi < inf, got ({lo:g}, {hi:g})")
-    return lo, hi
-
-
-def check_rtol(rtol) -> float:
-    if not (isinstance(rtol, (int, float)) and 0 < rtol and math.isfinite(rtol)):
-        raise ModelError("rtol", f"must be a positive number, got {rtol!r}")
-    return float(rtol)
 
 
 def default_certifier(loop: DOBLoop, method: str) -> CellCertifier:

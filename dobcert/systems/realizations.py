@@ -32,6 +32,7 @@ import numpy as np
 from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import DOBLoop, PlantPoint
 from dobcert.model.normal_form import col, nominal_closed_loop, row, shift_matrices
+from dobcert.model.validate import check_positive
 
 __all__ = [
     "Blocks",
@@ -65,16 +66,6 @@ class Blocks:
 
     def idx(self, *names: str) -> np.ndarray:
         return np.concatenate([np.arange(self.n)[self.sl(n)] for n in names]) if names else np.zeros(0, int)
-
-
-def _check_tau(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(name, f"must be a number, got {value!r}") from exc
-    if not np.isfinite(v) or v <= 0:
-        raise ModelError(name, f"must be a finite positive time constant, got {value!r}")
-    return v
 
 
 # --------------------------------------------------------------------------- implementable form
@@ -120,8 +111,8 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
     >>> A.shape, B.shape, C.shape
     ((8, 8), (8, 2), (1, 8))
     """
-    tau_q = _check_tau("tau_q", tau_q)
-    tau_v = _check_tau("tau_v", tau_v)
+    tau_q = check_positive("tau_q", tau_q)
+    tau_v = check_positive("tau_v", tau_v)
     pt = _point(loop, plant)
     nu, nb, ctl, qf, um = loop.plant.nu, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
     l = qf.order
@@ -198,7 +189,7 @@ def without_dob_system(loop: DOBLoop, tau_v: float,
     >>> without_dob_system(dobcert.examples.paper(), 0.02)[0].shape
     (4, 4)
     """
-    tau_v = _check_tau("tau_v", tau_v)
+    tau_v = check_positive("tau_v", tau_v)
     pt = _point(loop, plant)
     nu, ctl, um = loop.plant.nu, loop.controller, loop.unmodeled
     bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("v", um.m), ("yr", 1), ("d", 1)])

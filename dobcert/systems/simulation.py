@@ -45,13 +45,14 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-from scipy.optimize import brentq
 from scipy.signal import cont2discrete
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop, PlantPoint, spectral_abscissa
+from dobcert.model.validate import check_positive
 from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop, without_dob_system
+from dobcert.systems.scan import stable_tau_q_intervals  # the one scanner (descriptor form)
 from dobcert.systems.signals import Signal, parse_signal
 
 __all__ = ["simulate", "SimulationResult", "lsim", "Trajectory", "tail_error_sweep", "TailSweep",
@@ -85,16 +86,6 @@ class Trajectory:
     y: np.ndarray
     diverged: bool
     t_stop: float
-
-
-def _positive(name: str, value, allow_inf: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(name, f"must be a number, got {value!r}") from exc
-    if not v > 0 or (not allow_inf and not math.isfinite(v)):
-        raise ModelError(name, f"must be a finite positive number, got {value!r}")
-    return v
 
 
 def _discretise(A: np.ndarray, B: np.ndarray, dt: float, hold: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -146,8 +137,8 @@ def lsim(A, B, C, u, dt: float, *, hold: str = "foh", bound: float = 1e6) -> Tra
     """
     if hold not in HOLDS:
         raise ModelError("hold", f"must be one of {', '.join(HOLDS)}, got {hold!r}")
-    dt = _positive("dt", dt)
-    bound = _positive("bound", bound, allow_inf=True)
+    dt = check_positive("dt", dt)
+    bound = check_positive("bound", bound, allow_inf=True)
     A, B, C = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (A, B, C))
     u = np.asarray(u, dtype=float).reshape(len(u), -1)
     Phi, Gk, Gk1 = _discretise(A, B, dt, hold)
@@ -328,7 +319,7 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
     (False, True, inf)
     """
     tau_v = loop.tau_v_max if tau_v is None else tau_v
-    t_final, dt = _positive("t_final", t_final), _positive("dt", dt)
+    t_final, dt = check_positive("t_final", t_final), check_positive("dt", dt)
     steps = int(round(t_final / dt))
     if steps < 10:
         raise ModelError("dt", f"must be at most t_final/10 = {t_final / 10:g}, got {dt:g}")
@@ -354,57 +345,6 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
 
 
 # --------------------------------------------------------------------------- stable range and sweep
-
-
-def stable_tau_q_intervals(loop: DOBLoop, tau_v: float | None = None, plant=None, *,
-                           lo: float = 1e-3, hi: float = 10.0, n: int = 241) -> tuple[tuple[float, float], ...]:
-    """The τ_q intervals inside [lo, hi] where the DOB loop at one plant has Hurwitz eigenvalues.
-
-    The spectral abscissa of :func:`~dobcert.systems.realizations.closed_loop_system` is sampled on
-    ``n`` log-spaced τ_q and each sign change is refined by Brent's method to 1e-10
-    relative. This is the *exact* stability of one loop (one plant, one τ_v), sampled:
-    a sign change narrower than the grid spacing can be missed.
-
-    Parameters
-    ----------
-    loop : DOBLoop
-    tau_v : float, optional
-        Unmodeled time constant; default τ̄_v.
-    plant : mapping or PlantPoint, optional
-        Default the loop's actual plant.
-    lo, hi : float
-        Ends of the scan.
-    n : int
-        Number of log-spaced scan points.
-
-    Returns
-    -------
-    tuple of (float, float)
-        Stable intervals, increasing; an end equal to lo or hi means the scan ended there.
-
-    Examples
-    --------
-    >>> import dobcert
-    >>> [(round(a, 4), b) for a, b in stable_tau_q_intervals(dobcert.examples.paper(), 0.02)]
-    [(0.0535, 10.0)]
-    """
-    tau_v = loop.tau_v_max if tau_v is None else tau_v
-    pt = loop.point(plant)
-    alpha = lambda tq: spectral_abscissa(closed_loop_system(loop, tq, tau_v, pt)[0])
-    grid = np.geomspace(lo, hi, n)
-    vals = np.array([alpha(tq) for tq in grid])
-    out, start = [], grid[0] if vals[0] < 0 else None
-    for i in range(n - 1):
-        if (vals[i] < 0) != (vals[i + 1] < 0):
-            edge = brentq(alpha, grid[i], grid[i + 1], rtol=1e-10)
-            if vals[i + 1] < 0:
-                start = edge
-            else:
-                out.append((float(start), float(edge)))
-                start = None
-    if start is not None:
-        out.append((float(start), float(grid[-1])))
-    return tuple(out)
 
 
 @dataclass(frozen=True, eq=False)

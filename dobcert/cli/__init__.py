@@ -70,10 +70,13 @@ def _build() -> argparse.ArgumentParser:
                                                  "under unmodeled dynamics (Joo 2024).",
                      epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"dobcert {version()}")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="count", default=0,
+                        help="log what the library does to stderr (-v: solver fallbacks and stops, -vv: every cell)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, modname in COMMANDS.items():
         mod = importlib.import_module(modname)
-        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP, epilog=epilog,
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP, epilog=epilog, parents=[common],
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
@@ -96,6 +99,20 @@ def _safe(text: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
+def _configure_logging(verbose: int) -> None:
+    """Send the ``dobcert`` logger to stderr at INFO (-v) or DEBUG (-vv); silent otherwise."""
+    if verbose:
+        import logging
+
+        from dobcert.core.log import get_logger
+
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(name)s: %(levelname)s: %(message)s"))
+        log = get_logger()
+        log.addHandler(handler)
+        log.setLevel(logging.DEBUG if verbose > 1 else logging.INFO)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (see :data:`EXIT_CODES`)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -111,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
+    _configure_logging(args.verbose)
     try:
         return int(args._run(args) or 0)
     except DobcertError as exc:

@@ -37,6 +37,7 @@ from typing import Sequence
 import numpy as np
 
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
+from dobcert.core.log import get_logger
 from dobcert.lmi.check import Condition, VerificationReport, check_solution
 from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
 from dobcert.lmi.status import CellStatus
@@ -44,6 +45,8 @@ from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
 from dobcert.model.validate import check_cell, check_positive
 
 __all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "FORMAT"]
+
+_log = get_logger(__name__)
 
 #: File format tag of saved certificates.
 FORMAT = "dobcert-certificate/1"
@@ -311,6 +314,8 @@ class Certifier:
                 attempts.append(Attempt(getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__),
                                         formulation, SolverStatus.RAISED, time.perf_counter() - t0,
                                         message=f"{type(exc).__name__}: {exc}"))
+                _log.warning("cell (%g, %g): %s (%s) raised %s; trying the next solver", a, b,
+                             attempts[-1].solver, formulation, attempts[-1].message)
                 continue
             name = getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__)
             if out.status is SolverStatus.SOLVER_ERROR and hasattr(solver, "retries"):
@@ -338,6 +343,9 @@ class Certifier:
                     msg = str(exc)
             attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time,
                                     None if report is None else report.ok, msg))
+            if report is None or not report.ok:
+                _log.info("cell (%g, %g): %s (%s) gave %s, %s; falling back", a, b, name, formulation, out.status.value,
+                          "no point to check" if report is None else "its point failed verification")
             if report is not None and (report.ok or decided is None):
                 decided = (name, formulation, out, prog.compile_time, sol, report, vt)
             if report is not None and report.ok:

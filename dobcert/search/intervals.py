@@ -50,6 +50,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.log import get_logger
 from dobcert.core.text import format_intervals
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
@@ -60,6 +61,8 @@ __all__ = [
     "bisect", "BisectionResult", "BisectOptions", "Cell", "NotSolved", "Comparison",
     "DEFAULT_RTOL", "DEFAULT_MAX_CELLS",
 ]
+
+_log = get_logger(__name__)
 
 
 
@@ -285,12 +288,16 @@ class _CellSearch:
                 self.stop_reason = "max_cells"
             elif self.deadline is not None and time.perf_counter() >= self.deadline:
                 self.stop_reason = "deadline"
+            if self.stop_reason != "complete":
+                _log.warning("search stopped (%s) after %d solves; the cells left are unresolved", self.stop_reason,
+                             self.n_solves)
         return self.stop_reason == "complete"
 
     def _evaluate(self, a: float, b: float) -> Cell:
         w = None if self.refuter is None else self.refuter.witness(a, b)
         if w is not None:
             cell = Cell(a, b, NotSolved.REFUTED, witness=w)
+            _log.debug("cell (%g, %g) refuted: unstable sample at tau_q=%g", a, b, w.tau_q)
         elif not self._budget_left():
             return Cell(a, b, NotSolved.UNRESOLVED)
         else:
@@ -300,6 +307,7 @@ class _CellSearch:
             self.compile_time += float(getattr(cert, "compile_time", 0.0) or 0.0)
             self.n_solves += 1
             cell = Cell(a, b, status, certificate=cert, note=note)
+            _log.debug("cell (%g, %g): %s", a, b, getattr(status, "value", status))
         if self.progress is not None:
             self.progress(cell, self.n_solves)
         return cell

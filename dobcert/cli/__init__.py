@@ -70,7 +70,7 @@ def _build() -> argparse.ArgumentParser:
                                                  "under unmodeled dynamics (Joo 2024).",
                      epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"dobcert {version()}")
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)  # same class as the subparsers (parents=[...] is typed by it)
     common.add_argument("-v", "--verbose", action="count", default=0,
                         help="log what the library does to stderr (-v: solver fallbacks and stops, -vv: every cell)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

@@ -32,7 +32,7 @@ import json
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -43,6 +43,9 @@ from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
 from dobcert.model.validate import check_cell, check_positive
+
+if TYPE_CHECKING:
+    from dobcert.lmi.programs import Program
 
 __all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "FORMAT"]
 
@@ -232,6 +235,11 @@ def _digest(d: dict) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
+def _label(solver) -> str:
+    """What an attempt records for a solver: its label, else its name, else its class name."""
+    return str(getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__))
+
+
 class Certifier:
     """Certify τ_q cells of one loop with one Lyapunov structure; the program is built once.
 
@@ -262,10 +270,10 @@ class Certifier:
         else:
             self.solvers = tuple(solver) if isinstance(solver, (list, tuple)) else (solver,)
         self.data = LoopData.from_loop(loop)
-        self._programs = {}
+        self._programs: dict[tuple[str, str], Program] = {}
         self._fingerprint = loop.fingerprint()
 
-    def program(self, formulation: str, solver_name: str = "CLARABEL"):
+    def program(self, formulation: str, solver_name: str = "CLARABEL") -> Program:
         """The (cached) cvxpy program for a formulation and solver.
 
         One program per solver too: a cvxpy Problem keeps the compiled parameter program
@@ -311,13 +319,12 @@ class Certifier:
             try:
                 out = prog.solve(solver)
             except Exception as exc:  # an injected or broken solver: never certified
-                attempts.append(Attempt(getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__),
-                                        formulation, SolverStatus.RAISED, time.perf_counter() - t0,
+                attempts.append(Attempt(_label(solver), formulation, SolverStatus.RAISED, time.perf_counter() - t0,
                                         message=f"{type(exc).__name__}: {exc}"))
                 _log.warning("cell (%g, %g): %s (%s) raised %s; trying the next solver", a, b,
                              attempts[-1].solver, formulation, attempts[-1].message)
                 continue
-            name = getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__)
+            name = _label(solver)
             if out.status is SolverStatus.SOLVER_ERROR and hasattr(solver, "retries"):
                 # same program, other settings (solvers.SOLVER_RETRIES), before the next formulation
                 plan[:0] = [(r, formulation) for r in solver.retries()]

@@ -209,7 +209,7 @@ class CvxpySolver:
         """
         if self.variant:
             return ()
-        return tuple(CvxpySolver(self.name, tuple(self.options) + tuple(extra), variant)
+        return tuple(CvxpySolver(self.name, tuple(self.options or ()) + tuple(extra), variant)
                      for variant, extra in SOLVER_RETRIES.get(self.name.upper(), ()))
 
     def solve(self, problem) -> SolveOutcome:
@@ -219,7 +219,7 @@ class CvxpySolver:
         try:
             with warnings.catch_warnings():  # "solution may be inaccurate": the status says so
                 warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=self.name, **dict(self.options))
+                problem.solve(solver=self.name, **dict(self.options or ()))  # never None: __post_init__ fills it
         except cp.error.SolverError as exc:
             return SolveOutcome(SolverStatus.SOLVER_ERROR, None, time.perf_counter() - t0, str(exc).splitlines()[0])
         except (ArithmeticError, ValueError, RuntimeError, SolverFailure) as exc:

@@ -38,7 +38,8 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import Callable
+from fractions import Fraction
+from typing import Callable, TypeVar
 
 import numpy as np
 
@@ -49,6 +50,8 @@ __all__ = [
     "BLOCKS", "METHODS", "SYMMETRIC", "EPS", "LoopData", "LyapunovSolution", "sym",
     "p_matrix", "pe_scaled", "tau_vertices", "s_vertices", "u_vertices",
 ]
+
+_S = TypeVar("_S", float, Fraction)  # a square-root bound: floats (check) or exact rationals (rational)
 
 #: Names of the blocks of one term of P (see the module docstring).
 BLOCKS = ("P11", "P12", "P13", "P22", "X", "P33")
@@ -91,7 +94,7 @@ def tau_vertices(a, b, tau_v_max):
     return [(a, 0.0), (a, tau_v_max), (b, 0.0), (b, tau_v_max)]
 
 
-def s_vertices(s_lo, s_hi, s_v):
+def s_vertices(s_lo: _S, s_hi: _S, s_v: _S) -> list[tuple[_S, _S | float, _S | float]]:
     """S = {√a, √b} × {0, √τ̄_v} as (s_q, s_v, s_q s_v) triples."""
     return [(s_lo, 0.0, 0.0), (s_lo, s_v, s_lo * s_v), (s_hi, 0.0, 0.0), (s_hi, s_v, s_hi * s_v)]
 

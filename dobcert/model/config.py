@@ -168,7 +168,7 @@ def loop_to_dict(loop: DOBLoop) -> dict:
     """The config layout of ``loop`` (inverse of :func:`loop_from_dict`)."""
     pl, nb, ct, qf, um = loop.plant, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
     g = _bounds_out(pl.g)[0]
-    out = {
+    out: dict[str, Any] = {
         "name": loop.name,
         "plant": {"nu": pl.nu, "g": g, "F1": _bounds_out(pl.F1), "F2": _bounds_out(pl.F2),
                   "G": _bounds_out(pl.G), "S": pl.S.tolist()},

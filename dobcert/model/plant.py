@@ -17,7 +17,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -120,10 +120,10 @@ class PlantBox:
     """
 
     nu: int
-    g: tuple
-    F2: tuple
-    F1: tuple = ()
-    G: tuple = ()
+    g: np.ndarray  # stored as (1, 2) [lo, hi]; F1, F2, G as (k, 2) arrays (built from the inputs above)
+    F2: np.ndarray
+    F1: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    G: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     S: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def __post_init__(self):
@@ -220,7 +220,7 @@ class PlantBox:
         if isinstance(values, PlantPoint):
             return values
         base = default or self.center()
-        values = dict(values or {})
+        values = dict[str, Any](values or {})  # unchecked entries: PlantPoint validates each one
         unknown = set(values) - {"g", "F1", "F2", "G"}
         if unknown:
             raise ModelError("plant", f"unknown key(s) {sorted(unknown)}; a plant point has g, F1, F2, G")

@@ -43,14 +43,17 @@ def bisection_table(results: Sequence, title: str | None = None):
     (≥ 1 and ≤ 1 when the answers agree; an end at the range edge is the range's, not a
     stability boundary).
     """
+    from rich.console import JustifyMethod
     from rich.table import Table
 
     results = list(results)
     r0 = results[0]
     lo, hi = r0.tau_q_range
     table = Table(title=title or f"{r0.loop_name}: tau_q in [{lo:g}, {hi:g}], tau_v_max = {r0.tau_v_max:g}")
-    for col, just in (("answer", "left"), ("tau_q set", "left"), ("lo/sampled", "right"),
-                      ("hi/sampled", "right"), ("solved", "right"), ("time", "right")):
+    columns: tuple[tuple[str, JustifyMethod], ...] = (
+        ("answer", "left"), ("tau_q set", "left"), ("lo/sampled", "right"),
+        ("hi/sampled", "right"), ("solved", "right"), ("time", "right"))
+    for col, just in columns:
         table.add_column(col, justify=just, overflow="fold")
     notes = ["lo/sampled, hi/sampled: ends over the sampled exact ends (an end at the range edge is the range's)"]
     for r in results:

@@ -15,12 +15,15 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
 from dobcert.core.spectra import spectral_abscissae
 from dobcert.model.loop import DOBLoop
+
+if TYPE_CHECKING:
+    from dobcert.systems.realizations import Descriptor
 
 __all__ = ["Comparison", "reference_answers", "conservatism"]
 
@@ -49,7 +52,7 @@ class _Refuter:
                  witnesses: Sequence = (), sampled_rtol: float = 1e-3, find: Callable | None = None):
         self.loop, self.tau_v_max = loop, tau_v_max
         self.find = find or self._worst
-        self._descriptor = None
+        self._descriptor: Descriptor | None = None  # built on the first recheck
         # Each sampled end is known to sampled_rtol; widen the stable set by twice that so
         # that "outside" means unstable at a sample, not merely near the boundary.
         pad = 1.0 + 2.0 * sampled_rtol

@@ -232,7 +232,7 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
     return TauVResult(
         loop_name=loop.name, method=str(getattr(certifier, "method", method)), tau_q=cell, tau_v_range=(lo, hi),
         rtol=rtol, tau_v_max=good, failed_at=None if first is None else first.tau_v_max,
-        failed_status=None if first is None else first.status, certificate=certs.get(good),
+        failed_status=None if first is None else first.status, certificate=None if good is None else certs.get(good),
         evaluations=tuple(evaluations), stop_reason=stop, wall_time=time.perf_counter() - t_start,
         compile_time=compile_time, sampled_limit=limit, sampled_witness=witness)
 

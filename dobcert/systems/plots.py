@@ -79,7 +79,7 @@ def _limits(curves: list[np.ndarray]) -> tuple[float, float] | None:
     return lo - pad, hi + pad
 
 
-def _set_range(ax, calm, wild) -> None:
+def _set_range(ax, calm: list[np.ndarray], wild: list[np.ndarray]) -> None:
     """Linear axis unless unstable lines span more than 4× the stable lines' range; then
     a symmetric log axis, linear over the stable lines' range, so that both the stable
     lines and the growth of the unstable ones stay readable."""
@@ -87,6 +87,8 @@ def _set_range(ax, calm, wild) -> None:
         return
     calm_lim = _limits(calm) if calm else None
     all_lim = _limits(calm + wild)
+    if all_lim is None:  # no finite value at all: nothing to scale
+        return
     if calm_lim is not None and all_lim[1] - all_lim[0] <= 4 * (calm_lim[1] - calm_lim[0]):
         return
     linthresh = 0.1 if calm_lim is None else max(abs(calm_lim[0]), abs(calm_lim[1]))
@@ -149,7 +151,8 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
     vary = _varying(results)
     first = results[0]
     for ax, panel in zip(axes, panels):
-        calm, wild = [], []   # curves of eigenvalue-stable runs / of unstable or diverged ones
+        calm: list[np.ndarray] = []  # curves of eigenvalue-stable runs / of unstable or diverged ones
+        wild: list[np.ndarray] = []
         if panel == "outputs":
             ax.plot(first.t, first.y_nominal, color="c", ls=":", lw=2.2, label="Nominal", zorder=5)
             calm.append(first.y_nominal)

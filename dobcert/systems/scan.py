@@ -64,7 +64,7 @@ class DescriptorSpectra:
         self.M = np.stack([d.M(loop.plant.theta(p)) for p in self.plants])  # (P, N, N)
         with np.errstate(all="ignore"):
             try:
-                self.Minv = np.linalg.inv(self.M)
+                self.Minv: np.ndarray | None = np.linalg.inv(self.M)
             except np.linalg.LinAlgError:
                 self.Minv = None
         self.tau_vs = np.asarray(tau_vs, dtype=float).reshape(-1)
@@ -84,10 +84,11 @@ class DescriptorSpectra:
         e = e.reshape(-1, N)
         pidx = np.broadcast_to(np.arange(P), (Q, T, P)).reshape(-1)
         alpha = np.empty(e.shape[0])
+        Minv = self.Minv  # a local, so that the lambda below sees it narrowed to an array
         for s in range(0, e.shape[0], _CHUNK):
             es, ps = e[s:s + _CHUNK], pidx[s:s + _CHUNK]
             A = self.M[ps] / es[:, :, None]                              # E⁻¹M: row i of M divided by e_i
-            inverse = None if self.Minv is None else (lambda idx, es=es, ps=ps: self.Minv[ps[idx]] * es[idx][:, None, :])
+            inverse = None if Minv is None else (lambda idx, es=es, ps=ps: Minv[ps[idx]] * es[idx][:, None, :])
             r = spectral_abscissae(A, inverse=inverse)                   # A⁻¹ = M⁻¹E: column j times e_j
             alpha[s:s + _CHUNK] = r.values
             self.n_extended += r.n_extended

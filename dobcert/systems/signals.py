@@ -30,8 +30,10 @@ from __future__ import annotations
 import ast
 import math
 import operator
+from collections.abc import Callable
 from dataclasses import dataclass
 from dataclasses import field as _field
+from typing import Any
 
 import numpy as np
 
@@ -68,10 +70,12 @@ FUNCTIONS = {
 #: Whitelisted names besides ``t``.
 CONSTANTS = {"pi": math.pi, "e": math.e}
 
-_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
-           ast.Div: operator.truediv, ast.Pow: operator.pow, ast.Mod: operator.mod}
-_UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
-_COMPARE = {ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge}
+_BINOPS: dict[type[ast.operator], Callable[[Any, Any], Any]] = {
+    ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+    ast.Div: operator.truediv, ast.Pow: operator.pow, ast.Mod: operator.mod}
+_UNARY: dict[type[ast.unaryop], Callable[[Any], Any]] = {ast.UAdd: operator.pos, ast.USub: operator.neg}
+_COMPARE: dict[type[ast.cmpop], Callable[[Any, Any], Any]] = {
+    ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge}
 _MAX_LENGTH = 500
 _MAX_NODES = 400
 _HINT = "use t, numbers, + - * / ** and functions such as sin(t)"
@@ -147,7 +151,7 @@ def _evaluate(node: ast.AST, t: np.ndarray):
     """Evaluate a checked tree on the time array t (numbers as float64)."""
     if isinstance(node, ast.Expression):
         return _evaluate(node.body, t)
-    if isinstance(node, ast.Constant):
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
         return np.float64(node.value)
     if isinstance(node, ast.Name):
         return t if node.id == "t" else np.float64(CONSTANTS[node.id])
@@ -162,7 +166,7 @@ def _evaluate(node: ast.AST, t: np.ndarray):
             out = out & _COMPARE[type(op)](left, right)
             left = right
         return out.astype(float)
-    if isinstance(node, ast.Call):
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
         func = FUNCTIONS[node.func.id][0]
         return func(*[_evaluate(a, t) for a in node.args])
     raise AssertionError(f"unchecked node {type(node).__name__}")  # _check rejects it first

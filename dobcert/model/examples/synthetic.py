@@ -25,7 +25,7 @@ __all__ = ["synthetic", "hurwitz_poly"]
 
 def hurwitz_poly(rng: np.random.Generator, l: int, lo: float = 0.5, hi: float = 3.0) -> np.ndarray:
     """Coefficients a_0 … a_{l−1} of a monic Hurwitz polynomial with distinct random roots."""
-    roots = []
+    roots: list[complex] = []
     while len(roots) < l:
         if l - len(roots) >= 2 and rng.random() < 0.5:
             re, im = -rng.uniform(lo, hi), rng.uniform(0.2, hi)
@@ -116,15 +116,18 @@ def synthetic(seed: int, nu: int = 2, nz: int = 0, nz_bar: int = 0, h: int = 0, 
     slots = [("g", 0)] + [("F2", i) for i in range(nu)] + [("F1", i) for i in range(nz)] + [("G", i) for i in range(nz)]
     uncertain = set(slots[:n_uncertain])
 
-    def entry(key, i, v):
-        if (key, i) in uncertain:
-            d = width * max(abs(v), 0.1)
-            return (v - d, v + d) if key != "g" else (v * (1 - width), v * (1 + width))
-        return float(v)
+    def bounds(key: str, values) -> np.ndarray:
+        """The (k, 2) [lo, hi] rows of a field: an interval where uncertain, else [v, v]."""
+        rows = []
+        for i, v in enumerate(values):
+            if (key, i) in uncertain:
+                d = width * max(abs(v), 0.1)
+                rows.append((v - d, v + d) if key != "g" else (v * (1 - width), v * (1 + width)))
+            else:
+                rows.append((float(v), float(v)))
+        return np.array(rows, dtype=float).reshape(len(rows), 2)
 
-    box = PlantBox(nu=nu, g=entry("g", 0, g0), F2=[entry("F2", i, v) for i, v in enumerate(F20)],
-                   F1=[entry("F1", i, v) for i, v in enumerate(F10)],
-                   G=[entry("G", i, v) for i, v in enumerate(G0)], S=S)
+    box = PlantBox(nu=nu, g=bounds("g", [g0])[0], F2=bounds("F2", F20), F1=bounds("F1", F10), G=bounds("G", G0), S=S)
     fr = {p.name: float(rng.uniform()) for p in box.parameters}
     actual = box.point_from_fraction(fr)
     return DOBLoop(plant=box, nominal=nom, controller=ctl, qfilter=qf, unmodeled=um,

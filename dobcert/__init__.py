@@ -24,6 +24,7 @@ Examples
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING, Any
 
 from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
 from dobcert.core.log import version
@@ -31,6 +32,29 @@ from dobcert.model import examples
 from dobcert.model.config import load
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 from dobcert.systems.realizations import closed_loop, closed_loop_system, descriptor, reduced
+
+if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each is imported on first use;
+    # "X as X" marks a re-export)
+    from dobcert.lmi.af import AfCertificate as AfCertificate
+    from dobcert.lmi.af import certify_af as certify_af
+    from dobcert.lmi.certificate import Certificate as Certificate
+    from dobcert.lmi.certificate import Certifier as Certifier
+    from dobcert.lmi.certificate import CertifyOptions as CertifyOptions
+    from dobcert.lmi.certificate import certify as certify
+    from dobcert.lmi.certificate import verify as verify
+    from dobcert.lmi.check import VerificationReport as VerificationReport
+    from dobcert.references.lemma1 import AfExact as AfExact
+    from dobcert.references.lemma1 import af_exact as af_exact
+    from dobcert.references.sampled import SampledStability as SampledStability
+    from dobcert.references.sampled import sampled_stability as sampled_stability
+    from dobcert.references.theorem2 import AnalyticBounds as AnalyticBounds
+    from dobcert.references.theorem2 import analytic_bounds as analytic_bounds
+    from dobcert.search.intervals import BisectionResult as BisectionResult
+    from dobcert.search.intervals import bisect as bisect
+    from dobcert.search.tau_v import TauVResult as TauVResult
+    from dobcert.search.tau_v import bisect_tau_v as bisect_tau_v
+    from dobcert.systems.simulation import SimulationResult as SimulationResult
+    from dobcert.systems.simulation import simulate as simulate
 
 __version__ = version()
 
@@ -56,7 +80,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'dobcert' has no attribute {name!r}")
@@ -65,5 +89,5 @@ def __getattr__(name: str):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(__all__)

@@ -113,3 +113,18 @@ def test_the_checks_can_fail():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
     assert _layer("dobcert.cli.main") > _layer("dobcert.model.loop")
+
+
+def test_facade_types_the_lazy_names():
+    """Each lazy name of the facade is also imported under TYPE_CHECKING, from the module that
+    defines it, so that type checkers see the real signature (``dobcert.certify`` is not Any)."""
+    import dobcert
+
+    tree = ast.parse((PACKAGE / "__init__.py").read_text(encoding="utf-8"))
+    typed = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            for imp in node.body:
+                if isinstance(imp, ast.ImportFrom):
+                    typed.update({a.asname or a.name: imp.module for a in imp.names})
+    assert typed == dobcert._LAZY

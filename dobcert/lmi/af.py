@@ -29,15 +29,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from fractions import Fraction
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from dobcert.core.serial import jsonable
 from dobcert.lmi.check import fp_bound
 from dobcert.lmi.rational import is_positive_definite
-from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
+from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.systems.realizations import reduced
+
+if TYPE_CHECKING:
+    from dobcert.model.loop import DOBLoop
 
 __all__ = ["AfCertificate", "certify_af", "af_matrices"]
 
@@ -140,8 +144,8 @@ def _check(Ac, Ar, P, method):
     return bool(exact), bool(exact), margins
 
 
-def certify_af(loop, method: str = "common", *, g_range: tuple[float, float] | None = None,
-               decay_margin: float = 1e-6, solvers=("CLARABEL", "SCS")) -> AfCertificate:
+def certify_af(loop: DOBLoop, method: str = "common", *, g_range: tuple[float, float] | None = None,
+               decay_margin: float = 1e-6, solvers: Sequence[str | Solver] = ("CLARABEL", "SCS")) -> AfCertificate:
     """Certify that A_f(g) is Hurwitz for every g in ``g_range`` (default: the loop's g-box).
 
     Parameters

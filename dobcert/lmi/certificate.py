@@ -29,23 +29,25 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
 from dobcert.core.log import get_logger
 from dobcert.lmi.check import Condition, VerificationReport, check_solution
-from dobcert.lmi.solvers import Attempt, CvxpySolver, SolverStatus
+from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
 from dobcert.model.validate import check_cell, check_positive
 
 if TYPE_CHECKING:
     from dobcert.lmi.programs import Program
+    from dobcert.model.loop import DOBLoop
 
 __all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "FORMAT"]
 
@@ -166,7 +168,7 @@ class Certificate:
         d["digest"] = _digest(d)
         return d
 
-    def to_json(self, path) -> Path:
+    def to_json(self, path: str | os.PathLike[str]) -> Path:
         """Write the certificate to ``path`` (JSON); returns the path."""
         path = Path(path)
         path.write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
@@ -205,7 +207,7 @@ class Certificate:
                                     "regenerate it with `dobcert certify`") from exc
 
     @classmethod
-    def from_json(cls, path) -> "Certificate":
+    def from_json(cls, path: str | os.PathLike[str]) -> "Certificate":
         """Read a certificate written by :meth:`to_json`.
 
         Raises
@@ -259,12 +261,14 @@ class Certifier:
     ['certified', 'certified']
     """
 
-    def __init__(self, loop, method: str = "pdlf", *, options: CertifyOptions | None = None, solver=None):
+    def __init__(self, loop: DOBLoop, method: str = "pdlf", *, options: CertifyOptions | None = None,
+                 solver: Solver | list[Solver] | tuple[Solver, ...] | None = None):
         if method not in METHODS:
             raise ModelError("method", f"must be one of {METHODS}, got {method!r}")
         self.loop = loop
         self.method = method
         self.options = options or CertifyOptions()
+        self.solvers: tuple[Solver, ...]
         if solver is None:
             self.solvers = tuple(CvxpySolver(name) for name in self.options.solvers)
         else:
@@ -357,7 +361,7 @@ class Certifier:
                 decided = (name, formulation, out, prog.compile_time, sol, report, vt)
             if report is not None and report.ok:
                 break
-        common = dict(tau_q=(a, b), tau_v_max=tv, method=self.method, fingerprint=self._fingerprint,
+        common: dict[str, Any] = dict(tau_q=(a, b), tau_v_max=tv, method=self.method, fingerprint=self._fingerprint,
                       source=self.loop.source, attempts=tuple(attempts),
                       curvature=self.options.curvature if self.method == "pdlf" else "none")
         if decided is not None and decided[5].ok:
@@ -379,8 +383,9 @@ class Certifier:
                            solver_status=last.status, formulation=last.formulation, **common)
 
 
-def certify(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
-            options: CertifyOptions | None = None, solver=None, **kw) -> Certificate:
+def certify(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
+            options: CertifyOptions | None = None, solver: Solver | list[Solver] | tuple[Solver, ...] | None = None,
+            **kw: Any) -> Certificate:
     """One-shot :class:`Certifier`: certify the cell ``tau_q = (a, b)``.
 
     Extra keywords are :class:`CertifyOptions` fields, e.g. ``exact=True``.
@@ -396,7 +401,7 @@ def certify(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: fl
     return Certifier(loop, method, options=options, solver=solver).certify(tau_q, tau_v_max)
 
 
-def _loop_for(certificate: Certificate):
+def _loop_for(certificate: Certificate) -> DOBLoop:
     from dobcert.model import examples
     from dobcert.model.config import load
 
@@ -412,7 +417,7 @@ def _loop_for(certificate: Certificate):
                             "pass the loop (or --config CONFIG)")
 
 
-def verify(certificate: Certificate, loop=None, *, exact: bool = False) -> VerificationReport:
+def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool = False) -> VerificationReport:
     """Re-check a certificate from its P and the loop, with numpy only (no cvxpy).
 
     Checks the content digest (a file edited by hand fails), rebuilds every vertex

@@ -169,7 +169,8 @@ SOLVER_RETRIES = {"CLARABEL": (("no-equilibration", (("equilibrate_enable", Fals
 class Solver(Protocol):
     """Solves a cvxpy problem in place; returns the mapped status."""
 
-    name: str
+    @property
+    def name(self) -> str: ...  # read-only, so that frozen dataclasses (CvxpySolver) satisfy it
 
     def solve(self, problem) -> SolveOutcome: ...
 

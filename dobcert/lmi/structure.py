@@ -39,7 +39,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Callable, TypeVar
+from typing import Callable, Sequence, TypeVar
 
 import numpy as np
 
@@ -211,7 +211,7 @@ class LyapunovSolution:
         except (KeyError, TypeError, ValueError) as exc:
             raise VerificationError(f"certificate.lyapunov: malformed P ({exc}); regenerate the certificate") from exc
 
-    def P(self, u, tau_q, tau_v) -> np.ndarray:
+    def P(self, u: Sequence[float], tau_q: float, tau_v: float) -> np.ndarray:
         """P(u, τ) = P_0(τ) + Σ u_j P_j(τ)."""
         coef = (1.0, *u)[: len(self.terms)]
         return sum(c * p_matrix(t, tau_q, tau_v) for c, t in zip(coef, self.terms))

@@ -45,7 +45,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -56,6 +56,10 @@ from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, CellCertifier, ask, check_range, check_rtol, default_certifier
 from dobcert.search.comparison import Comparison, _Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = [
     "bisect", "BisectionResult", "BisectOptions", "Cell", "NotSolved", "Comparison",
@@ -187,7 +191,7 @@ class BisectionResult:
         return (f"BisectionResult({self.loop_name!r}, method={self.method!r}, certified={format_intervals(self.intervals)}, "
                 f"tau_v_max={self.tau_v_max:g}, cells={dict(counts)}, solves={self.n_solves}, stop={self.stop_reason!r})")
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Figure:
         """The certified intervals beside the references on a log τ_q axis; returns the Figure."""
         from dobcert.search.plots import plot_intervals
 

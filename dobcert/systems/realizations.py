@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import DOBLoop, PlantPoint
@@ -243,12 +244,12 @@ class Descriptor:
     n_fast: int
     m: int
 
-    def M(self, theta) -> np.ndarray:
+    def M(self, theta: ArrayLike) -> np.ndarray:
         """M(θ) = M_0 + Σ θ_j M_j."""
         theta = np.asarray(theta, dtype=float).reshape(-1)
         return self.M0 + sum((t * Mj for t, Mj in zip(theta, self.Mj)), np.zeros_like(self.M0))
 
-    def N(self, theta) -> np.ndarray:
+    def N(self, theta: ArrayLike) -> np.ndarray:
         theta = np.asarray(theta, dtype=float).reshape(-1)
         return self.N0 + sum((t * Nj for t, Nj in zip(theta, self.Nj)), np.zeros_like(self.N0))
 
@@ -259,7 +260,7 @@ class Descriptor:
     def e_diag(self, tau_q: float, tau_v: float) -> np.ndarray:
         return np.concatenate([np.ones(self.n_slow), np.full(self.n_fast, float(tau_q)), np.full(self.m, float(tau_v))])
 
-    def state_matrix(self, theta, tau_q: float, tau_v: float) -> np.ndarray:
+    def state_matrix(self, theta: ArrayLike, tau_q: float, tau_v: float) -> np.ndarray:
         """E⁻¹ M(θ), the descriptor form's state matrix."""
         return self.M(theta) / self.e_diag(tau_q, tau_v)[:, None]
 

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 from scipy.signal import cont2discrete
@@ -54,6 +54,10 @@ from dobcert.model.validate import check_positive
 from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop, without_dob_system
 from dobcert.systems.scan import stable_tau_q_intervals  # the one scanner (descriptor form)
 from dobcert.systems.signals import Signal, parse_signal
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = ["simulate", "SimulationResult", "lsim", "Trajectory", "tail_error_sweep", "TailSweep",
            "stable_tau_q_intervals", "HOLDS", "TAIL_FRACTION", "PAPER_EXPONENT"]
@@ -264,7 +268,7 @@ class SimulationResult:
         return (f"SimulationResult(tau_q={self.tau_q:g}, tau_v={self.tau_v:g}, {state}, "
                 f"max_error_tail={self.max_error_tail:.4g}, t=[0, {self.t[-1]:g}] in {self.t.size} steps)")
 
-    def plot(self, ax=None, panel: str = "errors"):
+    def plot(self, ax: Axes | None = None, panel: str = "errors") -> Figure:
         """One panel ("errors" or "outputs") of :func:`dobcert.systems.plots.plot_simulation`; returns the Figure."""
         from dobcert.systems.plots import plot_simulation
 
@@ -384,7 +388,7 @@ class TailSweep:
         return (f"TailSweep(tau_v={self.tau_v:g}, tau_q=[{self.tau_q[0]:.4g}, {self.tau_q[-1]:.4g}] x {self.tau_q.size}, "
                 f"slope={self.slope:.3f}, paper_exponent={self.paper_exponent:g})")
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Figure:
         """Log-log tail error against τ_q with the fit and a √τ_q line; returns the Figure."""
         from dobcert.systems.plots import plot_sweep
 

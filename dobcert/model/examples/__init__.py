@@ -22,6 +22,10 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from dobcert.model.loop import DOBLoop
 
 __all__ = ["paper", "zero_dynamics", "triple", "synthetic", "config_path", "paper_config_path", "BUILTIN"]
 
@@ -36,13 +40,13 @@ def paper_config_path() -> Path:
     return config_path("paper")
 
 
-def _builtin(name: str):
+def _builtin(name: str) -> DOBLoop:
     from dobcert.model.config import loads
 
     return loads(config_path(name).read_text(encoding="utf-8"), f"builtin:{name}")
 
 
-def paper():
+def paper() -> DOBLoop:
     """The example of Joo (2024), Section 5, in the box spanned by plant and nominal model.
 
     Plant ẋ = [[0, 1], [0, f]] x + [0; g](u + d), y = x_1 with g ∈ [1, 4], f ∈ [−3, −2]
@@ -62,7 +66,7 @@ def paper():
     return _builtin("paper")
 
 
-def zero_dynamics():
+def zero_dynamics() -> DOBLoop:
     """ν = 1 plant with one stable zero (S = −2), PI outer loop, second-order actuator.
 
     Box: g ∈ [1, 2], F1 ∈ [0.5, 1], F2 ∈ [−1.5, −0.5]; nominal g_n = 1, F̄2 = −1 with no
@@ -76,7 +80,7 @@ def zero_dynamics():
     return _builtin("zero_dynamics")
 
 
-def triple():
+def triple() -> DOBLoop:
     """ν = 3 plant, Q(s) = 1/(τs + 1)³, static outer loop u_r = y_r − y, τ̄_v = 0.02.
 
     Lemma 1 by hand: p_b(s) = s³ + 3s² + 3s + g/g_n is Hurwitz iff 0 < g/g_n < 9 (Routh:

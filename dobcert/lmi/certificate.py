@@ -86,7 +86,7 @@ class CertifyOptions:
     exact: bool = False
     margin_rtol: float = 1e-6
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (np.isfinite(self.decay_margin) and self.decay_margin > 0):
             raise ValueError(f"decay_margin must be a positive number, got {self.decay_margin!r}")
         if not self.solvers or not self.formulations:
@@ -224,7 +224,7 @@ class Certificate:
         return cls.from_dict(d)
 
 
-def _num(x) -> float:
+def _num(x: str | float | None) -> float:
     if x == "inf":
         return float("inf")
     if x == "-inf":
@@ -237,7 +237,7 @@ def _digest(d: dict) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
-def _label(solver) -> str:
+def _label(solver: object) -> str:
     """What an attempt records for a solver: its label, else its name, else its class name."""
     return str(getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__))
 

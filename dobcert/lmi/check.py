@@ -143,7 +143,7 @@ class VerificationReport:
 class _Worst:
     """Keeps the vertex whose margin exceeds its requirement by the least."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.slack, self.margin, self.required, self.at = np.inf, np.inf, 0.0, ""
 
     def offer(self, margin: float, required: float, at: str) -> None:

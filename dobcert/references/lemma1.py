@@ -150,7 +150,7 @@ def hurwitz_minors(loop: DOBLoop) -> list[sp.Poly]:
         b[i] = b[i] + r * _exact(c)
     d = [sp.Integer(1)] + [sp.expand(b[l - j]) for j in range(1, l + 1)]  # descending
 
-    def coef(m: int):
+    def coef(m: int) -> sp.Expr:
         return d[m] if 0 <= m <= l else sp.Integer(0)
 
     H = sp.Matrix(l, l, lambda i, j: coef(2 * (j + 1) - (i + 1)))
@@ -168,7 +168,7 @@ def _critical_points(minors: list[sp.Poly]) -> list:
     return [r for r in sp.real_roots(prod.sqf_part()) if r > 0]
 
 
-def _between(lo, hi) -> sp.Rational:
+def _between(lo: sp.Expr, hi: sp.Expr | None) -> sp.Rational:
     """A rational number strictly between the exact reals lo < hi (hi may be None: +inf)."""
     if hi is None:
         return sp.floor(lo) + 1

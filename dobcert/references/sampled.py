@@ -217,7 +217,8 @@ class _Sampler(DescriptorSpectra):
                        abscissa=float(alpha_tp[t, p]))
 
 
-def _plants(loop: DOBLoop, plants, n_random: int, seed: int) -> list[PlantPoint]:
+def _plants(loop: DOBLoop, plants: Sequence[Mapping | PlantPoint] | Mapping | PlantPoint | None, n_random: int,
+            seed: int) -> list[PlantPoint]:
     if plants is None:
         return plant_samples(loop, n_random=n_random, seed=seed)
     if isinstance(plants, (Mapping, PlantPoint)):

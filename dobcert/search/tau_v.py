@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_RTOL, CellCertifier, check_range, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
+
+if TYPE_CHECKING:
+    from dobcert.references.sampled import Witness
 
 __all__ = ["bisect_tau_v", "TauVResult", "TauVEvaluation"]
 
@@ -106,7 +109,8 @@ class _OutOfBudget(Exception):
     pass
 
 
-def _bracket_tau_v(ask, lo: float, hi: float, start: float, factor: float = 4.0):
+def _bracket_tau_v(ask: Callable[[float], bool], lo: float, hi: float, start: float,
+                   factor: float = 4.0) -> tuple[float | None, float | None]:
     """Bracket search: from ``start``, step geometrically up while certified, down while not.
     Returns (largest certified or None, smallest failed above it or None)."""
     if ask(start):
@@ -126,7 +130,7 @@ def _bracket_tau_v(ask, lo: float, hi: float, start: float, factor: float = 4.0)
     return None, bad
 
 
-def _bisect_geometric(ask, good: float, bad: float, rtol: float) -> tuple[float, float]:
+def _bisect_geometric(ask: Callable[[float], bool], good: float, bad: float, rtol: float) -> tuple[float, float]:
     """Bisection on a bracket (certified at ``good``, not at ``bad``) until bad/good − 1 ≤ rtol."""
     while bad / good - 1.0 > rtol:
         m = math.sqrt(good * bad)
@@ -237,11 +241,12 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
         compile_time=compile_time, sampled_limit=limit, sampled_witness=witness)
 
 
-def _sampled_tau_v_limit(loop: DOBLoop, cell, lo: float, hi: float, rtol: float):
+def _sampled_tau_v_limit(loop: DOBLoop, cell: tuple[float, float], lo: float, hi: float,
+                         rtol: float) -> tuple[float | None, Witness | None]:
     """Smallest τ̄_v in [lo, hi] at which sampling finds the cell unstable, and its witness."""
     from dobcert.references.sampled import sampled_stability
 
-    witnesses = {}
+    witnesses: dict[float, Witness] = {}
 
     def stable(x: float) -> bool:
         s = sampled_stability(loop, cell, tau_v_max=x, n_grid=8)
@@ -252,4 +257,4 @@ def _sampled_tau_v_limit(loop: DOBLoop, cell, lo: float, hi: float, rtol: float)
     good, bad = _bracket_tau_v(stable, lo, hi, min(max(loop.tau_v_max, lo), hi))
     if good is not None and bad is not None:
         good, bad = _bisect_geometric(stable, good, bad, rtol)
-    return bad, witnesses.get(bad)
+    return bad, None if bad is None else witnesses.get(bad)

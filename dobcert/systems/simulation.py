@@ -42,9 +42,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.signal import cont2discrete
 
 from dobcert.core.exceptions import ModelError
@@ -108,7 +109,8 @@ def _discretise(A: np.ndarray, B: np.ndarray, dt: float, hold: str) -> tuple[np.
     return Ad, Bd - Ad @ Dd, Dd
 
 
-def lsim(A, B, C, u, dt: float, *, hold: str = "foh", bound: float = 1e6) -> Trajectory:
+def lsim(A: ArrayLike, B: ArrayLike, C: ArrayLike, u: np.ndarray | Sequence[Sequence[float]], dt: float, *,
+         hold: str = "foh", bound: float = 1e6) -> Trajectory:
     """Simulate ẋ = A x + B u, y = C x from x(0) = 0 on a uniform grid, exactly for the hold.
 
     Parameters
@@ -275,7 +277,7 @@ class SimulationResult:
         return plot_simulation([self], panels=(panel,), ax=ax)
 
 
-def _signal(value, field: str) -> Signal:
+def _signal(value: str | Signal, field: str) -> Signal:
     return value if isinstance(value, Signal) else parse_signal(value, field)
 
 
@@ -396,7 +398,7 @@ class TailSweep:
 
 
 def tail_error_sweep(loop: DOBLoop, tau_v: float | None = None, *, tau_q_range: tuple | None = None,
-                     n: int = 9, **kwargs) -> TailSweep:
+                     n: int = 9, **kwargs: Any) -> TailSweep:
     """Measure ``max_error_tail`` over a log-spaced τ_q sweep and fit its log-log slope.
 
     Parameters

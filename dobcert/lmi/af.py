@@ -46,7 +46,7 @@ if TYPE_CHECKING:
 __all__ = ["AfCertificate", "certify_af", "af_matrices"]
 
 
-def af_matrices(loop, g_range: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, tuple]:
+def af_matrices(loop: DOBLoop, g_range: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, tuple]:
     """(A_c, A_r, (g_lo, g_hi)) with A_f(g_c + u g_r) = A_c + u A_r, from :func:`dobcert.reduced`."""
     glo, ghi = (float(loop.plant.g[0, 0]), float(loop.plant.g[0, 1])) if g_range is None else map(float, g_range)
     if not (0 < glo <= ghi and np.isfinite(ghi)):
@@ -89,7 +89,8 @@ class AfCertificate:
                 f"exact={self.exact}, lemma1_box_inside={self.lemma1_box_inside})")
 
 
-def _lemma1(loop, g_range):
+def _lemma1(loop: DOBLoop, g_range: tuple[float, float]
+            ) -> tuple[bool | None, tuple[tuple[float, float], ...]]:
     try:
         from dobcert.references.lemma1 import af_exact
     except ImportError:  # pragma: no cover - lemma1 is another stage of the package
@@ -99,7 +100,8 @@ def _lemma1(loop, g_range):
     return inside, tuple(ex.g_intervals)
 
 
-def _check(Ac, Ar, P, method):
+def _check(Ac: np.ndarray, Ar: np.ndarray, P: Sequence[np.ndarray], method: str
+           ) -> tuple[bool, bool, dict[str, float]]:
     """Numeric then exact check; returns (ok, exact_ok, margins)."""
     n = Ac.shape[0]
     us = (-1.0, 1.0)
@@ -136,9 +138,9 @@ def _check(Ac, Ar, P, method):
         exact &= is_positive_definite((H + H.T + delta * eye).tolist())
     else:
         delta = Fraction(0)
-    for u in (Fraction(-1), Fraction(1)):
-        Pu = P0 + u * P1
-        H = Pu @ (A_c + u * A_r)
+    for uq in (Fraction(-1), Fraction(1)):  # the vertices again, as exact rationals
+        Pu = P0 + uq * P1
+        H = Pu @ (A_c + uq * A_r)
         exact &= is_positive_definite((-(H + H.T) - delta * eye).tolist())
         exact &= is_positive_definite(((Pu + Pu.T) / 2).tolist())
     return bool(exact), bool(exact), margins

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping, TypeVar
 
 import numpy as np
 
@@ -26,6 +26,8 @@ from dobcert.core.exceptions import ConfigError, ModelError
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 
 __all__ = ["load", "loads", "loop_from_dict", "loop_to_dict", "dumps"]
+
+_T = TypeVar("_T")
 
 _SECTIONS = {
     "": {"name", "plant", "nominal", "controller", "qfilter", "unmodeled"},
@@ -63,7 +65,7 @@ def _check_keys(section: str, table: Any) -> Mapping:
     return table
 
 
-def _fixed(section: str, key: str, value):
+def _fixed(section: str, key: str, value: _T) -> _T:
     """Reject intervals where only numbers are allowed (nominal model)."""
     for i, v in enumerate(np.atleast_1d(np.asarray(value, dtype=object))):
         if isinstance(v, (list, tuple)):
@@ -183,7 +185,7 @@ def loop_to_dict(loop: DOBLoop) -> dict:
     return out
 
 
-def _toml_value(v) -> str:
+def _toml_value(v: str | float | np.integer | np.floating | Iterable[Any]) -> str:
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, bool):

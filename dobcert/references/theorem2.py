@@ -116,7 +116,7 @@ class _Constants:
 
 
 def _constants(points: list[PointGammas]) -> _Constants:
-    def inv(x):
+    def inv(x: float) -> float:
         return math.inf if x == 0 else 1.0 / x
 
     cols = {
@@ -159,7 +159,7 @@ def _best_delta(c: _Constants, tv: float) -> float:
     if not cand:
         return 1.0
 
-    def score(d):
+    def score(d: float) -> tuple[float, float]:
         tl, th = _terms(c, tv, d)
         tlo, thi = max(tl), min(th)
         if tlo <= 0:
@@ -276,7 +276,7 @@ def _evaluate(c: _Constants, tv: float) -> dict:
                 tau_lo_active=TAU_LO_TERMS[ilo], tau_hi_active=TAU_HI_TERMS[ihi], gamma11_bound=g11_bound)
 
 
-def _theta_sup(signal_bounds) -> float:
+def _theta_sup(signal_bounds: float | None) -> float:
     th = 0.0 if signal_bounds is None else signal_bounds
     try:
         th = float(th)
@@ -287,7 +287,8 @@ def _theta_sup(signal_bounds) -> float:
     return th
 
 
-def _points(loop: DOBLoop, plant, theta_sup: float, n_grid: int) -> tuple[list[PointGammas], list[str], bool]:
+def _points(loop: DOBLoop, plant: Mapping | PlantPoint | None, theta_sup: float,
+            n_grid: int) -> tuple[list[PointGammas], list[str], bool]:
     """γ's at the evaluated plants, and the messages of the plants where Theorem 2 does not apply."""
     pts = analytic_points(loop, n_grid) if plant is None else [loop.point(plant)]
     ok, failed = [], []
@@ -398,7 +399,7 @@ def tau_v_threshold(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, *,
         return 0.0
     c = _constants(points)
 
-    def ok(tv):
+    def ok(tv: float) -> bool:
         return _evaluate(c, tv)["interval"] is not None
 
     lo = loop.tau_v_max

@@ -61,6 +61,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from dobcert.references.sampled import Witness
+
 __all__ = [
     "bisect", "BisectionResult", "BisectOptions", "Cell", "NotSolved", "Comparison",
     "DEFAULT_RTOL", "DEFAULT_MAX_CELLS",
@@ -93,7 +95,7 @@ class Cell:
     hi: float
     status: CellStatus | NotSolved
     certificate: object = field(default=None, repr=False)  # its P arrays would flood the repr
-    witness: object = None
+    witness: Witness | None = None
     note: str = ""
 
     @property
@@ -144,7 +146,7 @@ class BisectOptions:
     n_grid: int | None = None
     seed: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (self.cells_per_decade > 0 and math.isfinite(self.cells_per_decade)):
             raise ModelError("cells_per_decade", f"must be a positive number, got {self.cells_per_decade!r}")
         for key in ("bracket_ratio", "search_ratio"):
@@ -238,7 +240,7 @@ class BisectionResult:
 # --------------------------------------------------------------------------- helpers
 
 
-def _cell_dict(cell) -> dict:
+def _cell_dict(cell: Cell) -> dict:
     d = {"tau_q": [cell.lo, cell.hi], "status": cell.status.value}
     if cell.witness is not None:
         w = cell.witness
@@ -279,7 +281,9 @@ def _coarse(lo: float, hi: float, per_decade: float) -> list[tuple[float, float]
 class _CellSearch:
     """The leaf partition and the two refinement phases of :func:`bisect`."""
 
-    def __init__(self, certifier, tau_v_max, rtol, options, refuter, max_cells, deadline, progress):
+    def __init__(self, certifier: CellCertifier, tau_v_max: float, rtol: float, options: BisectOptions,
+                 refuter: _Refuter | None, max_cells: int, deadline: float | None,
+                 progress: Callable[[Cell, int], None] | None) -> None:
         self.certifier, self.tau_v_max, self.rtol, self.options = certifier, tau_v_max, rtol, options
         self.refuter, self.max_cells, self.deadline, self.progress = refuter, max_cells, deadline, progress
         self.leaves: list[Cell] = []
@@ -337,7 +341,7 @@ class _CellSearch:
         return [i for i, c in enumerate(self.leaves) if self._open(c) and c.ratio > limit]
 
     def _edge_cells(self) -> list[int]:
-        def beside_certified(i):
+        def beside_certified(i: int) -> bool:
             return (i > 0 and self.leaves[i - 1].certified) or (i + 1 < len(self.leaves) and self.leaves[i + 1].certified)
 
         return [i for i, c in enumerate(self.leaves) if self._open(c) and beside_certified(i)]

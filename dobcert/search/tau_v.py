@@ -81,7 +81,7 @@ class TauVResult:
     wall_time: float
     compile_time: float
     sampled_limit: float | None = None
-    sampled_witness: object = None
+    sampled_witness: Witness | None = None
 
     def __repr__(self) -> str:
         got = "none certified" if self.tau_v_max is None else f"certified up to {self.tau_v_max:.5g}"

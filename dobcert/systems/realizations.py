@@ -72,7 +72,7 @@ class Blocks:
 # --------------------------------------------------------------------------- implementable form
 
 
-def _point(loop: DOBLoop, plant) -> PlantPoint:
+def _point(loop: DOBLoop, plant: Mapping | PlantPoint | None) -> PlantPoint:
     return loop.point(plant)
 
 
@@ -123,7 +123,7 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
     Ax, Bx, Cx = shift_matrices(nu)
     Aq, Bq, Cq = qf.A(tau_q), qf.B(), qf.C(tau_q)
 
-    def sig(**parts) -> np.ndarray:
+    def sig(**parts: ArrayLike) -> np.ndarray:
         """Rows (k × (N+2)) of signals written as sums of block rows."""
         vals = {k: np.atleast_2d(np.asarray(v, dtype=float)) for k, v in parts.items()}
         r = np.zeros((max(v.shape[0] for v in vals.values()), bl.n))
@@ -265,7 +265,8 @@ class Descriptor:
         return self.M(theta) / self.e_diag(tau_q, tau_v)[:, None]
 
 
-def _descriptor_raw(loop: DOBLoop, g: float, F1, F2, G) -> tuple[np.ndarray, np.ndarray, Blocks]:
+def _descriptor_raw(loop: DOBLoop, g: float, F1: np.ndarray, F2: np.ndarray, G: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, Blocks]:
     """M and N of (27) at raw (unvalidated) parameter values; affine in (g, F1, F2, G)."""
     nu, nb, ctl, qf, um = loop.plant.nu, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
     l = qf.order
@@ -278,7 +279,7 @@ def _descriptor_raw(loop: DOBLoop, g: float, F1, F2, G) -> tuple[np.ndarray, np.
     n = bl.n
     M = np.zeros((n, n)); N = np.zeros((n, 2))
 
-    def blk(r, c, val):
+    def blk(r: str, c: str, val: float | np.ndarray) -> None:
         M[bl.sl(r), bl.sl(c)] += val
 
     # X rows: Ā_s, A_xv, B̄_x
@@ -326,7 +327,7 @@ def descriptor(loop: DOBLoop) -> Descriptor:
     for p in params:
         base[p.field][p.index] = 0.0
 
-    def raw(vals):
+    def raw(vals: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, Blocks]:
         return _descriptor_raw(loop, float(vals["g"][0]), vals["F1"], vals["F2"], vals["G"])
 
     M0, N0, bl = raw(base)

@@ -15,6 +15,8 @@ Examples
 
 from __future__ import annotations
 
+from typing import Iterable
+
 import numpy as np
 
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled, spectral_abscissa
@@ -116,7 +118,7 @@ def synthetic(seed: int, nu: int = 2, nz: int = 0, nz_bar: int = 0, h: int = 0, 
     slots = [("g", 0)] + [("F2", i) for i in range(nu)] + [("F1", i) for i in range(nz)] + [("G", i) for i in range(nz)]
     uncertain = set(slots[:n_uncertain])
 
-    def bounds(key: str, values) -> np.ndarray:
+    def bounds(key: str, values: Iterable[float]) -> np.ndarray:
         """The (k, 2) [lo, hi] rows of a field: an interval where uncertain, else [v, v]."""
         rows = []
         for i, v in enumerate(values):
@@ -139,5 +141,5 @@ def synthetic(seed: int, nu: int = 2, nz: int = 0, nz_bar: int = 0, h: int = 0, 
 class _Probe:
     """Just enough of a loop for :func:`~dobcert.model.normal_form.nominal_closed_loop`."""
 
-    def __init__(self, nominal, controller):
+    def __init__(self, nominal: NominalModel, controller: Controller) -> None:
         self.nominal, self.controller = nominal, controller

@@ -14,3 +14,16 @@ class SimpleCertificate:
     tau_q: tuple[float, float]
     status: CellStatus
     tau_v_max: float | None = None
+
+
+class CertifyEverything:
+    """An unsound certifier: every cell it is asked about is CERTIFIED, with no P.
+
+    The soundness tests must flag what a search built on it reports
+    (tests/test_hard_questions.py); if they could not, they would not test the certifier.
+    """
+
+    method = "certify-everything"
+
+    def certify(self, tau_q, tau_v_max=None):
+        return SimpleCertificate(tau_q=tuple(tau_q), status=CellStatus.CERTIFIED, tau_v_max=tau_v_max)

@@ -13,64 +13,34 @@ PI controller) and ``triple()`` (ν = 3), at their shipped τ̄_v = 0.02 and the
 default range [0.01, 10].
 """
 
-import numpy as np
 import pytest
-from scipy.linalg import matrix_balance
 
 import dobcert
-from dobcert.search.intervals import bisect
+from dobcert.search.intervals import BisectOptions, bisect
+
+from soundness import unstable_samples
 
 SYSTEMS = ["paper", "zero_dynamics", "triple"]
 
 
-def rounding_tol(A: np.ndarray) -> float:
-    """Eigenvalue rounding of LAPACK's balanced eigensolver, ~ n·eps·‖D⁻¹AD‖ with D the
-    balancing (numpy's eigvals balances), times 1e3 for the eigenvector conditioning: a
-    larger positive real part is a real counterexample, not rounding. The implementable
-    realization has entries ~1/τ_q^(l+ν) (‖A‖ ≈ 5e13 for triple() at τ_q = 0.01), but its
-    balanced norm stays below ~1e3 for τ_q ≥ 0.01, so the tolerance stays ~1e-9."""
-    return 1e3 * A.shape[0] * np.finfo(float).eps * np.linalg.norm(matrix_balance(A, permute=False)[0], 1)
-
-
-def samples(loop, interval, rng, n_grid=12, n_random=12, n_plants=12, n_tau_v=8):
-    lo, hi = interval
-    taus = np.concatenate([[lo, hi], np.geomspace(lo, hi, n_grid), np.exp(rng.uniform(np.log(lo), np.log(hi), n_random))])
-    names = [p.name for p in loop.plant.parameters]
-    plants = loop.plant.vertices() + [loop.plant.point_from_fraction(dict(zip(names, rng.uniform(0, 1, len(names)))))
-                                      for _ in range(n_plants)] + [loop.default_point()]
-    tv = loop.tau_v_max
-    tau_vs = np.concatenate([[tv], tv * np.geomspace(1e-3, 1.0, n_tau_v - 1)])
-    return taus, plants, tau_vs
-
-
-@pytest.fixture(scope="module", params=SYSTEMS)
+@pytest.fixture(scope="module", params=[(name, refute) for name in SYSTEMS for refute in (True, False)],
+                ids=lambda p: f"{p[0]}-refute-{'on' if p[1] else 'off'}")
 def run(request):
-    loop = getattr(dobcert.examples, request.param)()
-    return loop, bisect(loop, (0.01, 10.0), method="pdlf")
+    """With the refuter off every cell goes to the certifier, unstable ones included."""
+    name, refute = request.param
+    loop = getattr(dobcert.examples, name)()
+    return loop, bisect(loop, (0.01, 10.0), method="pdlf", options=BisectOptions(refute=refute))
 
 
 @pytest.mark.slow
 def test_certified_intervals_hold_no_unstable_sample(run):
     loop, result = run
-    rng = np.random.default_rng(20241107)
-    n_spectra, worst = 0, (-np.inf, None)
-    for interval in result.intervals:
-        taus, plants, tau_vs = samples(loop, interval, rng)
-        for tq in taus:
-            for pt in plants:
-                for tv in tau_vs:
-                    A = dobcert.closed_loop(loop, float(tq), float(tv), plant=pt)
-                    alpha = float(np.linalg.eigvals(A).real.max())
-                    n_spectra += 1
-                    witness = (alpha, dict(tau_q=float(tq), tau_v=float(tv), plant=pt.to_dict()))
-                    worst = max(worst, witness, key=lambda w: w[0])
-                    assert alpha <= rounding_tol(A), (
-                        f"{loop.name}: certified interval [{interval[0]:.6g}, {interval[1]:.6g}] holds an unstable "
-                        f"closed loop: abscissa {alpha:.3g} at {witness[1]}")
-    print(f"\n{loop.name}: certified {result.intervals}, {n_spectra} spectra, worst abscissa {worst[0]:.3g} "
-          f"at {worst[1]}")
+    check = unstable_samples(loop, result.intervals)
+    print(f"\n{loop.name}: certified {result.intervals}, {check.n_spectra} spectra, worst abscissa "
+          f"{check.worst[0]:.3g} at {check.worst[1]}")
+    assert not check.counterexamples, f"{loop.name}: certified intervals hold unstable loops: {check.counterexamples[:3]}"
     assert result.intervals, f"{loop.name}: nothing certified, so nothing was checked"
-    assert n_spectra >= 2000
+    assert check.n_spectra >= 2000
 
 
 @pytest.mark.slow

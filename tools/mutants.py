@@ -1,0 +1,201 @@
+"""Semantic mutants of the certificate path, and which fast test kills each (not part of CI).
+
+Each mutant breaks one thing a sound certifier relies on (a vertex set, the numeric
+check, the search's refusal of a sub-cell answer, ...). The script copies the working
+tree to a temporary directory, patches the copy by searching for code fragments (never
+line numbers), runs the fast tests on it and reports, per mutant, the first test that
+failed ("killed") or "SURVIVED". A pattern that is no longer in the code stops the
+script with "mutant X could not be applied": update the table below after a refactor,
+do not delete the mutant.
+
+Usage::
+
+    python tools/mutants.py                 # every mutant, the quick suite (-m "not slow")
+    python tools/mutants.py --list          # the table
+    python tools/mutants.py -k tau-v-vertex # a subset of mutants (substring match)
+    python tools/mutants.py --tests tests/test_hard_questions.py
+
+The exit status is 0 when every mutant was killed, 1 when one survived, 2 when the
+unmutated copy fails its own tests or a mutant could not be applied. At most two
+mutants run at a time (the machine has two cores). Run it before resolving any issue
+that touches the certificate path (dobcert/lmi, dobcert/search).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Patch:
+    """Replace every occurrence of ``old`` by ``new`` in ``path`` (relative to the root)."""
+
+    path: str
+    old: str
+    new: str
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    breaks: str
+    patches: tuple
+
+
+LMI = "dobcert/lmi/"
+
+#: The mutants: name (what it breaks), a sentence, and the text patches. Keep patterns short
+#: and semantic (a formula, a condition), so that reformatting elsewhere does not break them.
+MUTANTS = (
+    Mutant("certify-everything", "Certifier.certify answers CERTIFIED for every cell, without a P",
+           (Patch(LMI + "certificate.py", "        if decided is not None and decided[5].ok:\n",
+                  "        return Certificate(status=CellStatus.CERTIFIED, lyapunov=None, solver='mutant',\n"
+                  "                           solver_status=SolverStatus.OPTIMAL, **common)\n"
+                  "        if decided is not None and decided[5].ok:\n"),)),
+    Mutant("check-accepts-everything", "the numeric check's verdict is always ok",
+           (Patch(LMI + "check.py", "    ok = not reasons\n", "    ok = True\n"),)),
+    Mutant("tau-v-vertex-quarter", "the τ_v vertex of T is τ̄_v/4 (program, numeric and exact check share it)",
+           (Patch(LMI + "structure.py", "[(a, 0.0), (a, tau_v_max), (b, 0.0), (b, tau_v_max)]",
+                  "[(a, 0.0), (a, tau_v_max / 4), (b, 0.0), (b, tau_v_max / 4)]"),)),
+    Mutant("tau-q-vertex-inside", "the lower τ_q vertex of T is the cell's midpoint (shared code)",
+           (Patch(LMI + "structure.py", "[(a, 0.0), (a, tau_v_max), (b, 0.0), (b, tau_v_max)]",
+                  "[((a + b) / 2, 0.0), ((a + b) / 2, tau_v_max), (b, 0.0), (b, tau_v_max)]"),)),
+    Mutant("multiconvexity-dropped", "He(P_j M̃_j) + Λ_j ⪰ 0 is neither imposed nor checked (program, both checks)",
+           (Patch(LMI + "programs.py", "cons.append(sym(H + H.T + (lams[j] if lams else 0)) >> 0)", "pass"),
+            Patch(LMI + "check.py", "need = max(need, -lam + fp)", "need = max(need, 0.0)"),
+            Patch(LMI + "rational.py", "                need_pd(_he(p_matrix(terms[j + 1], tq, tvv, _obmat) @ Mt[j]) + L,",
+                  "                (lambda *_: None)(_he(p_matrix(terms[j + 1], tq, tvv, _obmat) @ Mt[j]) + L,"),
+            Patch(LMI + "rational.py", "worst = min(worst, float(np.linalg.eigvalsh(H)[0]))", "pass")),),
+    Mutant("pe-check-dropped", "the numeric check ignores P E ⪰ 0 (the pe condition)",
+           (Patch(LMI + "check.py", "for c in conds if c.name != \"curvature\" and not c.ok)",
+                  "for c in conds if c.name not in (\"curvature\", \"pe\") and not c.ok)"),)),
+    Mutant("rounding-bound-zero", "the floating-point bound fp(H) is 0",
+           (Patch(LMI + "check.py", "    return 4 * (n + K + 4) * EPS", "    return 0.0 * 4 * (n + K + 4) * EPS"),)),
+    Mutant("decay-margin-sign-flipped", "the decay margin is +λ_max(He(P M)) instead of −λ_max",
+           (Patch(LMI + "check.py", "best.offer(-lam, fp + total_deficit", "best.offer(lam, fp + total_deficit"),)),
+    Mutant("curvature-deficit-sign-flipped", "the curvature deficit is subtracted from the decay requirement",
+           (Patch(LMI + "check.py", "best.offer(-lam, fp + total_deficit", "best.offer(-lam, fp - total_deficit"),)),
+    Mutant("p-symmetry-not-enforced", "the check accepts P11, P22, P33 that are not exactly symmetric",
+           (Patch(LMI + "check.py", "elif k in SYMMETRIC and not np.array_equal(a, a.T):",
+                  "elif False:"),
+            Patch(LMI + "rational.py", "for k in SYMMETRIC if not np.array_equal(", "for k in () if not np.array_equal("),)),
+    Mutant("p-structure-wrong", "P's τ_v Xᵀ block is zero, so P E is not symmetric (shared by program and checks)",
+           (Patch(LMI + "structure.py", "[tau_v * B[\"P13\"].T, tau_v * B[\"X\"].T, B[\"P33\"]]",
+                  "[tau_v * B[\"P13\"].T, 0 * tau_v * B[\"X\"].T, B[\"P33\"]]"),)),
+    Mutant("sub-cell-accepted", "search.common.ask accepts a certificate for less than the asked cell",
+           (Patch("dobcert/search/common.py", "if a > cell[0] or b < cell[1] or (tv is not None and tv < tau_v_max):",
+                  "if False:"),)),
+)
+
+
+class NotApplied(Exception):
+    pass
+
+
+def _ignore(_dir, names):
+    return [n for n in names if n in {".git", "__pycache__", ".pytest_cache", ".hypothesis", "out", "build", "dist"}
+            or n.endswith(".egg-info")]
+
+
+def copy_tree(dest: Path) -> Path:
+    shutil.copytree(ROOT, dest, ignore=_ignore)
+    return dest
+
+
+def apply(mutant: Mutant, tree: Path) -> None:
+    for p in mutant.patches:
+        f = tree / p.path
+        text = f.read_text(encoding="utf-8")
+        if p.old not in text:
+            raise NotApplied(f"mutant {mutant.name} could not be applied: pattern not found in {p.path}: {p.old!r}")
+        f.write_text(text.replace(p.old, p.new), encoding="utf-8")
+
+
+_FAIL = re.compile(r"^(FAILED|ERROR) (\S+)", re.M)
+
+
+def run_tests(tree: Path, tests: list[str], stop_first: bool) -> tuple[int, list[str], float, str]:
+    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
+    env.pop("CI", None)  # the random tests may explore (they are derandomized under CI only)
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "not slow", "-rfE",
+           *(["-x"] if stop_first else []), *tests]
+    t0 = time.perf_counter()
+    out = subprocess.run(["nice", *cmd], cwd=tree, env=env, capture_output=True, text=True)
+    return out.returncode, _FAIL.findall(out.stdout), time.perf_counter() - t0, out.stdout[-3000:]
+
+
+def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: Path) -> tuple:
+    tree = copy_tree(tmp / (mutant.name if mutant else "baseline"))
+    try:
+        if mutant is not None:
+            apply(mutant, tree)
+        return run_tests(tree, tests, stop_first)
+    finally:
+        shutil.rmtree(tree, ignore_errors=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("-k", dest="select", default="", help="run only mutants whose name contains this")
+    ap.add_argument("--tests", nargs="*", default=["tests", "dobcert"],
+                    help="pytest arguments (default: the quick suite, tests and doctests)")
+    ap.add_argument("--all-killers", action="store_true", help="do not stop at the first failing test")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the run of the unmutated copy")
+    ap.add_argument("--list", action="store_true")
+    args = ap.parse_args(argv)
+    chosen = [m for m in MUTANTS if args.select in m.name]
+    if args.list:
+        for m in chosen:
+            print(f"{m.name:32s} {m.breaks}")
+        return 0
+    t_start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="dobcert-mutants-") as tmp:
+        tmp = Path(tmp)
+        try:  # every pattern must apply before anything runs
+            for m in chosen:
+                probe = copy_tree(tmp / f"probe-{m.name}")
+                apply(m, probe)
+                shutil.rmtree(probe)
+        except NotApplied as exc:
+            print(exc, file=sys.stderr)
+            return 2
+        jobs = ([None] if not args.no_baseline else []) + chosen
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            futures = [(m, pool.submit(run_mutant, m, args.tests, not args.all_killers, tmp)) for m in jobs]
+            results = [(m, f.result()) for m, f in futures]
+    survived = 0
+    for m, (rc, failed, secs, tail) in results:
+        if m is None:
+            if rc != 0:
+                print(f"baseline: the unmutated copy fails its tests (exit {rc}):\n{tail}", file=sys.stderr)
+                return 2
+            print(f"{'baseline (unmutated)':32s} passes ({secs:.0f} s)")
+            continue
+        if rc == 0:
+            survived += 1
+            print(f"{m.name:32s} SURVIVED ({secs:.0f} s)  -- {m.breaks}")
+        elif failed:
+            print(f"{m.name:32s} killed by {failed[0][1]} ({secs:.0f} s)")
+            for _kind, test in failed[1:]:
+                print(f"{'':32s}    also {test}")
+        else:
+            print(f"{m.name:32s} killed (pytest exit {rc}, no test named) ({secs:.0f} s)\n{tail}")
+    print(f"{len(results) - (0 if args.no_baseline else 1) - survived} killed, {survived} survived, "
+          f"{time.perf_counter() - t_start:.0f} s")
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

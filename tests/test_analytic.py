@@ -100,9 +100,11 @@ def test_each_gamma_against_its_definition(paper_loop, g, f):
 
 def test_signal_gammas_vanish_without_signals(paper_loop):
     """γ6 and γ12 carry sup‖θ(t)‖; with y_r = d = 0 (the default) they are 0."""
-    b = analytic_bounds(paper_loop, plant=paper_loop.actual)
-    assert b.gammas[6] == b.gammas[12] == 0.0
-    b2 = analytic_bounds(paper_loop, plant=paper_loop.actual, signal_bounds=2.0)
+    # at τ̄_v = 1e-8 (below the box threshold 5.02e-8) the interval exists, so the comparison
+    # of the two intervals is not None == None
+    b = analytic_bounds(paper_loop, plant=paper_loop.actual, tau_v_max=1e-8)
+    assert b.gammas[6] == b.gammas[12] == 0.0 and b.interval is not None
+    b2 = analytic_bounds(paper_loop, plant=paper_loop.actual, signal_bounds=2.0, tau_v_max=1e-8)
     assert b2.gammas[6] > 0 and b2.gammas[12] > 0 and b2.interval == b.interval  # no effect on the interval
 
 

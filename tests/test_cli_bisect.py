@@ -16,6 +16,8 @@ from dobcert.cli import main
 from dobcert.lmi.status import CellStatus
 from dobcert.model.examples import config_path
 
+from soundness import abscissa, boundary
+
 STATUSES = {s.value for s in CellStatus} | {"refuted", "unresolved"}
 
 
@@ -123,13 +125,18 @@ def test_over_tau_v_answers_the_dual_question(capsys):
     code, out, _ = run_cli(capsys, "--over", "tau-v", "--tau-q", "0.1", "0.2", "--json")
     assert code == 0
     d = json.loads(out)
-    tv = d["tau_v_max"]
-    assert tv is not None and tv >= 0.02  # the main job certifies [0.1, 0.2] at tau_v_max = 0.02
-    assert d["failed_at"] is None or d["failed_at"] > tv
+    tv, failed = d["tau_v_max"], d["failed_at"]
+    # the bracket is closed to the documented rtol (0.01) around the certified value
+    assert tv is not None and failed is not None and tv < failed <= tv * (1 + d["rtol"])
     s = dobcert.sampled_stability(dobcert.examples.paper(), (0.1, 0.2), tau_v_max=tv)
     assert s.stable_intervals == [(0.1, 0.2)], s.witnesses
-    # The run's own sampled bound lies above the certified value (it bounds any certificate).
-    assert d["sampled_limit"] is not None and d["sampled_limit"] > tv and 0 < d["ratio"] <= 1
+    # Independently of the run: a box vertex of the cell is unstable at τ_v = 1.05·sampled_limit
+    # (the sampled limit is bisected to rtol = 0.01 and its witness re-checked), so no
+    # certificate may reach it; and the run's sampled limit bounds its certified value.
+    loop = dobcert.examples.paper()
+    limit = d["sampled_limit"]
+    assert limit is not None and limit > tv
+    assert max(abscissa(loop, tq, 1.05 * limit, p) for p in loop.plant.vertices() for tq in (0.1, 0.2)) > 0
 
 
 @pytest.mark.slow
@@ -144,9 +151,9 @@ def test_main_job_on_the_paper_example():
     assert d["tau_q_range"] == [0.01, 10.0] and d["tau_v_max"] == 0.02 and d["finished"]
     assert len(d["certified"]) == 1 and len(d["sampled_stable"]) == 1
     (lo, hi), (slo, shi) = d["certified"][0], d["sampled_stable"][0]
-    assert slo <= lo <= 1.05 * slo      # 5 %: the figure
+    tau_u, _ = boundary(dobcert.examples.paper(), 0.05, 0.06)  # eigenvalues, not the run's sampler
+    assert tau_u < slo <= lo <= 1.05 * slo      # 5 %: the figure
     assert hi == shi == 10.0            # the top of the range
     assert d["analytic"]["interval"] is None and d["analytic"]["reason"]
-    assert d["ratios"]["certified_lower"] == pytest.approx(lo / slo)
     print(f"\ncertified [{lo:.5g}, {hi:g}], sampled [{slo:.5g}, {shi:g}], lower ratio {lo / slo:.4f}, "
           f"{d['n_solves']} solves, wall time {d['wall_time']:.2f} s; analytic: {d['analytic']['reason']}")

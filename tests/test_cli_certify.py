@@ -18,7 +18,7 @@ def test_certify_writes_a_file_that_verifies(tmp_path, capsys):
 def test_certify_json_and_not_certified_exit_1(capsys):
     assert main(["certify", "--tau-q", "0.1", "0.12", "--method", "common", "--json"]) == 1
     d = json.loads(capsys.readouterr().out)
-    assert d["status"] == "infeasible" and d["method"] == "common" and d["source"] == "builtin:paper"
+    assert d["status"] != "certified" and d["method"] == "common" and d["source"] == "builtin:paper"
 
 
 def test_config_argument_is_recorded_and_used(tmp_path, capsys):

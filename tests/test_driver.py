@@ -63,7 +63,14 @@ def check_partition(result):
     assert cells[0].lo == result.tau_q_range[0] and cells[-1].hi == result.tau_q_range[1]
     for left, right in zip(cells, cells[1:]):
         assert left.hi == right.lo and left.lo < left.hi
-    assert result.intervals == merge(cells)
+    # the intervals, without merge(): every certified leaf lies in one, every interval is a
+    # run of certified leaves (its ends are leaf ends), and the leaves beside it are not certified
+    certified = [c for c in cells if c.certified]
+    assert all(any(lo <= c.lo and c.hi <= hi for lo, hi in result.intervals) for c in certified)
+    for lo, hi in result.intervals:
+        inside = [c for c in cells if lo <= c.lo and c.hi <= hi]
+        assert inside and inside[0].lo == lo and inside[-1].hi == hi and all(c.certified for c in inside)
+        assert not any(c.certified and (c.hi == lo or c.lo == hi) for c in cells)
 
 
 def check_never_mixed(result, double):

@@ -1,7 +1,6 @@
 """Sampled exact stability (dobcert.references.sampled): a necessary condition, checked against the
 implementable closed loop, an independent root finder and the paper's Fig. 4."""
 
-import math
 
 import numpy as np
 import pytest
@@ -14,6 +13,7 @@ from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import spectral_abscissa
 from dobcert.references.sampled import plant_samples, sampled_stability, tau_v_grid, worst_abscissa
 
+from soundness import abscissa
 from strategies import loops
 
 
@@ -44,11 +44,16 @@ def test_box_robust_boundary_at_tau_v_max_002(paper_loop):
 def test_refined_ends_are_within_rtol(paper_loop):
     """Every inner end is stable and a point a factor (1 + rtol) outside it is not."""
     s = sampled_stability(paper_loop, (0.01, 10.0), n_random=4)
-    plants = plant_samples(paper_loop, n_random=4)
+    # checked with another sampler (not dobcert.references.sampled): the box vertices, the
+    # actual plant and 16 geometric τ_v values, eigenvalues of dobcert.closed_loop. The
+    # paper's instability appears first at a vertex, so both samplers see the same ends.
+    plants = [*paper_loop.plant.vertices(), paper_loop.actual]
+    tvs = paper_loop.tau_v_max * np.geomspace(1e-3, 1, 16)
+    worst = lambda tq: max(abscissa(paper_loop, tq, tv, p) for p in plants for tv in tvs)
+    assert len(s.stable_intervals) == 1 and s.stable_intervals[0][0] > s.tau_q_range[0]
     for lo, _hi in s.stable_intervals:
-        assert worst_abscissa(paper_loop, lo, plants=plants).abscissa < 0
-        if lo > s.tau_q_range[0]:
-            assert worst_abscissa(paper_loop, lo / (1 + s.rtol), plants=plants).abscissa > 0
+        assert worst(lo) < 0
+        assert worst(lo / (1 + s.rtol)) > 0
 
 
 def test_witness_is_reproduced_by_closed_loop(paper_loop):
@@ -160,4 +165,4 @@ def test_bad_arguments_name_the_field(paper_loop, kw, field):
 def test_fully_stable_range_has_no_witness(paper_loop):
     s = sampled_stability(paper_loop, (0.1, 1.0))
     assert s.stable_intervals == [(0.1, 1.0)] and s.witnesses == [] and s.n_marginal == 0
-    assert not math.isnan(s.tau_v_max)
+    assert s.tau_v_max == paper_loop.tau_v_max and s.tau_q_range == (0.1, 1.0)

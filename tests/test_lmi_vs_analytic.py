@@ -22,6 +22,8 @@ from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
 from dobcert.report.tables import format_intervals
 from dobcert.search.intervals import bisect
 
+from soundness import unstable_samples
+
 SYSTEMS = ["paper", "zero_dynamics", "triple"]
 
 
@@ -37,18 +39,21 @@ def test_certified_set_contains_the_analytic_interval(name):
     ab = analytic_bounds(loop, tau_v_max=tv)
     assert ab.interval is not None, ab.reason
     lo, hi = ab.interval
-    # Budget and deadline only bound a failing run: paper and triple need 2 cells here.
-    r = bisect(loop, (lo / 2, 2 * hi), tau_v_max=tv, method="pdlf", max_cells=6, deadline=60)
+    # The budget only bounds a failing run: paper and triple need 2 cells here. (No wall-clock
+    # deadline: the answer must not depend on the machine's speed.)
+    r = bisect(loop, (lo / 2, 2 * hi), tau_v_max=tv, method="pdlf", max_cells=6)
     sampled = r.comparison.sampled_stable
     print(f"\n{loop.name} at tau_v_max = {tv:.4g}:\n"
           f"  analytic (Theorem 2): {format_intervals([ab.interval], 6)}\n"
           f"  certified (pdlf):     {format_intervals(r.intervals, 6)}  ({r.n_solves} cells, {r.stop_reason})\n"
           f"  sampled exact:        {format_intervals(sampled, 6)}  ({r.comparison.n_spectra} spectra)")
     assert r.comparison.analytic_interval == ab.interval  # the run reports the same theorem
-    # The sampled exact set contradicts neither answer.
-    assert any(contains(s, ab.interval) for s in sampled), "sampling refutes Theorem 2's interval"
-    for iv in r.intervals:
-        assert any(contains(s, iv) for s in sampled), f"sampling refutes the certified interval {iv}"
+    # Neither answer is contradicted by sampling. (The run's sampled set is the whole search
+    # range here, so "contained in it" would assert nothing: sample the claims themselves,
+    # with tests/soundness.py's own sampler, at this τ̄_v.)
+    claims = [ab.interval, *r.intervals]
+    check = unstable_samples(loop, claims, tau_v_max=tv, n_grid=6, n_random=4, n_plants=4, n_tau_v=5)
+    assert not check.counterexamples, check.counterexamples[:3]
     # The certified set contains the analytic interval.
     assert any(contains(iv, ab.interval) for iv in r.intervals), (
         f"certified {r.intervals} does not contain the analytic interval {ab.interval}; "

@@ -9,21 +9,26 @@ from dobcert.systems.signals import PRESETS, SignalError, parse_signal
 T = np.linspace(-1.0, 10.0, 23)
 
 
-@pytest.mark.parametrize("name, expected", [
+PRESET_VALUES = [
     ("tanh", np.tanh(T)),                     # y_r of Joo 2024, Figs. 2–6
     ("1+0.5sin", 1 + 0.5 * np.sin(T)),        # d of Figs. 2–3
     ("0.5sin", 0.5 * np.sin(T)),              # d of Figs. 4–6
     ("step", (T >= 0).astype(float)),
     ("zero", np.zeros_like(T)),
-])
+]
+
+
+@pytest.mark.parametrize("name, expected", PRESET_VALUES)
 def test_presets(name, expected):
     # Same numpy functions on the same floats: equal to rounding (1e-15).
     np.testing.assert_allclose(parse_signal(name)(T), expected, rtol=0, atol=1e-15)
 
 
-def test_presets_are_themselves_valid_expressions():
-    for expr in PRESETS.values():
-        assert parse_signal(expr)(T).shape == T.shape
+@pytest.mark.parametrize("name, expected", PRESET_VALUES)
+def test_presets_are_themselves_valid_expressions(name, expected):
+    """The expression a preset stands for, parsed as an expression, gives the preset's values."""
+    assert set(PRESETS) == {n for n, _ in PRESET_VALUES}
+    np.testing.assert_allclose(parse_signal(PRESETS[name])(T), expected, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -42,7 +47,8 @@ def test_expressions(text, expected):
 
 
 def test_constant_expression_broadcasts_to_the_grid():
-    assert parse_signal("3")(T).shape == T.shape
+    np.testing.assert_array_equal(parse_signal("3")(T), np.full(T.shape, 3.0))
+    np.testing.assert_array_equal(parse_signal("-pi/2")(T), np.full(T.shape, -np.pi / 2))
 
 
 @pytest.mark.parametrize("text, fragment", [

@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from dobcert.core.exceptions import ModelError
-from dobcert.systems.realizations import closed_loop_system
+from dobcert.systems.realizations import closed_loop_system, descriptor
 from dobcert.systems.signals import SignalError
 from dobcert.systems.simulation import PAPER_EXPONENT, lsim, simulate, stable_tau_q_intervals, tail_error_sweep
 
@@ -220,15 +221,21 @@ def test_fig_6_caption_holds_for_tau_q_between_the_stability_floors(paper_loop):
     e.g. τ_q = 0.1: τ_v = 0.04, 0.035 unstable, 0.03 stable — by eigenvalues and in
     simulation."""
     floors = []
+    d = descriptor(paper_loop)
+    theta = paper_loop.plant.theta(paper_loop.actual)
     for tv in (0.04, 0.035, 0.03):
         (lo, hi), = stable_tau_q_intervals(paper_loop, tv)
         assert hi == 10.0                    # stable up to the end of the scan
-        # Independent check of the bracket: eigenvalues just either side of the floor.
-        sa = lambda tq, tv=tv: np.linalg.eigvals(closed_loop_system(paper_loop, tq, tv)[0]).real.max()
-        assert sa(lo * (1 - 1e-6)) > 0 > sa(lo * (1 + 1e-6))
+        # Independent check, in the other realization (the descriptor form (27), E⁻¹M(θ),
+        # not the implementable (6)–(9) the scan used): its own root of the abscissa, by
+        # brentq to 1e-12. The scan brackets its end to 1e-6 relative (checked above it
+        # in the same form); the two realizations' eigenvalues agree to ~1e-9 here.
+        sa = lambda tq, tv=tv: np.linalg.eigvals(d.state_matrix(theta, tq, tv)).real.max()
+        root = brentq(sa, 0.5 * lo, 2 * lo, xtol=1e-14, rtol=1e-12)
+        assert lo == pytest.approx(root, rel=2e-6)
         floors.append(lo)
     assert floors[0] > floors[1] > floors[2]
-    np.testing.assert_allclose(floors, [0.1471, 0.1138, 0.0897], atol=5e-4)  # 4 digits, as reported in docs
+    np.testing.assert_allclose(floors, [0.1471, 0.1138, 0.0897], atol=5e-5)  # the 4 digits of docs/simulation.md
     runs = [simulate(paper_loop, 0.1, tv, **FIG4) for tv in (0.04, 0.035, 0.03)]
     assert [r.stable for r in runs] == [False, False, True]
     assert runs[2].max_error_tail < 0.05                 # measured 0.025: tracks the nominal loop

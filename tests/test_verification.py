@@ -229,11 +229,11 @@ def test_fp_bound_covers_high_precision_eigenvalues(seed, n, spread):
     H = H + H.T
     lam = np.linalg.eigvalsh(H)
     bound = fp_bound(n, 1, 2 * np.abs(P) @ np.abs(M), H)
-    mpmath.mp.dps = 60
-    Pm, Mm = mpmath.matrix(P.tolist()), mpmath.matrix(M.tolist())
-    Hm = Pm * Mm
-    Hm = Hm + Hm.T
-    exact = sorted(float(x) for x in mpmath.eigsy(Hm, eigvals_only=True))
+    with mpmath.workdps(60):  # restores the global precision afterwards
+        Pm, Mm = mpmath.matrix(P.tolist()), mpmath.matrix(M.tolist())
+        Hm = Pm * Mm
+        Hm = Hm + Hm.T
+        exact = sorted(float(x) for x in mpmath.eigsy(Hm, eigvals_only=True))
     assert np.max(np.abs(np.array(exact) - lam)) <= bound
 
 

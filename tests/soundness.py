@@ -68,7 +68,7 @@ def unstable_samples(loop, intervals, seed=20241107, tau_v_max=None, **kw) -> Sa
                     A = dobcert.closed_loop(loop, float(tq), float(tv), plant=pt)
                     alpha = float(np.linalg.eigvals(A).real.max())
                     n += 1
-                    where = dict(interval=tuple(interval), tau_q=float(tq), tau_v=float(tv), plant=pt.as_dict())
+                    where = dict(interval=tuple(interval), tau_q=float(tq), tau_v=float(tv), plant=pt.to_dict())
                     worst = max(worst, (alpha, where), key=lambda w: w[0])
                     if alpha > rounding_tol(A):
                         bad.append((alpha, where))

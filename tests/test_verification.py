@@ -160,6 +160,12 @@ def test_p_not_positive_definite_fails(paper_loop, paper_cert):
     assert not report.ok
     pe = {c.name: c for c in report.conditions}["pe"]
     assert pe.margin < 0 and not pe.ok
+    # The verdict must rest on pe itself, not only on the decay condition that fails with it.
+    # (pe is hard to break alone: where He(P M) < 0 at a vertex whose loop is stable,
+    # Lyapunov's inertia theorem makes P E > 0 there, and this loop is stable at small τ_v.
+    # Measured: a P with the decay LMIs only is infeasible on the unstable cells
+    # (0.02, 0.0201), (0.03, 0.0301), (0.04, 0.0401).)
+    assert any(r.startswith("pe:") for r in report.reasons), report.reasons
 
 
 def test_asymmetric_diagonal_block_fails(paper_cert, paper_loop):

@@ -12,7 +12,7 @@ Usage::
 
     python tools/mutants.py                 # every mutant, the quick suite (-m "not slow")
     python tools/mutants.py --list          # the table
-    python tools/mutants.py -k tau-v-vertex # a subset of mutants (substring match)
+    python tools/mutants.py -k tau-v,tau-q  # a subset of mutants (substrings of names)
     python tools/mutants.py --tests tests/test_hard_questions.py
 
 The exit status is 0 when every mutant was killed, 1 when one survived, 2 when the
@@ -82,7 +82,7 @@ MUTANTS = (
            (Patch(LMI + "check.py", "for c in conds if c.name != \"curvature\" and not c.ok)",
                   "for c in conds if c.name not in (\"curvature\", \"pe\") and not c.ok)"),)),
     Mutant("rounding-bound-zero", "the floating-point bound fp(H) is 0",
-           (Patch(LMI + "check.py", "    return 4 * (n + K + 4) * EPS", "    return 0.0 * 4 * (n + K + 4) * EPS"),)),
+           (Patch(LMI + "check.py", "    return 4 * (n + K + 4) * EPS", "    return 0.0\n    return 4 * (n + K + 4) * EPS"),)),
     Mutant("decay-margin-sign-flipped", "the decay margin is +λ_max(He(P M)) instead of −λ_max",
            (Patch(LMI + "check.py", "best.offer(-lam, fp + total_deficit", "best.offer(lam, fp + total_deficit"),)),
     Mutant("curvature-deficit-sign-flipped", "the curvature deficit is subtracted from the decay requirement",
@@ -126,11 +126,20 @@ def apply(mutant: Mutant, tree: Path) -> None:
 _FAIL = re.compile(r"^(FAILED|ERROR) (\S+)", re.M)
 
 
+#: Tests that read the mutant table itself (they fail on any mutated copy, which would be a
+#: false kill), so the mutated copies do not run them.
+SELF_TESTS = ("tests/test_mutant_table.py",)
+
+
+def pytest_args(tests: list[str], stop_first: bool) -> list[str]:
+    return ["-q", "-p", "no:cacheprovider", "-m", "not slow", "-rfE", *(["-x"] if stop_first else []),
+            *(f"--ignore={t}" for t in SELF_TESTS), *tests]
+
+
 def run_tests(tree: Path, tests: list[str], stop_first: bool) -> tuple[int, list[str], float, str]:
     env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
     env.pop("CI", None)  # the random tests may explore (they are derandomized under CI only)
-    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "not slow", "-rfE",
-           *(["-x"] if stop_first else []), *tests]
+    cmd = [sys.executable, "-m", "pytest", *pytest_args(tests, stop_first)]
     t0 = time.perf_counter()
     out = subprocess.run(["nice", *cmd], cwd=tree, env=env, capture_output=True, text=True)
     return out.returncode, _FAIL.findall(out.stdout), time.perf_counter() - t0, out.stdout[-3000:]
@@ -148,14 +157,15 @@ def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: P
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("-k", dest="select", default="", help="run only mutants whose name contains this")
+    ap.add_argument("-k", dest="select", default="",
+                    help="run only mutants whose name contains this (several: comma-separated)")
     ap.add_argument("--tests", nargs="*", default=["tests", "dobcert"],
                     help="pytest arguments (default: the quick suite, tests and doctests)")
     ap.add_argument("--all-killers", action="store_true", help="do not stop at the first failing test")
     ap.add_argument("--no-baseline", action="store_true", help="skip the run of the unmutated copy")
     ap.add_argument("--list", action="store_true")
     args = ap.parse_args(argv)
-    chosen = [m for m in MUTANTS if args.select in m.name]
+    chosen = [m for m in MUTANTS if any(k in m.name for k in args.select.split(","))]
     if args.list:
         for m in chosen:
             print(f"{m.name:32s} {m.breaks}")
@@ -172,28 +182,31 @@ def main(argv=None) -> int:
             print(exc, file=sys.stderr)
             return 2
         jobs = ([None] if not args.no_baseline else []) + chosen
+        print(f"{len(chosen)} mutants; pytest {' '.join(pytest_args(args.tests, not args.all_killers))}", flush=True)
         with ThreadPoolExecutor(max_workers=2) as pool:
             futures = [(m, pool.submit(run_mutant, m, args.tests, not args.all_killers, tmp)) for m in jobs]
-            results = [(m, f.result()) for m, f in futures]
-    survived = 0
-    for m, (rc, failed, secs, tail) in results:
-        if m is None:
-            if rc != 0:
-                print(f"baseline: the unmutated copy fails its tests (exit {rc}):\n{tail}", file=sys.stderr)
-                return 2
-            print(f"{'baseline (unmutated)':32s} passes ({secs:.0f} s)")
-            continue
-        if rc == 0:
-            survived += 1
-            print(f"{m.name:32s} SURVIVED ({secs:.0f} s)  -- {m.breaks}")
-        elif failed:
-            print(f"{m.name:32s} killed by {failed[0][1]} ({secs:.0f} s)")
-            for _kind, test in failed[1:]:
-                print(f"{'':32s}    also {test}")
-        else:
-            print(f"{m.name:32s} killed (pytest exit {rc}, no test named) ({secs:.0f} s)\n{tail}")
-    print(f"{len(results) - (0 if args.no_baseline else 1) - survived} killed, {survived} survived, "
-          f"{time.perf_counter() - t_start:.0f} s")
+            survived = killed = 0
+            for m, future in futures:  # reported in table order, each as soon as it is known
+                rc, failed, secs, tail = future.result()
+                if m is None:
+                    if rc != 0:
+                        print(f"baseline: the unmutated copy fails its tests (exit {rc}):\n{tail}", file=sys.stderr)
+                        for _m, f in futures:
+                            f.cancel()
+                        return 2
+                    print(f"{'baseline (unmutated)':32s} passes ({secs:.0f} s)", flush=True)
+                elif rc == 0:
+                    survived += 1
+                    print(f"{m.name:32s} SURVIVED ({secs:.0f} s)  -- {m.breaks}", flush=True)
+                else:
+                    killed += 1
+                    if failed:
+                        print(f"{m.name:32s} killed by {failed[0][1]} ({secs:.0f} s)", flush=True)
+                        for _kind, test in failed[1:]:
+                            print(f"{'':32s}    also {test}")
+                    else:
+                        print(f"{m.name:32s} killed (pytest exit {rc}, no test named) ({secs:.0f} s)\n{tail}", flush=True)
+    print(f"{killed} killed, {survived} survived, {time.perf_counter() - t_start:.0f} s")
     return 1 if survived else 0
 
 

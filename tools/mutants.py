@@ -123,7 +123,7 @@ def apply(mutant: Mutant, tree: Path) -> None:
         f.write_text(text.replace(p.old, p.new), encoding="utf-8")
 
 
-_FAIL = re.compile(r"^(FAILED|ERROR) (\S+)", re.M)
+_FAIL = re.compile(r"^(FAILED|ERROR) (.+?)(?: - .*)?$", re.M)  # the test id may hold spaces
 
 
 #: Tests that read the mutant table itself (they fail on any mutated copy, which would be a

@@ -52,15 +52,17 @@ def test_a_witness_beyond_tau_v_max_is_refused(paper_loop):
 
 
 def test_a_witness_near_the_axis_is_refused(paper_loop, edge):
-    """Just below the boundary, at τ_q = r (1 − 1e-12) with r the root of the vertex's
-    abscissa (brentq inside the bracket ``edge``), the abscissa is positive but ~4e-12 (slope
-    ~4 relative), two orders below the re-check's rounding bound (~4e-10 here): not a witness.
-    A wrong refutation costs completeness only, but the re-check must not take rounding for
-    instability. The bracket's own lower end is no such point: it is unstable by ~2e-9."""
+    """Just above the boundary, at τ_q = r (1 + 1e-12) with r the root of the vertex's
+    abscissa (brentq inside the bracket ``edge``), the loop is stable by ~4e-12 (slope ~4
+    relative), two orders below float64 eigenvalue rounding here (~4e-10): a witness there,
+    whatever abscissa it carries, must be refused (dobcert.core.spectra resolves the sign;
+    taking rounding for instability would skip a cell that may be certifiable). Just below
+    the root the loop is unstable by as little; refuting there is sound, so that side is not
+    asserted. The bracket's own lower end is no near-axis point: it is unstable by ~2e-9."""
     vertex = paper_loop.point(VERTEX)
     root = brentq(lambda t: abscissa(paper_loop, t, 0.02, vertex), *edge, xtol=1e-18, rtol=1e-15)
-    tq = root * (1 - 1e-12)
-    assert 0 < abscissa(paper_loop, tq, 0.02, vertex) < 4e-11
+    tq = root * (1 + 1e-12)
+    assert -4e-11 < abscissa(paper_loop, tq, 0.02, vertex) < 0
     assert refuter_with(paper_loop, Witness(tq, 0.02, VERTEX, 1.0)).witness(tq * 0.999, tq * 1.001) is None
     # positive control at the same vertex, 1e-6 below the root: abscissa ~4e-6, a real witness
     far = Witness(root * (1 - 1e-6), 0.02, VERTEX, 1.0)

@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Any, Iterable, Mapping, TypeVar
+from typing import Any, Mapping, TypeVar
 
 import numpy as np
 
 from dobcert.core.exceptions import ConfigError, ModelError
+from dobcert.model.dump import dumps, loop_to_dict
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
+from dobcert.model.transfer import UncertainTF
 
 __all__ = ["load", "loads", "loop_from_dict", "loop_to_dict", "dumps"]
 
@@ -65,6 +67,27 @@ def _check_keys(section: str, table: Any) -> Mapping:
     return table
 
 
+_TF_PLANT = {"num", "den"}
+
+
+def _is_tf_plant(table: Any) -> bool:
+    """A ``[plant]`` table given as a transfer function (``num``, ``den``) instead of the normal form."""
+    return isinstance(table, Mapping) and bool(_TF_PLANT & set(table))
+
+
+def _check_tf_plant(table: Mapping) -> Mapping:
+    """Keys of a transfer-function ``[plant]``: ``num``, ``den`` and an optional ``actual``."""
+    unknown = set(table) - _TF_PLANT - {"actual"}
+    if unknown:
+        raise ModelError(f"plant.{sorted(unknown)[0]}", "a transfer-function plant (num, den) takes only num, den and "
+                                                        "actual; the normal-form keys nu, g, F1, F2, G, S cannot be mixed in")
+    missing = _TF_PLANT - set(table)
+    if missing:
+        raise ModelError(f"plant.{sorted(missing)[0]}", "required key is missing from plant (a transfer-function "
+                                                        "plant needs both num and den)")
+    return table
+
+
 def _fixed(section: str, key: str, value: _T) -> _T:
     """Reject intervals where only numbers are allowed (nominal model)."""
     for i, v in enumerate(np.atleast_1d(np.asarray(value, dtype=object))):
@@ -82,12 +105,15 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
         Naming the dotted key, e.g. ``plant.g``.
     """
     _check_keys("", data)
-    p = _check_keys("plant", data["plant"])
+    p = _check_tf_plant(data["plant"]) if _is_tf_plant(data["plant"]) else _check_keys("plant", data["plant"])
     n = _check_keys("nominal", data["nominal"])
     c = _check_keys("controller", data["controller"])
     q = _check_keys("qfilter", data["qfilter"])
     u = _check_keys("unmodeled", data["unmodeled"])
-    plant = PlantBox(nu=p["nu"], g=p["g"], F1=p.get("F1", []), F2=p["F2"], G=p.get("G", []), S=p.get("S", []))
+    if _is_tf_plant(p):
+        plant = UncertainTF(num=p["num"], den=p["den"]).to_box()
+    else:
+        plant = PlantBox(nu=p["nu"], g=p["g"], F1=p.get("F1", []), F2=p["F2"], G=p.get("G", []), S=p.get("S", []))
     actual = None
     if "actual" in p:
         a = _check_keys("plant.actual", p["actual"])
@@ -160,56 +186,3 @@ def load(path: str | Path) -> DOBLoop:
     except OSError as exc:
         raise ConfigError(str(path), "file", f"cannot read: {exc.strerror or exc}") from exc
     return loads(text, str(path))
-
-
-def _bounds_out(arr: np.ndarray) -> list:
-    return [float(lo) if lo == hi else [float(lo), float(hi)] for lo, hi in arr]
-
-
-def loop_to_dict(loop: DOBLoop) -> dict:
-    """The config layout of ``loop`` (inverse of :func:`loop_from_dict`)."""
-    pl, nb, ct, qf, um = loop.plant, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
-    g = _bounds_out(pl.g)[0]
-    out: dict[str, Any] = {
-        "name": loop.name,
-        "plant": {"nu": pl.nu, "g": g, "F1": _bounds_out(pl.F1), "F2": _bounds_out(pl.F2),
-                  "G": _bounds_out(pl.G), "S": pl.S.tolist()},
-        "nominal": {"g": nb.g, "F1": nb.F1.tolist(), "F2": nb.F2.tolist(), "G": nb.G.tolist(), "S": nb.S.tolist()},
-        "controller": {"A": ct.A.tolist(), "B": ct.B.tolist(), "C": ct.C.tolist(), "E": ct.E.tolist(),
-                       "D": ct.D, "H": ct.H},
-        "qfilter": {"a": qf.a.tolist(), "c": qf.c.tolist()},
-        "unmodeled": {"A": um.A.tolist(), "B": um.B.tolist(), "C": um.C.tolist(), "tau_max": um.tau_max},
-    }
-    if loop.actual is not None:
-        out["plant"]["actual"] = loop.actual.to_dict()
-    return out
-
-
-def _toml_value(v: str | float | np.integer | np.floating | Iterable[Any]) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        return repr(float(v))
-    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-
-
-def dumps(loop: DOBLoop) -> str:
-    """TOML text for ``loop`` in the config layout (round-trips through :func:`loads`)."""
-    d = loop_to_dict(loop)
-    lines = [f"name = {_toml_value(d['name'])}"]
-    for section in ("plant", "nominal", "controller", "qfilter", "unmodeled"):
-        lines.append(f"\n[{section}]")
-        actual = None
-        for k, v in d[section].items():
-            if k == "actual":
-                actual = v
-                continue
-            lines.append(f"{k} = {_toml_value(v)}")
-        if actual is not None:
-            lines.append("\n[plant.actual]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in actual.items()]
-    return "\n".join(lines) + "\n"

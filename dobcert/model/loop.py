@@ -372,10 +372,24 @@ class DOBLoop:
         return (f"DOBLoop({self.name!r}, nu={self.plant.nu}, {self.n_states} states, {unc}, "
                 f"tau_v_max={self.tau_v_max:g}, source={self.source!r})")
 
+    def to_toml(self) -> str:
+        """The loop as TOML text in the config layout; :func:`dobcert.load` reads it back to the same loop.
+
+        Examples
+        --------
+        >>> import dobcert
+        >>> loop = dobcert.examples.paper()
+        >>> dobcert.model.config.loads(loop.to_toml()).fingerprint() == loop.fingerprint()
+        True
+        """
+        from dobcert.model.dump import dumps
+
+        return dumps(self)
+
     def fingerprint(self) -> str:
         """SHA-256 of every matrix and bound of the loop (not of its name or source)."""
         h = hashlib.sha256()
-        parts = [self.plant.nu, self.plant.g, self.plant.F1, self.plant.F2, self.plant.G, self.plant.S,
+        parts = [self.plant.nu, *self.plant.fingerprint_arrays(),
                  self.nominal.g, self.nominal.F1, self.nominal.F2, self.nominal.G, self.nominal.S,
                  self.controller.A, self.controller.B, self.controller.C, self.controller.E,
                  self.controller.D, self.controller.H, self.qfilter.a, self.qfilter.c,

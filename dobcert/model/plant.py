@@ -171,6 +171,38 @@ class PlantBox:
                     out.append(UncertainParameter(name, key, i, float(lo), float(hi)))
         return tuple(out)
 
+    def raw_at(self, theta) -> dict:
+        """(g, F1, F2, G) as arrays with the uncertain entries set to θ, unvalidated.
+
+        θ may lie outside the box (the descriptor form evaluates θ = 0 and θ = e_j).
+        """
+        theta = np.asarray(theta, dtype=float).reshape(-1)
+        vals = {key: ((getattr(self, key)[:, 0] + getattr(self, key)[:, 1]) / 2).copy() for key in ("g", "F1", "F2", "G")}
+        for p, t in zip(self.parameters, theta):
+            vals[p.field][p.index] = t
+        return vals
+
+    def point_at(self, theta) -> PlantPoint:
+        """The plant point whose uncertain entries are θ (inverse of :meth:`theta`)."""
+        v = self.raw_at(theta)
+        return PlantPoint(g=float(v["g"][0]), F1=v["F1"], F2=v["F2"], G=v["G"])
+
+    def scaled(self, k: float) -> "PlantBox":
+        """The box scaled by ``k`` > 0 about its centre: each interval becomes [c − k r, c + k r]."""
+        def scale(arr):
+            c, r = (arr[:, 0] + arr[:, 1]) / 2, (arr[:, 1] - arr[:, 0]) / 2
+            return [(float(a), float(b)) for a, b in zip(c - k * r, c + k * r)]
+        return PlantBox(nu=self.nu, g=scale(self.g)[0], F1=scale(self.F1), F2=scale(self.F2), G=scale(self.G), S=self.S)
+
+    def scale_limit(self) -> float:
+        """Supremum of the scales k for which g stays positive over :meth:`scaled` (inf if g is fixed)."""
+        lo, hi = (float(v) for v in self.g[0])
+        return (lo + hi) / (hi - lo) if hi > lo else float("inf")
+
+    def fingerprint_arrays(self) -> tuple:
+        """Every array that defines the box (for :meth:`DOBLoop.fingerprint`)."""
+        return (self.g, self.F1, self.F2, self.G, self.S)
+
     def point_from_fraction(self, frac: Mapping[str, float] | None = None) -> PlantPoint:
         """Plant at fractions in [0, 1] of each uncertain range (missing → 0.5, the centre)."""
         frac = dict(frac or {})

@@ -312,7 +312,9 @@ def descriptor(loop: DOBLoop) -> Descriptor:
 
     Every uncertain parameter (g and each uncertain entry of F1, F2, G) enters M and N
     affinely and never multiplies another, so ``M(θ) = M_0 + Σ_j θ_j M_j`` exactly: M_j is
-    computed as M(e_j) − M(0), which is exact for an affine map.
+    computed as M(e_j) − M(0), which is exact for an affine map. The same holds for an
+    :class:`~dobcert.model.affine.AffinePlantBox`, whose (g, F1, F2, G) are affine in θ
+    (the box's ``raw_at(θ)`` gives the plant data at θ either way).
 
     Examples
     --------
@@ -323,19 +325,16 @@ def descriptor(loop: DOBLoop) -> Descriptor:
     """
     box = loop.plant
     params = box.parameters
-    base = {key: ((getattr(box, key)[:, 0] + getattr(box, key)[:, 1]) / 2).copy() for key in ("g", "F1", "F2", "G")}
-    for p in params:
-        base[p.field][p.index] = 0.0
 
-    def raw(vals: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, Blocks]:
+    def raw(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, Blocks]:
+        vals = box.raw_at(theta)
         return _descriptor_raw(loop, float(vals["g"][0]), vals["F1"], vals["F2"], vals["G"])
 
-    M0, N0, bl = raw(base)
+    eye = np.eye(len(params))
+    M0, N0, bl = raw(np.zeros(len(params)))
     Mj, Nj = [], []
-    for p in params:
-        vals = {k: v.copy() for k, v in base.items()}
-        vals[p.field][p.index] = 1.0
-        M1, N1, _ = raw(vals)
+    for j in range(len(params)):
+        M1, N1, _ = raw(eye[j])
         Mj.append(M1 - M0); Nj.append(N1 - N0)
     for a in (M0, N0, *Mj, *Nj):
         a.setflags(write=False)

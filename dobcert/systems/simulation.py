@@ -276,6 +276,15 @@ class SimulationResult:
 
         return plot_simulation([self], panels=(panel,), ax=ax)
 
+    def to_control(self):
+        """The run as ``control.TimeResponseData``: outputs (y, e), inputs (y_r, d) (needs python-control).
+
+        See :func:`dobcert.systems.control.simulation_to_control`.
+        """
+        from dobcert.systems.control import simulation_to_control
+
+        return simulation_to_control(self)
+
 
 def _signal(value: str | Signal, field: str) -> Signal:
     return value if isinstance(value, Signal) else parse_signal(value, field)

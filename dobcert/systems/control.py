@@ -1,0 +1,258 @@
+"""python-control in and out: build a loop from transfer functions, export the closed loop.
+
+* :func:`from_control` — a :class:`~dobcert.model.loop.DOBLoop` from python-control
+  systems: the nominal model (4), the outer-loop controller (5), the Q-filter of (7)–(8)
+  in the normalised variable τ_q s, the unmodeled dynamics (3) in τ_v s, and the plant as
+  an :class:`~dobcert.model.transfer.UncertainTF` (interval coefficients, mapped exactly
+  onto the normal form (1)–(2); see :mod:`dobcert.model.transfer`);
+* :func:`to_control` — the implementable closed loop (1)–(3), (5), (6)–(9) beside the
+  nominal closed loop (4)+(5), as a ``control.StateSpace`` with inputs (y_r, d), outputs
+  (y, e = y − y_n) and named states;
+* :func:`simulation_to_control` — a :class:`~dobcert.systems.simulation.SimulationResult`
+  as a ``control.TimeResponseData``.
+
+python-control is the optional ``control`` extra; it is imported when these are called.
+
+Examples
+--------
+>>> import control, dobcert
+>>> from dobcert.model.transfer import UncertainTF
+>>> s = control.tf("s")
+>>> loop = from_control(UncertainTF(num=[[1, 4]], den=[1, [2, 3], 0]), 1 / (s**2 + 3 * s), control.tf(3, 1),
+...                     1 / (s + 1) ** 2, 1 / (s + 1) ** 2, tau_max=0.02)
+>>> [p.name for p in loop.plant.parameters], loop.plant.F2.tolist()
+(['num[0]', 'den[1]'], [[0.0, 0.0], [-3.0, -2.0]])
+>>> to_control(loop, tau_q=0.1, tau_v=0.02).output_labels
+['y', 'e']
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from dobcert.core.exceptions import ModelError
+from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantPoint, QFilter, Unmodeled
+from dobcert.model.normal_form import nominal_closed_loop
+from dobcert.model.transfer import UncertainTF, normal_form
+from dobcert.model.validate import DC_GAIN_RTOL
+from dobcert.systems.realizations import closed_loop_system
+
+__all__ = ["from_control", "to_control", "simulation_to_control", "siso_coefficients", "companion_realization"]
+
+
+def _control():
+    try:
+        import control
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ModelError("control", "python-control is not installed; pip install 'dobcert[control]'") from exc
+    return control
+
+
+def siso_coefficients(field: str, sys) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den), highest power first and leading zeros dropped, of a continuous SISO system.
+
+    Raises
+    ------
+    ModelError
+        Naming ``field``: not a python-control system, not SISO, discrete-time, or zero.
+    """
+    control = _control()
+    if isinstance(sys, (int, float)) and not isinstance(sys, bool):
+        sys = control.tf(float(sys), 1.0)
+    if not isinstance(sys, control.LTI):
+        raise ModelError(field, f"must be a control.TransferFunction or control.StateSpace, got {type(sys).__name__}")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ModelError(field, f"must be SISO, got {sys.noutputs} output(s) x {sys.ninputs} input(s)")
+    if sys.dt not in (0, None):
+        raise ModelError(field, f"must be continuous-time, got dt = {sys.dt}")
+    tf = sys if isinstance(sys, control.TransferFunction) else control.ss2tf(sys)
+    num, den = (np.trim_zeros(np.atleast_1d(np.asarray(c[0][0], dtype=float)), "f") for c in (tf.num, tf.den))
+    if den.size == 0:
+        raise ModelError(field, "has a zero denominator")
+    if num.size == 0:
+        num = np.zeros(1)
+    return num, den
+
+
+def companion_realization(field: str, num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Controllable canonical form (A, B, C, D) of a proper num/den (highest power first).
+
+    A is the companion matrix of the monic denominator (last row −a_0 … −a_{m−1}),
+    B = e_m, C = (b_0 − D a_0, …), D the direct feedthrough.
+
+    Examples
+    --------
+    >>> A, B, C, D = companion_realization("x", [1.0], [1.0, 2.0, 1.0])   # 1/(s+1)^2
+    >>> A.tolist(), B.tolist(), C.tolist(), D
+    ([[0.0, 1.0], [-1.0, -2.0]], [0.0, 1.0], [1.0, 0.0], 0.0)
+    """
+    num, den = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    if num.size > den.size:
+        raise ModelError(field, f"must be proper: numerator degree {num.size - 1} exceeds denominator degree {den.size - 1}")
+    num, den = num / den[0], den / den[0]
+    m = den.size - 1
+    b = np.concatenate([np.zeros(m + 1 - num.size), num])[::-1]   # ascending, length m + 1
+    a = den[::-1]
+    D = float(b[m])
+    A = np.zeros((m, m))
+    if m:
+        A[:-1, 1:] = np.eye(m - 1)
+        A[-1, :] = -a[:m]
+    B = np.zeros(m); B[-1:] = 1.0
+    return A, B, b[:m] - D * a[:m], D
+
+
+def _controller(sys) -> Controller:
+    """(5) from C(s) (error feedback u_r = C(s)(y_r − y)) or a 2-input system with inputs (y_r, y)."""
+    control = _control()
+    if isinstance(sys, control.LTI) and sys.ninputs == 2 and sys.noutputs == 1:
+        if sys.dt not in (0, None):
+            raise ModelError("controller", f"must be continuous-time, got dt = {sys.dt}")
+        ss = control.ss(sys)
+        A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
+        return Controller(A=A, B=B[:, 0], C=C[0], E=-B[:, 1], D=D[0, 0], H=-D[0, 1])
+    if isinstance(sys, control.StateSpace):
+        siso_coefficients("controller", sys)   # the checks
+        A, B, C, D = (np.asarray(x, dtype=float) for x in (sys.A, sys.B, sys.C, sys.D))
+        return Controller(A=A, B=B[:, 0], C=C[0], E=B[:, 0], D=D[0, 0], H=D[0, 0])
+    A, B, C, D = companion_realization("controller", *siso_coefficients("controller", sys))
+    return Controller(A=A, B=B, C=C, E=B, D=D, H=D)
+
+
+def _qfilter(sys) -> QFilter:
+    num, den = siso_coefficients("qfilter", sys)
+    num, den = num / den[0], den / den[0]
+    q0 = num[-1] / den[-1] if den[-1] != 0 else math.inf
+    if not math.isclose(q0, 1.0, rel_tol=1e-12):
+        raise ModelError("qfilter", f"Q(0) must be 1 (unity DC gain), got Q(0) = {q0:.6g}; scale the numerator")
+    return QFilter(a=den[::-1][:-1], c=num[::-1])
+
+
+def _unmodeled(sys, tau_max: float) -> Unmodeled:
+    control = _control()
+    num, den = siso_coefficients("unmodeled", sys)
+    if num.size >= den.size:
+        raise ModelError("unmodeled", "must be strictly proper in tau_v s (no feedthrough: (3) has u = C v)")
+    dc = num[-1] / den[-1] if den[-1] != 0 else math.inf
+    if not math.isclose(dc, 1.0, rel_tol=DC_GAIN_RTOL, abs_tol=DC_GAIN_RTOL):
+        raise ModelError("unmodeled", f"DC gain must be 1 (Assumption 2: the dynamics are given in the normalised "
+                                      f"variable tau_v s with unit DC gain), got {dc:.6g}; fold the gain into the plant")
+    if isinstance(sys, control.StateSpace):
+        return Unmodeled(A=np.asarray(sys.A, dtype=float), B=np.asarray(sys.B, dtype=float)[:, 0],
+                         C=np.asarray(sys.C, dtype=float)[0], tau_max=tau_max)
+    A, B, C, _ = companion_realization("unmodeled", num, den)
+    return Unmodeled(A=A, B=B, C=C, tau_max=tau_max)
+
+
+def _nominal(sys) -> NominalModel:
+    num, den = siso_coefficients("nominal", sys)
+    try:
+        nf = normal_form(num, den)
+    except ModelError as exc:
+        raise ModelError("nominal." + exc.field.split(".", 1)[-1], exc.reason) from exc
+    return NominalModel(g=nf["g"], F1=nf["F1"], F2=nf["F2"], G=nf["G"], S=nf["S"])
+
+
+def from_control(plant, nominal, controller, qfilter, unmodeled, tau_max: float, *,
+                 name: str = "python-control loop") -> DOBLoop:
+    """A DOB loop from python-control systems (the optional ``control`` extra).
+
+    Parameters
+    ----------
+    plant : UncertainTF, control.TransferFunction or control.StateSpace
+        The uncertain plant (1)–(2); interval coefficients map exactly onto an affine
+        normal-form family (:mod:`dobcert.model.transfer`), whose parameters θ are the
+        interval coefficients (named ``num[i]``, ``den[i]``). A python-control system is a
+        fixed plant.
+    nominal : control.TransferFunction or control.StateSpace
+        The nominal model (4), strictly proper, minimum phase, same relative degree.
+    controller : control system or number
+        The outer loop (5): C(s) in error feedback u_r = C(s)(y_r − y), or a system with
+        inputs (y_r, y) and output u_r.
+    qfilter : control.TransferFunction
+        Q in the normalised variable σ = τ_q s, with Q(0) = 1 and relative degree ≥ ν.
+    unmodeled : control.TransferFunction or control.StateSpace
+        The neglected dynamics (3) in σ = τ_v s, strictly proper with DC gain 1
+        (Assumption 2). A StateSpace keeps its own coordinates; a transfer function is
+        realised in controllable canonical form.
+    tau_max : float
+        The bound τ̄_v.
+    name : str
+
+    Returns
+    -------
+    DOBLoop
+
+    Raises
+    ------
+    ModelError
+        Naming the argument: non-SISO, discrete-time or improper systems, Q(0) ≠ 1, a
+        DC gain ≠ 1, non-minimum-phase zeros, a relative degree that varies over the box.
+    """
+    if not isinstance(plant, UncertainTF):
+        plant = UncertainTF(*(c.tolist() for c in siso_coefficients("plant", plant)))
+    return DOBLoop(plant=plant.to_box(), nominal=_nominal(nominal), controller=_controller(controller),
+                   qfilter=_qfilter(qfilter), unmodeled=_unmodeled(unmodeled, tau_max), name=name)
+
+
+def _labels(prefix: str, blocks) -> list[str]:
+    return [f"{prefix}{name}[{i}]" for name, size in blocks for i in range(size)]
+
+
+def to_control(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *, tau_q: float, tau_v: float | None = None):
+    """The closed loop as a ``control.StateSpace``: inputs (y_r, d), outputs (y, e).
+
+    States are those of :func:`~dobcert.systems.realizations.closed_loop_system` (the
+    implementable form (1)–(3), (5), (6)–(9): ``eta, x, z, zb, q, p, v``) followed by the
+    nominal closed loop (4)+(5) (``nominal_eta, nominal_x, nominal_z``), which only y_r
+    drives. ``e = y − y_n``.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    plant_point : mapping or PlantPoint, optional
+        As :func:`~dobcert.systems.realizations.reduced` takes; default the loop's actual
+        plant, else the box centre.
+    tau_q : float
+    tau_v : float, optional
+        Default τ̄_v.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> sys = to_control(dobcert.examples.paper(), tau_q=0.1)
+    >>> sys.nstates, sys.input_labels, sys.state_labels[:3]
+    (10, ['y_r', 'd'], ['x[0]', 'x[1]', 'q[0]'])
+    """
+    control = _control()
+    tau_v = loop.tau_v_max if tau_v is None else tau_v
+    A, B, C = closed_loop_system(loop, tau_q, tau_v, plant_point)
+    An, Bn, Cn = nominal_closed_loop(loop)
+    N, Nn = A.shape[0], An.shape[0]
+    Ab = np.block([[A, np.zeros((N, Nn))], [np.zeros((Nn, N)), An]])
+    Bb = np.vstack([B, np.hstack([Bn, np.zeros((Nn, 1))])])
+    Cb = np.vstack([np.hstack([C, np.zeros((1, Nn))]), np.hstack([C, -Cn])])
+    h, nu, l = loop.controller.h, loop.plant.nu, loop.qfilter.order
+    states = _labels("", [("eta", h), ("x", nu), ("z", loop.plant.nz), ("zb", loop.nominal.nz),
+                          ("q", l), ("p", l), ("v", loop.unmodeled.m)])
+    states += _labels("nominal_", [("eta", h), ("x", nu), ("z", loop.nominal.nz)])
+    return control.ss(Ab, Bb, Cb, np.zeros((2, 2)), states=states, inputs=["y_r", "d"], outputs=["y", "e"],
+                      name=loop.name.replace(".", "_"))
+
+
+def simulation_to_control(result):
+    """A :class:`~dobcert.systems.simulation.SimulationResult` as ``control.TimeResponseData``.
+
+    Outputs (y, e), inputs (y_r, d) re-evaluated from the result's signal expressions on
+    its time grid. The states are not stored by the simulation and are not included.
+    """
+    from dobcert.systems.signals import parse_signal
+
+    control = _control()
+    t = np.asarray(result.t)
+    u = np.vstack([parse_signal(result.reference, "reference")(t), parse_signal(result.disturbance, "disturbance")(t)])
+    return control.TimeResponseData(t, np.vstack([result.y, result.error]), inputs=u, output_labels=["y", "e"],
+                                    input_labels=["y_r", "d"], title=f"tau_q={result.tau_q:g}, tau_v={result.tau_v:g}")

@@ -41,6 +41,7 @@ __all__ = ["main", "COMMANDS", "EXIT_CODES"]
 COMMANDS = {
     "bisect": "dobcert.cli.bisect",
     "certify": "dobcert.cli.certify",
+    "margin": "dobcert.cli.margin",
     "verify": "dobcert.cli.verify",
     "analytic": "dobcert.cli.analytic",
     "af": "dobcert.cli.af",

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.common import add_cell_arguments, add_config_argument, load_loop, print_json
 from dobcert.core.exceptions import ModelError
 
 HELP = "certify one tau_q cell with an LMI, verified outside the solver"
@@ -25,12 +25,7 @@ HELP = "certify one tau_q cell with an LMI, verified outside the solver"
 
 def add_arguments(parser) -> None:
     add_config_argument(parser)
-    parser.add_argument("--tau-q", nargs=2, type=float, required=True, metavar=("A", "B"),
-                        help="the cell [A, B] of Q-filter time constants, 0 < A <= B")
-    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
-                        help="Lyapunov structure: P affine in the box parameters (default) or one P")
-    parser.add_argument("--tau-v-max", type=float, default=None, metavar="T",
-                        help="bound on tau_v (default: the loop's unmodeled.tau_max)")
+    add_cell_arguments(parser)
     parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
     parser.add_argument("--out", metavar="FILE", help="write the certificate (JSON) to FILE")
     parser.add_argument("--json", action="store_true", help="print the certificate as one JSON object")

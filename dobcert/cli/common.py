@@ -17,13 +17,23 @@ from dobcert.core.serial import jsonable
 from dobcert.model import examples
 from dobcert.model.config import load
 
-__all__ = ["add_config_argument", "load_loop", "print_json"]
+__all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json"]
 
 
 def add_config_argument(parser) -> None:
     """Add the optional positional CONFIG (default: the built-in paper example)."""
     parser.add_argument("config", nargs="?", metavar="CONFIG",
                         help="TOML loop description (default: the built-in paper example)")
+
+
+def add_cell_arguments(parser) -> None:
+    """Add ``--tau-q A B`` (required), ``--method`` and ``--tau-v-max``: one cell of one loop."""
+    parser.add_argument("--tau-q", nargs=2, type=float, required=True, metavar=("A", "B"),
+                        help="the cell [A, B] of Q-filter time constants")
+    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
+                        help="Lyapunov structure: P affine in the box parameters (default) or one P")
+    parser.add_argument("--tau-v-max", type=float, default=None, metavar="T",
+                        help="bound on tau_v (default: the loop's unmodeled.tau_max)")
 
 
 def load_loop(args):

@@ -199,7 +199,7 @@ class AffinePlantBox:
         """The θ of ``point`` (the θ of M(θ)); ModelError if the point is not in the family."""
         th, res = self._solve(point)
         if res > 1e-9:
-            raise ModelError("plant", f"the point {point.as_dict()} is not in the affine family (relative residual "
+            raise ModelError("plant", f"the point {point.to_dict()} is not in the affine family (relative residual "
                                       f"{res:.3g}); it cannot be written as base + sum theta_j direction_j")
         return th
 

@@ -198,6 +198,7 @@ def test_from_control_errors_name_the_argument():
     ok = dict(nominal=1 / (s**2 + 3 * s), controller=3, qfilter=1 / (s + 1) ** 2, unmodeled=1 / (s + 1) ** 2)
     cases = [
         (dict(qfilter=2 / (s + 1) ** 2), "qfilter", "Q\\(0\\) must be 1"),
+        (dict(qfilter=1 / (s + 1)), "qfilter", "relative degree l - k = 1 must be at least nu = 2"),
         (dict(unmodeled=2 / (s + 1) ** 2), "unmodeled", "DC gain must be 1"),
         (dict(unmodeled=(s + 2) / (s + 2)), "unmodeled", "strictly proper"),
         (dict(nominal=control.tf([[[1]], [[1]]], [[[1, 0]], [[1, 1]]])), "nominal", "SISO"),
@@ -277,6 +278,67 @@ def test_forced_response_matches_simulate():
     np.testing.assert_array_equal(r.to_control().outputs, data.outputs)
     fr = control.forced_response(sys, T=r.t, U=data.inputs)
     # both integrate the same LTI system exactly for piecewise-linear inputs (first-order
-    # hold); the differences are rounding in the matrix exponentials, |y| = O(1)
-    np.testing.assert_allclose(fr.outputs[0], r.y, atol=1e-8)
-    np.testing.assert_allclose(fr.outputs[1], r.error, atol=1e-8)
+    # hold); the differences are rounding in the matrix exponentials, |y| = O(1) (measured 9e-15)
+    np.testing.assert_allclose(fr.outputs[0], r.y, atol=1e-10)
+    np.testing.assert_allclose(fr.outputs[1], r.error, atol=1e-10)
+
+
+def test_exported_poles_match_the_descriptor_state_matrix_and_python_controls_nominal_loop():
+    """A plant with a zero, built from transfer functions: the DOB part of the export has the spectrum of
+    dobcert's descriptor state matrix E⁻¹ M(θ) (another realization), the nominal part the poles of
+    python-control's own feedback(P_n C)."""
+    Pn, C = 2 * (s + 3) / (s**3 + 4 * s**2 + 5 * s + 1), control.tf([1, 1], [1, 0])
+    loop = from_control(UncertainTF(num=[[1, 2], [2, 4]], den=[1, [3, 4], 5, [1, 2]]), Pn, C,
+                        1 / (s + 1) ** 2, 1 / (s + 1), tau_max=0.01)
+    theta = np.array([1.7, 3.2, 1.4])
+    sys = to_control(loop, loop.plant.point_at(theta), tau_q=0.1, tau_v=0.01)
+    n_dob = sys.nstates - loop.controller.h - loop.plant.nu - loop.nominal.nz
+    A = np.asarray(sys.A)
+    ev = np.sort_complex(np.linalg.eigvals(A[:n_dob, :n_dob]))
+    want = np.sort_complex(np.linalg.eigvals(dobcert.descriptor(loop).state_matrix(theta, 0.1, 0.01)))
+    # double eigenvalue of Q = 1/(tau_q s + 1)^2 near -1/tau_q: ~sqrt(eps ||A||) ~ 1e-6 apart
+    np.testing.assert_allclose(ev, want, rtol=1e-9, atol=1e-5)
+    nominal = np.sort_complex(control.feedback(Pn * C, 1).poles())
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A[n_dob:, n_dob:])), nominal, rtol=1e-9, atol=1e-9)
+    # and python-control's poles() of the whole export are the union
+    np.testing.assert_allclose(np.sort_complex(sys.poles()), np.sort_complex(np.concatenate([want, nominal])),
+                               rtol=1e-9, atol=1e-5)
+
+
+@pytest.mark.parametrize("channel", ["y_r", "d"])
+def test_step_response_matches_simulate(channel):
+    """control.step_response of the export against dobcert.simulate with a unit step on one input.
+
+    Both discretise the same LTI system exactly for a constant input (python-control through
+    its own matrix exponential, dobcert through scipy.signal.cont2discrete with first-order
+    hold); on a 5 s horizon with |y| = O(1) they agree to rounding (measured 1e-13; asserted 1e-10).
+    """
+    loop = dobcert.examples.paper()
+    plant = {"g": 4.0, "F2": [0.0, -2.0]}     # a vertex, not the default actual plant
+    r = dobcert.simulate(loop, 0.08, 0.02, plant=plant, t_final=5.0, dt=1e-3,
+                         reference="step" if channel == "y_r" else "zero",
+                         disturbance="step" if channel == "d" else "zero")
+    sys = to_control(loop, plant, tau_q=0.08, tau_v=0.02)
+    step = control.step_response(sys, T=r.t, input=sys.input_labels.index(channel))
+    y = step.outputs[:, 0, :]                # (outputs, the one input stepped, time)
+    assert y.shape == (2, r.t.size)
+    np.testing.assert_allclose(y[0], r.y, atol=1e-10)
+    np.testing.assert_allclose(y[1], r.error, atol=1e-10)
+    assert abs(r.y[-1] - (1.0 if channel == "y_r" else 0.0)) < 0.05   # the DOB loop settles: y -> y_r, d rejected
+
+
+def test_round_trip_state_space_inputs_toml_and_export():
+    """from_control with StateSpace blocks, and the same loop written to TOML and read back, export the
+    same input-output system as the transfer-function build (compared by frequency response)."""
+    Pn, C, Pv = 1 / (s**2 + 3 * s), control.tf([2, 1], [1, 0]), 1 / (s + 1) ** 2
+    a = from_control(PAPER_TF, Pn, C, 1 / (s + 1) ** 2, Pv, tau_max=0.02)
+    b = from_control(PAPER_TF, control.tf2ss(Pn), control.tf2ss(C), 1 / (s + 1) ** 2, control.tf2ss(Pv),
+                     tau_max=0.02)
+    c = loads(a.to_toml(), "a.toml")
+    pt = {"g": 1.5, "F2": [0.0, -2.8]}
+    sa, sb, sc = (to_control(lp, pt, tau_q=0.1, tau_v=0.015) for lp in (a, b, c))
+    for w in (0.05, 0.7, 3.0, 30.0):
+        ga = np.asarray(sa(1j * w))
+        # realizations differ (companion vs python-control's); the responses agree to rounding
+        np.testing.assert_allclose(np.asarray(sb(1j * w)), ga, rtol=1e-9, atol=1e-12)
+        np.testing.assert_array_equal(np.asarray(sc(1j * w)), ga)

@@ -1,5 +1,7 @@
-"""README.md stays true: its two set-up commands, and its Python example runs as written."""
+"""README.md stays true: its two set-up commands, its Python example runs as written, its python-control
+section passes as a doctest."""
 
+import doctest
 import math
 import os
 import re
@@ -36,3 +38,20 @@ def test_python_example_runs_and_its_comments_hold(tmp_path):
     assert math.isclose(lo, 0.05376, rel_tol=1e-3) and hi == 10.0
     assert ns["cert"].status.value == "certified"
     assert (tmp_path / "cell.json").is_file()
+
+
+@pytest.mark.slow
+def test_python_control_section_is_a_passing_doctest(tmp_path):
+    pytest.importorskip("control")
+    text = README.read_text(encoding="utf-8")
+    code = re.search(r"## From python-control\n.*?```pycon\n(.*?)```", text, re.S).group(1)
+    test = doctest.DocTestParser().get_doctest(code, {}, "README.md: From python-control", "README.md", 0)
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    cwd = os.getcwd()
+    os.chdir(tmp_path)  # the example writes my_loop.toml
+    try:
+        runner.run(test)
+    finally:
+        os.chdir(cwd)
+    result = runner.summarize(verbose=False)
+    assert result.attempted >= 10 and result.failed == 0

@@ -17,7 +17,7 @@ import dobcert
 from dobcert.cli import main
 from dobcert.core.exceptions import ModelError
 from dobcert.references.sampled import plant_samples, worst_abscissa
-from dobcert.search.margin import MarginStatus, scaled_loop, stability_margin
+from dobcert.search.margin import LimitKind, MarginStatus, scaled_loop, stability_margin
 
 
 def _witness_is_real(loop, r):
@@ -50,6 +50,20 @@ def test_paper_margin_on_the_issue_cell_is_tight_and_sound():
     plants = plant_samples(lp, n_random=32, seed=7)
     worst = max(worst_abscissa(lp, t, plants=plants, n_tau_v=24).abscissa for t in np.linspace(0.06, 0.08, 15))
     assert worst < 0
+
+
+@pytest.mark.slow
+def test_paper_margin_at_large_tau_q_stops_at_the_g_limit():
+    """On [1, 2] no sampled plant is unstable before g's lower end reaches 0 (k = 5/3): the answer is
+    that limit, not an upper bound; the certified scale lies below it and its certificate re-checks."""
+    loop = dobcert.examples.paper()
+    r = stability_margin(loop, (1.0, 2.0), rtol=0.03)
+    assert r.status is MarginStatus.LIMIT and r.refuted_scale is None and r.witness is None
+    assert r.limit.kind is LimitKind.G_POSITIVE and math.isclose(r.limit.scale, 5 / 3, rel_tol=1e-15)
+    assert 1.0 <= r.certified_scale < r.limit.scale
+    assert dobcert.verify(r.certificate, scaled_loop(loop, r.certified_scale)).ok
+    d = r.to_dict()
+    assert d["refuted_scale"] is None and d["limit"]["kind"] == "g reaches 0"
 
 
 def test_cli_margin_json_keys_and_bounds(capsys, tmp_path):

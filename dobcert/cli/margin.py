@@ -56,8 +56,7 @@ def run(args) -> int:
         print(f"cell            tau_q in [{a:g}, {b:g}], tau_v in (0, {r.tau_v_max:g}], method {r.method}")
         print(f"certified       box scale k = {r.certified_scale:.6g} (every scale up to it holds a verified certificate)"
               if r.status is not MarginStatus.NOTHING_CERTIFIED else "certified       no scale was certified")
-        if r.refuted_scale is not None:
-            w = r.witness
+        if r.refuted_scale is not None and (w := r.witness) is not None:
             print(f"sampled         unstable at k = {r.refuted_scale:.6g} (ratio {r.ratio:.4f}): tau_q = {w.tau_q:.6g}, "
                   f"tau_v = {w.tau_v:.6g}, plant {_point(w.plant)}, abscissa {w.abscissa:+.4g}")
         if r.limit is not None:

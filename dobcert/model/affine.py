@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -224,7 +224,8 @@ class AffinePlantBox:
         unknown = set(values) - set(KEYS)
         if unknown:
             raise ModelError("plant", f"unknown key(s) {sorted(unknown)}; a plant point has g, F1, F2, G")
-        pt = PlantPoint(**{k: values.get(k, getattr(base, k)) for k in KEYS})
+        kw: dict[str, Any] = {k: values.get(k, getattr(base, k)) for k in KEYS}
+        pt = PlantPoint(**kw)
         for key, n in (("F1", self.nz), ("F2", self.nu), ("G", self.nz)):
             if getattr(pt, key).size != n:
                 raise ModelError(f"plant.{key}", f"must have length {n}, got {getattr(pt, key).size}")

@@ -23,6 +23,7 @@ from typing import Any, Mapping, TypeVar
 import numpy as np
 
 from dobcert.core.exceptions import ConfigError, ModelError
+from dobcert.model.affine import AffinePlantBox
 from dobcert.model.dump import dumps, loop_to_dict
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 from dobcert.model.transfer import UncertainTF
@@ -110,6 +111,7 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     c = _check_keys("controller", data["controller"])
     q = _check_keys("qfilter", data["qfilter"])
     u = _check_keys("unmodeled", data["unmodeled"])
+    plant: PlantBox | AffinePlantBox
     if _is_tf_plant(p):
         plant = UncertainTF(num=p["num"], den=p["den"]).to_box()
     else:

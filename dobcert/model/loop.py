@@ -38,6 +38,7 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
+from dobcert.model.affine import AffinePlantBox
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
 from dobcert.model.validate import DC_GAIN_RTOL, _check_hurwitz, _companion, _finite_array, _fmt, spectral_abscissa  # noqa: F401
@@ -264,7 +265,9 @@ class DOBLoop:
 
     Parameters
     ----------
-    plant : PlantBox
+    plant : PlantBox or AffinePlantBox
+        A box of independent entries, or the exact affine family of a transfer function
+        with interval coefficients (:mod:`dobcert.model.transfer`).
     nominal : NominalModel
     controller : Controller
     qfilter : QFilter
@@ -289,7 +292,7 @@ class DOBLoop:
     (8, ['g', 'F2[1]'])
     """
 
-    plant: PlantBox
+    plant: PlantBox | AffinePlantBox
     nominal: NominalModel
     controller: Controller
     qfilter: QFilter

@@ -24,7 +24,8 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -114,8 +115,11 @@ class UncertainTF:
     dobcert.core.exceptions.ModelError: plant.num: non-minimum-phase zero at s = 1: the zeros must lie in the open ...
     """
 
-    num: tuple
-    den: tuple
+    num: Any   # given as a sequence; stored as an (n, 2) array of [lo, hi]
+    den: Any
+    _num_off: int = field(init=False, repr=False)
+    _den_off: int = field(init=False, repr=False)
+    _monic: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         num, self_k = _strip("plant.num", _bounds_vector("plant.num", self.num))

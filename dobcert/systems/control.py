@@ -113,13 +113,13 @@ def _controller(sys) -> Controller:
             raise ModelError("controller", f"must be continuous-time, got dt = {sys.dt}")
         ss = control.ss(sys)
         A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
-        return Controller(A=A, B=B[:, 0], C=C[0], E=-B[:, 1], D=D[0, 0], H=-D[0, 1])
+        return Controller(A=A, B=B[:, 0], C=C[0], E=-B[:, 1], D=float(D[0, 0]), H=-float(D[0, 1]))
     if isinstance(sys, control.StateSpace):
         siso_coefficients("controller", sys)   # the checks
         A, B, C, D = (np.asarray(x, dtype=float) for x in (sys.A, sys.B, sys.C, sys.D))
-        return Controller(A=A, B=B[:, 0], C=C[0], E=B[:, 0], D=D[0, 0], H=D[0, 0])
-    A, B, C, D = companion_realization("controller", *siso_coefficients("controller", sys))
-    return Controller(A=A, B=B, C=C, E=B, D=D, H=D)
+        return Controller(A=A, B=B[:, 0], C=C[0], E=B[:, 0], D=float(D[0, 0]), H=float(D[0, 0]))
+    Ac, Bc, Cc, Dc = companion_realization("controller", *siso_coefficients("controller", sys))
+    return Controller(A=Ac, B=Bc, C=Cc, E=Bc, D=Dc, H=Dc)
 
 
 def _qfilter(sys) -> QFilter:

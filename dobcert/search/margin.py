@@ -48,6 +48,7 @@ from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
+from dobcert.model.validate import check_count, check_positive
 from dobcert.references.sampled import Witness, plant_samples, worst_abscissa
 from dobcert.search.common import CellCertifier, check_range, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
@@ -235,10 +236,10 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     t0 = time.perf_counter()
     a, b = check_range("tau_q", tau_q)
     rtol = check_rtol(rtol)
-    for field, value, least in (("k_max", k_max, 1.0), ("max_solves", max_solves, 1), ("n_tau_q", n_tau_q, 2),
-                                ("n_tau_v", n_tau_v, 1), ("n_random", n_random, 0)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= least or not math.isfinite(value):
-            raise ModelError(field, f"must be a number >= {least}, got {value!r}")
+    k_max = check_positive("k_max", k_max)
+    max_solves = check_count("max_solves", max_solves, 1)
+    n_tau_q, n_tau_v = check_count("n_tau_q", n_tau_q, 2), check_count("n_tau_v", n_tau_v, 1)
+    n_random = check_count("n_random", n_random, 0)
     tv = resolve_tau_v_max(loop, tau_v_max)
     if not loop.plant.parameters:
         raise ModelError("plant", "has no uncertain parameter; the margin (a scale of the box) is undefined")

@@ -91,7 +91,7 @@ class AffinePlantBox:
     S: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     origin: object = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if isinstance(self.nu, bool) or not isinstance(self.nu, (int, np.integer)) or self.nu < 1:
             raise ModelError("plant.nu", f"relative degree must be an integer >= 1, got {self.nu!r}")
         object.__setattr__(self, "nu", int(self.nu))
@@ -159,12 +159,12 @@ class AffinePlantBox:
     G = property(lambda self: self._hull("G"), doc="Interval hull of G over the box, shape (n − ν, 2).")
 
     # ---- points
-    def raw_at(self, theta) -> dict:
+    def raw_at(self, theta: Any) -> dict:
         """(g, F1, F2, G) at θ as arrays, unvalidated (θ may lie outside the box)."""
         theta = np.asarray(theta, dtype=float).reshape(-1)
         return _split(self.base + theta @ self.directions, self.nu, self.nz)
 
-    def point_at(self, theta) -> PlantPoint:
+    def point_at(self, theta: Any) -> PlantPoint:
         """The plant point at θ."""
         v = self.raw_at(theta)
         return PlantPoint(g=float(v["g"][0]), F1=v["F1"], F2=v["F2"], G=v["G"])

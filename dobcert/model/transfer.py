@@ -55,7 +55,7 @@ def _linear_part(d_asc: np.ndarray, n_asc: np.ndarray, nu: int) -> tuple[np.ndar
     return -r, -q[:nu]
 
 
-def normal_form(num, den) -> dict:
+def normal_form(num: Any, den: Any) -> dict:
     """The normal form (1)–(2) of a fixed transfer function num/den (highest power first).
 
     Returns ``{"nu", "g", "F1", "F2", "G", "S"}`` in the coordinates of the module
@@ -121,7 +121,7 @@ class UncertainTF:
     _den_off: int = field(init=False, repr=False)
     _monic: np.ndarray = field(init=False, repr=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         num, self_k = _strip("plant.num", _bounds_vector("plant.num", self.num))
         den, self_d = _strip("plant.den", _bounds_vector("plant.den", self.den))
         object.__setattr__(self, "num", _bounds_vector("plant.num", self.num))
@@ -192,7 +192,7 @@ class UncertainTF:
         deg = len(den) - 1
         L = 1 + 2 * nz + nu
 
-        def stacked(g, d_asc):
+        def stacked(g: float, d_asc: np.ndarray) -> np.ndarray:
             F1, F2 = _linear_part(d_asc, n_asc, nu)
             return np.concatenate([[g], F1, F2, np.zeros(nz)])
 

@@ -40,7 +40,7 @@ import enum
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -160,7 +160,7 @@ class MarginResult:
             "wall_time": self.wall_time,
         })
 
-    def plot(self, ax=None):
+    def plot(self, ax: Any = None) -> Any:
         """The evaluated scales (certified, not certified, sampled stable/unstable) and both bounds."""
         from dobcert.core.figures import new_axes
 

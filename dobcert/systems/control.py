@@ -29,7 +29,7 @@ Examples
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -40,10 +40,13 @@ from dobcert.model.transfer import UncertainTF, normal_form
 from dobcert.model.validate import DC_GAIN_RTOL
 from dobcert.systems.realizations import closed_loop_system
 
+if TYPE_CHECKING:
+    from dobcert.systems.simulation import SimulationResult
+
 __all__ = ["from_control", "to_control", "simulation_to_control", "siso_coefficients", "companion_realization"]
 
 
-def _control():
+def _control() -> Any:
     try:
         import control
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -51,7 +54,7 @@ def _control():
     return control
 
 
-def siso_coefficients(field: str, sys) -> tuple[np.ndarray, np.ndarray]:
+def siso_coefficients(field: str, sys: Any) -> tuple[np.ndarray, np.ndarray]:
     """(num, den), highest power first and leading zeros dropped, of a continuous SISO system.
 
     Raises
@@ -77,7 +80,7 @@ def siso_coefficients(field: str, sys) -> tuple[np.ndarray, np.ndarray]:
     return num, den
 
 
-def companion_realization(field: str, num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+def companion_realization(field: str, num: Any, den: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Controllable canonical form (A, B, C, D) of a proper num/den (highest power first).
 
     A is the companion matrix of the monic denominator (last row −a_0 … −a_{m−1}),
@@ -105,7 +108,7 @@ def companion_realization(field: str, num, den) -> tuple[np.ndarray, np.ndarray,
     return A, B, b[:m] - D * a[:m], D
 
 
-def _controller(sys) -> Controller:
+def _controller(sys: Any) -> Controller:
     """(5) from C(s) (error feedback u_r = C(s)(y_r − y)) or a 2-input system with inputs (y_r, y)."""
     control = _control()
     if isinstance(sys, control.LTI) and sys.ninputs == 2 and sys.noutputs == 1:
@@ -122,7 +125,7 @@ def _controller(sys) -> Controller:
     return Controller(A=Ac, B=Bc, C=Cc, E=Bc, D=Dc, H=Dc)
 
 
-def _qfilter(sys) -> QFilter:
+def _qfilter(sys: Any) -> QFilter:
     num, den = siso_coefficients("qfilter", sys)
     num, den = num / den[0], den / den[0]
     q0 = num[-1] / den[-1] if den[-1] != 0 else math.inf
@@ -131,7 +134,7 @@ def _qfilter(sys) -> QFilter:
     return QFilter(a=den[::-1][:-1], c=num[::-1])
 
 
-def _unmodeled(sys, tau_max: float) -> Unmodeled:
+def _unmodeled(sys: Any, tau_max: float) -> Unmodeled:
     control = _control()
     num, den = siso_coefficients("unmodeled", sys)
     if num.size >= den.size:
@@ -147,7 +150,7 @@ def _unmodeled(sys, tau_max: float) -> Unmodeled:
     return Unmodeled(A=A, B=B, C=C, tau_max=tau_max)
 
 
-def _nominal(sys) -> NominalModel:
+def _nominal(sys: Any) -> NominalModel:
     num, den = siso_coefficients("nominal", sys)
     try:
         nf = normal_form(num, den)
@@ -156,7 +159,7 @@ def _nominal(sys) -> NominalModel:
     return NominalModel(g=nf["g"], F1=nf["F1"], F2=nf["F2"], G=nf["G"], S=nf["S"])
 
 
-def from_control(plant, nominal, controller, qfilter, unmodeled, tau_max: float, *,
+def from_control(plant: Any, nominal: Any, controller: Any, qfilter: Any, unmodeled: Any, tau_max: float, *,
                  name: str = "python-control loop") -> DOBLoop:
     """A DOB loop from python-control systems (the optional ``control`` extra).
 
@@ -198,11 +201,12 @@ def from_control(plant, nominal, controller, qfilter, unmodeled, tau_max: float,
                    qfilter=_qfilter(qfilter), unmodeled=_unmodeled(unmodeled, tau_max), name=name)
 
 
-def _labels(prefix: str, blocks) -> list[str]:
+def _labels(prefix: str, blocks: Sequence[tuple[str, int]]) -> list[str]:
     return [f"{prefix}{name}[{i}]" for name, size in blocks for i in range(size)]
 
 
-def to_control(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *, tau_q: float, tau_v: float | None = None):
+def to_control(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *, tau_q: float,
+               tau_v: float | None = None) -> Any:
     """The closed loop as a ``control.StateSpace``: inputs (y_r, d), outputs (y, e).
 
     States are those of :func:`~dobcert.systems.realizations.closed_loop_system` (the
@@ -243,7 +247,7 @@ def to_control(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *
                       name=loop.name.replace(".", "_"))
 
 
-def simulation_to_control(result):
+def simulation_to_control(result: SimulationResult) -> Any:
     """A :class:`~dobcert.systems.simulation.SimulationResult` as ``control.TimeResponseData``.
 
     Outputs (y, e), inputs (y_r, d) re-evaluated from the result's signal expressions on

@@ -276,7 +276,7 @@ class SimulationResult:
 
         return plot_simulation([self], panels=(panel,), ax=ax)
 
-    def to_control(self):
+    def to_control(self) -> Any:
         """The run as ``control.TimeResponseData``: outputs (y, e), inputs (y_r, d) (needs python-control).
 
         See :func:`dobcert.systems.control.simulation_to_control`.

@@ -45,6 +45,8 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.lmi.certificate import certify as certify
     from dobcert.lmi.certificate import verify as verify
     from dobcert.lmi.check import VerificationReport as VerificationReport
+    from dobcert.model.affine import AffinePlantBox as AffinePlantBox
+    from dobcert.model.transfer import UncertainTF as UncertainTF
     from dobcert.references.lemma1 import AfExact as AfExact
     from dobcert.references.lemma1 import af_exact as af_exact
     from dobcert.references.sampled import SampledStability as SampledStability
@@ -53,8 +55,12 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.references.theorem2 import analytic_bounds as analytic_bounds
     from dobcert.search.intervals import BisectionResult as BisectionResult
     from dobcert.search.intervals import bisect as bisect
+    from dobcert.search.margin import MarginResult as MarginResult
+    from dobcert.search.margin import stability_margin as stability_margin
     from dobcert.search.tau_v import TauVResult as TauVResult
     from dobcert.search.tau_v import bisect_tau_v as bisect_tau_v
+    from dobcert.systems.control import from_control as from_control
+    from dobcert.systems.control import to_control as to_control
     from dobcert.systems.simulation import SimulationResult as SimulationResult
     from dobcert.systems.simulation import simulate as simulate
 

@@ -29,7 +29,7 @@ Examples
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -39,9 +39,6 @@ from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.transfer import UncertainTF, normal_form
 from dobcert.model.validate import DC_GAIN_RTOL
 from dobcert.systems.realizations import closed_loop_system
-
-if TYPE_CHECKING:
-    from dobcert.systems.simulation import SimulationResult
 
 __all__ = ["from_control", "to_control", "simulation_to_control", "siso_coefficients", "companion_realization"]
 
@@ -247,7 +244,7 @@ def to_control(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *
                       name=loop.name.replace(".", "_"))
 
 
-def simulation_to_control(result: SimulationResult) -> Any:
+def simulation_to_control(result: Any) -> Any:
     """A :class:`~dobcert.systems.simulation.SimulationResult` as ``control.TimeResponseData``.
 
     Outputs (y, e), inputs (y_r, d) re-evaluated from the result's signal expressions on

@@ -11,7 +11,9 @@ Public API (each name is imported lazily from the module of its pipeline stage):
 * references: :func:`af_exact` (Lemma 1), :func:`sampled_stability`, :func:`analytic_bounds`
   (Theorem 2);
 * certificates: :func:`certify`, :func:`verify`, :class:`Certificate`;
-* the main job: :func:`bisect`; performance: :func:`simulate`.
+* the main job: :func:`bisect`; performance: :func:`simulate`;
+* python-control: :func:`from_control` (with :class:`UncertainTF`, interval transfer
+  functions), :func:`to_control`; the robust stability margin: :func:`stability_margin`.
 
 Examples
 --------
@@ -43,6 +45,8 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.lmi.certificate import certify as certify
     from dobcert.lmi.certificate import verify as verify
     from dobcert.lmi.check import VerificationReport as VerificationReport
+    from dobcert.model.affine import AffinePlantBox as AffinePlantBox
+    from dobcert.model.transfer import UncertainTF as UncertainTF
     from dobcert.references.lemma1 import AfExact as AfExact
     from dobcert.references.lemma1 import af_exact as af_exact
     from dobcert.references.sampled import SampledStability as SampledStability
@@ -51,8 +55,12 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.references.theorem2 import analytic_bounds as analytic_bounds
     from dobcert.search.intervals import BisectionResult as BisectionResult
     from dobcert.search.intervals import bisect as bisect
+    from dobcert.search.margin import MarginResult as MarginResult
+    from dobcert.search.margin import stability_margin as stability_margin
     from dobcert.search.tau_v import TauVResult as TauVResult
     from dobcert.search.tau_v import bisect_tau_v as bisect_tau_v
+    from dobcert.systems.control import from_control as from_control
+    from dobcert.systems.control import to_control as to_control
     from dobcert.systems.simulation import SimulationResult as SimulationResult
     from dobcert.systems.simulation import simulate as simulate
 
@@ -70,6 +78,9 @@ _LAZY = {
     "bisect": "dobcert.search.intervals", "BisectionResult": "dobcert.search.intervals",
     "bisect_tau_v": "dobcert.search.tau_v", "TauVResult": "dobcert.search.tau_v",
     "simulate": "dobcert.systems.simulation", "SimulationResult": "dobcert.systems.simulation",
+    "from_control": "dobcert.systems.control", "to_control": "dobcert.systems.control",
+    "UncertainTF": "dobcert.model.transfer", "AffinePlantBox": "dobcert.model.affine",
+    "stability_margin": "dobcert.search.margin", "MarginResult": "dobcert.search.margin",
 }
 
 __all__ = [

@@ -342,3 +342,12 @@ def test_round_trip_state_space_inputs_toml_and_export():
         # realizations differ (companion vs python-control's); the responses agree to rounding
         np.testing.assert_allclose(np.asarray(sb(1j * w)), ga, rtol=1e-9, atol=1e-12)
         np.testing.assert_array_equal(np.asarray(sc(1j * w)), ga)
+
+
+def test_the_loop_method_is_the_function(paper_loop):
+    """``loop.to_control(...)`` (the issue's spelling) forwards to ``dobcert.to_control``."""
+    a = paper_loop.to_control({"g": 2.0}, tau_q=0.1, tau_v=0.01)
+    b = dobcert.to_control(paper_loop, {"g": 2.0}, tau_q=0.1, tau_v=0.01)
+    for x, y in zip((a.A, a.B, a.C, a.D), (b.A, b.B, b.C, b.D)):
+        np.testing.assert_array_equal(x, y)
+    assert a.output_labels == b.output_labels == ["y", "e"]

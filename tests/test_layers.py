@@ -5,6 +5,11 @@ cli``. A module may import from its own layer or a lower one, never a higher one
 import counts, including those inside functions (a lazy import is still a dependency),
 and the module-level graph must be acyclic. The package's ``__init__`` is the public
 facade and sits above every layer.
+
+One kind of upward import is allowed, by name: a convenience method that only forwards
+to the stage implementing it (python-control's ``sys.step_response`` pattern), imported
+inside the method so that the lower layer never loads the higher one by itself. Each is
+listed in :data:`FORWARDS`, and the test fails if such an import moves to module level.
 """
 
 from __future__ import annotations
@@ -62,6 +67,30 @@ def _layer(module: str) -> int:
 
 GRAPH = {_module_name(p): _imports(p) for p in sorted(PACKAGE.rglob("*.py"))}
 
+#: Upward imports allowed inside one function only: (module, function) -> imported module.
+FORWARDS = {("dobcert.model.loop", "to_control"): "dobcert.systems.control"}
+
+
+def _function_imports(path: Path, function: str) -> set[str]:
+    """The dobcert modules imported inside the function (or method) named ``function``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = set()
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)) and fn.name == function:
+            out |= {n.module for n in ast.walk(fn) if isinstance(n, ast.ImportFrom) and n.module}
+    return out
+
+
+def _module_level_imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return {n.module for n in tree.body if isinstance(n, ast.ImportFrom) and n.module}
+
+
+def _forwarded(module: str, target: str) -> bool:
+    path = PACKAGE.parent / (module.replace(".", "/") + ".py")
+    return any(m == module and t == target and target in _function_imports(path, fn)
+               and target not in _module_level_imports(path) for (m, fn), t in FORWARDS.items())
+
 
 def test_every_module_is_in_a_layer():
     for module in GRAPH:
@@ -71,7 +100,7 @@ def test_every_module_is_in_a_layer():
 @pytest.mark.parametrize("module", sorted(GRAPH))
 def test_imports_point_down(module):
     mine = _layer(module)
-    upward = sorted(t for t in GRAPH[module] if _layer(t) > mine)
+    upward = sorted(t for t in GRAPH[module] if _layer(t) > mine and not _forwarded(module, t))
     assert not upward, f"{module} (layer {LAYERS[mine] if mine < len(LAYERS) else 'facade'}) imports a higher layer: {upward}"
 
 
@@ -103,8 +132,16 @@ def _without_parents(graph):
     return {m: {t for t in ts if not m.startswith(t + ".")} for m, ts in graph.items()}
 
 
+def test_forwards_are_lazy_and_still_needed():
+    for (module, fn), target in FORWARDS.items():
+        path = PACKAGE.parent / (module.replace(".", "/") + ".py")
+        assert target in _function_imports(path, fn), f"{module}.{fn} no longer forwards to {target}: drop it from FORWARDS"
+        assert target not in _module_level_imports(path), f"{module} imports {target} at module level"
+
+
 def test_no_import_cycle():
-    cycle = _cycle(_without_parents(GRAPH))
+    graph = {m: {t for t in ts if not _forwarded(m, t)} for m, ts in _without_parents(GRAPH).items()}
+    cycle = _cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
@@ -113,6 +150,8 @@ def test_the_checks_can_fail():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
     assert _layer("dobcert.cli.main") > _layer("dobcert.model.loop")
+    assert not _forwarded("dobcert.model.loop", "dobcert.lmi.certificate")   # not listed: still an upward import
+    assert not _forwarded("dobcert.model.plant", "dobcert.systems.control")
 
 
 def test_facade_types_the_lazy_names():

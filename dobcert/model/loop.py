@@ -32,7 +32,7 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -388,6 +388,23 @@ class DOBLoop:
         from dobcert.model.dump import dumps
 
         return dumps(self)
+
+    def to_control(self, plant_point: Any = None, *, tau_q: float, tau_v: float | None = None) -> Any:
+        """The closed loop at one plant as a ``control.StateSpace``, inputs (y_r, d), outputs (y, e).
+
+        Forwards to :func:`dobcert.systems.control.to_control` (the systems layer builds
+        the realization; this method is the python-control-style convenience, imported
+        only when called).
+
+        Examples
+        --------
+        >>> import dobcert
+        >>> dobcert.examples.paper().to_control(tau_q=0.1).input_labels
+        ['y_r', 'd']
+        """
+        from dobcert.systems.control import to_control
+
+        return to_control(self, plant_point, tau_q=tau_q, tau_v=tau_v)
 
     def fingerprint(self) -> str:
         """SHA-256 of every matrix and bound of the loop (not of its name or source)."""

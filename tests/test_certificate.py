@@ -36,7 +36,9 @@ def sampled_boundary(loop, lo=0.05, hi=0.06, steps=18, n_random=8, n_tv=16, seed
 
 @pytest.fixture(scope="module")
 def pdlf(paper_loop):
-    return Certifier(paper_loop, "pdlf")
+    """The cvxpy path without the cheap-first strategies (its DPP cache is tested below);
+    the direct Clarabel path is tested against it in test_conic.py."""
+    return Certifier(paper_loop, "pdlf", options=CertifyOptions(backend="cvxpy", cheap_first=False, reuse=False))
 
 
 def test_pdlf_certifies_within_5_percent_of_the_sampled_boundary(paper_loop, pdlf):

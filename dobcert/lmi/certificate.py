@@ -40,7 +40,7 @@ import numpy as np
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
 from dobcert.core.log import get_logger
 from dobcert.lmi.check import Condition, VerificationReport, check_solution
-from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
+from dobcert.lmi.solvers import Attempt, ClarabelSolver, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
 from dobcert.model.validate import check_cell, check_positive
@@ -55,6 +55,13 @@ _log = get_logger(__name__)
 
 #: File format tag of saved certificates.
 FORMAT = "dobcert-certificate/1"
+#: How Clarabel is called (CertifyOptions.backend).
+BACKENDS = ("clarabel", "cvxpy")
+#: How many of the nearest certified cells' P are re-checked on a new cell before solving.
+REUSE_TRIES = 2
+#: cheap_first skips the common P after this many failures in a row (and tries it again
+#: after as many pdlf solves), so a loop where one P never suffices pays little for it.
+CHEAP_PATIENCE = 2
 
 
 @dataclass(frozen=True)
@@ -77,6 +84,18 @@ class CertifyOptions:
         Also re-check in rational arithmetic before calling a cell certified.
     margin_rtol : float
         Relative tolerance when comparing a file's recorded margins with recomputed ones.
+    backend : {"clarabel", "cvxpy"}
+        How "CLARABEL" is called: ``"clarabel"`` assembles the conic program directly
+        (:mod:`dobcert.lmi.conic`: no compile, no Q ⪯ tI blocks, constraint generation
+        for many parameters); ``"cvxpy"`` is the DPP cvxpy program of
+        :mod:`dobcert.lmi.programs`. Other solvers (SCS) always go through cvxpy, and so
+        does ``curvature="relaxed"``.
+    cheap_first : bool
+        pdlf only: try a common P (one third of the cost) before the pdlf program on
+        each cell; a common P is a pdlf P with P_j = 0 and is stored and checked as one.
+    reuse : bool
+        Before solving, check the P of the nearest certified cells of this certifier on
+        the new cell (:data:`REUSE_TRIES`; a check costs milliseconds).
     """
 
     decay_margin: float = 1e-5
@@ -85,8 +104,13 @@ class CertifyOptions:
     formulations: tuple = ("balanced", "plain")
     exact: bool = False
     margin_rtol: float = 1e-6
+    backend: str = "clarabel"
+    cheap_first: bool = True
+    reuse: bool = True
 
     def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
         if not (np.isfinite(self.decay_margin) and self.decay_margin > 0):
             raise ValueError(f"decay_margin must be a positive number, got {self.decay_margin!r}")
         if not self.solvers or not self.formulations:
@@ -269,15 +293,22 @@ class Certifier:
         self.method = method
         self.options = options or CertifyOptions()
         self.solvers: tuple[Solver, ...]
+        native = self.options.backend == "clarabel" and self.options.curvature == "strict"
         if solver is None:
-            self.solvers = tuple(CvxpySolver(name) for name in self.options.solvers)
+            self.solvers = tuple(ClarabelSolver() if native and name.upper() == "CLARABEL" else CvxpySolver(name)
+                                 for name in self.options.solvers)
         else:
             self.solvers = tuple(solver) if isinstance(solver, (list, tuple)) else (solver,)
+        # the strategies (reuse, common first) only with the certifier's own solvers, so that an
+        # injected solver sees exactly the plan it is given
+        self._strategies = solver is None
         self.data = LoopData.from_loop(loop)
-        self._programs: dict[tuple[str, str], Program] = {}
+        self._programs: dict[tuple, Any] = {}
         self._fingerprint = loop.fingerprint()
+        self._certified: list = []  # (a, b, τ̄_v, LyapunovSolution) of this certifier's certified cells
+        self._cheap = {"fails": 0, "skipped": 0}
 
-    def program(self, formulation: str, solver_name: str = "CLARABEL") -> Program:
+    def program(self, formulation: str, solver_name: str = "CLARABEL", method: str | None = None) -> Program:
         """The (cached) cvxpy program for a formulation and solver.
 
         One program per solver too: a cvxpy Problem keeps the compiled parameter program
@@ -286,9 +317,21 @@ class Certifier:
         """
         from dobcert.lmi.programs import build_program
 
-        key = (formulation, str(solver_name))
+        method = self.method if method is None else method
+        key = (formulation, str(solver_name)) + (() if method == self.method else (method,))
         if key not in self._programs:
-            self._programs[key] = build_program(self.data, self.method, self.options.curvature, formulation)
+            self._programs[key] = build_program(self.data, method, self.options.curvature, formulation)
+        return self._programs[key]
+
+    def _program_for(self, solver, formulation: str, method: str):
+        """The conic program (:mod:`dobcert.lmi.conic`) for a conic solver, else the cvxpy one."""
+        if getattr(solver, "backend", "cvxpy") != "conic":
+            return self.program(formulation, getattr(solver, "name", type(solver).__name__), method)
+        from dobcert.lmi.conic import ConicProgram
+
+        key = ("conic", formulation, method)
+        if key not in self._programs:
+            self._programs[key] = ConicProgram(self.data, method, formulation)
         return self._programs[key]
 
     def _plan(self) -> list:
@@ -298,6 +341,11 @@ class Certifier:
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
         """Certify the cell ``tau_q = (a, b)`` for τ_v in (0, τ̄_v] (default: the loop's τ̄_v).
+
+        In order, cheapest first (each only with the certifier's own solvers and when
+        :class:`CertifyOptions` enables it): the P of the nearest certified cells, re-checked
+        here; for pdlf, a common P; the full plan. Whatever produced P, the cell is
+        certified only by :func:`~dobcert.lmi.check.check_solution` at every vertex.
 
         Returns
         -------
@@ -312,12 +360,80 @@ class Certifier:
         """
         a, b = check_cell("tau_q", tau_q)
         tv = self.loop.tau_v_max if tau_v_max is None else check_positive("tau_v_max", tau_v_max)
-        attempts, decided = [], None
+        earlier: list = []
+        if self._strategies and self.options.reuse:
+            cert = self._reuse(a, b, tv, earlier)
+            if cert is not None:
+                return cert
+        if self._strategies and self.options.cheap_first and self.method == "pdlf" and self._cheap_due():
+            cert = self._solve(a, b, tv, "common", self._plan()[:1], earlier)
+            self._cheap["fails"] = 0 if cert.status is CellStatus.CERTIFIED else self._cheap["fails"] + 1
+            if cert.status is CellStatus.CERTIFIED:
+                return self._remember(self._as_pdlf(cert))
+            earlier = [replace(x, formulation=f"{x.formulation}/common") for x in cert.attempts]
+        return self._remember(self._solve(a, b, tv, self.method, self._plan(), earlier))
+
+    def _cheap_due(self) -> bool:
+        """cheap_first, unless common failed CHEAP_PATIENCE times in a row (then again later)."""
+        if self._cheap["fails"] < CHEAP_PATIENCE:
+            return True
+        self._cheap["skipped"] += 1
+        if self._cheap["skipped"] >= CHEAP_PATIENCE:
+            self._cheap["skipped"] = 0
+            return True
+        return False
+
+    def _remember(self, cert: Certificate) -> Certificate:
+        if cert.status is CellStatus.CERTIFIED and self._strategies:
+            self._certified.append((cert.tau_q[0], cert.tau_q[1], cert.tau_v_max, cert.lyapunov))
+        return cert
+
+    def _as_pdlf(self, cert: Certificate) -> Certificate:
+        """A certified common P as the pdlf P (P_0, 0, ..., 0), checked again as such."""
+        zero = {k: np.zeros_like(v) for k, v in cert.lyapunov.terms[0].items()}
+        sol = LyapunovSolution("pdlf", (cert.lyapunov.terms[0],) + (zero,) * self.data.p)
+        t0 = time.perf_counter()
+        report = check_solution(self.data, sol, cert.tau_q, cert.tau_v_max)
+        if not report.ok:  # cannot happen for a passing common P (zero curvature terms); never certify on it
+            return replace(cert, status=CellStatus.INCONCLUSIVE, verification=report)
+        return replace(cert, method="pdlf", lyapunov=sol, verification=report, margins=report.margins(),
+                       verify_time=cert.verify_time + time.perf_counter() - t0, curvature=self.options.curvature,
+                       attempts=tuple(replace(x, formulation=f"{x.formulation}/common") for x in cert.attempts))
+
+    def _reuse(self, a: float, b: float, tv: float, attempts: list) -> Certificate | None:
+        """Check the P of the REUSE_TRIES nearest certified cells on [a, b]; certified or None."""
+        dist = lambda c: abs(np.log(c[0] * c[1] / (a * b))) + abs(np.log(c[2] / tv))
+        for ca, cb, ctv, sol in sorted(self._certified, key=dist)[:REUSE_TRIES]:
+            t0 = time.perf_counter()
+            if self.data.p >= 8 and not self._screen_passes(sol, (a, b), tv):
+                continue  # the batched screen rules it out before the per-vertex check
+            report = check_solution(self.data, sol, (a, b), tv)
+            vt = time.perf_counter() - t0
+            label = f"reuse of [{ca:.6g}, {cb:.6g}] at tau_v_max {ctv:.6g}"
+            attempts.append(Attempt("reuse", label, SolverStatus.REUSED, vt, None, report.ok, ""))
+            if report.ok:
+                return Certificate(status=CellStatus.CERTIFIED, tau_q=(a, b), tau_v_max=tv, method=self.method,
+                                   fingerprint=self._fingerprint, source=self.loop.source, lyapunov=sol,
+                                   solver="reuse", solver_status=SolverStatus.REUSED, formulation=label,
+                                   curvature=self.options.curvature if self.method == "pdlf" else "none",
+                                   attempts=tuple(attempts), verify_time=vt, verification=report,
+                                   margins=report.margins())
+        return None
+
+    def _screen_passes(self, sol: LyapunovSolution, tau_q, tv: float) -> bool:
+        from dobcert.lmi.conic import screen
+
+        _, decay, pe = screen(sol.terms, self.data.Mc, list(self.data.Mt), tau_q, tv)
+        return bool(decay.max() < 0 and pe.min() > 0)
+
+    def _solve(self, a: float, b: float, tv: float, method: str, plan: list, earlier: list) -> Certificate:
+        """Run ``plan`` on the ``method`` program until a point passes the check."""
+        attempts, decided = list(earlier), None
         infeasible = None
-        plan = self._plan()
+        plan = list(plan)
         while plan:
             solver, formulation = plan.pop(0)
-            prog = self.program(formulation, getattr(solver, "name", type(solver).__name__))
+            prog = self._program_for(solver, formulation, method)
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()
             try:
@@ -361,9 +477,9 @@ class Certifier:
                 decided = (name, formulation, out, prog.compile_time, sol, report, vt)
             if report is not None and report.ok:
                 break
-        common: dict[str, Any] = dict(tau_q=(a, b), tau_v_max=tv, method=self.method, fingerprint=self._fingerprint,
+        common: dict[str, Any] = dict(tau_q=(a, b), tau_v_max=tv, method=method, fingerprint=self._fingerprint,
                       source=self.loop.source, attempts=tuple(attempts),
-                      curvature=self.options.curvature if self.method == "pdlf" else "none")
+                      curvature=self.options.curvature if method == "pdlf" else "none")
         if decided is not None and decided[5].ok:
             name, formulation, out, ct, sol, report, vt = decided
             return Certificate(status=CellStatus.CERTIFIED, lyapunov=sol, solver=name, solver_status=out.status,

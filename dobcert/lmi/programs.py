@@ -52,7 +52,7 @@ from dobcert.lmi.structure import (
     u_vertices,
 )
 
-__all__ = ["CURVATURES", "FORMULATIONS", "Program", "build_program", "balancing"]
+__all__ = ["CURVATURES", "FORMULATIONS", "Program", "build_program", "balancing", "unbalance"]
 
 CURVATURES = ("strict", "relaxed")
 FORMULATIONS = ("plain", "balanced")
@@ -65,6 +65,26 @@ def balancing(data: LoopData) -> np.ndarray:
     absM = np.abs(data.Mc) + sum((np.abs(m) for m in data.Mt), np.zeros_like(data.Mc))
     _, (scale, _) = matrix_balance(absM + 1e-300, permute=False, separate=True)
     return np.asarray(scale, dtype=float)
+
+
+def unbalance(terms, d: np.ndarray, ns: int, nf: int) -> tuple:
+    """Map P̃'s blocks back to the original coordinates, P = T⁻ᵀ P̃ T⁻¹ with T = diag(d).
+
+    The symmetric blocks are made exactly symmetric (fl(a + b) = fl(b + a)), as the
+    check requires.
+    """
+    di = 1.0 / np.asarray(d, dtype=float)
+    d1, d2, d3 = di[:ns], di[ns:ns + nf], di[ns + nf:]
+    left = {"P11": d1, "P12": d1, "P13": d1, "P22": d2, "X": d2, "P33": d3}
+    right = {"P11": d1, "P12": d2, "P13": d3, "P22": d2, "X": d3, "P33": d3}
+    out = []
+    for t in terms:
+        blk = {}
+        for k in BLOCKS:
+            v = left[k][:, None] * np.asarray(t[k], dtype=float) * right[k][None, :]
+            blk[k] = (v + v.T) / 2 if k in SYMMETRIC else v
+        out.append(blk)
+    return tuple(out)
 
 
 @dataclass(eq=False)
@@ -122,29 +142,26 @@ class Program:
         SolverFailure
             If the variables hold no finite values.
         """
-        di = 1.0 / self.d
-        ns = self.terms[0]["P11"].shape[0]
-        nf = self.terms[0]["P22"].shape[0]
-        d1, d2, d3 = di[:ns], di[ns:ns + nf], di[ns + nf:]
-        left = {"P11": d1, "P12": d1, "P13": d1, "P22": d2, "X": d2, "P33": d3}
-        right = {"P11": d1, "P12": d2, "P13": d3, "P22": d2, "X": d3, "P33": d3}
-        terms = []
+        vals = []
         for t in self.terms:
             blk = {}
             for k in BLOCKS:
                 v = t[k].value
                 if v is None or not np.all(np.isfinite(v)):
                     raise SolverFailure(f"the solver left P block {k} without a finite value")
-                v = left[k][:, None] * np.asarray(v, dtype=float) * right[k][None, :]
-                blk[k] = (v + v.T) / 2 if k in SYMMETRIC else v  # exactly symmetric (fl(a+b) = fl(b+a))
-            terms.append(blk)
+                blk[k] = np.asarray(v, dtype=float)
+            vals.append(blk)
+        ns = self.terms[0]["P11"].shape[0]
+        nf = self.terms[0]["P22"].shape[0]
+        terms = unbalance(vals, self.d, ns, nf)
+        di = 1.0 / self.d
         lams = []
         for L in self.lams:
             v = L.value
             if v is None or not np.all(np.isfinite(v)):
                 raise SolverFailure("the solver left a curvature matrix without a finite value")
             lams.append(di[:, None] * np.asarray(v, dtype=float) * di[None, :])
-        return LyapunovSolution(method=self.method, terms=tuple(terms), curvature=tuple(lams))
+        return LyapunovSolution(method=self.method, terms=terms, curvature=tuple(lams))
 
 
 def build_program(data: LoopData, method: str = "pdlf", curvature: str = "strict",

@@ -32,7 +32,7 @@ from typing import Protocol, runtime_checkable
 from dobcert.core.exceptions import SolverFailure
 
 __all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver",
-           "CvxpySolver", "SOLVER_DEFAULTS", "SOLVER_RETRIES"]
+           "CvxpySolver", "ClarabelSolver", "ConicProblem", "SOLVER_DEFAULTS", "SOLVER_RETRIES"]
 
 
 class SolverStatus(str, Enum):
@@ -48,6 +48,7 @@ class SolverStatus(str, Enum):
     USER_LIMIT = "user_limit"
     SOLVER_ERROR = "solver_error"
     RAISED = "raised"  # the solver raised an exception
+    REUSED = "reused"  # no solve: the P of a neighbouring certified cell was re-checked here
     UNKNOWN = "unknown"
 
     def __str__(self) -> str:  # pragma: no cover - trivial
@@ -109,6 +110,8 @@ class SolveOutcome:
     solve_time: float | None = None  # the solver's own time (problem.solver_stats.solve_time)
     wall_time: float = 0.0
     message: str = ""
+    iterations: int | None = None
+    x: object = None  # the primal point, for solvers that do not write into a cvxpy problem
 
 
 @dataclass(frozen=True)
@@ -228,4 +231,79 @@ class CvxpySolver:
         wall = time.perf_counter() - t0
         stats = getattr(problem, "solver_stats", None)
         st = getattr(stats, "solve_time", None) if stats is not None else None
-        return SolveOutcome(map_status(problem.status), None if st is None else float(st), wall, str(problem.status))
+        it = getattr(stats, "num_iters", None) if stats is not None else None
+        return SolveOutcome(map_status(problem.status), None if st is None else float(st), wall, str(problem.status),
+                            iterations=None if it is None else int(it))
+
+
+@dataclass(frozen=True, eq=False)
+class ConicProblem:
+    """minimise ½xᵀPx + qᵀx subject to b − A x ∈ K, K a product of cones.
+
+    ``cones`` are ("psd", n) (Clarabel's scaled upper-triangle svec of an n × n block),
+    ("zero", k) or ("nonneg", k), in the order of A's rows. Built by
+    :class:`dobcert.lmi.conic.ConicProgram`.
+    """
+
+    P: object
+    q: object
+    A: object
+    b: object
+    cones: tuple
+
+
+@dataclass(frozen=True)
+class ClarabelSolver:
+    """Clarabel through its own Python API (``clarabel.DefaultSolver``), on a :class:`ConicProblem`.
+
+    ``options`` are (key, value) pairs set on ``clarabel.DefaultSettings``. Statuses map
+    through :data:`CLARABEL_STATUS_MAP`; the retries are those of :data:`SOLVER_RETRIES`
+    for ``"CLARABEL"``, the same settings as through cvxpy.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.sparse as sp
+    >>> prob = ConicProblem(sp.csc_matrix((1, 1)), np.ones(1), sp.csc_matrix(-np.ones((1, 1))), np.zeros(1),
+    ...                     (("nonneg", 1),))
+    >>> out = ClarabelSolver().solve(prob)   # min x s.t. x >= 0
+    >>> out.status.value, abs(float(out.x[0])) < 1e-6
+    ('optimal', True)
+    """
+
+    name: str = "CLARABEL"
+    options: tuple = ()
+    variant: str = ""
+    backend = "conic"  # what the Certifier hands it: a ConicProblem, not a cvxpy problem
+
+    @property
+    def label(self) -> str:
+        return f"{self.name}[{self.variant}]" if self.variant else self.name
+
+    def retries(self) -> tuple:
+        if self.variant:
+            return ()
+        return tuple(ClarabelSolver(self.name, tuple(self.options) + tuple(extra), variant)
+                     for variant, extra in SOLVER_RETRIES.get("CLARABEL", ()))
+
+    def solve(self, problem: ConicProblem) -> SolveOutcome:
+        import clarabel
+        import numpy as np
+        import scipy.sparse as sp
+
+        kinds = {"psd": clarabel.PSDTriangleConeT, "zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT}
+        t0 = time.perf_counter()
+        try:
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            for key, value in self.options:
+                setattr(settings, key, value)
+            cones = [kinds[k](int(n)) for k, n in problem.cones]
+            sol = clarabel.DefaultSolver(sp.csc_matrix(problem.P), np.asarray(problem.q, float),
+                                         sp.csc_matrix(problem.A), np.asarray(problem.b, float), cones,
+                                         settings).solve()
+        except (ArithmeticError, ValueError, RuntimeError, TypeError, AttributeError, KeyError) as exc:
+            return SolveOutcome(SolverStatus.RAISED, None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
+        status = CLARABEL_STATUS_MAP.get(str(sol.status), SolverStatus.UNKNOWN)
+        x = np.asarray(sol.x, dtype=float) if status.has_solution else None
+        return SolveOutcome(status, float(sol.solve_time), time.perf_counter() - t0, str(sol.status),
+                            iterations=int(sol.iterations), x=x)

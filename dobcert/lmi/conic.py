@@ -1,0 +1,320 @@
+"""The full-loop LMIs assembled directly as a conic program for Clarabel (no cvxpy).
+
+The program is the one of :mod:`dobcert.lmi.programs` with three changes that shrink it
+and one that removes the compile (docs/theory.md, section 5; issue 17):
+
+* **No upper bound Q ⪯ t I.** The scale is fixed by Q ⪰ I as before, and the objective
+  is ``tr P11 + tr P22 + tr P33`` of P_0, which is the trace of Q at u = 0 for every s
+  (the diagonal blocks of Q do not depend on s). It is bounded below (Q ⪰ I at the
+  vertices gives tr ≥ n), so the program has the same feasible set as the cvxpy one
+  with half the PSD blocks of size n for Q.
+* **The τ_v = 0 vertices of Q split.** At s_v = 0, Q = diag([[P11, s_q P12], [·, P22]],
+  P33); P33 ⪰ I does not depend on s_q, so it is imposed once per u vertex.
+* **common has one Q per s vertex**, not one per u vertex (Q does not depend on u).
+* **Closed-form coefficients.** Each LMI is ``svec(F_0) + A x ⪰ 0`` with A built from
+  sparse maps ``x ↦ vec P(τ)`` and ``vec P ↦ svec He(P M)`` (Kronecker products), per
+  vertex and cell, in milliseconds; Clarabel's own API solves it
+  (:class:`dobcert.lmi.solvers.ClarabelSolver`).
+
+**Constraint generation** for p ≥ ``CG_MIN_P``: the decay and Q LMIs are imposed on a
+working set of box vertices, every vertex is screened with batched eigenvalues
+(:func:`screen`), the most violated are added, and the solve repeats. This is sound
+because a point is certified only by :func:`dobcert.lmi.check.check_solution` at every
+vertex, never by the screen; an infeasible working-set program proves the full program
+infeasible (it has a subset of the constraints).
+
+Clarabel's PSD cone is the scaled upper triangle, column by column, off-diagonals × √2.
+
+Examples
+--------
+>>> import dobcert
+>>> from dobcert.lmi.structure import LoopData
+>>> prog = ConicProgram(LoopData.from_loop(dobcert.examples.paper()), "pdlf")
+>>> prog.set_cell((0.1, 0.12), 0.02, 1e-5)
+>>> prob = prog.assemble(prog.all_vertices())
+>>> prob.A.shape[1], len(prob.cones)
+(69, 32)
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from dobcert.core.exceptions import SolverFailure
+from dobcert.lmi.programs import balancing, unbalance
+from dobcert.lmi.solvers import ConicProblem, SolveOutcome
+from dobcert.lmi.structure import BLOCKS, METHODS, SYMMETRIC, LoopData, LyapunovSolution
+
+__all__ = ["ConicProgram", "screen", "CG_MIN_P", "svec_op"]
+
+#: Constraint generation over box vertices from this many uncertain parameters on.
+CG_MIN_P = 8
+#: At most this many working-set rounds per cell.
+CG_MAX_ROUNDS = 30
+_R2 = np.sqrt(2.0)
+
+
+def svec_op(idx, n: int) -> sp.csr_matrix:
+    """S with S vec(A) = svec(A + Aᵀ) on the principal submatrix ``idx`` (row-major vec).
+
+    svec is Clarabel's: upper triangle column by column, off-diagonals × √2.
+    """
+    idx = list(idx)
+    rows, cols, vals = [], [], []
+    r = 0
+    for jj, j in enumerate(idx):
+        for i in idx[:jj + 1]:
+            w = 1.0 if i == j else _R2
+            rows += [r, r]
+            cols += [i * n + j, j * n + i]
+            vals += [w, w]
+            r += 1
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, n * n))
+
+
+def _svec_identity(k: int) -> np.ndarray:
+    return np.concatenate([np.r_[np.zeros(j), 1.0] for j in range(k)])
+
+
+class _Layout:
+    """Where each scalar variable of one term of P sits in P(τ) and Q(s) (row-major vec).
+
+    ``P[key]`` maps the term's variables to vec of the part of P(τ) scaled by
+    1, τ_q or τ_v (key "0", "q", "v"); ``Q[key]`` likewise for Q(s) with 1, s_q, s_v,
+    s_q s_v ("0", "q", "v", "qv"); the structure is that of :func:`~dobcert.lmi.structure.p_matrix`
+    and :func:`~dobcert.lmi.structure.pe_scaled`.
+    """
+
+    #: block -> (scale of its entry in the upper part of P, of its mirror in P, of both in Q)
+    KEYS = {"P11": ("0", "0", "0"), "P22": ("0", "0", "0"), "P33": ("0", "0", "0"),
+            "P12": ("0", "q", "q"), "P13": ("0", "v", "v"), "X": ("q", "v", "qv")}
+
+    def __init__(self, data: LoopData):
+        ns, nf, _ = data.sizes
+        n = self.n = data.n
+        off = {"P11": (0, 0), "P12": (0, ns), "P13": (0, ns + nf), "P22": (ns, ns), "X": (ns, ns + nf),
+               "P33": (ns + nf, ns + nf)}
+        self.shapes, self.index = data.block_shapes(), []
+        P = {k: ([], []) for k in ("0", "q", "v")}
+        Q = {k: ([], []) for k in ("0", "q", "v", "qv")}
+        for k in BLOCKS:
+            (r0, c0), (h, w) = off[k], self.shapes[k]
+            up, mir, qk = self.KEYS[k]
+            for i in range(h):
+                for j in range(i if k in SYMMETRIC else 0, w):
+                    v = len(self.index)
+                    self.index.append((k, i, j))
+                    r, c = r0 + i, c0 + j
+                    entries = [(P[up], r, c), (Q[qk], r, c)]
+                    if (r, c) != (c, r):
+                        entries += [(P[mir], c, r), (Q[qk], c, r)]
+                    for store, rr, cc in entries:
+                        store[0].append(rr * n + cc)
+                        store[1].append(v)
+        self.nv = len(self.index)
+        mk = lambda d: {key: sp.csr_matrix((np.ones(len(rc[0])), rc), shape=(n * n, self.nv)) for key, rc in d.items()}
+        self.P, self.Q = mk(P), mk(Q)
+
+    def blocks(self, x: np.ndarray) -> dict:
+        """One term's blocks from its variable vector."""
+        out = {k: np.zeros(s) for k, s in self.shapes.items()}
+        for v, (k, i, j) in enumerate(self.index):
+            out[k][i, j] = x[v]
+            if k in SYMMETRIC:
+                out[k][j, i] = x[v]
+        return out
+
+
+def screen(terms, Mc, Mt, tau_q, tau_v_max, chunk: int = 4096):
+    """λ_max(He(P(u, τ) M(u))) and λ_min(Q(u, s)) at every box vertex, batched (numpy eigvalsh).
+
+    ``terms`` are the blocks of P_0 (and P_j for pdlf) in the coordinates of ``Mc``/``Mt``.
+    Returns (vertices V × p, decay V × 4, pe V × 4), vertices in the order of
+    :func:`~dobcert.lmi.structure.u_vertices`. A screen, not a check: it has no
+    floating-point bound and certifies nothing (:func:`dobcert.lmi.check.check_solution` does).
+    """
+    from dobcert.lmi.structure import p_matrix, pe_scaled, s_vertices, tau_vertices
+
+    p, K = len(Mt), len(terms)
+    a, b = tau_q
+    V = ((np.arange(2 ** p)[:, None] >> np.arange(p - 1, -1, -1)[None, :]) & 1) * 2.0 - 1.0
+    Mts = np.array(Mt).reshape(p, *Mc.shape) if p else np.zeros((0, *Mc.shape))
+    taus = tau_vertices(a, b, tau_v_max)
+    ss = s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tau_v_max))
+    Pt = [np.array([p_matrix(t, tq, tv) for t in terms]) for tq, tv in taus]
+    Qt = [np.array([pe_scaled(t, *s) for t in terms]) for s in ss]
+    decay, pe = np.empty((len(V), 4)), np.empty((len(V), 4))
+    for lo in range(0, len(V), chunk):
+        U = V[lo:lo + chunk]
+        C = np.hstack([np.ones((len(U), 1)), U])[:, :K]
+        Mu = Mc[None] + np.einsum("vj,jab->vab", U, Mts)
+        for i in range(4):
+            H = np.einsum("vk,kab->vab", C, Pt[i]) @ Mu
+            decay[lo:lo + chunk, i] = np.linalg.eigvalsh(H + H.transpose(0, 2, 1))[:, -1]
+            Q = np.einsum("vk,kab->vab", C, Qt[i])
+            pe[lo:lo + chunk, i] = np.linalg.eigvalsh((Q + Q.transpose(0, 2, 1)) / 2)[:, 0]
+    return V, decay, pe
+
+
+class ConicProgram:
+    """The full-loop program of one loop and method as sparse conic data; satisfies the
+    interface of :class:`dobcert.lmi.programs.Program` (``set_cell``, ``solve``, ``solution``).
+
+    Attributes
+    ----------
+    compile_time : float
+        Seconds spent assembling the conic data for the last cell (all rounds).
+    stats : dict
+        Of the last solve: rounds, working-set size, vertices, iterations, solve and
+        screen seconds.
+    """
+
+    def __init__(self, data: LoopData, method: str = "pdlf", formulation: str = "balanced"):
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        if formulation not in ("plain", "balanced"):
+            raise ValueError(f"formulation must be 'plain' or 'balanced', got {formulation!r}")
+        t0 = time.perf_counter()
+        self.data, self.method, self.formulation = data, method, formulation
+        self.curvature = "strict" if method == "pdlf" else "none"
+        self.d = balancing(data) if formulation == "balanced" else np.ones(data.n)
+        d = self.d
+        self.Mc = data.Mc / d[:, None] * d[None, :]
+        self.Mt = [m / d[:, None] * d[None, :] for m in data.Mt]
+        self.K = 1 + (data.p if method == "pdlf" else 0)
+        self.scale = data.scale
+        lay = self.lay = _Layout(data)
+        n, (ns, nf, _) = data.n, data.sizes
+        self.S = {"full": svec_op(range(n), n), "top": svec_op(range(ns + nf), n), "v": svec_op(range(ns + nf, n), n)}
+        self.I = {k: _svec_identity(len(r)) for k, r in
+                  (("full", range(n)), ("top", range(ns + nf)), ("v", range(ns + nf, n)))}
+        eye = sp.identity(n, format="csr")
+        he = lambda M: (self.S["full"] @ sp.kron(eye, sp.csr_matrix(M.T))).tocsr()
+        self.G = [{key: (he(M) @ lay.P[key]).tocsr() for key in lay.P} for M in [self.Mc, *self.Mt]]
+        self.EQ = {part: {key: (0.5 * self.S[part] @ lay.Q[key]).tocsr() for key in lay.Q} for part in self.S}
+        self.q = np.zeros(self.K * lay.nv)
+        for v, (k, i, j) in enumerate(lay.index):
+            if k in SYMMETRIC and i == j:
+                self.q[v] = 1.0
+        self.working: list | None = None  # kept across cells: active vertices move little
+        self.cell = None
+        self.compile_time = self.first_compile_time = 0.0
+        self.build_time = time.perf_counter() - t0
+        self.solves, self.stats, self.x = 0, {}, None
+
+    def all_vertices(self) -> list:
+        from dobcert.lmi.structure import u_vertices
+
+        return u_vertices(self.data.p)
+
+    def set_cell(self, tau_q, tau_v_max: float, decay_margin: float) -> None:
+        a, b = (float(x) for x in tau_q)
+        self.cell = (a, b, float(tau_v_max), float(decay_margin) * self.scale)
+
+    def _row(self, coef, D) -> sp.csr_matrix:
+        return sp.kron(sp.csr_matrix(np.asarray(coef, dtype=float)[None, :]), D, format="csr")
+
+    def assemble(self, vertices) -> ConicProblem:
+        """The conic data (s = b − A x ∈ PSD cones) for the current cell on these box vertices."""
+        a, b, tv, mu = self.cell
+        p, K = self.data.p, self.K
+        rows, rhs, cones = [], [], []
+
+        def lmi(A, b0):
+            rows.append(A)
+            rhs.append(b0)
+            cones.append(("psd", int(round((np.sqrt(8 * len(b0) + 1) - 1) / 2))))
+
+        taus = [(a, 0.0), (a, tv), (b, 0.0), (b, tv)]
+        sa, sb, sv = np.sqrt(a), np.sqrt(b), np.sqrt(tv)
+        EQ = self.EQ
+        for u in vertices:
+            coef = (1.0, *u)[:K]
+            Dk = {key: self.G[0][key] + sum((uj * self.G[j + 1][key] for j, uj in enumerate(u)),
+                                            sp.csr_matrix(self.G[0][key].shape)) for key in ("0", "q", "v")}
+            for tq, tvv in taus:  # −He(P M) − μ I ⪰ 0
+                lmi(self._row(coef, Dk["0"] + tq * Dk["q"] + tvv * Dk["v"]), -mu * self.I["full"])
+            if K > 1 or u is vertices[0]:  # Q − I ⪰ 0 (common: Q does not depend on u)
+                for sq in (sa, sb):
+                    lmi(self._row(coef, -(EQ["top"]["0"] + sq * EQ["top"]["q"])), -self.I["top"])
+                    lmi(self._row(coef, -(EQ["full"]["0"] + sq * EQ["full"]["q"] + sv * EQ["full"]["v"]
+                                          + sq * sv * EQ["full"]["qv"])), -self.I["full"])
+                if self.I["v"].size:
+                    lmi(self._row(coef, -EQ["v"]["0"]), -self.I["v"])
+        if K > 1:  # multiconvexity He(P_j(τ) M̃_j) ⪰ 0
+            for j in range(p):
+                e = np.zeros(K)
+                e[j + 1] = 1.0
+                G = self.G[j + 1]
+                for tq, tvv in taus:
+                    lmi(self._row(e, -(G["0"] + tq * G["q"] + tvv * G["v"])), np.zeros(G["0"].shape[0]))
+        A = sp.vstack(rows, format="csc")
+        nx = A.shape[1]
+        return ConicProblem(P=sp.csc_matrix((nx, nx)), q=self.q.copy(), A=A, b=np.concatenate(rhs),
+                            cones=tuple(cones))
+
+    def solve(self, solver) -> SolveOutcome:
+        """Solve the cell; from p ≥ CG_MIN_P on a working set of vertices grown by :func:`screen`."""
+        if self.cell is None:
+            raise SolverFailure("set_cell must be called before solve")
+        t0 = time.perf_counter()
+        p = self.data.p
+        full = p < CG_MIN_P
+        verts = self.all_vertices() if full else list(self.working or [(-1.0,) * p, (1.0,) * p])
+        self.compile_time, self.x = 0.0, None
+        rounds, st, iters, screen_t = 0, 0.0, 0, 0.0
+        while True:
+            tc = time.perf_counter()
+            prob = self.assemble(verts)
+            self.compile_time += time.perf_counter() - tc
+            out = solver.solve(prob)
+            rounds += 1
+            st += out.solve_time or 0.0
+            iters += out.iterations or 0
+            if out.x is None or not out.status.has_solution:
+                break
+            self.x = np.asarray(out.x, dtype=float)
+            if full or rounds >= CG_MAX_ROUNDS:
+                break
+            ts = time.perf_counter()
+            add = self._violated(set(verts))
+            screen_t += time.perf_counter() - ts
+            if not add:
+                break
+            verts = verts + add
+        if not full and self.x is not None:
+            self.working = verts
+        if self.solves == 0:
+            self.first_compile_time = self.compile_time
+        self.solves += 1
+        self.stats = {"rounds": rounds, "working_set": len(verts), "vertices": 2 ** p, "iterations": iters,
+                      "solve_s": st, "screen_s": screen_t, "compile_s": self.compile_time, "cones": len(prob.cones),
+                      "variables": prob.A.shape[1]}
+        msg = f"{out.message}; {rounds} round(s), {len(verts)}/{2 ** p} vertices, {iters} iterations"
+        return SolveOutcome(out.status, st, time.perf_counter() - t0, msg, iterations=iters)
+
+    def _violated(self, have: set, per_round: int = 4) -> list:
+        """The box vertices outside the working set whose decay or Q condition the point misses."""
+        a, b, tv, mu = self.cell
+        terms = [self.lay.blocks(self.x[k * self.lay.nv:(k + 1) * self.lay.nv]) for k in range(self.K)]
+        V, decay, pe = screen(terms, self.Mc, self.Mt, (a, b), tv)
+        bad_d = decay.max(axis=1) + mu / 2  # > 0: misses half the decay margin
+        bad_q = 0.5 - pe.min(axis=1)  # > 0: Q ⪰ I/2 fails
+        out = []
+        for bad in (bad_d, bad_q):
+            for i in np.argsort(-bad)[:per_round * 4]:
+                u = tuple(float(x) for x in V[i])
+                if bad[i] > 0 and u not in have and u not in out and len(out) < 2 * per_round:
+                    out.append(u)
+        return out
+
+    def solution(self) -> LyapunovSolution:
+        """The numeric P in the original coordinates (``Program.solution``'s contract)."""
+        if self.x is None or not np.all(np.isfinite(self.x)):
+            raise SolverFailure("the solver left P without a finite value")
+        nv, (ns, nf, _) = self.lay.nv, self.data.sizes
+        terms = [self.lay.blocks(self.x[k * nv:(k + 1) * nv]) for k in range(self.K)]
+        return LyapunovSolution(method=self.method, terms=unbalance(terms, self.d, ns, nf), curvature=())

@@ -36,9 +36,9 @@ def sampled_boundary(loop, lo=0.05, hi=0.06, steps=18, n_random=8, n_tv=16, seed
 
 @pytest.fixture(scope="module")
 def pdlf(paper_loop):
-    """The cvxpy path without the cheap-first strategies (its DPP cache is tested below);
-    the direct Clarabel path is tested against it in test_conic.py."""
-    return Certifier(paper_loop, "pdlf", options=CertifyOptions(backend="cvxpy", cheap_first=False, reuse=False))
+    """The default backend (direct Clarabel) without the strategies, so every cell is solved
+    (reuse and common-first are tested in test_conic.py, the cvxpy path's cache below)."""
+    return Certifier(paper_loop, "pdlf", options=CertifyOptions(cheap_first=False, reuse=False))
 
 
 def test_pdlf_certifies_within_5_percent_of_the_sampled_boundary(paper_loop, pdlf):
@@ -141,12 +141,18 @@ def test_certificate_fields_and_json_roundtrip(tmp_path, paper_loop, pdlf):
 
 def test_certifier_satisfies_the_driver_protocol_and_resolves(paper_loop, pdlf):
     assert isinstance(pdlf, CellCertifier) and pdlf.method == "pdlf"
-    prog = pdlf.program("balanced")
     first = pdlf.certify((0.2, 0.25), tau_v_max=0.01)
     assert first.tau_v_max == 0.01 and first.status is CellStatus.CERTIFIED
-    assert pdlf.program("balanced") is prog  # one program per loop, formulation and solver
-    solves, cached = prog.solves, prog.problem._cache.param_prog
+    conic = pdlf._program_for(pdlf.solvers[0], "balanced", "pdlf")
+    solves, built = conic.solves, conic.build_time
     assert pdlf.certify((0.3, 0.35)).status is CellStatus.CERTIFIED
+    assert conic.solves == solves + 1 and conic.build_time == built  # one program per loop: re-assembled per cell
+    old = Certifier(paper_loop, "pdlf", options=CertifyOptions(backend="cvxpy", cheap_first=False, reuse=False))
+    prog = old.program("balanced")
+    assert old.certify((0.2, 0.25), tau_v_max=0.01).status is CellStatus.CERTIFIED
+    assert old.program("balanced") is prog  # one program per loop, formulation and solver
+    solves, cached = prog.solves, prog.problem._cache.param_prog
+    assert old.certify((0.3, 0.35)).status is CellStatus.CERTIFIED
     assert prog.solves == solves + 1 and prog.problem._cache.param_prog is cached  # re-solved, not recompiled
 
 

@@ -40,6 +40,7 @@ import numpy as np
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
 from dobcert.core.log import get_logger
 from dobcert.lmi.check import Condition, VerificationReport, check_solution
+from dobcert.lmi.shortcuts import Shortcuts, as_pdlf, screen_passes
 from dobcert.lmi.solvers import Attempt, ClarabelSolver, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
@@ -57,11 +58,6 @@ _log = get_logger(__name__)
 FORMAT = "dobcert-certificate/1"
 #: How Clarabel is called (CertifyOptions.backend).
 BACKENDS = ("clarabel", "cvxpy")
-#: How many of the nearest certified cells' P are re-checked on a new cell before solving.
-REUSE_TRIES = 2
-#: cheap_first skips the common P after this many failures in a row (and tries it again
-#: after as many pdlf solves), so a loop where one P never suffices pays little for it.
-CHEAP_PATIENCE = 2
 
 
 @dataclass(frozen=True)
@@ -95,7 +91,7 @@ class CertifyOptions:
         each cell; a common P is a pdlf P with P_j = 0 and is stored and checked as one.
     reuse : bool
         Before solving, check the P of the nearest certified cells of this certifier on
-        the new cell (:data:`REUSE_TRIES`; a check costs milliseconds).
+        the new cell (:data:`dobcert.lmi.shortcuts.REUSE_TRIES`; a check costs milliseconds).
     """
 
     decay_margin: float = 1e-5
@@ -305,8 +301,7 @@ class Certifier:
         self.data = LoopData.from_loop(loop)
         self._programs: dict[tuple, Any] = {}
         self._fingerprint = loop.fingerprint()
-        self._certified: list = []  # (a, b, τ̄_v, LyapunovSolution) of this certifier's certified cells
-        self._cheap = {"fails": 0, "skipped": 0}
+        self._shortcuts = Shortcuts()
 
     def program(self, formulation: str, solver_name: str = "CLARABEL", method: str | None = None) -> Program:
         """The (cached) cvxpy program for a formulation and solver.
@@ -365,47 +360,39 @@ class Certifier:
             cert = self._reuse(a, b, tv, earlier)
             if cert is not None:
                 return cert
-        if self._strategies and self.options.cheap_first and self.method == "pdlf" and self._cheap_due():
+        if self._strategies and self.options.cheap_first and self.method == "pdlf" and self._shortcuts.common_due():
             cert = self._solve(a, b, tv, "common", self._plan()[:1], earlier)
-            self._cheap["fails"] = 0 if cert.status is CellStatus.CERTIFIED else self._cheap["fails"] + 1
+            ours = [replace(x, formulation=f"{x.formulation}/common") for x in cert.attempts[len(earlier):]]
+            cert = replace(cert, attempts=tuple(earlier) + tuple(ours))
+            self._shortcuts.common_result(cert.status is CellStatus.CERTIFIED)
             if cert.status is CellStatus.CERTIFIED:
-                return self._remember(self._as_pdlf(cert))
-            earlier = [replace(x, formulation=f"{x.formulation}/common") for x in cert.attempts]
+                cert = self._as_pdlf(cert)
+                if cert.status is CellStatus.CERTIFIED:
+                    return self._remember(cert)
+            earlier = list(cert.attempts)  # then the pdlf plan, never less than without the common try
         return self._remember(self._solve(a, b, tv, self.method, self._plan(), earlier))
-
-    def _cheap_due(self) -> bool:
-        """cheap_first, unless common failed CHEAP_PATIENCE times in a row (then again later)."""
-        if self._cheap["fails"] < CHEAP_PATIENCE:
-            return True
-        self._cheap["skipped"] += 1
-        if self._cheap["skipped"] >= CHEAP_PATIENCE:
-            self._cheap["skipped"] = 0
-            return True
-        return False
 
     def _remember(self, cert: Certificate) -> Certificate:
         if cert.status is CellStatus.CERTIFIED and self._strategies:
-            self._certified.append((cert.tau_q[0], cert.tau_q[1], cert.tau_v_max, cert.lyapunov))
+            self._shortcuts.remember(cert.tau_q, cert.tau_v_max, cert.lyapunov)
         return cert
 
     def _as_pdlf(self, cert: Certificate) -> Certificate:
         """A certified common P as the pdlf P (P_0, 0, ..., 0), checked again as such."""
-        zero = {k: np.zeros_like(v) for k, v in cert.lyapunov.terms[0].items()}
-        sol = LyapunovSolution("pdlf", (cert.lyapunov.terms[0],) + (zero,) * self.data.p)
+        sol = as_pdlf(cert.lyapunov, self.data.p)
         t0 = time.perf_counter()
         report = check_solution(self.data, sol, cert.tau_q, cert.tau_v_max)
         if not report.ok:  # cannot happen for a passing common P (zero curvature terms); never certify on it
             return replace(cert, status=CellStatus.INCONCLUSIVE, verification=report)
         return replace(cert, method="pdlf", lyapunov=sol, verification=report, margins=report.margins(),
                        verify_time=cert.verify_time + time.perf_counter() - t0, curvature=self.options.curvature,
-                       attempts=tuple(replace(x, formulation=f"{x.formulation}/common") for x in cert.attempts))
+                       formulation=f"{cert.formulation}/common")
 
     def _reuse(self, a: float, b: float, tv: float, attempts: list) -> Certificate | None:
         """Check the P of the REUSE_TRIES nearest certified cells on [a, b]; certified or None."""
-        dist = lambda c: abs(np.log(c[0] * c[1] / (a * b))) + abs(np.log(c[2] / tv))
-        for ca, cb, ctv, sol in sorted(self._certified, key=dist)[:REUSE_TRIES]:
+        for ca, cb, ctv, sol in self._shortcuts.nearest(a, b, tv):
             t0 = time.perf_counter()
-            if self.data.p >= 8 and not self._screen_passes(sol, (a, b), tv):
+            if self.data.p >= 8 and not screen_passes(self.data, sol, (a, b), tv):
                 continue  # the batched screen rules it out before the per-vertex check
             report = check_solution(self.data, sol, (a, b), tv)
             vt = time.perf_counter() - t0
@@ -419,12 +406,6 @@ class Certifier:
                                    attempts=tuple(attempts), verify_time=vt, verification=report,
                                    margins=report.margins())
         return None
-
-    def _screen_passes(self, sol: LyapunovSolution, tau_q, tv: float) -> bool:
-        from dobcert.lmi.conic import screen
-
-        _, decay, pe = screen(sol.terms, self.data.Mc, list(self.data.Mt), tau_q, tv)
-        return bool(decay.max() < 0 and pe.min() > 0)
 
     def _solve(self, a: float, b: float, tv: float, method: str, plan: list, earlier: list) -> Certificate:
         """Run ``plan`` on the ``method`` program until a point passes the check."""

@@ -32,8 +32,8 @@ Examples
 >>> prog = ConicProgram(LoopData.from_loop(dobcert.examples.paper()), "pdlf")
 >>> prog.set_cell((0.1, 0.12), 0.02, 1e-5)
 >>> prob = prog.assemble(prog.all_vertices())
->>> prob.A.shape[1], len(prob.cones)
-(69, 32)
+>>> prob.A.shape[1], len(prob.cones)   # 3 terms x 36 entries; 4 u x (4 decay + 5 Q) + 2 x 4 curvature
+(108, 44)
 """
 
 from __future__ import annotations

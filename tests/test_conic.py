@@ -9,6 +9,8 @@
   its cell has no unstable sample of the exact loop.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -130,17 +132,15 @@ def test_both_backends_certify_the_same_paper_cells(paper_loop):
 
 def test_strategies_certify_only_through_the_check(paper_loop):
     """Reuse of a neighbour's P and common-before-pdlf yield certificates that pass verify."""
-    narrow = dobcert.examples.paper()
-    import dataclasses
-
-    narrow = dataclasses.replace(narrow, plant=dobcert.PlantBox(nu=2, g=(2.0, 4.0), F2=(0.0, (-3.0, -2.0))))
-    c = Certifier(narrow, "pdlf")  # default options: strategies on
+    narrow = dataclasses.replace(paper_loop, plant=dobcert.PlantBox(nu=2, g=(2.0, 4.0), F2=(0.0, (-3.0, -2.0))))
+    c = Certifier(narrow, "pdlf", options=CertifyOptions(exact=True))  # strategies on (default)
     first, second = c.certify((0.1, 0.12)), c.certify((0.105, 0.115))  # a sub-cell: covered
     assert first.status is CellStatus.CERTIFIED and first.formulation.endswith("/common")
     assert all(np.abs(t[k]).max() == 0 for t in first.blocks[1:] for k in t)  # P_j = 0: one P
     assert second.status is CellStatus.CERTIFIED and second.solver == "reuse"
     assert second.solver_status is SolverStatus.REUSED and second.solve_time is None
     for cert in (first, second):
+        assert cert.verification.exact is True  # a shortcut skips no check: the rational one ran too
         assert verify(cert, narrow).ok and no_unstable_sample(narrow, cert)
     # a cell a reused P does not cover is solved (or refused), never certified on the old P
     far = c.certify((0.03, 0.04))  # below the narrow box's boundary too

@@ -381,7 +381,7 @@ class Certifier:
         """A certified common P as the pdlf P (P_0, 0, ..., 0), checked again as such."""
         sol = as_pdlf(cert.lyapunov, self.data.p)
         t0 = time.perf_counter()
-        report = check_solution(self.data, sol, cert.tau_q, cert.tau_v_max)
+        report = self._check(sol, cert.tau_q, cert.tau_v_max)
         if not report.ok:  # cannot happen for a passing common P (zero curvature terms); never certify on it
             return replace(cert, status=CellStatus.INCONCLUSIVE, verification=report)
         return replace(cert, method="pdlf", lyapunov=sol, verification=report, margins=report.margins(),
@@ -394,7 +394,7 @@ class Certifier:
             t0 = time.perf_counter()
             if self.data.p >= 8 and not screen_passes(self.data, sol, (a, b), tv):
                 continue  # the batched screen rules it out before the per-vertex check
-            report = check_solution(self.data, sol, (a, b), tv)
+            report = self._check(sol, (a, b), tv)
             vt = time.perf_counter() - t0
             label = f"reuse of [{ca:.6g}, {cb:.6g}] at tau_v_max {ctv:.6g}"
             attempts.append(Attempt("reuse", label, SolverStatus.REUSED, vt, None, report.ok, ""))
@@ -406,6 +406,18 @@ class Certifier:
                                    attempts=tuple(attempts), verify_time=vt, verification=report,
                                    margins=report.margins())
         return None
+
+    def _check(self, sol: LyapunovSolution, tau_q, tv: float) -> VerificationReport:
+        """The check every certified cell passes, whatever produced P: numpy at every vertex,
+        and with ``options.exact`` the rational re-check too."""
+        report = check_solution(self.data, sol, tau_q, tv)
+        if report.ok and self.options.exact:
+            from dobcert.lmi.rational import exact_check
+
+            report = replace(report, exact=exact_check(self.data, sol, tau_q, tv).ok)
+            if not report.exact:
+                report = replace(report, ok=False, reasons=("exact rational check failed",))
+        return report
 
     def _solve(self, a: float, b: float, tv: float, method: str, plan: list, earlier: list) -> Certificate:
         """Run ``plan`` on the ``method`` program until a point passes the check."""
@@ -439,13 +451,7 @@ class Certifier:
                 try:
                     sol = prog.solution()
                     t1 = time.perf_counter()
-                    report = check_solution(self.data, sol, (a, b), tv)
-                    if report.ok and self.options.exact:
-                        from dobcert.lmi.rational import exact_check
-
-                        report = replace(report, exact=exact_check(self.data, sol, (a, b), tv).ok)
-                        if not report.exact:
-                            report = replace(report, ok=False, reasons=("exact rational check failed",))
+                    report = self._check(sol, (a, b), tv)
                     vt = time.perf_counter() - t1
                 except DobcertError as exc:
                     msg = str(exc)

@@ -46,7 +46,15 @@ import scipy.sparse as sp
 from dobcert.core.exceptions import SolverFailure
 from dobcert.lmi.programs import balancing, unbalance
 from dobcert.lmi.solvers import ConicProblem, SolveOutcome
-from dobcert.lmi.structure import BLOCKS, METHODS, SYMMETRIC, LoopData, LyapunovSolution
+from dobcert.lmi.structure import (
+    BLOCKS,
+    METHODS,
+    SYMMETRIC,
+    LoopData,
+    LyapunovSolution,
+    s_vertices,
+    tau_vertices,
+)
 
 __all__ = ["ConicProgram", "screen", "CG_MIN_P", "svec_op"]
 
@@ -136,7 +144,7 @@ def screen(terms, Mc, Mt, tau_q, tau_v_max, chunk: int = 4096):
     :func:`~dobcert.lmi.structure.u_vertices`. A screen, not a check: it has no
     floating-point bound and certifies nothing (:func:`dobcert.lmi.check.check_solution` does).
     """
-    from dobcert.lmi.structure import p_matrix, pe_scaled, s_vertices, tau_vertices
+    from dobcert.lmi.structure import p_matrix, pe_scaled
 
     p, K = len(Mt), len(terms)
     a, b = tau_q
@@ -228,8 +236,8 @@ class ConicProgram:
             rhs.append(b0)
             cones.append(("psd", int(round((np.sqrt(8 * len(b0) + 1) - 1) / 2))))
 
-        taus = [(a, 0.0), (a, tv), (b, 0.0), (b, tv)]
-        sa, sb, sv = np.sqrt(a), np.sqrt(b), np.sqrt(tv)
+        taus = tau_vertices(a, b, tv)  # the vertex sets the checks use (lmi.structure)
+        svs = s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv))
         EQ = self.EQ
         for u in vertices:
             coef = (1.0, *u)[:K]
@@ -238,11 +246,13 @@ class ConicProgram:
             for tq, tvv in taus:  # −He(P M) − μ I ⪰ 0
                 lmi(self._row(coef, Dk["0"] + tq * Dk["q"] + tvv * Dk["v"]), -mu * self.I["full"])
             if K > 1 or u is vertices[0]:  # Q − I ⪰ 0 (common: Q does not depend on u)
-                for sq in (sa, sb):
-                    lmi(self._row(coef, -(EQ["top"]["0"] + sq * EQ["top"]["q"])), -self.I["top"])
-                    lmi(self._row(coef, -(EQ["full"]["0"] + sq * EQ["full"]["q"] + sv * EQ["full"]["v"]
-                                          + sq * sv * EQ["full"]["qv"])), -self.I["full"])
-                if self.I["v"].size:
+                for sq, sv, sqv in svs:
+                    if sv == 0:  # Q = diag(top, P33): the top block here, P33 once below
+                        lmi(self._row(coef, -(EQ["top"]["0"] + sq * EQ["top"]["q"])), -self.I["top"])
+                    else:
+                        lmi(self._row(coef, -(EQ["full"]["0"] + sq * EQ["full"]["q"] + sv * EQ["full"]["v"]
+                                              + sqv * EQ["full"]["qv"])), -self.I["full"])
+                if self.I["v"].size and any(sv == 0 for _, sv, _ in svs):
                     lmi(self._row(coef, -EQ["v"]["0"]), -self.I["v"])
         if K > 1:  # multiconvexity He(P_j(τ) M̃_j) ⪰ 0
             for j in range(p):

@@ -99,8 +99,9 @@ def test_the_conic_data_are_the_lmis_of_the_block_formulas(name, method):
         np.testing.assert_allclose(unsvec(s[at:at + k]), e, rtol=1e-12, atol=1e-12 * (1 + np.abs(e).max()))
         at += k
     assert at == len(s)
-    # the objective is tr P11 + tr P22 + tr P33 of P_0
-    np.testing.assert_allclose(prob.q @ x, sum(np.trace(terms[0][k]) for k in ("P11", "P22", "P33")))
+    assert not prob.q.any()  # a feasibility problem; objective="trace" is tr P11 + tr P22 + tr P33 of P_0
+    trace = ConicProgram(prog.data, method, "balanced", objective="trace")
+    np.testing.assert_allclose(trace.q @ x, sum(np.trace(terms[0][k]) for k in ("P11", "P22", "P33")))
 
 
 #: Paper cells around the sampled boundary 0.05353 (test_certificate.sampled_boundary) and above.
@@ -193,3 +194,19 @@ def test_constraint_generation_certifies_checked_at_every_vertex():
     assert prog.stats["vertices"] == 256 and prog.stats["working_set"] < 256
     report = verify(cert, loop)
     assert report.ok and no_unstable_sample(loop, cert, n_random=4, n_tv=3, n_tq=3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(dobcert.examples.BUILTIN))
+def test_the_main_job_certifies_as_much_on_the_new_path(name):
+    """dobcert.bisect with the default certifier (direct Clarabel, shortcuts) against the cvxpy
+    path without shortcuts: every interval of the old path is covered by the new path's
+    intervals up to the bisection tolerance rtol, and every new cell passes verify."""
+    loop = dobcert.examples.BUILTIN[name]()
+    old = dobcert.bisect(loop, certifier=Certifier(loop, "pdlf", options=OLD))
+    new = dobcert.bisect(loop)
+    for lo, hi in old.intervals:
+        assert any(nlo <= lo * (1 + old.rtol) and nhi >= hi / (1 + old.rtol) for nlo, nhi in new.intervals)
+    for cell in new.cells:
+        if cell.status is CellStatus.CERTIFIED:
+            assert verify(cell.certificate, loop).ok

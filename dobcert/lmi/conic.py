@@ -3,11 +3,14 @@
 The program is the one of :mod:`dobcert.lmi.programs` with three changes that shrink it
 and one that removes the compile (docs/theory.md, section 5; issue 17):
 
-* **No upper bound Q ⪯ t I.** The scale is fixed by Q ⪰ I as before, and the objective
-  is ``tr P11 + tr P22 + tr P33`` of P_0, which is the trace of Q at u = 0 for every s
-  (the diagonal blocks of Q do not depend on s). It is bounded below (Q ⪰ I at the
-  vertices gives tr ≥ n), so the program has the same feasible set as the cvxpy one
-  with half the PSD blocks of size n for Q.
+* **No upper bound Q ⪯ t I, no objective.** The scale is fixed by Q ⪰ I as before and
+  the program is a pure feasibility problem (``objective="feasibility"``, the default):
+  t was free, so the feasible set is the same as the cvxpy program's, with half the
+  PSD blocks of size n for Q. Clarabel then stops at a point well inside the feasible
+  set. Measured on the paper example's cells: 14–17 interior-point iterations against
+  36–53 with ``objective="trace"`` (minimise tr P11 + tr P22 + tr P33 of P_0, i.e. tr Q
+  at u = 0, bounded below by Q ⪰ I), and decay margins 10⁻³…0.4 instead of the
+  required 10⁻⁵, so a P also covers neighbouring cells (:mod:`dobcert.lmi.shortcuts`).
 * **The τ_v = 0 vertices of Q split.** At s_v = 0, Q = diag([[P11, s_q P12], [·, P22]],
   P33); P33 ⪰ I does not depend on s_q, so it is imposed once per u vertex.
 * **common has one Q per s vertex**, not one per u vertex (Q does not depend on u).
@@ -56,8 +59,10 @@ from dobcert.lmi.structure import (
     tau_vertices,
 )
 
-__all__ = ["ConicProgram", "screen", "CG_MIN_P", "svec_op"]
+__all__ = ["ConicProgram", "screen", "CG_MIN_P", "OBJECTIVES", "svec_op"]
 
+#: What the program minimises (see the module docstring): nothing, or tr Q at u = 0.
+OBJECTIVES = ("feasibility", "trace")
 #: Constraint generation over box vertices from this many uncertain parameters on.
 CG_MIN_P = 8
 #: At most this many working-set rounds per cell.
@@ -180,7 +185,10 @@ class ConicProgram:
         screen seconds.
     """
 
-    def __init__(self, data: LoopData, method: str = "pdlf", formulation: str = "balanced"):
+    def __init__(self, data: LoopData, method: str = "pdlf", formulation: str = "balanced",
+                 objective: str = "feasibility"):
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         if formulation not in ("plain", "balanced"):
@@ -204,9 +212,10 @@ class ConicProgram:
         self.G = [{key: (he(M) @ lay.P[key]).tocsr() for key in lay.P} for M in [self.Mc, *self.Mt]]
         self.EQ = {part: {key: (0.5 * self.S[part] @ lay.Q[key]).tocsr() for key in lay.Q} for part in self.S}
         self.q = np.zeros(self.K * lay.nv)
-        for v, (k, i, j) in enumerate(lay.index):
-            if k in SYMMETRIC and i == j:
-                self.q[v] = 1.0
+        if objective == "trace":
+            for v, (k, i, j) in enumerate(lay.index):
+                if k in SYMMETRIC and i == j:
+                    self.q[v] = 1.0
         self.working: list | None = None  # kept across cells: active vertices move little
         self.cell = None
         self.compile_time = self.first_compile_time = 0.0

@@ -49,6 +49,10 @@ from dobcert.lmi.certificate import Certifier, CertifyOptions  # noqa: E402
 from dobcert.lmi.status import CellStatus  # noqa: E402
 from dobcert.model.examples import synthetic  # noqa: E402
 
+#: This script measures the cvxpy DPP path (sections 1-4 of the README); benchmarks/scale.py
+#: compares it with the default direct Clarabel backend (issue 17).
+CVXPY_PATH = CertifyOptions(backend="cvxpy", cheap_first=False, reuse=False)
+
 #: Certified cells of the paper example at τ̄_v = 0.02 used for the per-cell timing.
 PAPER_CELLS = [(0.1, 0.12), (0.2, 0.25), (0.3, 0.4), (0.5, 0.7), (1.0, 1.5), (2.0, 3.0), (0.07, 0.08), (4.0, 6.0)]
 
@@ -66,7 +70,7 @@ def bench_cell(quick: bool) -> dict:
     """First solve (build + compile) and DPP re-solves of the paper example's pdlf program."""
     loop = dobcert.examples.paper()
     cells = PAPER_CELLS[:4] if quick else PAPER_CELLS
-    certifier = Certifier(loop, "pdlf")
+    certifier = Certifier(loop, "pdlf", options=CVXPY_PATH)
     runs = [_certify_timed(certifier, c) for c in cells]
     first, rest = runs[0], runs[1:]
     ok = [r for r in rest if r["solve_s"]]
@@ -113,7 +117,8 @@ def bench_solvers(quick: bool) -> dict:
     names = [s for s in ("CLARABEL", "SCS", "CVXOPT") if s in cp.installed_solvers()]
     per = {}
     for name in names:
-        c = Certifier(loop, "pdlf", options=CertifyOptions(solvers=(name,), formulations=("balanced",)))
+        c = Certifier(loop, "pdlf", options=CertifyOptions(solvers=(name,), formulations=("balanced",),
+                                                           backend="cvxpy", cheap_first=False, reuse=False))
         c.certify(cells[0])  # build and compile once, outside the timing
         runs = [_certify_timed(c, cell) for cell in cells]
         per[name] = {"total_s": sum(r["total_s"] for r in runs),

@@ -318,7 +318,7 @@ class Certifier:
             self._programs[key] = build_program(self.data, method, self.options.curvature, formulation)
         return self._programs[key]
 
-    def _program_for(self, solver, formulation: str, method: str):
+    def _program_for(self, solver: Any, formulation: str, method: str) -> Any:
         """The conic program (:mod:`dobcert.lmi.conic`) for a conic solver, else the cvxpy one."""
         if getattr(solver, "backend", "cvxpy") != "conic":
             return self.program(formulation, getattr(solver, "name", type(solver).__name__), method)
@@ -373,12 +373,14 @@ class Certifier:
         return self._remember(self._solve(a, b, tv, self.method, self._plan(), earlier))
 
     def _remember(self, cert: Certificate) -> Certificate:
-        if cert.status is CellStatus.CERTIFIED and self._strategies:
+        if cert.status is CellStatus.CERTIFIED and self._strategies and cert.lyapunov is not None:
             self._shortcuts.remember(cert.tau_q, cert.tau_v_max, cert.lyapunov)
         return cert
 
     def _as_pdlf(self, cert: Certificate) -> Certificate:
         """A certified common P as the pdlf P (P_0, 0, ..., 0), checked again as such."""
+        if cert.lyapunov is None:  # a certified cell always has its P
+            return replace(cert, status=CellStatus.INCONCLUSIVE)
         sol = as_pdlf(cert.lyapunov, self.data.p)
         t0 = time.perf_counter()
         report = self._check(sol, cert.tau_q, cert.tau_v_max)
@@ -407,7 +409,7 @@ class Certifier:
                                    margins=report.margins())
         return None
 
-    def _check(self, sol: LyapunovSolution, tau_q, tv: float) -> VerificationReport:
+    def _check(self, sol: LyapunovSolution, tau_q: Sequence[float], tv: float) -> VerificationReport:
         """The check every certified cell passes, whatever produced P: numpy at every vertex,
         and with ``options.exact`` the rational re-check too."""
         report = check_solution(self.data, sol, tau_q, tv)

@@ -42,6 +42,7 @@ Examples
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -110,9 +111,10 @@ class _Layout:
         n = self.n = data.n
         off = {"P11": (0, 0), "P12": (0, ns), "P13": (0, ns + nf), "P22": (ns, ns), "X": (ns, ns + nf),
                "P33": (ns + nf, ns + nf)}
-        self.shapes, self.index = data.block_shapes(), []
-        P = {k: ([], []) for k in ("0", "q", "v")}
-        Q = {k: ([], []) for k in ("0", "q", "v", "qv")}
+        self.shapes = data.block_shapes()
+        self.index: list[tuple[str, int, int]] = []
+        P: dict[str, tuple[list[int], list[int]]] = {k: ([], []) for k in ("0", "q", "v")}
+        Q: dict[str, tuple[list[int], list[int]]] = {k: ([], []) for k in ("0", "q", "v", "qv")}
         for k in BLOCKS:
             (r0, c0), (h, w) = off[k], self.shapes[k]
             up, mir, qk = self.KEYS[k]
@@ -217,10 +219,12 @@ class ConicProgram:
                 if k in SYMMETRIC and i == j:
                     self.q[v] = 1.0
         self.working: list | None = None  # kept across cells: active vertices move little
-        self.cell = None
+        self.cell: tuple[float, float, float, float] | None = None
         self.compile_time = self.first_compile_time = 0.0
         self.build_time = time.perf_counter() - t0
-        self.solves, self.stats, self.x = 0, {}, None
+        self.solves = 0
+        self.stats: dict[str, Any] = {}
+        self.x: np.ndarray | None = None
 
     def all_vertices(self) -> list:
         from dobcert.lmi.structure import u_vertices
@@ -231,12 +235,17 @@ class ConicProgram:
         a, b = (float(x) for x in tau_q)
         self.cell = (a, b, float(tau_v_max), float(decay_margin) * self.scale)
 
+    def _current(self) -> tuple[float, float, float, float]:
+        if self.cell is None:
+            raise SolverFailure("set_cell must be called before solve")
+        return self.cell
+
     def _row(self, coef, D) -> sp.csr_matrix:
         return sp.kron(sp.csr_matrix(np.asarray(coef, dtype=float)[None, :]), D, format="csr")
 
     def assemble(self, vertices) -> ConicProblem:
         """The conic data (s = b − A x ∈ PSD cones) for the current cell on these box vertices."""
-        a, b, tv, mu = self.cell
+        a, b, tv, mu = self._current()
         p, K = self.data.p, self.K
         rows, rhs, cones = [], [], []
 
@@ -311,18 +320,20 @@ class ConicProgram:
         self.solves += 1
         self.stats = {"rounds": rounds, "working_set": len(verts), "vertices": 2 ** p, "iterations": iters,
                       "solve_s": st, "screen_s": screen_t, "compile_s": self.compile_time, "cones": len(prob.cones),
-                      "variables": prob.A.shape[1]}
+                      "variables": self.K * self.lay.nv}
         msg = f"{out.message}; {rounds} round(s), {len(verts)}/{2 ** p} vertices, {iters} iterations"
         return SolveOutcome(out.status, st, time.perf_counter() - t0, msg, iterations=iters)
 
     def _violated(self, have: set, per_round: int = 4) -> list:
         """The box vertices outside the working set whose decay or Q condition the point misses."""
-        a, b, tv, mu = self.cell
+        a, b, tv, mu = self._current()
+        if self.x is None:
+            raise SolverFailure("no point to screen")
         terms = [self.lay.blocks(self.x[k * self.lay.nv:(k + 1) * self.lay.nv]) for k in range(self.K)]
         V, decay, pe = screen(terms, self.Mc, self.Mt, (a, b), tv)
         bad_d = decay.max(axis=1) + mu / 2  # > 0: misses half the decay margin
         bad_q = 0.5 - pe.min(axis=1)  # > 0: Q ⪰ I/2 fails
-        out = []
+        out: list[tuple[float, ...]] = []
         for bad in (bad_d, bad_q):
             for i in np.argsort(-bad)[:per_round * 4]:
                 u = tuple(float(x) for x in V[i])

@@ -98,40 +98,43 @@ class _Layout:
 
     ``P[key]`` maps the term's variables to vec of the part of P(τ) scaled by
     1, τ_q or τ_v (key "0", "q", "v"); ``Q[key]`` likewise for Q(s) with 1, s_q, s_v,
-    s_q s_v ("0", "q", "v", "qv"); the structure is that of :func:`~dobcert.lmi.structure.p_matrix`
-    and :func:`~dobcert.lmi.structure.pe_scaled`.
+    s_q s_v ("0", "q", "v", "qv"). The maps are read off
+    :func:`~dobcert.lmi.structure.p_matrix` and :func:`~dobcert.lmi.structure.pe_scaled`
+    (both affine in their scalars), one unit block entry at a time, so the program has
+    the structure the checks use, by construction.
     """
 
-    #: block -> (scale of its entry in the upper part of P, of its mirror in P, of both in Q)
-    KEYS = {"P11": ("0", "0", "0"), "P22": ("0", "0", "0"), "P33": ("0", "0", "0"),
-            "P12": ("0", "q", "q"), "P13": ("0", "v", "v"), "X": ("q", "v", "qv")}
-
     def __init__(self, data: LoopData):
-        ns, nf, _ = data.sizes
+        from dobcert.lmi.structure import p_matrix, pe_scaled
+
         n = self.n = data.n
-        off = {"P11": (0, 0), "P12": (0, ns), "P13": (0, ns + nf), "P22": (ns, ns), "X": (ns, ns + nf),
-               "P33": (ns + nf, ns + nf)}
         self.shapes = data.block_shapes()
         self.index: list[tuple[str, int, int]] = []
-        P: dict[str, tuple[list[int], list[int]]] = {k: ([], []) for k in ("0", "q", "v")}
-        Q: dict[str, tuple[list[int], list[int]]] = {k: ([], []) for k in ("0", "q", "v", "qv")}
         for k in BLOCKS:
-            (r0, c0), (h, w) = off[k], self.shapes[k]
-            up, mir, qk = self.KEYS[k]
-            for i in range(h):
-                for j in range(i if k in SYMMETRIC else 0, w):
-                    v = len(self.index)
-                    self.index.append((k, i, j))
-                    r, c = r0 + i, c0 + j
-                    entries = [(P[up], r, c), (Q[qk], r, c)]
-                    if (r, c) != (c, r):
-                        entries += [(P[mir], c, r), (Q[qk], c, r)]
-                    for store, rr, cc in entries:
-                        store[0].append(rr * n + cc)
-                        store[1].append(v)
+            h, w = self.shapes[k]
+            self.index += [(k, i, j) for i in range(h) for j in range(i if k in SYMMETRIC else 0, w)]
         self.nv = len(self.index)
-        mk = lambda d: {key: sp.csr_matrix((np.ones(len(rc[0])), rc), shape=(n * n, self.nv)) for key, rc in d.items()}
-        self.P, self.Q = mk(P), mk(Q)
+        parts = {"P": {"0": (0.0, 0.0), "q": (1.0, 0.0), "v": (0.0, 1.0)},
+                 "Q": {"0": (0.0, 0.0, 0.0), "q": (1.0, 0.0, 0.0), "v": (0.0, 1.0, 0.0), "qv": (0.0, 0.0, 1.0)}}
+        fns = {"P": p_matrix, "Q": pe_scaled}
+        cols: dict = {(m, key): ([], [], []) for m in parts for key in parts[m]}
+        unit = np.zeros(self.nv)
+        for v in range(self.nv):
+            unit[v] = 1.0
+            B = self.blocks(unit)
+            unit[v] = 0.0
+            for m, fn in fns.items():
+                base = fn(B, *parts[m]["0"])
+                for key, args in parts[m].items():
+                    part = base if key == "0" else fn(B, *args) - base
+                    nz = np.flatnonzero(part)
+                    store = cols[(m, key)]
+                    store[0].extend(part.ravel()[nz])
+                    store[1].extend(nz)
+                    store[2].extend([v] * len(nz))
+        mk = lambda m: {key: sp.csr_matrix((cols[(m, key)][0], (cols[(m, key)][1], cols[(m, key)][2])),
+                                           shape=(n * n, self.nv)) for key in parts[m]}
+        self.P, self.Q = mk("P"), mk("Q")
 
     def blocks(self, x: np.ndarray) -> dict:
         """One term's blocks from its variable vector."""

@@ -74,6 +74,7 @@ MUTANTS = (
                   "[((a + b) / 2, 0.0), ((a + b) / 2, tau_v_max), (b, 0.0), (b, tau_v_max)]"),)),
     Mutant("multiconvexity-dropped", "He(P_j M̃_j) + Λ_j ⪰ 0 is neither imposed nor checked (program, both checks)",
            (Patch(LMI + "programs.py", "cons.append(sym(H + H.T + (lams[j] if lams else 0)) >> 0)", "pass"),
+            Patch(LMI + "conic.py", "        if K > 1:  # multiconvexity", "        if False:  # multiconvexity"),
             Patch(LMI + "check.py", "need = max(need, -lam + fp)", "need = max(need, 0.0)"),
             Patch(LMI + "rational.py", "                need_pd(_he(p_matrix(terms[j + 1], tq, tvv, _obmat) @ Mt[j]) + L,",
                   "                (lambda *_: None)(_he(p_matrix(terms[j + 1], tq, tvv, _obmat) @ Mt[j]) + L,"),

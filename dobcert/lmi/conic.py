@@ -114,9 +114,10 @@ class _Layout:
             h, w = self.shapes[k]
             self.index += [(k, i, j) for i in range(h) for j in range(i if k in SYMMETRIC else 0, w)]
         self.nv = len(self.index)
-        parts = {"P": {"0": (0.0, 0.0), "q": (1.0, 0.0), "v": (0.0, 1.0)},
-                 "Q": {"0": (0.0, 0.0, 0.0), "q": (1.0, 0.0, 0.0), "v": (0.0, 1.0, 0.0), "qv": (0.0, 0.0, 1.0)}}
-        fns = {"P": p_matrix, "Q": pe_scaled}
+        parts: dict[str, dict[str, tuple[float, ...]]] = {
+            "P": {"0": (0.0, 0.0), "q": (1.0, 0.0), "v": (0.0, 1.0)},
+            "Q": {"0": (0.0, 0.0, 0.0), "q": (1.0, 0.0, 0.0), "v": (0.0, 1.0, 0.0), "qv": (0.0, 0.0, 1.0)}}
+        fns: dict[str, Any] = {"P": p_matrix, "Q": pe_scaled}
         cols: dict = {(m, key): ([], [], []) for m in parts for key in parts[m]}
         unit = np.zeros(self.nv)
         for v in range(self.nv):

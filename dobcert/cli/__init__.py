@@ -40,6 +40,8 @@ __all__ = ["main", "COMMANDS", "EXIT_CODES"]
 #: subcommand -> module (in the order shown by --help)
 COMMANDS = {
     "bisect": "dobcert.cli.bisect",
+    "map": "dobcert.cli.map",
+    "sweep": "dobcert.cli.sweep",
     "certify": "dobcert.cli.certify",
     "margin": "dobcert.cli.margin",
     "verify": "dobcert.cli.verify",

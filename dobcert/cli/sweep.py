@@ -1,0 +1,62 @@
+"""``dobcert sweep``: the main job over many configs (candidate designs), one row per config.
+
+``dobcert sweep CONFIG... [--tau-q-range A B] [--workers N | --scheduler ADDR]
+[--checkpoint FILE] [--json]`` certifies each loop at its own τ̄_v (one independent job per
+config, on local processes or a Dask cluster, as ``dobcert map``). It prints one row per
+config: the certified set, its coverage of the sampled stable set (log-length ratio) and
+the job's time; ``--json`` prints one JSON object per line, one per config.
+
+Examples
+--------
+>>> from dobcert.cli import main
+>>> main(["sweep", "no-such-file.toml"])  # one line on stderr, naming the file
+2
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from dobcert.cli.map import Progress, add_executor_arguments, check_executor_arguments, executor_from_args, fmt_intervals
+from dobcert.core.serial import jsonable
+
+HELP = "the main job over many configs (one row per config), on local processes or Dask"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("configs", nargs="+", metavar="CONFIG", help="TOML loop descriptions")
+    parser.add_argument("--tau-q-range", type=float, nargs=2, default=(0.01, 10.0), metavar=("A", "B"),
+                        help="tau_q range (default 0.01 10)")
+    add_executor_arguments(parser)
+
+
+def run(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from dobcert.model.config import load
+    from dobcert.search.sweeps import coverage, sweep
+
+    check_executor_arguments(args)
+    loops = [load(path) for path in args.configs]  # a bad file is one line and exit 2, before any work
+    with executor_from_args(args) as ex, Progress(len(loops), "configs") as bar:
+        result = sweep(loops, tuple(args.tau_q_range), labels=list(args.configs), method=args.method, rtol=args.rtol,
+                       max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint, progress=bar)
+    if args.json:
+        for d in result.row_dicts():
+            sys.stdout.write(json.dumps(jsonable(d)) + "\n")
+        return 0
+    t = Table(title=f"sweep: certified tau_q ({result.method}) in [{result.tau_q_range[0]:g}, {result.tau_q_range[1]:g}]")
+    for col in ("config", "tau_v_max", "certified", "sampled stable", "coverage", "time", "status"):
+        t.add_column(col)
+    for r in result.rows:
+        cov = coverage(r)
+        t.add_row(r.label, f"{r.tau_v_max:.4g}", fmt_intervals(r.certified), fmt_intervals(r.sampled_stable),
+                  "-" if cov is None else f"{cov:.3f}", f"{r.elapsed:.1f} s",
+                  r.status.value + (" (resumed)" if r.resumed else "") + (f": {r.note}" if r.note else ""))
+    Console(width=160).print(t)
+    s = result.stats
+    print(f"{len(result.rows)} configs in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
+          f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved")
+    return 0

@@ -1,0 +1,276 @@
+"""Where independent jobs run: local processes by default, a Dask cluster when given one.
+
+The map and the sweep (:mod:`dobcert.search.maps`, :mod:`dobcert.search.sweeps`) hand a
+list of independent jobs to an :class:`Executor` and take the results as they finish.
+Two implementations, both thin wrappers over a well-kept engine (no home-made pool or
+wire protocol), and :class:`InlineExecutor` (in this process, for doctests):
+
+* :class:`LocalExecutor` — :class:`concurrent.futures.ProcessPoolExecutor` with ``workers``
+  processes (default: the number of cores). It needs nothing beyond the standard library.
+* :class:`DaskExecutor` — a ``dask.distributed`` :class:`~distributed.Client` connected to a
+  running scheduler (``tcp://HOST:PORT``); jobs are ``client.submit(..., retries=R)``
+  futures collected with :func:`distributed.as_completed`. A worker that dies mid-job has
+  its job rescheduled by the scheduler (up to ``distributed.scheduler.allowed-failures``
+  times, then ``KilledWorker``); an exception inside a job is retried ``retries`` times.
+  Needs the ``distributed`` extra.
+
+Whatever happens to a job, the executor yields exactly one answer for it: the job's
+return value, or a :class:`JobFailure` naming why there is none (a dead worker, a lost
+scheduler, a broken pool, an exception). A failure is never a result; the caller reports
+the job ``unresolved``.
+
+Per-worker state (one compiled program per loop and method, not one per job) is kept by
+the job function itself in its process (:func:`dobcert.search.jobs.run_job`); this works
+unchanged in pool processes and in Dask worker processes.
+
+Examples
+--------
+>>> with LocalExecutor(workers=1) as ex:
+...     sorted((i, r) for i, r in ex.run(abs, [-2, 3]))
+[(0, 2), (1, 3)]
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from dataclasses import dataclass
+from typing import Callable, Iterator, Protocol, Sequence, runtime_checkable
+
+from dobcert.core.exceptions import DobcertError, ModelError
+
+__all__ = ["Executor", "JobFailure", "InlineExecutor", "LocalExecutor", "DaskExecutor", "make_executor", "MissingDistributed",
+           "SCHEDULER_ENV", "DEFAULT_RETRIES"]
+
+#: Environment variable naming a Dask scheduler (used when ``--scheduler`` is not given).
+SCHEDULER_ENV = "DOBCERT_SCHEDULER"
+#: Retries of a job whose function raised on a Dask worker (a dead worker is rescheduled anyway).
+DEFAULT_RETRIES = 2
+
+
+class MissingDistributed(DobcertError, ImportError):
+    """``dask.distributed`` is not installed (``pip install 'dobcert[distributed]'``)."""
+
+
+@dataclass(frozen=True)
+class JobFailure:
+    """No result for a job: ``reason`` is one line (exception type and message)."""
+
+    reason: str
+
+
+@runtime_checkable
+class Executor(Protocol):
+    """Run independent jobs and yield ``(index, result_or_JobFailure)`` as each finishes.
+
+    ``workers`` is the number of processes that run jobs; ``kind`` is ``"local"`` or
+    ``"dask"``. Executors are context managers; :meth:`close` releases their processes or
+    connection.
+    """
+
+    kind: str
+
+    @property
+    def workers(self) -> int: ...
+
+    def run(self, fn: Callable, jobs: Sequence) -> Iterator[tuple[int, object]]: ...
+
+    def close(self) -> None: ...
+
+
+def _why(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}"[:300]
+
+
+class InlineExecutor:
+    """Jobs one after another in this process (doctests, debugging: tracebacks stay local).
+
+    An exception in a job is yielded as a :class:`JobFailure`, as the other executors do.
+    """
+
+    kind = "inline"
+    workers = 1
+
+    def run(self, fn: Callable, jobs: Sequence) -> Iterator[tuple[int, object]]:
+        for i, job in enumerate(jobs):
+            try:
+                out = fn(job)
+            except Exception as exc:
+                out = JobFailure(_why(exc))
+            yield i, out
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __repr__(self) -> str:
+        return "InlineExecutor()"
+
+
+class LocalExecutor:
+    """``workers`` local processes (:class:`concurrent.futures.ProcessPoolExecutor`).
+
+    Processes are started with ``spawn`` (clean interpreters: no inherited solver threads
+    or locks) on first use and kept for the executor's lifetime, so a worker's compiled
+    programs serve every job it gets. If a process dies, the pool is broken and every job
+    not yet finished is yielded as a :class:`JobFailure`.
+    """
+
+    kind = "local"
+
+    def __init__(self, workers: int | None = None):
+        if workers is None:
+            workers = os.cpu_count() or 1
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ModelError("workers", f"must be an integer >= 1, got {workers!r}")
+        self._workers = workers
+        self._pool = None
+
+    @property
+    def workers(self) -> int:
+        return self._workers
+
+    def _get_pool(self):
+        if self._pool is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(max_workers=self._workers, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
+
+    def run(self, fn: Callable, jobs: Sequence) -> Iterator[tuple[int, object]]:
+        from concurrent.futures import as_completed
+
+        pool = self._get_pool()
+        futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
+        try:
+            for fut in as_completed(futures):
+                exc = fut.exception()
+                yield futures[fut], (JobFailure(_why(exc)) if exc is not None else fut.result())
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"LocalExecutor(workers={self._workers})"
+
+
+class DaskExecutor:
+    """Jobs on a running ``dask.distributed`` scheduler at ``address`` (``tcp://HOST:PORT``).
+
+    Parameters
+    ----------
+    address : str
+        The scheduler's address (``dask scheduler`` prints it).
+    retries : int
+        ``Client.submit(..., retries=)``: how often a job that raised is re-run.
+    timeout : float
+        Seconds to wait for the scheduler when connecting.
+
+    Start workers with one thread each (``dask worker ADDR --nthreads 1``): the solver is
+    not thread-safe, and the job keeps one compiled program per worker thread.
+    """
+
+    kind = "dask"
+
+    def __init__(self, address: str, *, retries: int = DEFAULT_RETRIES, timeout: float = 10.0):
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise MissingDistributed("--scheduler needs dask.distributed, which is not installed; "
+                                     "install the distributed extra: pip install 'dobcert[distributed]'") from exc
+        if not isinstance(address, str) or not address.strip():
+            raise ModelError("scheduler", f"must be an address such as tcp://127.0.0.1:8786, got {address!r}")
+        self.address, self.retries = address.strip(), int(retries)
+        try:
+            self.client = Client(self.address, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise DobcertError(f"scheduler: cannot connect to {self.address} ({_why(exc)})") from exc
+
+    @property
+    def workers(self) -> int:
+        return len(self.client.scheduler_info().get("workers", {}))
+
+    def run(self, fn: Callable, jobs: Sequence) -> Iterator[tuple[int, object]]:
+        from distributed import as_completed
+
+        run_id = uuid.uuid4().hex[:8]
+        futures = {}
+        for i, job in enumerate(jobs):
+            fut = self.client.submit(fn, job, key=f"dobcert-{run_id}-{i}", pure=False, retries=self.retries)
+            futures[fut.key] = (i, fut)
+        try:
+            for fut in as_completed([f for _, f in futures.values()], raise_errors=False):
+                i = futures[fut.key][0]
+                if fut.status == "finished":
+                    try:
+                        yield i, fut.result()
+                        continue
+                    except Exception as exc:  # lost between "finished" and the transfer
+                        yield i, JobFailure(_why(exc))
+                        continue
+                try:
+                    exc = fut.exception()
+                except Exception as err:  # cancelled futures raise here
+                    exc = err
+                yield i, JobFailure(_why(exc) if exc is not None else f"job {fut.status}")
+        finally:
+            self.client.cancel([f for _, f in futures.values()])
+
+    def close(self) -> None:
+        self.client.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"DaskExecutor({self.address!r}, retries={self.retries})"
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
+    """The executor the CLI flags ask for.
+
+    ``scheduler`` selects :class:`DaskExecutor`. With neither argument, the
+    ``DOBCERT_SCHEDULER`` environment variable does; otherwise :class:`LocalExecutor` runs
+    ``workers`` processes (default: the number of cores). An explicit ``workers`` wins over
+    the environment variable.
+
+    Raises
+    ------
+    ModelError
+        When both ``workers`` and ``scheduler`` are given (a cluster has its own workers).
+    MissingDistributed
+        When a scheduler is given and ``dask.distributed`` is not installed.
+
+    Examples
+    --------
+    >>> make_executor(workers=2)
+    LocalExecutor(workers=2)
+    """
+    if scheduler and workers is not None:
+        raise ModelError("--workers", "sets the local worker count; a Dask cluster (--scheduler) has its own workers")
+    if scheduler is None and workers is None:
+        scheduler = os.environ.get(SCHEDULER_ENV, "")
+    if scheduler:
+        return DaskExecutor(scheduler)
+    return LocalExecutor(workers)

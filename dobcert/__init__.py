@@ -11,7 +11,9 @@ Public API (each name is imported lazily from the module of its pipeline stage):
 * references: :func:`af_exact` (Lemma 1), :func:`sampled_stability`, :func:`analytic_bounds`
   (Theorem 2);
 * certificates: :func:`certify`, :func:`verify`, :class:`Certificate`;
-* the main job: :func:`bisect`; performance: :func:`simulate`;
+* the main job: :func:`bisect`; many of them, on local processes or a Dask cluster:
+  :func:`stability_map` (over τ̄_v) and :func:`sweep` (over loops); performance:
+  :func:`simulate`;
 * python-control: :func:`from_control` (with :class:`UncertainTF`, interval transfer
   functions), :func:`to_control`; the robust stability margin: :func:`stability_margin`.
 
@@ -77,6 +79,8 @@ _LAZY = {
     "certify_af": "dobcert.lmi.af", "AfCertificate": "dobcert.lmi.af",
     "bisect": "dobcert.search.intervals", "BisectionResult": "dobcert.search.intervals",
     "bisect_tau_v": "dobcert.search.tau_v", "TauVResult": "dobcert.search.tau_v",
+    "stability_map": "dobcert.search.maps", "MapResult": "dobcert.search.maps",
+    "sweep": "dobcert.search.sweeps", "SweepResult": "dobcert.search.sweeps",
     "simulate": "dobcert.systems.simulation", "SimulationResult": "dobcert.systems.simulation",
     "from_control": "dobcert.systems.control", "to_control": "dobcert.systems.control",
     "UncertainTF": "dobcert.model.transfer", "AffinePlantBox": "dobcert.model.affine",

@@ -10,7 +10,7 @@ valid one, exit status 2.
 
 Exit status: 0 success (for ``verify``: verified); 1 a negative mathematical answer
 (``verify``: not verified); 2 bad input or usage (one line on stderr, never a
-traceback); 130 interrupted.
+traceback); 3 incomplete (``map``, ``sweep``: some jobs unresolved); 130 interrupted.
 
 Examples
 --------
@@ -56,6 +56,7 @@ EXIT_CODES = {
     0: "success (verify: the certificate was re-checked and holds)",
     1: "a negative answer (verify: the certificate does not hold or does not cover the loop)",
     2: "bad input or usage: one line on stderr naming the file and field",
+    3: "incomplete (map, sweep): some jobs unresolved; the same command with --checkpoint resumes",
     130: "interrupted",
 }
 

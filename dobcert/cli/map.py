@@ -20,6 +20,8 @@ Examples
 
 from __future__ import annotations
 
+import sys
+
 from dobcert.cli.common import add_config_argument, load_loop, print_json
 from dobcert.core.exceptions import ModelError
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
@@ -123,9 +125,9 @@ def run(args) -> int:
         raise ModelError("--rows", f"must be at least 1, got {args.rows}")
     check_executor_arguments(args)
     if args.plot:
-        from dobcert.search.plots import _figure_class
+        from dobcert.core.figures import require_matplotlib
 
-        _figure_class()  # fail now, with one line, rather than after the solves
+        require_matplotlib()  # fail now, with one line, rather than after the solves
     loop = load_loop(args)
     with executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
         result = stability_map(loop, tuple(args.tau_q_range), tuple(args.tau_v_range), args.rows, method=args.method,
@@ -141,4 +143,13 @@ def run(args) -> int:
         print(f"{len(result.rows)} rows in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
               f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved"
               + (f"; plot written to {args.plot}" if args.plot else ""))
-    return 0
+    return incomplete(result.stats)
+
+
+def incomplete(stats) -> int:
+    """Exit status 3, with one line on stderr, when some jobs are unresolved; else 0."""
+    if not stats.unresolved:
+        return 0
+    print(f"dobcert: {stats.unresolved} job(s) unresolved (no record came back); they certify nothing. "
+          "Run the same command with --checkpoint FILE to resume", file=sys.stderr)
+    return 3

@@ -18,7 +18,14 @@ from __future__ import annotations
 import json
 import sys
 
-from dobcert.cli.map import Progress, add_executor_arguments, check_executor_arguments, executor_from_args, fmt_intervals
+from dobcert.cli.map import (
+    Progress,
+    add_executor_arguments,
+    check_executor_arguments,
+    executor_from_args,
+    fmt_intervals,
+    incomplete,
+)
 from dobcert.core.serial import jsonable
 
 HELP = "the main job over many configs (one row per config), on local processes or Dask"
@@ -46,7 +53,7 @@ def run(args) -> int:
     if args.json:
         for d in result.row_dicts():
             sys.stdout.write(json.dumps(jsonable(d)) + "\n")
-        return 0
+        return incomplete(result.stats)
     t = Table(title=f"sweep: certified tau_q ({result.method}) in [{result.tau_q_range[0]:g}, {result.tau_q_range[1]:g}]")
     for col in ("config", "tau_v_max", "certified", "sampled stable", "coverage", "time", "status"):
         t.add_column(col)
@@ -59,4 +66,4 @@ def run(args) -> int:
     s = result.stats
     print(f"{len(result.rows)} configs in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
           f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved")
-    return 0
+    return incomplete(s)

@@ -183,6 +183,8 @@ class DaskExecutor:
         ``Client.submit(..., retries=)``: how often a job that raised is re-run.
     timeout : float
         Seconds to wait for the scheduler when connecting.
+    result_timeout : float
+        Seconds to wait for a finished job's result to arrive (then it is a failure).
 
     Start workers with one thread each (``dask worker ADDR --nthreads 1``): the solver is
     not thread-safe, and the job keeps one compiled program per worker thread.
@@ -190,7 +192,8 @@ class DaskExecutor:
 
     kind = "dask"
 
-    def __init__(self, address: str, *, retries: int = DEFAULT_RETRIES, timeout: float = 10.0):
+    def __init__(self, address: str, *, retries: int = DEFAULT_RETRIES, timeout: float = 10.0,
+                 result_timeout: float = 300.0):
         try:
             from distributed import Client
         except ImportError as exc:
@@ -198,7 +201,7 @@ class DaskExecutor:
                                      "install the distributed extra: pip install 'dobcert[distributed]'") from exc
         if not isinstance(address, str) or not address.strip():
             raise ModelError("scheduler", f"must be an address such as tcp://127.0.0.1:8786, got {address!r}")
-        self.address, self.retries = address.strip(), int(retries)
+        self.address, self.retries, self.result_timeout = address.strip(), int(retries), float(result_timeout)
         try:
             self.client = Client(self.address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError) as exc:
@@ -217,25 +220,25 @@ class DaskExecutor:
             fut = self.client.submit(fn, job, key=f"dobcert-{run_id}-{i}", pure=False, retries=self.retries)
             futures[fut.key] = (i, fut)
         try:
-            for fut in as_completed([f for _, f in futures.values()], raise_errors=False):
-                i = futures[fut.key][0]
-                if fut.status == "finished":
-                    try:
-                        yield i, fut.result()
-                        continue
-                    except Exception as exc:  # lost between "finished" and the transfer
-                        yield i, JobFailure(_why(exc))
-                        continue
+            for fut in as_completed([f for _, f in futures.values()], loop=self.client.loop, raise_errors=False):
                 try:
-                    exc = fut.exception()
-                except Exception as err:  # cancelled futures raise here
-                    exc = err
-                yield i, JobFailure(_why(exc) if exc is not None else f"job {fut.status}")
+                    # the value; or what the job raised (after its retries); or why the future was
+                    # cancelled (a lost scheduler: "scheduler-connection-lost"); or a KilledWorker
+                    out = fut.result(timeout=self.result_timeout)
+                except Exception as exc:
+                    out = JobFailure(_why(exc))
+                yield futures[fut.key][0], out
         finally:
-            self.client.cancel([f for _, f in futures.values()])
+            try:  # a lost scheduler has already cancelled them; do not wait for it
+                self.client.cancel([f for _, f in futures.values()])
+            except Exception:  # the connection is gone; nothing is left to cancel
+                pass
 
     def close(self) -> None:
-        self.client.close()
+        try:
+            self.client.close(timeout=10)
+        except Exception:  # closing a client whose scheduler is gone
+            pass
 
     def __enter__(self):
         return self

@@ -151,6 +151,7 @@ class JobRow:
     ratios: dict = field(default_factory=dict)
     n_solves: int = 0
     elapsed: float = 0.0
+    cpu_time: float = 0.0
     worker: str = ""
     n_rechecked: int = 0
     n_demoted: int = 0
@@ -161,6 +162,12 @@ class JobRow:
     def status_counts(self) -> dict:
         return dict(Counter(c.status for c in self.cells))
 
+    def __repr__(self) -> str:
+        certified = " U ".join(f"[{a:.4g}, {b:.4g}]" for a, b in self.certified) or "empty"
+        return (f"JobRow({self.label!r}, tau_v_max={self.tau_v_max:.4g}, status={self.status.value}, "
+                f"certified={certified}, cells={self.status_counts}, rechecked={self.n_rechecked}, "
+                f"demoted={self.n_demoted}{', resumed' if self.resumed else ''})")
+
     def to_dict(self) -> dict:
         return jsonable({
             "label": self.label, "tau_v_max": self.tau_v_max, "status": self.status.value,
@@ -169,7 +176,7 @@ class JobRow:
             "analytic": {"interval": None if self.analytic_interval is None else list(self.analytic_interval),
                          "reason": self.analytic_reason},
             "status_counts": self.status_counts, "ratios": dict(self.ratios), "n_solves": self.n_solves,
-            "elapsed": self.elapsed, "worker": self.worker, "rechecked": self.n_rechecked,
+            "elapsed": self.elapsed, "cpu_time": self.cpu_time, "worker": self.worker, "rechecked": self.n_rechecked,
             "demoted": self.n_demoted, "resumed": self.resumed, "note": self.note,
             "cells": [c.to_dict() for c in self.cells], "key": self.key})
 
@@ -200,14 +207,14 @@ def run_job(job: BisectJob) -> dict:
     """Run one job (on a worker) and return its JSON-ready record."""
     from dobcert.search.intervals import bisect
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     certifier, built = _certifier(job.loop, job.method)
     res = bisect(job.loop.with_tau_v_max(job.tv), job.tau_q_range, job.method, job.rtol,
                  certifier=certifier, max_cells=job.max_cells)
     certs = [c.certificate.to_dict() for c in res.cells if c.certified and c.certificate is not None]
     return jsonable({"key": job.key(), "result": res.to_dict(), "certificates": certs,
                      "worker": {"host": socket.gethostname(), "pid": os.getpid(), "built_certifier": built},
-                     "elapsed": time.perf_counter() - t0})
+                     "elapsed": time.perf_counter() - t0, "cpu_time": time.process_time() - c0})
 
 
 # --------------------------------------------------------------------------- client side
@@ -270,7 +277,8 @@ def accept(job: BisectJob, record: dict, *, resumed: bool = False) -> JobRow:
         return JobRow(key=job.key(), label=job.label, tau_v_max=job.tv, status=JobStatus.DONE, certified=certified,
                       sampled_stable=sampled, analytic_interval=iv, analytic_reason=str(an.get("reason", "")),
                       cells=tuple(cells), ratios=conservatism(certified, comp), n_solves=int(res.get("n_solves", 0)),
-                      elapsed=float(record.get("elapsed", 0.0)), worker=f"{w.get('host', '?')}:{w.get('pid', '?')}",
+                      elapsed=float(record.get("elapsed", 0.0)), cpu_time=float(record.get("cpu_time", 0.0)),
+                      worker=f"{w.get('host', '?')}:{w.get('pid', '?')}",
                       n_rechecked=n_checked, n_demoted=n_demoted, resumed=resumed,
                       note="" if res.get("finished", True) else f"stopped on {res.get('stop_reason')}")
     except (KeyError, TypeError, ValueError, AttributeError) as exc:

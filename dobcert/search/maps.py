@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.figures import new_axes
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, check_range
@@ -83,19 +85,10 @@ class MapResult:
                 "built_certifiers": self.stats.built_certifiers}
 
     def __repr__(self) -> str:
-        def ivs(x):
-            return " ∪ ".join(f"[{a:.4g}, {b:.4g}]" for a, b in x) or "empty"
-
-        lines = [f"MapResult({self.loop_name!r}, {self.method}, tau_q in [{self.tau_q_range[0]:g}, "
-                 f"{self.tau_q_range[1]:g}], {len(self.rows)} rows, {self.wall_time:.1f} s on {self.workers} "
-                 f"{self.executor} workers)"]
-        for r in self.rows[:12]:
-            extra = "" if r.status is JobStatus.DONE else f"  ({r.status.value}: {r.note})"
-            lines.append(f"  tau_v_max {r.tau_v_max:<9.4g} certified {ivs(r.certified):<24} "
-                         f"sampled {ivs(r.sampled_stable)}{extra}")
-        if len(self.rows) > 12:
-            lines.append(f"  ... {len(self.rows) - 12} more rows")
-        return "\n".join(lines)
+        counts = dict(Counter(r.status.value for r in self.rows))
+        return (f"MapResult({self.loop_name!r}, method={self.method}, rows={len(self.rows)}, "
+                f"tau_v_max=[{self.tau_v_range[0]:g}, {self.tau_v_range[1]:g}], jobs={counts}, "
+                f"wall_time={self.wall_time:.1f}, workers={self.workers} {self.executor})")
 
     def plot(self, ax=None):
         """Draw the τ_q × τ̄_v plane on log axes; returns the matplotlib Figure.
@@ -105,15 +98,9 @@ class MapResult:
         unstable sampled witness as a red ×; the sampled stability boundary (the ends of the sampled stable
         set inside the range) is a blue line; Theorem 2's interval, where it exists, orange.
         """
+        fig, ax = new_axes(ax, figsize=(10.0, 5.0))
         from matplotlib.patches import Patch, Rectangle
 
-        from dobcert.search.plots import _figure_class
-
-        if ax is None:
-            fig = _figure_class()(figsize=(8, 5))
-            ax = fig.subplots()
-        else:
-            fig = ax.figure
         tvs = np.array([r.tau_v_max for r in self.rows])
         edges = _band_edges(tvs)
         lo_q, hi_q = self.tau_q_range
@@ -149,15 +136,15 @@ class MapResult:
         ax.set_xlabel(r"$\tau_q$")
         ax.set_ylabel(r"$\bar\tau_v$")
         handles = [Patch(facecolor="tab:green", alpha=0.8, label=f"certified ({self.method})"),
+                   Patch(facecolor="mistyrose", label="refuted (a sampled point is unstable)"),
                    Patch(facecolor="0.85", edgecolor="0.5", hatch="///", label="infeasible / inconclusive"),
                    Patch(facecolor="khaki", alpha=0.7, label="unresolved")]
         if all(r.analytic_interval is None for r in self.rows):
             handles.append(Patch(facecolor="none", edgecolor="none", label="Theorem 2: empty at every row"))
         got, labels = ax.get_legend_handles_labels()
-        ax.legend(handles=handles + got, loc="upper right", fontsize=8, framealpha=0.9)
+        ax.legend(handles=handles + got, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
         ax.set_title(f"{self.loop_name}: certified $\\tau_q$ over $\\bar\\tau_v$ ({len(self.rows)} rows)")
         ax.grid(True, which="major", alpha=0.3)
-        fig.tight_layout()
         return fig
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -66,14 +67,10 @@ class SweepResult:
                 "unresolved": self.stats.unresolved}
 
     def __repr__(self) -> str:
-        lines = [f"SweepResult({len(self.rows)} loops, {self.method}, {self.wall_time:.1f} s on {self.workers} "
-                 f"{self.executor} workers)"]
-        for r in self.rows[:12]:
-            cov = coverage(r)
-            certified = " ∪ ".join(f"[{a:.4g}, {b:.4g}]" for a, b in r.certified) or "empty"
-            lines.append(f"  {r.label:<30} {r.status.value:<10} {certified:<24} coverage "
-                         f"{'-' if cov is None else f'{cov:.3f}'}")
-        return "\n".join(lines)
+        counts = dict(Counter(r.status.value for r in self.rows))
+        n_cert = sum(bool(r.certified) for r in self.rows)
+        return (f"SweepResult(loops={len(self.rows)}, method={self.method}, jobs={counts}, "
+                f"certified_somewhere={n_cert}, wall_time={self.wall_time:.1f}, workers={self.workers} {self.executor})")
 
 
 def sweep(loops: Sequence[DOBLoop], tau_q_range=(0.01, 10.0), *, labels: Sequence[str] | None = None,

@@ -10,6 +10,7 @@ import json
 import pytest
 
 import dobcert
+from dobcert.search.executors import InlineExecutor
 from dobcert.systems.simulation import tail_error_sweep
 
 
@@ -17,7 +18,7 @@ from dobcert.systems.simulation import tail_error_sweep
 def results():
     loop = dobcert.examples.paper()
     cert = dobcert.certify(loop, (0.1, 0.12))
-    return {
+    out = {
         "loop": loop,
         "af": dobcert.af_exact(loop),
         "analytic": dobcert.analytic_bounds(loop),
@@ -28,11 +29,15 @@ def results():
         "bisection": dobcert.bisect(loop, (0.05, 0.2), rtol=0.05),
         "simulation": dobcert.simulate(loop, 0.1, t_final=2.0, dt=1e-2),
         "sweep": tail_error_sweep(loop, n=3, t_final=5.0, dt=1e-2),
+        "map": dobcert.stability_map(loop, (0.1, 0.2), (0.005, 0.04), rows=2, rtol=0.5, executor=InlineExecutor()),
+        "design_sweep": dobcert.sweep([loop], (0.1, 0.2), rtol=0.5, executor=InlineExecutor()),
     }
+    out["job_row"] = out["map"].rows[-1]
+    return out
 
 
 NAMES = ["loop", "af", "analytic", "sampled", "certificate", "verification", "af_certificate", "bisection",
-         "simulation", "sweep"]
+         "simulation", "sweep", "map", "design_sweep", "job_row"]
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -49,7 +54,7 @@ def test_repr_is_one_short_line(results, name):
     assert "array(" not in text  # no array dumps
 
 
-@pytest.mark.parametrize("name", ["bisection", "simulation", "sweep"])
+@pytest.mark.parametrize("name", ["bisection", "simulation", "sweep", "map"])
 def test_plot_returns_a_figure_and_draws_on_a_given_axes(results, name):
     from matplotlib.figure import Figure
 

@@ -122,7 +122,7 @@ class CellRecord:
         return self.status == CellStatus.CERTIFIED.value
 
     def to_dict(self) -> dict:
-        d = {"tau_q": [self.lo, self.hi], "status": self.status}
+        d: dict[str, object] = {"tau_q": [self.lo, self.hi], "status": self.status}
         if self.witness_tau_q is not None:
             d["witness"] = {"tau_q": self.witness_tau_q, "tau_v": self.witness_tau_v}
         if self.note:
@@ -211,7 +211,8 @@ def run_job(job: BisectJob) -> dict:
     certifier, built = _certifier(job.loop, job.method)
     res = bisect(job.loop.with_tau_v_max(job.tv), job.tau_q_range, job.method, job.rtol,
                  certifier=certifier, max_cells=job.max_cells)
-    certs = [c.certificate.to_dict() for c in res.cells if c.certified and c.certificate is not None]
+    certs = [c.certificate.to_dict() for c in res.cells  # type: ignore[attr-defined]
+             if c.certified and c.certificate is not None]
     return jsonable({"key": job.key(), "result": res.to_dict(), "certificates": certs,
                      "worker": {"host": socket.gethostname(), "pid": os.getpid(), "built_certifier": built},
                      "elapsed": time.perf_counter() - t0, "cpu_time": time.process_time() - c0})
@@ -271,7 +272,7 @@ def accept(job: BisectJob, record: dict, *, resumed: bool = False) -> JobRow:
         sampled = tuple((float(a), float(b)) for a, b in (res.get("sampled_stable") or []))
         an = res.get("analytic") or {}
         iv = None if an.get("interval") is None else (float(an["interval"][0]), float(an["interval"][1]))
-        certified = merge(sorted(cells, key=lambda c: c.lo))
+        certified = merge(sorted(cells, key=lambda c: c.lo))  # type: ignore[arg-type]  # duck-typed Cell
         comp = Comparison(iv, str(an.get("reason", "")), sampled, 0, 0.0, 0.0)
         w = record.get("worker", {})
         return JobRow(key=job.key(), label=job.label, tau_v_max=job.tv, status=JobStatus.DONE, certified=certified,
@@ -392,6 +393,8 @@ def run_jobs(jobs: Sequence[BisectJob], executor: Executor, *, checkpoint: Check
             i = todo[j]
             if isinstance(out, JobFailure):
                 rows[i] = unresolved(jobs[i], out.reason)
+            elif not isinstance(out, dict):
+                rows[i] = unresolved(jobs[i], f"the worker returned a {type(out).__name__}, not a record")
             else:
                 got += 1
                 if checkpoint is not None:

@@ -23,10 +23,11 @@ Examples
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections import Counter
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -38,11 +39,15 @@ from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, check_range
 from dobcert.search.executors import Executor
 from dobcert.search.jobs import BisectJob, JobRow, JobStatus, RunStats, execute
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
 __all__ = ["stability_map", "MapResult", "map_jobs"]
 
 
-def map_jobs(loop: DOBLoop, tau_q_range, tau_v_range, rows: int, *, method: str = "pdlf",
-             rtol: float = DEFAULT_RTOL, max_cells: int = DEFAULT_MAX_CELLS) -> list[BisectJob]:
+def map_jobs(loop: DOBLoop, tau_q_range: tuple[float, float], tau_v_range: tuple[float, float], rows: int, *,
+             method: str = "pdlf", rtol: float = DEFAULT_RTOL, max_cells: int = DEFAULT_MAX_CELLS) -> list[BisectJob]:
     """One job per τ̄_v, ``rows`` values geometric over ``tau_v_range`` (ends included)."""
     c, d = check_range("tau_v_range", tau_v_range)
     if isinstance(rows, bool) or not isinstance(rows, (int, np.integer)) or rows < 1:
@@ -50,7 +55,8 @@ def map_jobs(loop: DOBLoop, tau_q_range, tau_v_range, rows: int, *, method: str 
     tvs = [c] if rows == 1 else [float(t) for t in np.geomspace(c, d, int(rows))]
     if rows > 1:
         tvs[0], tvs[-1] = c, d
-    return [BisectJob(loop, tuple(tau_q_range), tv, method, rtol, max_cells, label=f"{tv:.4g}") for tv in tvs]
+    q = check_range("tau_q_range", tau_q_range)
+    return [BisectJob(loop, q, tv, method, rtol, max_cells, label=f"{tv:.4g}") for tv in tvs]
 
 
 @dataclass(frozen=True)
@@ -90,7 +96,7 @@ class MapResult:
                 f"tau_v_max=[{self.tau_v_range[0]:g}, {self.tau_v_range[1]:g}], jobs={counts}, "
                 f"wall_time={self.wall_time:.1f}, workers={self.workers} {self.executor})")
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Figure:
         """Draw the τ_q × τ̄_v plane on log axes; returns the matplotlib Figure.
 
         Certified cells are filled green; infeasible or inconclusive cells are hatched grey;
@@ -104,7 +110,7 @@ class MapResult:
         tvs = np.array([r.tau_v_max for r in self.rows])
         edges = _band_edges(tvs)
         lo_q, hi_q = self.tau_q_range
-        style = {CellStatus.CERTIFIED.value: dict(facecolor="tab:green", edgecolor="none", alpha=0.8),
+        style: dict[str, dict[str, Any]] = {CellStatus.CERTIFIED.value: dict(facecolor="tab:green", edgecolor="none", alpha=0.8),
                  CellStatus.INFEASIBLE.value: dict(facecolor="0.85", edgecolor="0.5", hatch="///", linewidth=0),
                  CellStatus.INCONCLUSIVE.value: dict(facecolor="0.85", edgecolor="0.5", hatch="///", linewidth=0),
                  "refuted": dict(facecolor="mistyrose", edgecolor="none"),
@@ -156,9 +162,10 @@ def _band_edges(tvs: np.ndarray) -> np.ndarray:
     return np.concatenate([[tvs[0] ** 2 / mids[0]], mids, [tvs[-1] ** 2 / mids[-1]]])
 
 
-def stability_map(loop: DOBLoop, tau_q_range=(0.01, 10.0), tau_v_range=(0.001, 0.05), rows: int = 6, *,
+def stability_map(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0),
+                  tau_v_range: tuple[float, float] = (0.001, 0.05), rows: int = 6, *,
                   method: str = "pdlf", rtol: float = DEFAULT_RTOL, max_cells: int = DEFAULT_MAX_CELLS,
-                  executor: Executor | None = None, checkpoint=None,
+                  executor: Executor | None = None, checkpoint: str | os.PathLike[str] | None = None,
                   progress: Callable[[JobRow], None] | None = None) -> MapResult:
     """Certified τ_q sets for ``rows`` values of τ̄_v geometric over ``tau_v_range``.
 

@@ -19,6 +19,7 @@ Examples
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ from dobcert.search.jobs import BisectJob, JobRow, RunStats, execute
 __all__ = ["sweep", "SweepResult", "coverage"]
 
 
-def _log_length(intervals) -> float:
+def _log_length(intervals: Sequence[tuple[float, float]]) -> float:
     return sum(math.log(b / a) for a, b in intervals)
 
 
@@ -73,9 +74,10 @@ class SweepResult:
                 f"certified_somewhere={n_cert}, wall_time={self.wall_time:.1f}, workers={self.workers} {self.executor})")
 
 
-def sweep(loops: Sequence[DOBLoop], tau_q_range=(0.01, 10.0), *, labels: Sequence[str] | None = None,
-          method: str = "pdlf", rtol: float = DEFAULT_RTOL, max_cells: int = DEFAULT_MAX_CELLS,
-          executor: Executor | None = None, checkpoint=None,
+def sweep(loops: Sequence[DOBLoop], tau_q_range: tuple[float, float] = (0.01, 10.0), *,
+          labels: Sequence[str] | None = None, method: str = "pdlf", rtol: float = DEFAULT_RTOL,
+          max_cells: int = DEFAULT_MAX_CELLS, executor: Executor | None = None,
+          checkpoint: str | os.PathLike[str] | None = None,
           progress: Callable[[JobRow], None] | None = None) -> SweepResult:
     """The main job on every loop of ``loops`` (each at its own τ̄_v).
 

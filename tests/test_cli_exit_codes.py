@@ -41,6 +41,9 @@ GOOD = [
     (["certify", "--tau-q", "0.1", "0.12", "--method", "common"], 1),  # not certified: a negative answer
     (["simulate", "--tau-q", "0.1", "--t-final", "5", "--dt", "0.01"], 0),
     (["verify", "FILE"], 0),
+    (["map", "--tau-q-range", "0.1", "0.2", "--tau-v-range", "0.005", "0.01", "--rows", "2", "--rtol", "0.5",
+      "--workers", "1"], 0),
+    (["sweep", str(config_path("paper")), "--tau-q-range", "0.1", "0.2", "--rtol", "0.5", "--workers", "1"], 0),
 ]
 #: (argv, what the one error line names): a missing config or file is bad input, exit 2.
 BAD = [
@@ -51,6 +54,8 @@ BAD = [
     (["certify", "/nonexistent/loop.toml", "--tau-q", "0.1", "0.12"], "loop.toml"),
     (["simulate", "/nonexistent/loop.toml", "--tau-q", "0.1"], "loop.toml"),
     (["verify", "/nonexistent/cert.json"], "cert.json"),
+    (["map", "/nonexistent/loop.toml"], "loop.toml"),
+    (["sweep", "/nonexistent/loop.toml"], "loop.toml"),
 ]
 
 

@@ -59,10 +59,10 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.search.intervals import bisect as bisect
     from dobcert.search.maps import MapResult as MapResult
     from dobcert.search.maps import stability_map as stability_map
-    from dobcert.search.sweeps import SweepResult as SweepResult
-    from dobcert.search.sweeps import sweep as sweep
     from dobcert.search.margin import MarginResult as MarginResult
     from dobcert.search.margin import stability_margin as stability_margin
+    from dobcert.search.sweeps import SweepResult as SweepResult
+    from dobcert.search.sweeps import sweep as sweep
     from dobcert.search.tau_v import TauVResult as TauVResult
     from dobcert.search.tau_v import bisect_tau_v as bisect_tau_v
     from dobcert.systems.control import from_control as from_control

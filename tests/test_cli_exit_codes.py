@@ -43,6 +43,7 @@ GOOD = [
     (["verify", "FILE"], 0),
     (["map", "--tau-q-range", "0.1", "0.2", "--tau-v-range", "0.005", "0.01", "--rows", "2", "--rtol", "0.5",
       "--workers", "1"], 0),
+    (["margin", "--tau-q", "0.1", "0.12", "--rtol", "0.5", "--max-solves", "4"], 0),
     (["sweep", str(config_path("paper")), "--tau-q-range", "0.1", "0.2", "--rtol", "0.5", "--workers", "1"], 0),
 ]
 #: (argv, what the one error line names): a missing config or file is bad input, exit 2.
@@ -55,6 +56,7 @@ BAD = [
     (["simulate", "/nonexistent/loop.toml", "--tau-q", "0.1"], "loop.toml"),
     (["verify", "/nonexistent/cert.json"], "cert.json"),
     (["map", "/nonexistent/loop.toml"], "loop.toml"),
+    (["margin", "/nonexistent/loop.toml", "--tau-q", "0.1", "0.12"], "loop.toml"),
     (["sweep", "/nonexistent/loop.toml"], "loop.toml"),
 ]
 

@@ -26,7 +26,7 @@ def test_config_argument_is_recorded_and_used(tmp_path, capsys):
     cfg = str(config_path("zero_dynamics"))
     assert main(["certify", cfg, "--tau-q", "0.1", "0.12", "--out", str(out)]) == 0
     assert json.loads(out.read_text())["source"] == cfg
-    assert main(["verify", str(out)]) == 0                       # loop from the recorded path
+    assert main(["verify", str(out)]) == 0                       # the loop embedded in the certificate
     assert main(["verify", str(out), "--config", cfg]) == 0
 
 
@@ -47,7 +47,8 @@ def test_bad_input_exit_2(tmp_path, capsys):
     assert main(["verify", str(tmp_path / "junk.json")]) == 2
     out = tmp_path / "c.json"
     assert main(["certify", "--tau-q", "0.1", "0.12", "--out", str(out)]) == 0
-    # a certificate made for the paper loop, checked against another loop: refused
-    assert main(["verify", str(out), "--config", str(config_path("triple"))]) == 2
     err = capsys.readouterr().err
-    assert "fingerprint" in err and len(err.strip().splitlines()) == 4  # one line per error
+    assert len(err.strip().splitlines()) == 3  # one line per error
+    # a certificate made for the paper loop, checked against another loop: it does not cover it
+    assert main(["verify", str(out), "--config", str(config_path("triple"))]) == 1
+    assert "does not cover this loop" in capsys.readouterr().out

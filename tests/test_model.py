@@ -54,7 +54,7 @@ CASES = [
     ("g <= 0", _set("plant.g", [0.0, 4.0]), "plant.g", "positive"),
     ("g negative number", _set("plant.g", -1.0), "plant.g", "positive"),
     ("NaN", _set("plant.F2", [0.0, math.nan]), "plant.F2[1]", "finite"),
-    ("inf", _set("unmodeled.A", [[0.0, 1.0], [-math.inf, -2.0]]), "unmodeled.A", "NaN or inf"),
+    ("inf", _set("unmodeled.A", [[0.0, 1.0], [-math.inf, -2.0]]), "unmodeled.A[1][0]", "finite"),
     ("S not Hurwitz", lambda d: (d["plant"].update(F1=[1.0], G=[1.0], S=[[0.5]])), "plant.S", "Hurwitz"),
     ("A_v not Hurwitz", _set("unmodeled.A", [[0.0, 1.0], [1.0, -2.0]]), "unmodeled.A", "Hurwitz"),
     ("Q not Hurwitz", lambda d: d["qfilter"].update(a=[1.0, -2.0]), "qfilter.a", "Hurwitz"),

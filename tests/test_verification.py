@@ -12,7 +12,6 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import dobcert
-from dobcert.core.exceptions import VerificationError
 from dobcert.lmi.certificate import Certificate, Certifier, certify, verify
 from dobcert.lmi.check import check_solution, fp_bound
 from dobcert.lmi.rational import exact_check, is_positive_definite, sqrt_bounds
@@ -134,8 +133,8 @@ def test_tampered_margin_fails(tmp_path, paper_cert):
     assert not report.ok
     assert any("margins.decay" in r for r in report.reasons)
     # even with the digest recomputed (a careful forger), the margin no longer matches
-    forged = dataclasses.replace(edited, digest="")
-    assert not verify(forged).ok
+    forged = edited.sealed()
+    assert not verify(forged).ok and any("margins.decay" in r for r in verify(forged).reasons)
 
 
 def test_edited_cell_fails(tmp_path, paper_cert):
@@ -144,13 +143,14 @@ def test_edited_cell_fails(tmp_path, paper_cert):
     report = verify(edited)
     assert not report.ok
     assert any("digest" in r for r in report.reasons)
-    unsigned = dataclasses.replace(edited, digest="", margins={})
-    assert not verify(unsigned).ok  # 0.04 is unstable: the vertex conditions cannot hold
+    resealed = dataclasses.replace(edited, margins={}).sealed()
+    assert not verify(resealed).ok  # 0.04 is unstable: the vertex conditions cannot hold
+    assert not verify(dataclasses.replace(edited, digest="")).ok  # and a missing digest is never accepted
 
 
 def _with_terms(cert, terms):
     lyap = dataclasses.replace(cert.lyapunov, terms=tuple(terms))
-    return dataclasses.replace(cert, lyapunov=lyap, digest="", margins={})
+    return dataclasses.replace(cert, lyapunov=lyap, margins={}).sealed()
 
 
 def test_p_not_positive_definite_fails(paper_loop, paper_cert):
@@ -197,10 +197,10 @@ def test_p_from_another_loop_fails(paper_loop, paper_cert):
     other = dataclasses.replace(paper_loop, plant=PlantBox(nu=2, g=(0.5, 3.0), F2=(0.0, (-3.5, -2.5))), actual=None)
     theirs = Certifier(other, "pdlf").certify((0.1, 0.12))
     assert theirs.status is CellStatus.CERTIFIED
-    transplanted = dataclasses.replace(paper_cert, lyapunov=theirs.lyapunov, tau_q=(0.06, 0.065), digest="", margins={})
+    transplanted = dataclasses.replace(paper_cert, lyapunov=theirs.lyapunov, tau_q=(0.06, 0.065), margins={}).sealed()
     assert not verify(transplanted).ok
-    with pytest.raises(VerificationError, match="fingerprint"):
-        verify(paper_cert, other)
+    report = verify(paper_cert, other)  # the paper's certificate does not cover the other box
+    assert not report.ok and any("not inside the certificate's box" in r for r in report.reasons)
 
 
 def test_garbage_shapes_are_reported_not_raised(paper_loop):

@@ -34,6 +34,7 @@ import sys
 
 from dobcert.core.exceptions import DobcertError
 from dobcert.core.log import version
+from dobcert.core.text import safe as _safe
 
 __all__ = ["main", "COMMANDS", "EXIT_CODES"]
 
@@ -54,6 +55,7 @@ EXIT_CODES = {
     0: "success (verify: the certificate was re-checked and holds)",
     1: "a negative answer (verify: the certificate does not hold or does not cover the loop)",
     2: "bad input or usage: one line on stderr naming the file and field",
+    3: "internal error (verify: never a verdict)",
     130: "interrupted",
 }
 
@@ -93,11 +95,6 @@ def _unknown_command(word: str) -> int:
     hint = f"; did you mean {close[0]!r}?" if close else f"; commands: {', '.join(COMMANDS)}"
     print(f"dobcert: error: unknown command {_safe(word)!r}{hint} (see dobcert --help)", file=sys.stderr)
     return 2
-
-
-def _safe(text: str) -> str:
-    """One printable line: control characters (newlines, terminal escapes) escaped."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
 def _configure_logging(verbose: int) -> None:

@@ -1,9 +1,13 @@
 """``dobcert verify FILE [--config CONFIG] [--exact] [--json]``: re-check a saved certificate.
 
-Rebuilds every vertex condition from the certificate's P and the loop (numpy only).
-The loop is the certificate's recorded source (a built-in example or config path)
-unless ``--config`` names one. Exit status 0 when verified, 1 when not, 2 on bad
-input (unreadable file, or a certificate made for another loop).
+Rebuilds every vertex condition from the certificate's P and the loop the certificate
+embeds (numpy only; no path named inside the file is ever opened). With ``--config``,
+also checks that the certificate covers that loop: the same fixed data, a plant box
+inside the certificate's, and ``unmodeled.tau_max`` no larger than its τ̄_v.
+
+Exit status: 0 verified; 1 not verified, or not covering the ``--config`` loop; 2 bad
+input (an unreadable or malformed file, one line naming the file and the field); 3 an
+internal error, which is never a verdict.
 
 Examples
 --------
@@ -19,37 +23,62 @@ verified        yes
 
 from __future__ import annotations
 
+import sys
+
 from dobcert.cli.certify import _margin_line
 from dobcert.cli.common import print_json
+from dobcert.core.exceptions import DobcertError, VerificationError
+from dobcert.core.text import safe
 
 HELP = "re-check a saved certificate outside the solver (exit 0 verified, 1 not, 2 bad input)"
+
+#: Exit status of an internal error in ``verify``: distinct from 1 ("not verified").
+INTERNAL_ERROR = 3
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("file", metavar="FILE", help="certificate written by `dobcert certify --out`")
     parser.add_argument("--config", metavar="CONFIG", default=None,
-                        help="TOML loop description (default: the certificate's recorded source)")
+                        help="TOML loop the certificate must cover (default: the loop embedded in the certificate)")
     parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
-    parser.add_argument("--json", action="store_true", help="print the verification report as JSON")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object: verdict, cell, tau_v_max, method, fingerprint and the report")
+
+
+def _result(args, cert, report) -> dict:
+    return {"file": args.file, "ok": report.ok, "tau_q": list(cert.tau_q), "tau_v_max": cert.tau_v_max,
+            "method": cert.method, "fingerprint": cert.fingerprint, "config": args.config,
+            "report": report.to_dict()}
 
 
 def run(args) -> int:
     from dobcert.lmi.certificate import Certificate, verify
     from dobcert.model.config import load
 
-    cert = Certificate.from_json(args.file)
-    loop = load(args.config) if args.config else None
-    report = verify(cert, loop, exact=args.exact)
+    name = safe(args.file, 200)
+    try:
+        cert = Certificate.from_json(args.file)
+        loop = load(args.config) if args.config else None
+        report = verify(cert, loop, exact=args.exact)
+    except VerificationError as exc:
+        msg = str(exc)
+        raise VerificationError(msg if msg.startswith(name) else f"{name}: {msg}") from exc
+    except DobcertError:
+        raise
+    except Exception as exc:  # a bug of ours, or input we failed to classify: never a verdict
+        print(safe(f"dobcert verify: internal error on {name} ({type(exc).__name__}: {exc}); "
+                   "this is not a verdict, please report it", 400), file=sys.stderr)
+        return INTERNAL_ERROR
     if args.json:
-        print_json(report.to_dict())
+        print_json(_result(args, cert, report))
     else:
         print(f"verified        {'yes' if report.ok else 'no'}")
-        print(f"cell            tau_q in [{cert.tau_q[0]:g}, {cert.tau_q[1]:g}], tau_v_max {cert.tau_v_max:g}, "
-              f"method {cert.method}, source {cert.source}")
+        print(safe(f"cell            tau_q in [{cert.tau_q[0]:g}, {cert.tau_q[1]:g}], tau_v_max {cert.tau_v_max:g}, "
+                   f"method {cert.method}, loop {cert.fingerprint[:16]}"))
         for c in report.conditions:
             print(_margin_line(c))
         if report.exact is not None:
             print(f"exact           {'passed' if report.exact else 'FAILED'}")
         for r in report.reasons:
-            print(f"reason          {r}")
+            print(safe(f"reason          {r}"))
     return 0 if report.ok else 1

@@ -39,6 +39,8 @@ import numpy as np
 
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
 from dobcert.core.log import get_logger
+from dobcert.core.text import safe
+from dobcert.lmi.certfile import Fields, coverage, read_json
 from dobcert.lmi.check import Condition, VerificationReport, check_solution
 from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
@@ -54,7 +56,7 @@ __all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "F
 _log = get_logger(__name__)
 
 #: File format tag of saved certificates.
-FORMAT = "dobcert-certificate/1"
+FORMAT = "dobcert-certificate/2"
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,14 @@ class Certificate:
         cvxpy compilation of the deciding attempt, the solver's own solve time
         (``problem.solver_stats.solve_time``) and the numpy check.
     verification : VerificationReport or None
+    margins : dict
+        Relative margins per condition, as recomputed by the check.
+    digest : str
+        SHA-256 of the canonical JSON of everything else (:meth:`compute_digest`): tamper
+        evidence, not a signature. :class:`Certifier` seals every certificate it returns.
+    loop : dict
+        The loop the certificate was made for, as data (:func:`dobcert.model.config.loop_to_dict`);
+        :func:`verify` rebuilds it from here and never opens ``source``.
     """
 
     status: CellStatus
@@ -137,6 +147,7 @@ class Certificate:
     verification: VerificationReport | None = None
     margins: dict = field(default_factory=dict)
     digest: str = ""
+    loop: dict = field(default_factory=dict)
 
     def __repr__(self) -> str:
         worst = ", ".join(f"{k} {v:.3g}" for k, v in self.margins.items())
@@ -158,14 +169,15 @@ class Certificate:
                 "solve_time": self.solve_time, "verify_time": self.verify_time,
                 "margins": dict(self.margins),
                 "verification": None if self.verification is None else self.verification.to_dict(),
-                "lyapunov": None if self.lyapunov is None else self.lyapunov.to_dict()}
+                "lyapunov": None if self.lyapunov is None else self.lyapunov.to_dict(),
+                "loop": self.loop}
 
     def to_dict(self) -> dict:
-        """Plain-JSON form, with a SHA-256 digest of its content."""
+        """Plain-JSON form with the stored digest (computed now if the certificate has none)."""
         from dobcert.core.serial import jsonable
 
         d = jsonable(self._payload())
-        d["digest"] = _digest(d)
+        d["digest"] = self.digest or _digest(d)
         return d
 
     def to_json(self, path: str | os.PathLike[str]) -> Path:
@@ -174,37 +186,93 @@ class Certificate:
         path.write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
         return path
 
+    def compute_digest(self) -> str:
+        """SHA-256 of the canonical JSON of everything but the digest (tamper evidence, not a signature)."""
+        from dobcert.core.serial import jsonable
+
+        return _digest(jsonable(self._payload()))
+
+    def sealed(self) -> "Certificate":
+        """This certificate with its :meth:`compute_digest` stored (what :class:`Certifier` returns)."""
+        return replace(self, digest=self.compute_digest())
+
     @classmethod
-    def from_dict(cls, d: dict) -> "Certificate":
-        """Rebuild from :meth:`to_dict` output. The stored verification is kept as recorded."""
-        try:
-            if d.get("format") != FORMAT:
-                raise VerificationError(f"certificate.format: expected {FORMAT!r}, got {d.get('format')!r}")
-            ver = d.get("verification")
-            report = None
-            if ver is not None:
-                conds = tuple(Condition(c["name"], _num(c["margin"]), _num(c["required"]), _num(c["relative"]),
-                                        int(c["vertices"]), str(c["worst_vertex"])) for c in ver["conditions"])
-                report = VerificationReport(ok=bool(ver["ok"]), conditions=conds,
-                                            curvature_deficit=tuple(float(x) for x in ver["curvature_deficit"]),
-                                            bound=str(ver["bound"]), exact=ver.get("exact"),
-                                            reasons=tuple(ver["reasons"]), scale=float(ver["scale"]))
-            lyap = None if d.get("lyapunov") is None else LyapunovSolution.from_dict(d["lyapunov"])
-            return cls(status=CellStatus(d["status"]), tau_q=(float(d["tau_q"][0]), float(d["tau_q"][1])),
-                       tau_v_max=float(d["tau_v_max"]), method=str(d["method"]), fingerprint=str(d["fingerprint"]),
-                       source=str(d["source"]), lyapunov=lyap, solver=str(d["solver"]),
-                       solver_status=SolverStatus(d["solver_status"]), formulation=str(d.get("formulation", "")),
-                       curvature=str(d.get("curvature", "")),
-                       attempts=tuple(Attempt.from_dict(a) for a in d.get("attempts", [])),
-                       compile_time=float(d.get("compile_time") or 0.0), solve_time=d.get("solve_time"),
-                       verify_time=float(d.get("verify_time") or 0.0), verification=report,
-                       margins={str(k): _num(v) for k, v in d.get("margins", {}).items()},
-                       digest=str(d.get("digest", "")))
-        except VerificationError:
-            raise
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            raise VerificationError(f"certificate: malformed field ({type(exc).__name__}: {exc}); "
-                                    "regenerate it with `dobcert certify`") from exc
+    def from_dict(cls, d: dict, where: str = "certificate") -> "Certificate":
+        """Rebuild from :meth:`to_dict` output, reading every field as untrusted input.
+
+        The stored verification is kept as recorded (only :func:`verify` decides anything).
+
+        Raises
+        ------
+        VerificationError
+            Naming ``where`` (the file) and the field: an older or unknown format, a
+            missing field, a wrong type (a number written as a string, margins as a list),
+            an integer too large for a float, an unknown status.
+        """
+        f = Fields(where)
+        if not isinstance(d, dict):
+            raise f.fail("file", f"a certificate is a JSON object, got {type(d).__name__}")
+        fmt = d.get("format")
+        if fmt != FORMAT:
+            old = " (an older format that does not embed its loop; regenerate it with `dobcert certify`)" \
+                if isinstance(fmt, str) and fmt.startswith("dobcert-certificate/") else ""
+            raise f.fail("format", f"expected {FORMAT!r}, got {safe(repr(fmt), 60)}{old}")
+        ver = f.get(d, "verification", default=None)
+        report = None
+        if ver is not None:
+            f.obj(d, "verification")
+            conds = []
+            for i, c in enumerate(f.array(ver, "conditions", "verification.conditions")):
+                at = f"verification.conditions[{i}]"
+                if not isinstance(c, dict):
+                    raise f.fail(at, "must be an object")
+                conds.append(Condition(f.text(c, "name", f"{at}.name"),
+                                       f.number(c, "margin", f"{at}.margin", none=True, inf=True),
+                                       f.number(c, "required", f"{at}.required", none=True, inf=True),
+                                       f.number(c, "relative", f"{at}.relative", none=True, inf=True),
+                                       int(f.number(c, "vertices", f"{at}.vertices")),
+                                       f.text(c, "worst_vertex", f"{at}.worst_vertex")))
+            deficit = tuple(f.to_number(x, f"verification.curvature_deficit[{i}]", inf=True)
+                            for i, x in enumerate(f.array(ver, "curvature_deficit", "verification.curvature_deficit")))
+            reasons = tuple(f.text({"r": r}, "r", f"verification.reasons[{i}]")
+                            for i, r in enumerate(f.array(ver, "reasons", "verification.reasons")))
+            report = VerificationReport(ok=f.flag(ver, "ok", "verification.ok"), conditions=tuple(conds),
+                                        curvature_deficit=deficit, bound=f.text(ver, "bound", "verification.bound"),
+                                        exact=f.flag(ver, "exact", "verification.exact", none=True, default=None),
+                                        reasons=reasons, scale=f.number(ver, "scale", "verification.scale"))
+        lyap = f.get(d, "lyapunov", default=None)
+        lyap = None if lyap is None else f.lyapunov(f.obj(d, "lyapunov"))
+        cell = f.array(d, "tau_q")
+        if len(cell) != 2:
+            raise f.fail("tau_q", f"must be [a, b], got a list of {len(cell)}")
+        margins = f.obj(d, "margins", default={})
+        attempts = []
+        for i, a in enumerate(f.array(d, "attempts", default=[])):
+            at = f"attempts[{i}]"
+            if not isinstance(a, dict):
+                raise f.fail(at, "must be an object")
+            st = f.text(a, "status", f"{at}.status")
+            attempts.append(Attempt(solver=f.text(a, "solver", f"{at}.solver"),
+                                    formulation=f.text(a, "formulation", f"{at}.formulation"),
+                                    status=_enum(f, SolverStatus, st, f"{at}.status"),
+                                    wall_time=f.number(a, "wall_time", f"{at}.wall_time"),
+                                    solve_time=f.number(a, "solve_time", f"{at}.solve_time", none=True, default=None),
+                                    verified=f.flag(a, "verified", f"{at}.verified", none=True, default=None),
+                                    message=f.text(a, "message", f"{at}.message", default=""),
+                                    output=f.text(a, "output", f"{at}.output", default="")))
+        return cls(status=_enum(f, CellStatus, f.text(d, "status"), "status"),
+                   tau_q=(f.to_number(cell[0], "tau_q[0]"), f.to_number(cell[1], "tau_q[1]")),
+                   tau_v_max=f.number(d, "tau_v_max"), method=f.text(d, "method"),
+                   fingerprint=f.text(d, "fingerprint"), source=f.text(d, "source"), lyapunov=lyap,
+                   solver=f.text(d, "solver"),
+                   solver_status=_enum(f, SolverStatus, f.text(d, "solver_status"), "solver_status"),
+                   formulation=f.text(d, "formulation", default=""), curvature=f.text(d, "curvature", default=""),
+                   attempts=tuple(attempts),
+                   compile_time=f.number(d, "compile_time", default=0.0),
+                   solve_time=f.number(d, "solve_time", none=True, default=None),
+                   verify_time=f.number(d, "verify_time", default=0.0), verification=report,
+                   margins={str(k): f.to_number(v, f"margins.{k}", none=True, inf=True) for k, v in margins.items()},
+                   digest=f.text(d, "digest", default=""), loop=f.obj(d, "loop"))
 
     @classmethod
     def from_json(cls, path: str | os.PathLike[str]) -> "Certificate":
@@ -213,23 +281,17 @@ class Certificate:
         Raises
         ------
         VerificationError
-            If the file is unreadable, not JSON, or malformed.
+            Naming the file (and the field): unreadable, not a regular file, not JSON,
+            truncated, empty, UTF-16 or binary, nested too deeply, or malformed.
         """
-        try:
-            d = json.loads(Path(path).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise VerificationError(f"{path}: cannot read a certificate ({exc})") from exc
-        if not isinstance(d, dict):
-            raise VerificationError(f"{path}: a certificate is a JSON object")
-        return cls.from_dict(d)
+        return cls.from_dict(read_json(path), where=str(path))
 
 
-def _num(x: str | float | None) -> float:
-    if x == "inf":
-        return float("inf")
-    if x == "-inf":
-        return float("-inf")
-    return float("nan") if x is None else float(x)
+def _enum(f: Fields, enum, value: str, field: str):
+    try:
+        return enum(value)
+    except ValueError:
+        raise f.fail(field, f"unknown value {safe(repr(value), 40)}; one of {[e.value for e in enum]}") from None
 
 
 def _digest(d: dict) -> str:
@@ -276,6 +338,7 @@ class Certifier:
         self.data = LoopData.from_loop(loop)
         self._programs: dict[tuple[str, str], Program] = {}
         self._fingerprint = loop.fingerprint()
+        self._loop_dict = _embedded(loop)
 
     def program(self, formulation: str, solver_name: str = "CLARABEL") -> Program:
         """The (cached) cvxpy program for a formulation and solver.
@@ -297,6 +360,13 @@ class Certifier:
         return first + [(s, self.options.formulations[0]) for s in self.solvers[1:]]
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
+        """Certify the cell ``tau_q = (a, b)``; the certificate embeds the loop and is sealed (digest).
+
+        See :meth:`_certify_cell` for the returns and errors.
+        """
+        return self._certify_cell(tau_q, tau_v_max).sealed()
+
+    def _certify_cell(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
         """Certify the cell ``tau_q = (a, b)`` for τ_v in (0, τ̄_v] (default: the loop's τ̄_v).
 
         Returns
@@ -333,7 +403,8 @@ class Certifier:
                 # same program, other settings (solvers.SOLVER_RETRIES), before the next formulation
                 plan[:0] = [(r, formulation) for r in solver.retries()]
             if out.status.proves_infeasible:
-                attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time, None, out.message))
+                attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time, None, out.message,
+                                        out.output))
                 infeasible = (name, formulation, out, prog.compile_time)
                 break
             sol, report, vt, msg = None, None, 0.0, out.message
@@ -353,7 +424,7 @@ class Certifier:
                 except DobcertError as exc:
                     msg = str(exc)
             attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time,
-                                    None if report is None else report.ok, msg))
+                                    None if report is None else report.ok, msg, out.output))
             if report is None or not report.ok:
                 _log.info("cell (%g, %g): %s (%s) gave %s, %s; falling back", a, b, name, formulation, out.status.value,
                           "no point to check" if report is None else "its point failed verification")
@@ -362,8 +433,8 @@ class Certifier:
             if report is not None and report.ok:
                 break
         common: dict[str, Any] = dict(tau_q=(a, b), tau_v_max=tv, method=self.method, fingerprint=self._fingerprint,
-                      source=self.loop.source, attempts=tuple(attempts),
-                      curvature=self.options.curvature if self.method == "pdlf" else "none")
+                                      source=self.loop.source, attempts=tuple(attempts), loop=self._loop_dict,
+                                      curvature=self.options.curvature if self.method == "pdlf" else "none")
         if decided is not None and decided[5].ok:
             name, formulation, out, ct, sol, report, vt = decided
             return Certificate(status=CellStatus.CERTIFIED, lyapunov=sol, solver=name, solver_status=out.status,
@@ -401,45 +472,68 @@ def certify(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_
     return Certifier(loop, method, options=options, solver=solver).certify(tau_q, tau_v_max)
 
 
-def _loop_for(certificate: Certificate) -> DOBLoop:
-    from dobcert.model import examples
-    from dobcert.model.config import load
+def _embedded(loop: DOBLoop) -> dict:
+    """The loop as data (the config layout), for the certificate to carry."""
+    from dobcert.core.serial import jsonable
+    from dobcert.model.config import loop_to_dict
 
-    src = certificate.source
-    if src.startswith("builtin:"):
-        name = src.split(":", 1)[1]
-        if name not in examples.BUILTIN:
-            raise VerificationError(f"certificate.source: unknown built-in example {name!r}; pass the loop or --config")
-        return examples.BUILTIN[name]()
-    if Path(src).is_file():
-        return load(src)
-    raise VerificationError(f"certificate.source: {src!r} is neither a built-in example nor a readable config; "
-                            "pass the loop (or --config CONFIG)")
+    return jsonable(loop_to_dict(loop))
+
+
+def embedded_loop(certificate: Certificate) -> DOBLoop:
+    """Rebuild the loop a certificate embeds (its ``loop`` field); nothing is read from disk.
+
+    Raises
+    ------
+    VerificationError
+        If the certificate embeds no loop, or the embedded loop is invalid (naming the field).
+    """
+    from dobcert.model.config import loop_from_dict
+
+    if not certificate.loop:
+        raise VerificationError("loop: the certificate embeds no loop; regenerate it with `dobcert certify`")
+    try:
+        return loop_from_dict(certificate.loop, source="certificate")
+    except ModelError as exc:
+        raise VerificationError(f"loop.{safe(exc.field, 200)}: {safe(exc.reason, 400)}") from exc
+    except RecursionError as exc:
+        raise VerificationError("loop: nested too deeply to be a loop description") from exc
 
 
 def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool = False) -> VerificationReport:
-    """Re-check a certificate from its P and the loop, with numpy only (no cvxpy).
+    """Re-check a certificate from its P and the loop it embeds, with numpy only (no cvxpy).
 
-    Checks the content digest (a file edited by hand fails), rebuilds every vertex
-    condition (:func:`dobcert.lmi.check.check_solution`), compares the recorded
-    margins with the recomputed ones, and with ``exact=True`` re-checks in rational
-    arithmetic (:mod:`dobcert.lmi.rational`).
+    1. Rebuilds the embedded loop (:func:`embedded_loop`) and checks that it has the
+       certificate's fingerprint. No path named in the certificate is ever opened.
+    2. With ``loop``, checks that the certificate covers it (:func:`dobcert.lmi.certfile.coverage`):
+       the same fixed data, a plant box inside the certificate's, and
+       ``loop.tau_v_max`` ≤ the certificate's τ̄_v.
+    3. Requires the digest and compares it (tamper evidence, not a signature: anyone can
+       recompute it, so it adds no validity).
+    4. Rebuilds every vertex condition on the embedded loop
+       (:func:`dobcert.lmi.check.check_solution`), and refuses recorded margins that
+       overstate the recomputed ones or a status that disagrees with the check.
+    5. With ``exact=True``, re-checks in rational arithmetic (:mod:`dobcert.lmi.rational`).
+
+    Only the mathematics (4, 5) makes a certificate valid; 1–3 bind it to a loop and
+    catch edits.
 
     Parameters
     ----------
     certificate : Certificate
     loop : DOBLoop, optional
-        Default: rebuilt from ``certificate.source`` (a built-in example or a config path).
+        The user's loop; it must be covered by the certificate.
     exact : bool
 
     Returns
     -------
     VerificationReport
+        ``ok`` only if every step passed; ``reasons`` say why not (including "does not cover").
 
     Raises
     ------
     VerificationError
-        If the loop cannot be found, or its fingerprint differs from the certificate's.
+        If the certificate embeds no loop or an invalid one (the input is malformed).
 
     Examples
     --------
@@ -447,28 +541,38 @@ def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool
     >>> cert = certify(dobcert.examples.paper(), (0.1, 0.12))
     >>> verify(cert, exact=True).exact
     True
-    >>> verify(dataclasses.replace(cert, tau_q=(0.04, 0.12))).ok   # 0.04 is unstable
+    >>> verify(dataclasses.replace(cert, tau_q=(0.04, 0.12)).sealed()).ok   # 0.04 is unstable
     False
+    >>> verify(cert, dobcert.examples.paper().with_tau_v_max(0.04)).reasons[0][:40]
+    'covers: the certificate does not cover t'
     """
-    loop = _loop_for(certificate) if loop is None else loop
-    if loop.fingerprint() != certificate.fingerprint:
-        raise VerificationError(f"certificate.fingerprint: the certificate was made for another loop "
-                                f"({certificate.fingerprint[:12]}..., this loop is {loop.fingerprint()[:12]}...)")
+    own = embedded_loop(certificate)
     problems = []
-    if certificate.digest and certificate.digest != _digest(certificate.to_dict()):
+    if own.fingerprint() != certificate.fingerprint:
+        problems.append("fingerprint: does not match the loop embedded in the certificate")
+    if loop is not None:
+        why = coverage(own, loop, certificate.tau_v_max)
+        if why is not None:
+            problems.append(f"covers: the certificate does not cover this loop: {why}")
+    if not certificate.digest:
+        problems.append("digest: missing; a certificate must carry the SHA-256 of its content")
+    elif certificate.digest != certificate.compute_digest():
         problems.append("digest: the certificate's content does not match its digest (edited after it was made)")
     if certificate.lyapunov is None:
         return VerificationReport(ok=False, conditions=(), reasons=(*problems, f"no P to verify (status "
                                                                     f"{certificate.status.value})"))
     if certificate.lyapunov.method != certificate.method:
-        problems.append(f"method: P is {certificate.lyapunov.method}, the certificate says {certificate.method}")
-    data = LoopData.from_loop(loop)
+        problems.append(f"method: P is {safe(certificate.lyapunov.method, 40)}, the certificate says "
+                        f"{safe(certificate.method, 40)}")
+    data = LoopData.from_loop(own)
     report = check_solution(data, certificate.lyapunov, certificate.tau_q, certificate.tau_v_max)
     rtol = CertifyOptions().margin_rtol
+    new_margins = report.margins()
     for name, value in certificate.margins.items():
-        new = report.margins().get(name)
-        if new is None or not np.isclose(value, new, rtol=rtol, atol=rtol * 1e-3):
-            problems.append(f"margins.{name}: recorded {value:.6g}, recomputed {new if new is None else f'{new:.6g}'}")
+        new = new_margins.get(name)
+        if new is None or not np.isfinite(value) or value > new + rtol * abs(new) + rtol * 1e-3:
+            shown = "nothing" if new is None else f"{new:.6g}"
+            problems.append(f"margins.{safe(name, 40)}: recorded {value:.6g} overstates the recomputed {shown}")
     if report.ok and certificate.status is not CellStatus.CERTIFIED:
         problems.append(f"status: recorded {certificate.status.value}, the check passes but the file does not claim it")
     ex = None

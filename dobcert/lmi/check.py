@@ -20,6 +20,17 @@ max over the box ≤ max over the vertices of wᵀ(He(P M) + Σ_j Λ'_j)w < 0 by
 Everything is affine in τ, so the τ vertices suffice. V̇ = Zᵀ He(P M) Z < 0 and V > 0 at
 each fixed (τ, θ) then give exponential stability of E⁻¹ M(θ).
 
+**Scale.** The conditions are homogeneous in (P, Λ): multiplying every term of P and
+every Λ_j by c > 0 multiplies each vertex matrix by c and leaves every sign unchanged.
+The rounding bound below, however, is mostly relative, and for a P whose entries are
+tiny (near or in the subnormal range) a relative bound would shrink to zero while the
+absolute rounding error does not. So before checking, :func:`normalise` multiplies P
+and Λ by the power of two 2^-e that brings their largest entry into [1/2, 1). A power
+of two changes no mantissa, so this is exact (it is checked: every entry scales back
+to itself, and no scaled entry is subnormal). Non-finite and subnormal entries are
+rejected outright, with a reason. Recorded margins are those of the normalised P, so
+a P multiplied by a power of two has exactly the same margins.
+
 **Floating-point bound.** For a symmetric matrix H = Σ products of the stored terms,
 the computed Ĥ satisfies ‖Ĥ − H‖_F ≤ γ ‖|P|·|M|‖_F-type bounds (Higham, *Accuracy and
 Stability of Numerical Algorithms*, §3.5: |fl(AB) − AB| ≤ γ_n |A||B|, γ_n = nu/(1 − nu),
@@ -27,11 +38,22 @@ plus (K + 1)u for each K-term sum), and LAPACK's symmetric eigensolver returns t
 eigenvalues of Ĥ + F with ‖F‖₂ ≤ p(n) u ‖Ĥ‖₂ (Weyl's inequality turns both into
 eigenvalue errors). We take
 
-    fp(H) = 4 (n + K + 4) eps ‖A_abs‖_F + 2 n eps ‖Ĥ‖_F,
+    fp(H) = 4 (n + K + 4) (eps ‖A_abs‖_F + n · tiny) + 2 n eps ‖Ĥ‖_F,
 
-eps = 2.2e-16 = 2u, A_abs the entrywise product of absolute values of the factors
-(summed over terms), K the number of terms: a factor ≥ 2 above the first-order
-bounds with p(n) = n. The loop data M_0, M_j are the float64 assembly of
+eps = 2.2e-16 = 2u, tiny = 2.2e-308 (the smallest normal float), A_abs the entrywise
+product of absolute values of the factors (summed over terms), K the number of terms:
+a factor ≥ 2 above the first-order bounds with p(n) = n.
+
+The ``n · tiny`` term makes the bound hold in absolute terms, where underflow breaks
+the relative model. With gradual underflow, fl(x·y) = x·y(1 + δ) + η with |δ| ≤ u and
+|η| ≤ 2⁻¹⁰⁷⁵ (half the smallest subnormal), while additions of subnormals are exact.
+Each entry of Ĥ takes at most 2(nK + K) products (the τ-scalings, the matrix products
+and Λ), so underflow adds at most 2(n + 1)K·2⁻¹⁰⁷⁵ per entry and n times that in the
+Frobenius norm; LAPACK's eigensolvers add absolute terms of order n·safmin (safmin =
+tiny). 4(n + K + 4)·n·tiny exceeds the first by a factor above 2⁵¹ and the second by
+4(n + K + 4). After :func:`normalise` the relative terms dominate for any reasonable
+P, so the absolute term matters only for data that would otherwise underflow; it also
+makes the requirement strictly positive, so a margin of +1e-320 never passes. The loop data M_0, M_j are the float64 assembly of
 :func:`dobcert.descriptor`; their own rounding (a few ulps relative) is covered by
 the same factor. For a rigorous answer use ``exact=True`` (:mod:`dobcert.lmi.rational`).
 
@@ -71,7 +93,10 @@ from dobcert.lmi.structure import (
     u_vertices,
 )
 
-__all__ = ["Condition", "VerificationReport", "fp_bound", "check_solution"]
+__all__ = ["Condition", "VerificationReport", "fp_bound", "check_solution", "normalise", "TINY"]
+
+#: The smallest normal float64 (the absolute term of :func:`fp_bound`).
+TINY = float(np.finfo(float).tiny)
 
 
 @dataclass(frozen=True)
@@ -118,7 +143,7 @@ class VerificationReport:
     ok: bool
     conditions: tuple
     curvature_deficit: tuple = ()
-    bound: str = "fp(H) = 4 (n + K + 4) eps ||A_abs||_F + 2 n eps ||H||_F"
+    bound: str = "fp(H) = 4 (n + K + 4) (eps ||A_abs||_F + n tiny) + 2 n eps ||H||_F, P scaled by 2^-e to unit size"
     exact: bool | None = None
     reasons: tuple = ()
     scale: float = 1.0
@@ -158,11 +183,60 @@ class _Worst:
 
 
 def fp_bound(n: int, K: int, abs_prod: np.ndarray, H: np.ndarray) -> float:
-    """fp(H) = 4 (n + K + 4) eps ‖A_abs‖_F + 2 n eps ‖Ĥ‖_F (module docstring).
+    """fp(H) = 4 (n + K + 4) (eps ‖A_abs‖_F + n·tiny) + 2 n eps ‖Ĥ‖_F (module docstring).
 
-    ``abs_prod`` is the entrywise bound Σ|factors| of the terms H was summed from.
+    ``abs_prod`` is the entrywise bound Σ|factors| of the terms H was summed from. The
+    ``n·tiny`` term covers underflow, so the bound is never 0.
+
+    Examples
+    --------
+    >>> fp_bound(2, 1, np.zeros((2, 2)), np.zeros((2, 2))) > 0
+    True
     """
-    return 4 * (n + K + 4) * EPS * float(np.linalg.norm(abs_prod)) + 2 * n * EPS * float(np.linalg.norm(H))
+    return (4 * (n + K + 4) * (EPS * float(np.linalg.norm(abs_prod)) + n * TINY)
+            + 2 * n * EPS * float(np.linalg.norm(H)))
+
+
+def normalise(sol: LyapunovSolution) -> tuple[LyapunovSolution, int, tuple]:
+    """(P, Λ) multiplied by 2^-e so that the largest entry lies in [1/2, 1) (exact), e, problems.
+
+    ``problems`` names non-finite or subnormal entries, or a P whose entries span more
+    than the float range (so that scaling would round); it is empty when the scaled
+    solution is exactly the given one times 2^-e.
+
+    Examples
+    --------
+    >>> s = LyapunovSolution("common", ({k: np.full((1, 1), 2.0 ** -1060) for k in BLOCKS},))
+    >>> normalise(s)[2][0]
+    'P term 0 block P11 has subnormal entries (below 2.2e-308), where rounding is not relative; rescale P'
+    >>> s = LyapunovSolution("common", ({k: np.full((1, 1), 3 * 2.0 ** -1000) for k in BLOCKS},))
+    >>> float(normalise(s)[0].terms[0]["P11"][0, 0]), normalise(s)[1]
+    (0.75, -998)
+    """
+    problems = []
+    named = [(f"P term {i} block {k}", np.asarray(t[k], dtype=float)) for i, t in enumerate(sol.terms) for k in BLOCKS]
+    named += [(f"curvature matrix {j}", np.asarray(c, dtype=float)) for j, c in enumerate(sol.curvature)]
+    for label, a in named:
+        if not np.all(np.isfinite(a)):
+            problems.append(f"{label} is not finite")
+        elif np.any((a != 0) & (np.abs(a) < TINY)):
+            problems.append(f"{label} has subnormal entries (below {TINY:.2g}), where rounding is not relative; "
+                            "rescale P")
+    if problems:
+        return sol, 0, tuple(problems)
+    big = max((float(np.max(np.abs(a))) for _, a in named if a.size), default=0.0)
+    if big == 0.0:
+        return sol, 0, ()
+    e = int(np.frexp(big)[1])
+    scale = lambda a: np.ldexp(a, -e)
+    for label, a in named:
+        s = scale(a)
+        if not np.array_equal(np.ldexp(s, e), a) or np.any((s != 0) & (np.abs(s) < TINY)):
+            return sol, e, (f"{label}: P's entries span more than the float range, so rescaling it to unit "
+                            "size is not exact",)
+    terms = tuple({k: scale(np.asarray(t[k], dtype=float)) for k in BLOCKS} for t in sol.terms)
+    curv = tuple(scale(np.asarray(c, dtype=float)) for c in sol.curvature)
+    return LyapunovSolution(method=sol.method, terms=terms, curvature=curv), e, ()
 
 
 def _shape_problems(data: LoopData, sol: LyapunovSolution) -> list[str]:
@@ -192,7 +266,10 @@ def _shape_problems(data: LoopData, sol: LyapunovSolution) -> list[str]:
 
 
 def check_solution(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], tau_v_max: float) -> VerificationReport:
-    """Check conditions (1)–(3) of the module docstring for a numeric P.
+    """Check conditions (1)–(3) of the module docstring for a numeric P, normalised first.
+
+    P and Λ are scaled by a power of two to unit size (:func:`normalise`, exact); the
+    margins are those of the normalised P.
 
     Parameters
     ----------
@@ -226,6 +303,11 @@ def check_solution(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float]
     if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(tv) and 0 < a <= b and tv > 0):
         raise VerificationError(f"cell: need 0 < a <= b and tau_v_max > 0, got tau_q = ({a}, {b}), tau_v_max = {tv}")
     problems = _shape_problems(data, sol)
+    if not problems:
+        sol, _, problems = normalise(sol)
+    if min(a, tv) < TINY:
+        problems = (*problems, f"cell: tau_q = ({a:g}, {b:g}), tau_v_max = {tv:g} reach below the normal float "
+                               "range; no rounding bound holds there")
     if problems:
         return VerificationReport(ok=False, conditions=(), reasons=tuple(problems), scale=data.scale)
     try:

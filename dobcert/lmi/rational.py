@@ -13,14 +13,21 @@ rounding happens anywhere.
 What is checked (u ∈ {±1}^p, θ_j = c_j + r_j u_j exactly):
 
 * curvature (pdlf): Λ'_j = Λ_j + δ_j I ≻ 0 and He(P_j(τ) r_j M_j) + Λ'_j ≻ 0 at the
-  four τ vertices, where δ_j ≥ 0 is a rational *chosen* from a float estimate (a hint
-  only: the conditions themselves are exact); this is the curvature-deficit bound;
+  four τ vertices. The curvature deficit δ_j ≥ 0 is found in exact arithmetic
+  (:func:`curvature_deficit`): the smallest dyadic rational, to a relative 2⁻⁴⁰ of the
+  matrices' size, for which those five matrices pass Sylvester's test, found by
+  bisection between 0 and an exactly verified upper bound. No floor and no safety
+  factor: a certificate whose Λ_j = −1000·I is charged δ_j ≈ 1000, not 2000, so a
+  deficit the decay margin pays for is accepted;
 * decay: −(He(P(u, τ) M(u)) + Σ_j Λ'_j) ≻ 0 at every u and τ ∈ {a, b} × {0, τ̄_v};
 * pe: Q(u, s) ≻ 0 at s ∈ {s_lo, s_hi} × {0, s_v}, with rationals s_lo ≤ √a, s_hi ≥ √b,
   s_v ≥ √τ̄_v (√ is irrational; Q is multi-affine in s, so positivity at the vertices of
   this slightly larger box implies it on [√a, √b] × [0, √τ̄_v]).
 
-The argument that these imply stability is the one in :mod:`dobcert.lmi.check`.
+The argument that these imply stability is the one in :mod:`dobcert.lmi.check`. The
+conditions are homogeneous in (P, Λ), and rational arithmetic does not round, so no
+rescaling is needed here; non-finite and subnormal entries are still refused, as in
+the numeric check, so that both checks accept the same inputs.
 The one thing taken on trust is the float64 assembly of M_0, M_j from the loop data.
 
 Examples
@@ -41,9 +48,10 @@ from typing import Sequence
 
 import numpy as np
 
+from dobcert.lmi.check import normalise
 from dobcert.lmi.structure import SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
 
-__all__ = ["ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds"]
+__all__ = ["ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds", "curvature_deficit"]
 
 _SQRT_BITS = 60
 
@@ -116,19 +124,52 @@ def _he(A):
     return A + A.T
 
 
-def _deficit_hint(sol: LyapunovSolution, data: LoopData, j: int, taus) -> Fraction:
-    """A rational δ_j > 0 estimated in floats (a hint; the exact test decides)."""
-    n = data.n
-    L = np.asarray(sol.curvature[j]) if sol.curvature else np.zeros((n, n))
-    L = (L + L.T) / 2
-    worst = float(np.linalg.eigvalsh(L)[0]) if n else 0.0
-    size = float(np.linalg.norm(L))
-    for tq, tv in taus:
-        H = p_matrix(sol.terms[j + 1], tq, tv) @ data.Mt[j]
-        H = H + H.T + L
-        worst = min(worst, float(np.linalg.eigvalsh(H)[0]))
-        size = max(size, float(np.linalg.norm(H)))
-    return Fraction(max(0.0, -2 * worst) + 1e-12 * max(size, 1e-300))
+def _eye(n: int) -> np.ndarray:
+    return np.array([[Fraction(int(i == k)) for k in range(n)] for i in range(n)], dtype=object)
+
+
+#: Relative resolution of the exact curvature deficit (δ_j is within this of the least).
+DEFICIT_BITS = 40
+
+
+def curvature_deficit(mats: list) -> Fraction:
+    """The least δ ≥ 0 (to a relative 2⁻⁴⁰) with every A + δI ≻ 0, decided exactly.
+
+    ``mats`` are symmetric matrices of Fractions. δ = 0 when they are already positive
+    definite. Otherwise an upper bound is found by doubling from the Gershgorin bound
+    (max row sum), then bisected on dyadic rationals; every candidate is decided by
+    :func:`is_positive_definite`, so the returned δ passes exactly.
+
+    Examples
+    --------
+    >>> A = np.array([[Fraction(-1000), Fraction(0)], [Fraction(0), Fraction(-1000)]], dtype=object)
+    >>> d = curvature_deficit([A])
+    >>> 1000 < d <= 1000 + 1000 * 2 ** -40
+    True
+    """
+    if not mats:
+        return Fraction(0)
+    n = len(mats[0])
+    eye = _eye(n)
+    ok = lambda d: all(is_positive_definite((A + d * eye).tolist()) for A in mats)
+    if ok(Fraction(0)):
+        return Fraction(0)
+    size = max(max((sum(abs(x) for x in row) for row in A.tolist()), default=Fraction(0)) for A in mats)
+    tol = max(size, Fraction(1, 1 << 1074)) / (1 << DEFICIT_BITS)
+    # a float estimate brackets the answer tightly; it is only a starting point
+    worst = min(float(np.linalg.eigvalsh(np.array(A, dtype=float))[0]) for A in mats)
+    guess = Fraction(max(0.0, -worst))
+    lo, hi = Fraction(0), guess + tol
+    if ok(hi):
+        lo = max(Fraction(0), guess - tol) if not ok(max(Fraction(0), guess - tol)) else Fraction(0)
+    else:
+        lo, hi = hi, 2 * size + tol  # Gershgorin: every eigenvalue of A is >= -size, so this passes
+        while not ok(hi):  # pragma: no cover - guard against a wrong size
+            hi *= 2
+    while hi - lo > tol:
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return hi
 
 
 def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], tau_v_max: float) -> ExactReport:
@@ -157,6 +198,9 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
     p, n = data.p, data.n
     asym = [f"P term {i} block {k} is not exactly symmetric" for i, t in enumerate(sol.terms)
             for k in SYMMETRIC if not np.array_equal(np.asarray(t[k]), np.asarray(t[k]).T)]
+    asym += list(normalise(sol)[2])  # non-finite or subnormal entries: refused as by the numeric check
+    if sol.method == "pdlf" and (len(sol.terms) != p + 1 or len(sol.curvature) not in (0, p)):
+        asym.append(f"pdlf needs {p + 1} terms and 0 or {p} curvature matrices")
     if asym:
         return ExactReport(ok=False, checked=0, failures=tuple(asym))
     K = len(sol.terms)
@@ -167,7 +211,7 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
     c = [(x + y) / 2 for x, y in zip(lo, hi)]
     r = [(y - x) / 2 for x, y in zip(lo, hi)]
     Mt = [rj * m for rj, m in zip(r, Mj)]
-    eye = np.array([[Fraction(int(i == k)) for k in range(n)] for i in range(n)], dtype=object)
+    eye = _eye(n)
     taus = tau_vertices(a, b, tv)
     failures, checked = [], 0
 
@@ -179,14 +223,15 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
 
     lam_total = np.zeros((n, n), dtype=object) + Fraction(0)
     if sol.method == "pdlf":
-        ftaus = tau_vertices(float(a), float(b), float(tv))
         for j in range(p):
             L = _q(sol.curvature[j]) if sol.curvature else np.zeros((n, n), dtype=object) + Fraction(0)
-            L = (L + L.T) / 2 + _deficit_hint(sol, data, j, ftaus) * eye
+            L = (L + L.T) / 2
+            curv = [_he(p_matrix(terms[j + 1], tq, tvv, _obmat) @ Mt[j]) + L for tq, tvv in taus]
+            delta = curvature_deficit([L, *curv]) * eye
+            L = L + delta
             need_pd(L, f"curvature Lambda'_{j} not positive definite")
-            for tq, tvv in taus:
-                need_pd(_he(p_matrix(terms[j + 1], tq, tvv, _obmat) @ Mt[j]) + L,
-                        f"curvature {data.names[j]} at tau=({float(tq):g}, {float(tvv):g})")
+            for (tq, tvv), C in zip(taus, curv):
+                need_pd(C + delta, f"curvature {data.names[j]} at tau=({float(tq):g}, {float(tvv):g})")
             lam_total = lam_total + L
     for u in u_vertices(p):
         qu = [Fraction(int(x)) for x in u]

@@ -23,6 +23,11 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import sys
+import tempfile
 import time
 import warnings
 from dataclasses import dataclass
@@ -32,7 +37,7 @@ from typing import Protocol, runtime_checkable
 from dobcert.core.exceptions import SolverFailure
 
 __all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver",
-           "CvxpySolver", "SOLVER_DEFAULTS", "SOLVER_RETRIES"]
+           "CvxpySolver", "SOLVER_DEFAULTS", "SOLVER_RETRIES", "captured_output"]
 
 
 class SolverStatus(str, Enum):
@@ -109,11 +114,17 @@ class SolveOutcome:
     solve_time: float | None = None  # the solver's own time (problem.solver_stats.solve_time)
     wall_time: float = 0.0
     message: str = ""
+    output: str = ""  # what the solver wrote to stdout/stderr (captured, never shown)
 
 
 @dataclass(frozen=True)
 class Attempt:
-    """One thing tried for a cell: solver, formulation, status, times, verified or not."""
+    """One thing tried for a cell: solver, formulation, status, times, verified or not.
+
+    ``output`` is the text the solver's own C code wrote to stdout or stderr during the
+    solve (e.g. SCS's "KKT matrix has < n positive eigenvalues"), captured by
+    :func:`captured_output` so that it never reaches the user's stdout.
+    """
 
     solver: str
     formulation: str
@@ -122,11 +133,12 @@ class Attempt:
     solve_time: float | None = None
     verified: bool | None = None
     message: str = ""
+    output: str = ""
 
     def to_dict(self) -> dict:
         return {"solver": self.solver, "formulation": self.formulation, "status": self.status.value,
                 "wall_time": self.wall_time, "solve_time": self.solve_time, "verified": self.verified,
-                "message": self.message}
+                "message": self.message, "output": self.output}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Attempt":
@@ -136,7 +148,57 @@ class Attempt:
             status = SolverStatus.UNKNOWN
         return cls(solver=str(d["solver"]), formulation=str(d["formulation"]), status=status,
                    wall_time=float(d["wall_time"]),
-                   solve_time=d.get("solve_time"), verified=d.get("verified"), message=str(d.get("message", "")))
+                   solve_time=d.get("solve_time"), verified=d.get("verified"), message=str(d.get("message", "")),
+                   output=str(d.get("output", "")))
+
+
+#: Most captured solver text kept per attempt (characters; the rest is cut).
+OUTPUT_LIMIT = 4000
+
+
+def _flush_c_stdio() -> None:
+    try:
+        ctypes.CDLL(None).fflush(None)  # the C library's stdout buffer, written by the solver
+    except (OSError, AttributeError):  # pragma: no cover - no C library to flush
+        pass
+
+
+@contextlib.contextmanager
+def captured_output():
+    """Redirect file descriptors 1 and 2 to a temporary file; yields a list that receives the text.
+
+    Solvers print from C (SCS's warnings, Clarabel's banner when verbose), below Python's
+    ``sys.stdout``, so only a descriptor-level redirect (``os.dup2``) keeps their text off
+    the user's stdout (``--json`` prints exactly one JSON object). The descriptors are
+    restored in ``finally``. The redirect is process-wide: text another thread writes
+    meanwhile is captured too.
+
+    Examples
+    --------
+    >>> with captured_output() as out:
+    ...     _ = os.write(1, b"from C\\n")
+    >>> out
+    ['from C\\n']
+    """
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    text: list = []
+    with tempfile.TemporaryFile() as tmp:
+        saved = (os.dup(1), os.dup(2))
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            yield text
+        finally:
+            _flush_c_stdio()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+            tmp.seek(0)
+            raw = tmp.read(OUTPUT_LIMIT + 1).decode("utf-8", errors="replace")
+            text.append(raw if len(raw) <= OUTPUT_LIMIT else raw[:OUTPUT_LIMIT] + "...")
 
 
 #: Default options per solver name. SCS is a first-order method: on the paper example it
@@ -217,15 +279,19 @@ class CvxpySolver:
         import cvxpy as cp
 
         t0 = time.perf_counter()
+        out: list = []
         try:
-            with warnings.catch_warnings():  # "solution may be inaccurate": the status says so
+            with captured_output() as out, warnings.catch_warnings():  # "inaccurate": the status says so
                 warnings.simplefilter("ignore", UserWarning)
                 problem.solve(solver=self.name, **dict(self.options or ()))  # never None: __post_init__ fills it
         except cp.error.SolverError as exc:
-            return SolveOutcome(SolverStatus.SOLVER_ERROR, None, time.perf_counter() - t0, str(exc).splitlines()[0])
+            return SolveOutcome(SolverStatus.SOLVER_ERROR, None, time.perf_counter() - t0,
+                                (str(exc).splitlines() or [""])[0], "".join(out))
         except (ArithmeticError, ValueError, RuntimeError, SolverFailure) as exc:
-            return SolveOutcome(SolverStatus.RAISED, None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
+            return SolveOutcome(SolverStatus.RAISED, None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}",
+                                "".join(out))
         wall = time.perf_counter() - t0
         stats = getattr(problem, "solver_stats", None)
         st = getattr(stats, "solve_time", None) if stats is not None else None
-        return SolveOutcome(map_status(problem.status), None if st is None else float(st), wall, str(problem.status))
+        return SolveOutcome(map_status(problem.status), None if st is None else float(st), wall, str(problem.status),
+                            "".join(out))

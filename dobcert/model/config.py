@@ -5,6 +5,17 @@ The layout (a public contract; see README.md) mirrors the model: ``[plant]`` wit
 (``A, B, C, E, D, H``), ``[qfilter]`` (``a, c``) and ``[unmodeled]`` (``A, B, C, tau_max``).
 Every error names the file and the key, e.g. ``loop.toml: plant.g: must be positive``.
 
+**What is accepted** (checked before any model class is built, so nothing is coerced):
+
+* a regular file of at most :data:`MAX_CONFIG_BYTES` bytes, strict UTF-8 (no FIFO, device,
+  UTF-16 or binary file; :func:`dobcert.core.text.read_text`);
+* numbers are TOML integers or floats, never strings, booleans or dates
+  (``g = "14"`` is an error, not the interval [1, 4]); ``plant.nu`` is an integer;
+* intervals are ``[lo, hi]`` of two numbers; matrices are lists of equally long rows;
+* every number has magnitude at most :data:`MAX_MAGNITUDE` (10⁶), so that no command
+  meets an overflow later (``H = 1e308`` is refused here, not by an SVD that fails to
+  converge); ``unmodeled.tau_max`` is at least :data:`MIN_TAU_MAX`.
+
 Examples
 --------
 >>> import dobcert
@@ -16,6 +27,8 @@ True
 
 from __future__ import annotations
 
+import datetime
+import math
 import tomllib
 from pathlib import Path
 from typing import Any, Mapping, TypeVar
@@ -23,12 +36,21 @@ from typing import Any, Mapping, TypeVar
 import numpy as np
 
 from dobcert.core.exceptions import ConfigError, ModelError
+from dobcert.core.text import QUOTE_LIMIT, read_text, safe
 from dobcert.model.affine import AffinePlantBox
 from dobcert.model.dump import dumps, loop_to_dict
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 from dobcert.model.transfer import UncertainTF
 
-__all__ = ["load", "loads", "loop_from_dict", "loop_to_dict", "dumps"]
+__all__ = ["load", "loads", "loop_from_dict", "loop_to_dict", "dumps", "MAX_CONFIG_BYTES", "MAX_MAGNITUDE",
+           "MIN_TAU_MAX"]
+
+#: Largest config file read (bytes); a larger one is refused before it is read.
+MAX_CONFIG_BYTES = 1 << 20
+#: Largest magnitude of any number in a config (loop data beyond this is refused at load).
+MAX_MAGNITUDE = 1e6
+#: Smallest accepted unmodeled.tau_max (below it every time scale of the loop underflows).
+MIN_TAU_MAX = 1e-12
 
 _T = TypeVar("_T")
 
@@ -51,13 +73,106 @@ _REQUIRED = {
 }
 
 
+#: The kind of every value: number, integer, interval (number or [lo, hi]), a list of
+#: numbers or intervals, a vector of numbers, or a matrix (list of equally long rows).
+_KINDS = {
+    "plant": {"nu": "int", "g": "interval", "F1": "intervals", "F2": "intervals", "G": "intervals",
+              "S": "matrix"},
+    "plant.actual": {"g": "number", "F1": "vector", "F2": "vector", "G": "vector"},
+    "nominal": {"g": "number", "F1": "vector", "F2": "vector", "G": "vector", "S": "matrix"},
+    "controller": {"A": "matrix", "B": "vector", "C": "vector", "E": "vector", "D": "number", "H": "number"},
+    "qfilter": {"a": "vector", "c": "vector"},
+    "unmodeled": {"A": "matrix", "B": "vector", "C": "vector", "tau_max": "number"},
+}
+
+
+def _type_name(v) -> str:
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, str):
+        return f"a string ({safe(repr(v), 40)})"
+    if isinstance(v, (datetime.date, datetime.time, datetime.datetime)):
+        return "a date or time"
+    if isinstance(v, Mapping):
+        return "a table"
+    if isinstance(v, (list, tuple)):
+        return "a list"
+    return type(v).__name__
+
+
+def _number(key: str, v) -> float:
+    """A TOML integer or float of magnitude at most MAX_MAGNITUDE; nothing is coerced."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        hint = "; write it without quotes" if isinstance(v, str) else ""
+        raise ModelError(key, f"must be a number, got {_type_name(v)}{hint}")
+    if isinstance(v, (int, np.integer)) and abs(int(v)) > MAX_MAGNITUDE:
+        raise ModelError(key, f"integer {safe(v, 30)} exceeds {MAX_MAGNITUDE:g} in magnitude (the limit for "
+                              "loop data); rescale the loop")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ModelError(key, "must be finite (nan and inf are not loop data)")
+    if abs(x) > MAX_MAGNITUDE:
+        raise ModelError(key, f"magnitude {abs(x):.3g} exceeds {MAX_MAGNITUDE:g} (the limit for loop data); "
+                              "rescale the loop")
+    return x
+
+
+def _list(key: str, v) -> list:
+    if not isinstance(v, (list, tuple)):
+        raise ModelError(key, f"must be a list, got {_type_name(v)}")
+    return list(v)
+
+
+def _interval(key: str, v):
+    if isinstance(v, (list, tuple)):
+        if len(v) != 2:
+            raise ModelError(key, f"an interval is [lo, hi] with two numbers, got a list of {len(v)}")
+        return [_number(f"{key}[0]", v[0]), _number(f"{key}[1]", v[1])]
+    return _number(key, v)
+
+
+def _matrix(key: str, v) -> list:
+    rows = _list(key, v)
+    out = [[_number(f"{key}[{i}][{j}]", x) for j, x in enumerate(_list(f"{key}[{i}]", r))]
+           for i, r in enumerate(rows)]
+    if any(len(r) != len(out[0]) for r in out):
+        raise ModelError(key, f"ragged matrix: rows of lengths {[len(r) for r in out][:10]}; every row needs "
+                              "the same length")
+    return out
+
+
+def _strict(section: str, table: Mapping) -> dict:
+    """The table with every value checked against :data:`_KINDS` (no coercion)."""
+    out = {}
+    for k, v in table.items():
+        key = f"{section}.{k}"
+        kind = _KINDS[section].get(k)
+        if kind is None:  # a sub-table (plant.actual), checked on its own
+            out[k] = v
+        elif kind == "int":
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise ModelError(key, f"must be an integer, got {_type_name(v)}")
+            out[k] = int(_number(key, v))
+        elif kind == "number":
+            out[k] = _number(key, v)
+        elif kind == "interval":
+            out[k] = _interval(key, v)
+        elif kind == "intervals":
+            out[k] = [_interval(f"{key}[{i}]", x) for i, x in enumerate(_list(key, v))]
+        elif kind == "vector":
+            out[k] = [_number(f"{key}[{i}]", x) for i, x in enumerate(_list(key, v))]
+        else:
+            out[k] = _matrix(key, v)
+    return out
+
+
 def _check_keys(section: str, table: Any) -> Mapping:
     label = section or "top level"
     if not isinstance(table, Mapping):
-        raise ModelError(section or "config", f"must be a table, got {type(table).__name__}")
+        raise ModelError(section or "config", f"must be a table, got {_type_name(table)}")
     unknown = set(table) - _SECTIONS[section]
     if unknown:
-        key = sorted(unknown)[0]
+        key = safe(sorted(str(k) for k in unknown)[0], QUOTE_LIMIT)
         full = f"{section}.{key}" if section else key
         raise ModelError(full, f"unknown key in {label}; allowed keys are {sorted(_SECTIONS[section])}")
     missing = _REQUIRED.get(section, set()) - set(table)
@@ -65,7 +180,7 @@ def _check_keys(section: str, table: Any) -> Mapping:
         key = sorted(missing)[0]
         full = f"{section}.{key}" if section else key
         raise ModelError(full, f"required key is missing from {label}")
-    return table
+    return _strict(section, table) if section else table
 
 
 _TF_PLANT = {"num", "den"}
@@ -131,10 +246,13 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     controller = Controller(D=c["D"], H=c["H"], A=c.get("A", []), B=c.get("B", []),
                             C=c.get("C", []), E=c.get("E", []))
     qfilter = QFilter(a=q["a"], c=q["c"])
+    if u["tau_max"] < MIN_TAU_MAX:
+        raise ModelError("unmodeled.tau_max", f"must be a positive number of at least {MIN_TAU_MAX:g}, got {u['tau_max']:g}")
     unmodeled = Unmodeled(A=u["A"], B=u["B"], C=u["C"], tau_max=u["tau_max"])
     name = data.get("name", "unnamed loop")
     if not isinstance(name, str):
-        raise ModelError("name", f"must be a string, got {name!r}")
+        raise ModelError("name", f"must be a string, got {_type_name(name)}")
+    name = safe(name, QUOTE_LIMIT)  # printed in titles: one line, no terminal escapes
     return DOBLoop(plant=plant, nominal=nominal, controller=controller, qfilter=qfilter,
                    unmodeled=unmodeled, actual=actual, name=name, source=source)
 
@@ -147,16 +265,19 @@ def loads(text: str, path: str = "<string>") -> DOBLoop:
     ConfigError
         On a TOML syntax error or any invalid key.
     """
+    path = safe(path, QUOTE_LIMIT)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, "toml", f"not valid TOML: {exc}") from exc
+        raise ConfigError(path, "toml", f"not valid TOML: {safe(exc, QUOTE_LIMIT)}") from exc
+    except RecursionError as exc:  # arrays nested thousands deep
+        raise ConfigError(path, "toml", "arrays or tables nested too deeply to be a loop description") from exc
     try:
         return loop_from_dict(data, source=str(path))
     except ConfigError:
         raise
     except ModelError as exc:
-        raise ConfigError(path, exc.field, exc.reason) from exc
+        raise ConfigError(path, safe(exc.field, QUOTE_LIMIT), safe(exc.reason, 2 * QUOTE_LIMIT)) from exc
 
 
 def load(path: str | Path) -> DOBLoop:
@@ -173,7 +294,8 @@ def load(path: str | Path) -> DOBLoop:
     Raises
     ------
     ConfigError
-        If the file cannot be read or any key is invalid (the message names file and key).
+        If the file cannot be read, is not a regular UTF-8 file of at most
+        :data:`MAX_CONFIG_BYTES` bytes, or any key is invalid (the message names file and key).
 
     Examples
     --------
@@ -182,9 +304,5 @@ def load(path: str | Path) -> DOBLoop:
     >>> dobcert.load(paper_config_path()).name
     'paper example'
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(str(path), "file", f"cannot read: {exc.strerror or exc}") from exc
+    text = read_text(path, limit=MAX_CONFIG_BYTES, what="config")
     return loads(text, str(path))

@@ -109,12 +109,41 @@ def check_count(name: str, value, minimum: int = 0) -> int:
 # --------------------------------------------------------------------------- model fields
 
 
+def _not_a_number(value, depth: int = 0) -> str | None:
+    """What is wrong with ``value`` as nested lists of real numbers, or None.
+
+    Strings, bytes and booleans are refused outright, never coerced (``float("0.5")`` and
+    ``float(True)`` would otherwise turn them into numbers); nesting deeper than a matrix is
+    refused before numpy is asked to build it.
+    """
+    if isinstance(value, np.ndarray):
+        return None if value.dtype.kind in "iuf" else f"an array of {value.dtype}"
+    if isinstance(value, (bool, np.bool_)):
+        return "a boolean"
+    if isinstance(value, (str, bytes)):
+        return "a string"
+    if isinstance(value, (list, tuple)):
+        if depth >= 2:
+            return "lists nested deeper than a matrix"
+        for v in value:
+            bad = _not_a_number(v, depth + 1)
+            if bad:
+                return bad
+        return None
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return None
+    return f"a {type(value).__name__}"
+
+
 def _finite_array(name: str, value, ndim: int, shape: tuple | None = None) -> np.ndarray:
     """Convert ``value`` to a read-only float array of ``ndim`` dimensions, or raise."""
+    bad = _not_a_number(value)
+    if bad:
+        raise ModelError(name, f"must be numeric, got {bad}")
     try:
         arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(name, f"must be numeric, got {value!r}") from exc
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ModelError(name, "must be numeric with equally long rows (integers within the float range)") from exc
     if ndim == 2 and arr.size == 0:
         n = shape[0] if shape else 0
         arr = np.zeros((n, n if shape is None else shape[1]))
@@ -134,8 +163,13 @@ def _finite_array(name: str, value, ndim: int, shape: tuple | None = None) -> np
 
 def _bounds(name: str, value) -> tuple[float, float]:
     """Parse a number or an interval ``[lo, hi]`` into ``(lo, hi)``."""
-    if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
-        lo = hi = float(value)
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise ModelError(name, f"must be a number or an interval [lo, hi], got a {type(value).__name__}")
+    if isinstance(value, (int, float, np.floating, np.integer)):
+        try:
+            lo = hi = float(value)
+        except OverflowError as exc:
+            raise ModelError(name, "integer too large for a float") from exc
     else:
         try:
             seq = list(value)
@@ -143,9 +177,11 @@ def _bounds(name: str, value) -> tuple[float, float]:
             raise ModelError(name, f"must be a number or an interval [lo, hi], got {value!r}") from exc
         if len(seq) != 2:
             raise ModelError(name, f"an interval must be [lo, hi] with two numbers, got {value!r}")
+        if any(_not_a_number(x, 2) for x in seq):
+            raise ModelError(name, "interval ends must be numbers (not strings or booleans)")
         try:
             lo, hi = float(seq[0]), float(seq[1])
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise ModelError(name, f"interval ends must be numbers, got {value!r}") from exc
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise ModelError(name, f"must be finite, got [{lo}, {hi}]")

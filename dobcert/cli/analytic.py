@@ -19,7 +19,7 @@ Examples
 
 from __future__ import annotations
 
-from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.common import add_config_argument, load_loop, positive_float, print_json
 from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
 
 HELP = "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, tau_hi) or why it is empty"
@@ -27,7 +27,7 @@ HELP = "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, t
 
 def add_arguments(parser) -> None:
     add_config_argument(parser)
-    parser.add_argument("--tau-v-max", type=float, default=None, metavar="X",
+    parser.add_argument("--tau-v-max", type=positive_float, default=None, metavar="X",
                         help="bound on tau_v (default: the loop's tau_max)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 

@@ -1,4 +1,8 @@
-"""Helpers shared by the subcommands: the CONFIG argument and JSON output.
+"""Helpers shared by the subcommands: the CONFIG argument, checked number types, JSON output.
+
+Numbers given on the command line are checked by argparse itself (:func:`positive_float`,
+:func:`positive_int`), so a bad value is one line that names the flag
+(``argument --tau-v-max: must be a finite positive number, got -1``) and exit status 2.
 
 Examples
 --------
@@ -10,14 +14,50 @@ Examples
 
 from __future__ import annotations
 
+import argparse
 import json
+import math
 import sys
 
 from dobcert.core.serial import jsonable
+from dobcert.core.text import safe
 from dobcert.model import examples
 from dobcert.model.config import load
 
-__all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json"]
+__all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json", "positive_float",
+           "positive_int"]
+
+
+def positive_float(text: str) -> float:
+    """argparse ``type``: a finite positive number (``1e-300`` passes; ``-1``, ``nan``, ``inf`` do not).
+
+    Examples
+    --------
+    >>> positive_float("0.02")
+    0.02
+    >>> positive_float("nan")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: must be a finite positive number, got 'nan'
+    """
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {safe(text, 40)!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite positive number, got {safe(text, 40)!r}")
+    return x
+
+
+def positive_int(text: str) -> int:
+    """argparse ``type``: a positive integer."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {safe(text, 40)!r}") from None
+    if n <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {safe(text, 40)!r}")
+    return n
 
 
 def add_config_argument(parser) -> None:
@@ -28,11 +68,11 @@ def add_config_argument(parser) -> None:
 
 def add_cell_arguments(parser) -> None:
     """Add ``--tau-q A B`` (required), ``--method`` and ``--tau-v-max``: one cell of one loop."""
-    parser.add_argument("--tau-q", nargs=2, type=float, required=True, metavar=("A", "B"),
-                        help="the cell [A, B] of Q-filter time constants")
+    parser.add_argument("--tau-q", nargs=2, type=positive_float, required=True, metavar=("A", "B"),
+                        help="the cell [A, B] of Q-filter time constants, 0 < A <= B")
     parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
                         help="Lyapunov structure: P affine in the box parameters (default) or one P")
-    parser.add_argument("--tau-v-max", type=float, default=None, metavar="T",
+    parser.add_argument("--tau-v-max", type=positive_float, default=None, metavar="T",
                         help="bound on tau_v (default: the loop's unmodeled.tau_max)")
 
 

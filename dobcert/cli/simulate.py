@@ -29,9 +29,17 @@ from __future__ import annotations
 
 import math
 
-from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.common import add_config_argument, load_loop, positive_float, positive_int, print_json
 from dobcert.core.exceptions import ModelError
-from dobcert.systems.simulation import HOLDS, PAPER_EXPONENT, simulate, stable_tau_q_intervals, tail_error_sweep
+from dobcert.systems.simulation import (
+    HOLDS,
+    MAX_BYTES,
+    MAX_STEPS,
+    PAPER_EXPONENT,
+    simulate,
+    stable_tau_q_intervals,
+    tail_error_sweep,
+)
 
 HELP = "simulate the DOB loop against the nominal loop and the loop without DOB (Figs. 2-6)"
 
@@ -50,23 +58,32 @@ DEFAULTS = {"reference": "tanh", "disturbance": "1+0.5sin", "panels": ("outputs"
 
 def add_arguments(parser) -> None:
     add_config_argument(parser)
-    parser.add_argument("--tau-q", type=float, nargs="+", metavar="T",
+    parser.add_argument("--tau-q", type=positive_float, nargs="+", metavar="T",
                         help="Q-filter time constant(s); with --sweep, the two ends of the sweep")
-    parser.add_argument("--tau-v", type=float, nargs="+", metavar="X",
+    parser.add_argument("--tau-v", type=positive_float, nargs="+", metavar="X",
                         help="unmodeled time constant(s) (default: the loop's tau_max); runs are all (tau_q, tau_v) pairs")
     parser.add_argument("--reference", metavar="R", help="y_r: tanh, 1+0.5sin, 0.5sin, step, zero, or an "
                                                          "expression in t such as '1 - exp(-t)' (default tanh)")
     parser.add_argument("--disturbance", metavar="D", help="d: a preset or an expression in t (default 1+0.5sin)")
     parser.add_argument("--plant", action="append", default=[], metavar="KEY=V[,V...]",
                         help="plant point, e.g. --plant g=1 --plant F2=0,-3 (default: the actual plant)")
-    parser.add_argument("--t-final", type=float, default=20.0, metavar="S", help="horizon in seconds (default 20)")
-    parser.add_argument("--dt", type=float, default=1e-3, help="grid step (default 0.001)")
+    parser.add_argument("--t-final", type=positive_float, default=20.0, metavar="S", help="horizon in seconds (default 20)")
+    parser.add_argument("--dt", type=positive_float, default=1e-3, help="grid step (default 0.001)")
+    parser.add_argument("--max-steps", type=positive_int, default=MAX_STEPS, metavar="N",
+                        help=f"cap on t-final/dt per run (default {MAX_STEPS})")
+    parser.add_argument("--max-memory", type=positive_float, default=MAX_BYTES / 2**30, metavar="GIB",
+                        help="cap on the memory of one run's trajectories in GiB (default 1)")
     parser.add_argument("--hold", choices=HOLDS, default="foh", help="input hold of the exact discretisation")
     parser.add_argument("--figure", type=int, choices=sorted(FIGURES), help="use the settings of the paper's Fig. N")
     parser.add_argument("--sweep", action="store_true", help="fit the tail error's log-log slope in tau_q")
-    parser.add_argument("--sweep-points", type=int, default=9, metavar="N", help="tau_q values in the sweep (default 9)")
+    parser.add_argument("--sweep-points", type=positive_int, default=9, metavar="N", help="tau_q values in the sweep (default 9)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="FILE", help="save a figure (needs the 'plot' extra: matplotlib)")
+
+
+#: simulate()'s keyword -> the flag that sets it, for error messages.
+_FLAGS = {"tau_q": "--tau-q", "tau_v": "--tau-v", "t_final": "--t-final", "dt": "--dt", "hold": "--hold",
+          "reference": "--reference", "disturbance": "--disturbance"}
 
 
 def _plant(items: list[str]) -> dict:
@@ -111,7 +128,8 @@ def _run_sweep(args, loop, s, plant) -> int:
         require_matplotlib()
     sw = tail_error_sweep(loop, s["tau_v"][0], tau_q_range=s["tau_q"], n=args.sweep_points,
                           reference=s["reference"], disturbance=s["disturbance"], plant=plant,
-                          t_final=args.t_final, dt=args.dt, hold=args.hold)
+                          t_final=args.t_final, dt=args.dt, hold=args.hold, max_steps=args.max_steps,
+                          max_bytes=args.max_memory * 2**30)
     if args.plot:
         from dobcert.systems.plots import plot_sweep
         plot_sweep(sw, args.plot)
@@ -141,9 +159,13 @@ def run(args) -> int:
     if args.plot:
         from dobcert.core.figures import require_matplotlib
         require_matplotlib()  # fail before simulating, with one line
-    results = [simulate(loop, tq, tv, reference=s["reference"], disturbance=s["disturbance"], plant=plant,
-                        t_final=args.t_final, dt=args.dt, hold=args.hold)
-               for tv in s["tau_v"] for tq in s["tau_q"]]
+    try:
+        results = [simulate(loop, tq, tv, reference=s["reference"], disturbance=s["disturbance"], plant=plant,
+                            t_final=args.t_final, dt=args.dt, hold=args.hold, max_steps=args.max_steps,
+                          max_bytes=args.max_memory * 2**30)
+                   for tv in s["tau_v"] for tq in s["tau_q"]]
+    except ModelError as exc:  # name the flag, not the keyword
+        raise ModelError(_FLAGS.get(exc.field, exc.field), exc.reason) from exc
     stable_iv = {tv: stable_tau_q_intervals(loop, tv, plant) for tv in s["tau_v"]}
     if args.plot:
         from dobcert.systems.plots import plot_simulation

@@ -208,7 +208,7 @@ def normalise(sol: LyapunovSolution) -> tuple[LyapunovSolution, int, tuple]:
     --------
     >>> s = LyapunovSolution("common", ({k: np.full((1, 1), 2.0 ** -1060) for k in BLOCKS},))
     >>> normalise(s)[2][0]
-    'P term 0 block P11 has subnormal entries (below 2.2e-308), where rounding is not relative; rescale P'
+    'P term 0 block P11 has subnormal entries (below 2.2e-308; 6 matrices do), where rounding is not relative; rescale P'
     >>> s = LyapunovSolution("common", ({k: np.full((1, 1), 3 * 2.0 ** -1000) for k in BLOCKS},))
     >>> float(normalise(s)[0].terms[0]["P11"][0, 0]), normalise(s)[1]
     (0.75, -998)
@@ -216,12 +216,13 @@ def normalise(sol: LyapunovSolution) -> tuple[LyapunovSolution, int, tuple]:
     problems = []
     named = [(f"P term {i} block {k}", np.asarray(t[k], dtype=float)) for i, t in enumerate(sol.terms) for k in BLOCKS]
     named += [(f"curvature matrix {j}", np.asarray(c, dtype=float)) for j, c in enumerate(sol.curvature)]
-    for label, a in named:
-        if not np.all(np.isfinite(a)):
-            problems.append(f"{label} is not finite")
-        elif np.any((a != 0) & (np.abs(a) < TINY)):
-            problems.append(f"{label} has subnormal entries (below {TINY:.2g}), where rounding is not relative; "
-                            "rescale P")
+    bad = [label for label, a in named if not np.all(np.isfinite(a))]
+    if bad:
+        problems.append(f"{bad[0]} is not finite ({len(bad)} matrices have NaN or inf entries)")
+    sub = [label for label, a in named if np.all(np.isfinite(a)) and np.any((a != 0) & (np.abs(a) < TINY))]
+    if sub:
+        problems.append(f"{sub[0]} has subnormal entries (below {TINY:.2g}; {len(sub)} matrices do), where "
+                        "rounding is not relative; rescale P")
     if problems:
         return sol, 0, tuple(problems)
     big = max((float(np.max(np.abs(a))) for _, a in named if a.size), default=0.0)

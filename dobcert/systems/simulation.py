@@ -286,6 +286,28 @@ class SimulationResult:
         return simulation_to_control(self)
 
 
+#: Default cap on the grid steps of one run (t_final / dt); ``max_steps`` raises it.
+MAX_STEPS = 2_000_000
+#: Cap on the memory one :func:`simulate` call may allocate for its trajectories (bytes).
+MAX_BYTES = 1 << 30
+#: Largest closed-loop entry simulated; beyond it (τ_q or τ_v far too small) the
+#: discretisation overflows, since entries grow like 1/τ_q^(l+ν).
+MAX_ENTRY = 1e150
+
+
+def _check_size(steps: int, states: int, max_steps: int, max_bytes: float) -> None:
+    """Refuse a grid that exceeds ``max_steps`` or :data:`MAX_BYTES`, saying how to raise the cap."""
+    if steps > max_steps:
+        raise ModelError("t_final", f"t_final/dt = {steps:.3g} steps exceeds the cap of {max_steps} "
+                                    "(max_steps); use a larger dt, a shorter t_final, or raise the cap with "
+                                    "max_steps= (CLI: --max-steps N)")
+    need = 8 * (steps + 1) * (states + 8)  # X of each loop, t, r, d, outputs and errors
+    if need > max_bytes:
+        raise ModelError("t_final", f"{steps} steps x {states} states need about {need / 2**30:.3g} GiB, more "
+                                    f"than the {max_bytes / 2**30:g} GiB cap (max_bytes); use a larger dt, a shorter "
+                                    "t_final, or raise the cap with max_bytes= (CLI: --max-memory GIB)")
+
+
 def _signal(value: str | Signal, field: str) -> Signal:
     return value if isinstance(value, Signal) else parse_signal(value, field)
 
@@ -293,7 +315,8 @@ def _signal(value: str | Signal, field: str) -> Signal:
 def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
              reference: str | Signal = "tanh", disturbance: str | Signal = "1+0.5sin",
              plant: Mapping | PlantPoint | None = None, t_final: float = 20.0, dt: float = 1e-3,
-             hold: str = "foh", bound: float = 1e6) -> SimulationResult:
+             hold: str = "foh", bound: float = 1e6, max_steps: int = MAX_STEPS,
+             max_bytes: float = MAX_BYTES) -> SimulationResult:
     """Simulate the DOB loop, the nominal loop and the loop without DOB from rest.
 
     Parameters
@@ -314,6 +337,10 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
         Input interpolation for the exact discretisation.
     bound : float
         A run whose state exceeds it in magnitude is stopped and marked diverged.
+    max_steps : int
+        Cap on t_final/dt (default :data:`MAX_STEPS`).
+    max_bytes : float
+        Cap on the memory of the trajectories (default :data:`MAX_BYTES`, 1 GiB).
 
     Returns
     -------
@@ -322,7 +349,8 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
     Raises
     ------
     ModelError
-        Bad τ, horizon, step, hold or plant point.
+        Bad τ, horizon, step, hold or plant point; a grid over the caps; a τ so small
+        that the closed loop's entries exceed :data:`MAX_ENTRY`.
     SignalError
         Bad reference or disturbance.
 
@@ -335,16 +363,26 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
     """
     tau_v = loop.tau_v_max if tau_v is None else tau_v
     t_final, dt = check_positive("t_final", t_final), check_positive("dt", dt)
-    steps = int(round(t_final / dt))
+    ratio = t_final / dt
+    if not ratio < 1e18:
+        raise ModelError("t_final", f"t_final/dt = {ratio:.3g} steps exceeds the cap of {max_steps} (max_steps); "
+                                    "use a larger dt or raise the cap (CLI: --max-steps N)")
+    steps = int(round(ratio))
     if steps < 10:
         raise ModelError("dt", f"must be at most t_final/10 = {t_final / 10:g}, got {dt:g}")
+    pt = loop.point(plant)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # checked just below
+        A, B, C = closed_loop_system(loop, tau_q, tau_v, pt)
+        Aw, Bw, Cw = without_dob_system(loop, tau_v, pt)
+    An, Bn, Cn = nominal_closed_loop(loop)
+    for name, value, mat in (("tau_v", tau_v, Aw), ("tau_q", tau_q, A)):
+        if not (np.all(np.isfinite(mat)) and np.max(np.abs(mat), initial=0.0) <= MAX_ENTRY):
+            raise ModelError(name, f"{value!r} is too small to simulate: the closed loop's entries grow like "
+                                   f"1/tau^(l+nu) and exceed {MAX_ENTRY:g}")
+    _check_size(steps, A.shape[0] + Aw.shape[0] + An.shape[0], max_steps, max_bytes)
     t = np.linspace(0.0, steps * dt, steps + 1)
     ref, dist = _signal(reference, "reference"), _signal(disturbance, "disturbance")
     r, d = ref(t), dist(t)
-    pt = loop.point(plant)
-    A, B, C = closed_loop_system(loop, tau_q, tau_v, pt)
-    Aw, Bw, Cw = without_dob_system(loop, tau_v, pt)
-    An, Bn, Cn = nominal_closed_loop(loop)
     V = np.column_stack([r, d])
     dob = lsim(A, B, C, V, dt, hold=hold, bound=bound)
     wo = lsim(Aw, Bw, Cw, V, dt, hold=hold, bound=bound)

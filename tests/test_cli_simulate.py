@@ -60,7 +60,7 @@ def test_text_output_and_expressions(capsys):
 @pytest.mark.parametrize("argv, fragment", [
     (["--tau-q", "0.1", "--disturbance", "sin(t"], "disturbance: bad expression 'sin(t'"),
     (["--tau-q", "0.1", "--reference", "open('x')"], "reference: bad expression"),
-    (["--tau-q", "-1"], "tau_q"),
+    (["--tau-q", "-1"], "--tau-q"),
     ([], "give at least one tau_q"),
     (["--tau-q", "0.1", "--plant", "g"], "--plant"),
     (["--sweep", "--tau-q", "0.1", "0.2", "0.3"], "two ends"),

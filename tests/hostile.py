@@ -178,7 +178,8 @@ class Case:
 
 def _cfg(section, key, value, *, run="check"):
     def build(w):
-        return [*([run] if isinstance(run, str) else run), w.config("loop.toml", edit(PAPER, section, key, value))]
+        cmd = [run] if isinstance(run, str) else list(run)
+        return [cmd[0], w.config("loop.toml", edit(PAPER, section, key, value)), *cmd[1:]]
     return build
 
 
@@ -320,6 +321,8 @@ CASES = [
     # 9. magnitudes
     Case("9 magnitudes", "H = 1e308, then analytic", _cfg("controller", "H", "1e308", run="analytic"), 2),
     Case("9 magnitudes", "g = [1, 1e308], then analytic", _cfg("plant", "g", "[1.0, 1e308]", run="analytic"), 2),
+    Case("9 magnitudes", "H = 1e6 (at the limit), then simulate", _cfg(
+        "controller", "H", "1e6", run=["simulate", "--tau-q", "0.1", "--t-final", "1", "--dt", "0.01"]), 0, "clean"),
     # 10. simulation
     Case("10 simulation", "--t-final 1e9", lambda w: ["simulate", "--tau-q", "0.1", "--t-final", "1e9"], 2),
     Case("10 simulation", "--t-final 1e5", lambda w: ["simulate", "--tau-q", "0.1", "--t-final", "1e5"], 2),

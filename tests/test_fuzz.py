@@ -253,6 +253,14 @@ test_type_changed_field_is_refused, test_type_changed_field_is_refused_long = bo
     given(data=st.data())(_type_changed_field_is_refused))
 
 
+@QUICK
+@given(digest=st.text("0123456789abcdef", min_size=64, max_size=64) | st.text(max_size=70))
+def test_any_other_digest_is_refused(base, digest):
+    """The digest is checked (tamper evidence): any other value, or none, is not verified."""
+    report = _ok(base | {"digest": digest})
+    assert (report.ok, bool(report.reasons)) == ((True, False) if digest == base["digest"] else (False, True))
+
+
 # ----------------------------------------------------------------------------- mathematics
 
 
@@ -329,24 +337,33 @@ def test_mutations_that_break_the_mathematics_are_never_verified(base):
         "fingerprint of another loop": base | {"fingerprint": "0" * 64},
         "margins overstated": base | {"margins": {k: abs(v) * 2 + 1 for k, v in base["margins"].items()}},
         "status infeasible": base | {"status": "infeasible"},
+        "embedded loop edited (g box widened; fingerprint differs)":
+            base | {"loop": base["loop"] | {"plant": base["loop"]["plant"] | {"g": [0.5, 4.0]}}},
     }
     for name, d in mutations.items():
         report = _ok(seal(copy.deepcopy(d)))
         assert not report.ok and report.reasons, name
 
 
-def _perturbed_entry(base, data):
-    """Numeric 'verified' implies exact 'verified' (the cross-check), for P edited anywhere."""
+def _perturbed(base, data):
+    """Numeric 'verified' implies exact 'verified' (the cross-check), for P, the cell or τ̄_v edited."""
     d = copy.deepcopy(base) | {"margins": {}}
-    terms = d["lyapunov"]["terms"]
-    i = data.draw(st.integers(0, len(terms) - 1))
-    block = data.draw(st.sampled_from(sorted(terms[i])))
-    m = terms[i][block]
-    r, c = data.draw(st.integers(0, len(m) - 1)), data.draw(st.integers(0, len(m[0]) - 1))
+    what = data.draw(st.sampled_from(["entry", "cell", "tau_v_max"]))
     rel = data.draw(st.sampled_from([1e-12, 1e-9, 1e-6, 1e-3, 1.0]) | st.floats(-2, 2))
-    m[r][c] = m[r][c] * (1 + rel) + rel * 1e-3
-    if block in SYMMETRIC and r != c:
-        m[c][r] = m[r][c]  # keep it symmetric: else the asymmetry alone refuses it
+    if what == "entry":
+        terms = d["lyapunov"]["terms"]
+        i = data.draw(st.integers(0, len(terms) - 1))
+        block = data.draw(st.sampled_from(sorted(terms[i])))
+        m = terms[i][block]
+        r, c = data.draw(st.integers(0, len(m) - 1)), data.draw(st.integers(0, len(m[0]) - 1))
+        m[r][c] = m[r][c] * (1 + rel) + rel * 1e-3
+        if block in SYMMETRIC and r != c:
+            m[c][r] = m[r][c]  # keep it symmetric: else the asymmetry alone refuses it
+    elif what == "cell":  # widen either end (a cell that grows may stop holding)
+        a, b = d["tau_q"]
+        d["tau_q"] = [a / (1 + abs(rel)), b] if data.draw(st.booleans()) else [a, b * (1 + abs(rel))]
+    else:
+        d["tau_v_max"] = d["tau_v_max"] * (1 + abs(rel))
     seal(d)
     report = _ok(d, exact=True)
     if report.ok:
@@ -356,4 +373,4 @@ def _perturbed_entry(base, data):
 
 
 test_numeric_verified_implies_exact_verified, test_numeric_verified_implies_exact_verified_long = both(lambda:
-    given(data=st.data())(_perturbed_entry), quick=settings(QUICK, max_examples=12), long=settings(LONG, max_examples=120))
+    given(data=st.data())(_perturbed), quick=settings(QUICK, max_examples=12), long=settings(LONG, max_examples=120))

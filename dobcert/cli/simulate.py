@@ -110,7 +110,10 @@ def _settings(args, loop) -> dict:
             "panels": fig.get("panels", DEFAULTS["panels"])}
 
 
-def _fmt(x: float) -> str:
+def _fmt(x) -> str:
+    """A number for the table; to_dict() values already spell non-finite numbers ("inf")."""
+    if isinstance(x, str):
+        return x
     return "inf" if math.isinf(x) else f"{x:.4g}"
 
 

@@ -313,8 +313,8 @@ CASES = [
     Case("8 messages", "loop name with ESC[2J and a newline, printed by check", lambda w: ["check", w.config(
         "loop.toml", PAPER.replace('name = "paper example"', 'name = "evil\\u001b[2J\\nsecond line"'))],
          0, "clean"),
-    Case("8 messages", "file name with a newline and ESC[31m", lambda w: ["check", w.config(
-        "bad\n\x1b[31mname.toml", edit(PAPER, "controller", "D", "true"))], 2),
+    Case("8 messages", "file name with a newline and ESC[31m (and an unknown key)", lambda w: ["check", w.config(
+        "bad\n\x1b[31mname.toml", edit(PAPER, "controller", "zzz", "1.0"))], 2),
     Case("8 messages", "--tau-v-max -1 names the flag",
          lambda w: ["analytic", "--tau-v-max", "-1"], 2),
     Case("8 messages", "verify error names the file", _cert(lambda d: d | {"method": 7}), 2),

@@ -68,3 +68,26 @@ def test_solver_text_from_c_never_reaches_stdout(capfd):
     assert seen.out == "" and seen.err == ""
     assert "KKT matrix has < n positive eigenvalues" in "".join(text)
     assert "to stderr" in "".join(text)
+
+
+AT_THE_LIMIT = [("controller", "H", "1e6"), ("plant", "g", "[1e-6, 1e6]"),
+                pytest.param("controller", "D", "1e6", marks=pytest.mark.slow),
+                pytest.param("unmodeled", "tau_max", "1e6", marks=pytest.mark.slow),
+                pytest.param("unmodeled", "tau_max", "1e-12", marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("section, key, value", AT_THE_LIMIT)
+def test_a_config_check_accepts_crashes_no_other_command(section, key, value, tmp_path):
+    """Magnitudes at the documented limit (MAX_MAGNITUDE, MIN_TAU_MAX): accepted by check, and
+    every other command answers (0) or refuses in one line (2); none raises."""
+    from hostile import PAPER, edit
+
+    path = tmp_path / "loop.toml"
+    path.write_text(edit(PAPER, section, key, value), encoding="utf-8")
+    assert run_cli(["check", path])[0] == 0
+    for argv in (["analytic", path], ["af", path], ["simulate", path, "--tau-q", "0.1", "--t-final", "1", "--dt", "0.01"]):
+        rc, out, err = run_cli(argv)
+        if rc == 2:
+            assert_one_line_error(rc, out, err)
+        else:
+            assert rc == 0 and all(line.isprintable() for line in out.splitlines()), (argv, rc, err)

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -164,7 +165,13 @@ class Fields:
             raise self.fail(field or key, f"must be a string, got {_kind(v)}")
         return v
 
-    def to_number(self, v, field: str, *, none=False, inf=False) -> float | None:
+    @overload
+    def to_number(self, v: Any, field: str, *, none: Literal[False] = ..., inf: bool = ...) -> float: ...
+
+    @overload
+    def to_number(self, v: Any, field: str, *, none: bool, inf: bool = ...) -> float | None: ...
+
+    def to_number(self, v: Any, field: str, *, none: bool = False, inf: bool = False) -> float | None:
         """A JSON number as a float; ``"inf"``/``"-inf"`` only with ``inf``, null only with ``none``."""
         if v is None and none:
             return None
@@ -180,10 +187,32 @@ class Fields:
             raise self.fail(field, "must be finite")
         return x
 
-    def number(self, d, key, field=None, *, none=False, inf=False, default=KeyError) -> float | None:
+    @overload
+    def number(self, d: Any, key: str, field: str | None = ..., *, none: Literal[False] = ..., inf: bool = ...,
+               default: Any = ...) -> float: ...
+
+    @overload
+    def number(self, d: Any, key: str, field: str | None = ..., *, none: bool, inf: bool = ...,
+               default: Any = ...) -> float | None: ...
+
+    def number(self, d: Any, key: str, field: str | None = None, *, none: bool = False, inf: bool = False,
+               default: Any = KeyError) -> float | None:
         return self.to_number(self.get(d, key, field, default), field or key, none=none, inf=inf)
 
-    def flag(self, d, key, field=None, *, none=False, default=KeyError) -> bool | None:
+    def nan_number(self, d: Any, key: str, field: str | None = None) -> float:
+        """A recorded margin: a number, ``"inf"``/``"-inf"``, or null for NaN (how :func:`jsonable` writes it)."""
+        x = self.number(d, key, field, none=True, inf=True)
+        return float("nan") if x is None else x
+
+    @overload
+    def flag(self, d: Any, key: str, field: str | None = ..., *, none: Literal[False] = ...,
+             default: Any = ...) -> bool: ...
+
+    @overload
+    def flag(self, d: Any, key: str, field: str | None = ..., *, none: bool, default: Any = ...) -> bool | None: ...
+
+    def flag(self, d: Any, key: str, field: str | None = None, *, none: bool = False,
+             default: Any = KeyError) -> bool | None:
         v = self.get(d, key, field, default)
         if v is None and none:
             return None

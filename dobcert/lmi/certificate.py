@@ -227,9 +227,9 @@ class Certificate:
                 if not isinstance(c, dict):
                     raise f.fail(at, "must be an object")
                 conds.append(Condition(f.text(c, "name", f"{at}.name"),
-                                       f.number(c, "margin", f"{at}.margin", none=True, inf=True),
-                                       f.number(c, "required", f"{at}.required", none=True, inf=True),
-                                       f.number(c, "relative", f"{at}.relative", none=True, inf=True),
+                                       f.nan_number(c, "margin", f"{at}.margin"),
+                                       f.nan_number(c, "required", f"{at}.required"),
+                                       f.nan_number(c, "relative", f"{at}.relative"),
                                        int(f.number(c, "vertices", f"{at}.vertices")),
                                        f.text(c, "worst_vertex", f"{at}.worst_vertex")))
             deficit = tuple(f.to_number(x, f"verification.curvature_deficit[{i}]", inf=True)
@@ -287,7 +287,7 @@ class Certificate:
         return cls.from_dict(read_json(path), where=str(path))
 
 
-def _enum(f: Fields, enum, value: str, field: str):
+def _enum(f: Fields, enum: Any, value: str, field: str) -> Any:
     try:
         return enum(value)
     except ValueError:

@@ -303,7 +303,7 @@ def check_solution(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float]
     tv = float(tau_v_max)
     if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(tv) and 0 < a <= b and tv > 0):
         raise VerificationError(f"cell: need 0 < a <= b and tau_v_max > 0, got tau_q = ({a}, {b}), tau_v_max = {tv}")
-    problems = _shape_problems(data, sol)
+    problems: tuple[str, ...] = tuple(_shape_problems(data, sol))
     if not problems:
         sol, _, problems = normalise(sol)
     if min(a, tv) < TINY:

@@ -86,7 +86,7 @@ _KINDS = {
 }
 
 
-def _type_name(v) -> str:
+def _type_name(v: Any) -> str:
     if isinstance(v, bool):
         return "a boolean"
     if isinstance(v, str):
@@ -100,7 +100,7 @@ def _type_name(v) -> str:
     return type(v).__name__
 
 
-def _number(key: str, v) -> float:
+def _number(key: str, v: Any) -> float:
     """A TOML integer or float of magnitude at most MAX_MAGNITUDE; nothing is coerced."""
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         hint = "; write it without quotes" if isinstance(v, str) else ""
@@ -117,13 +117,13 @@ def _number(key: str, v) -> float:
     return x
 
 
-def _list(key: str, v) -> list:
+def _list(key: str, v: Any) -> list:
     if not isinstance(v, (list, tuple)):
         raise ModelError(key, f"must be a list, got {_type_name(v)}")
     return list(v)
 
 
-def _interval(key: str, v):
+def _interval(key: str, v: Any) -> float | list[float]:
     if isinstance(v, (list, tuple)):
         if len(v) != 2:
             raise ModelError(key, f"an interval is [lo, hi] with two numbers, got a list of {len(v)}")
@@ -131,7 +131,7 @@ def _interval(key: str, v):
     return _number(key, v)
 
 
-def _matrix(key: str, v) -> list:
+def _matrix(key: str, v: Any) -> list:
     rows = _list(key, v)
     out = [[_number(f"{key}[{i}][{j}]", x) for j, x in enumerate(_list(f"{key}[{i}]", r))]
            for i, r in enumerate(rows)]

@@ -226,12 +226,16 @@ class Certificate:
                 at = f"verification.conditions[{i}]"
                 if not isinstance(c, dict):
                     raise f.fail(at, "must be an object")
-                conds.append(Condition(f.text(c, "name", f"{at}.name"),
-                                       f.nan_number(c, "margin", f"{at}.margin"),
-                                       f.nan_number(c, "required", f"{at}.required"),
-                                       f.nan_number(c, "relative", f"{at}.relative"),
-                                       int(f.number(c, "vertices", f"{at}.vertices")),
-                                       f.text(c, "worst_vertex", f"{at}.worst_vertex")))
+                cond = Condition(f.text(c, "name", f"{at}.name"),
+                                 f.nan_number(c, "margin", f"{at}.margin"),
+                                 f.nan_number(c, "required", f"{at}.required"),
+                                 f.nan_number(c, "relative", f"{at}.relative"),
+                                 int(f.number(c, "vertices", f"{at}.vertices")),
+                                 f.text(c, "worst_vertex", f"{at}.worst_vertex"))
+                # "ok" is derived from margin and required; a recorded one must agree (every field is read)
+                if f.flag(c, "ok", f"{at}.ok", none=True, default=None) not in (None, cond.ok):
+                    raise f.fail(f"{at}.ok", f"recorded {c['ok']}, but its margin and required give {cond.ok}")
+                conds.append(cond)
             deficit = tuple(f.to_number(x, f"verification.curvature_deficit[{i}]", inf=True)
                             for i, x in enumerate(f.array(ver, "curvature_deficit", "verification.curvature_deficit")))
             reasons = tuple(f.text({"r": r}, "r", f"verification.reasons[{i}]")

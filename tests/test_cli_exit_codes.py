@@ -114,8 +114,9 @@ TAMPERING = [
     ("wrong block shape", lambda d: (d["lyapunov"]["terms"][0].update(P11=[[1.0]]), _unsign(d)), 1, "shape"),
     ("format tag changed", lambda d: d.update(format="other/1"), 2, None),
     ("a field removed", lambda d: d.pop("tau_q"), 2, None),
-    ("source pointing nowhere", lambda d: d.update(source="builtin:nonexistent"), 2, None),
-    ("fingerprint of another loop", lambda d: d.update(fingerprint="0" * 64), 2, None),
+    # issue 11: the loop is embedded, so `source` is a label that is never opened; only the digest notices it
+    ("source pointing nowhere", lambda d: d.update(source="builtin:nonexistent"), 1, "digest"),
+    ("fingerprint of another loop", lambda d: d.update(fingerprint="0" * 64), 1, "fingerprint"),
 ]
 
 
@@ -131,10 +132,10 @@ def test_verify_exit_code_per_tampering_class(capsys, tmp_path, cert_file, name,
         assert out == "" and len(err.strip().splitlines()) == 1
 
 
-def test_verify_against_another_loop_config_exits_2(capsys, tmp_path, cert_file):
-    """--config of another loop (zero_dynamics): the fingerprint differs, bad input."""
-    assert main(["verify", str(cert_file), "--config", str(config_path("zero_dynamics"))]) == 2
-    assert "fingerprint" in capsys.readouterr().err
+def test_verify_against_another_loop_config_exits_1(capsys, tmp_path, cert_file):
+    """--config of another loop (zero_dynamics): the certificate does not cover it (issue 11: exit 1, a reason)."""
+    assert main(["verify", str(cert_file), "--config", str(config_path("zero_dynamics"))]) == 1
+    assert "does not cover" in capsys.readouterr().out
 
 
 def test_verify_a_transplanted_p_exits_1(capsys, tmp_path, cert_file, paper_loop):

@@ -42,13 +42,13 @@ def add_arguments(parser) -> None:
                         help="TOML loop the certificate must cover (default: the loop embedded in the certificate)")
     parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
     parser.add_argument("--json", action="store_true",
-                        help="print one JSON object: verdict, cell, tau_v_max, method, fingerprint and the report")
+                        help="print one JSON object: the report (ok, reasons, conditions), cell, tau_v_max, method, fingerprint")
 
 
 def _result(args, cert, report) -> dict:
-    return {"file": args.file, "ok": report.ok, "tau_q": list(cert.tau_q), "tau_v_max": cert.tau_v_max,
-            "method": cert.method, "fingerprint": cert.fingerprint, "config": args.config,
-            "report": report.to_dict()}
+    # the report's own keys (ok, reasons, conditions, ...) stay at the top level, as before
+    return {**report.to_dict(), "file": args.file, "tau_q": list(cert.tau_q), "tau_v_max": cert.tau_v_max,
+            "method": cert.method, "fingerprint": cert.fingerprint, "config": args.config}
 
 
 def run(args) -> int:

@@ -1,16 +1,17 @@
-"""Exact mode rejects a P that passes the floating-point check: `verify(exact=True)` and
-`Certifier(exact=True)`.
+"""Exact mode against the floating-point check: `verify(exact=True)` and `Certifier(exact=True)`.
 
 Construction. Take a certified pdlf P of the paper example (decay margin m = −λ_max of
 He(P M) at the worst vertex) and give it curvature matrices Λ_j = −c I with c = 0.6 m.
-The numeric check (dobcert.lmi.check) charges the deficit δ_j ≈ c (Λ_j + δ_j I ⪰ 0) to the
-decay condition, which the Λ_j improved by exactly Σ c, so it still passes: a valid
-certificate in floats. The rational re-check (dobcert.lmi.rational) uses a cruder, rounded
-up, deficit *hint* δ_j = 2·|worst eigenvalue| + 1e-12·size ≈ 2c, so it needs m > Σ_j (2c − c)
-= 2c = 1.2 m and rejects. (This is the exact check being more conservative than the float
-check, not a soundness defect of either; it is the one honest way we found to make the two
-disagree, since a margin below the float bound is rejected by both. If the rational hint is
-ever sharpened, this construction must change.)
+Both checks charge the curvature deficit δ_j (the least δ with Λ_j + δ_j I ⪰ 0, here c) to
+the decay condition, which the Λ_j improved by the same amount, so the certificate is
+valid. The float check (dobcert.lmi.check) and the rational re-check (dobcert.lmi.rational,
+whose deficit is the least dyadic δ found by exact bisection) must both accept it. An
+earlier rational check used a factor-2 hint, 2c, and rejected it: that was a completeness
+defect, and the first test pins its fix.
+
+A float check passing where the exact one fails would mean the stated floating-point
+bound is wrong; the tests below therefore ask the two to agree, on a valid P and on a P
+whose cell was widened into the unstable region (0.04 is unstable on the paper example).
 """
 
 import dataclasses
@@ -43,20 +44,30 @@ def disputed(paper_loop, base):
     return dataclasses.replace(base.lyapunov, curvature=lam)
 
 
-def test_the_disputed_p_passes_in_floats_and_fails_exactly(paper_loop, base, disputed):
+def test_the_curvature_p_passes_in_floats_and_exactly(paper_loop, base, disputed):
     data = LoopData.from_loop(paper_loop)
     assert check_solution(data, disputed, CELL, paper_loop.tau_v_max).ok
     report = exact_check(data, disputed, CELL, paper_loop.tau_v_max)
-    assert not report.ok and any("decay" in f for f in report.failures)
-    # the original P passes both: the difference is the curvature matrices only
+    assert report.ok, report.failures
     assert exact_check(data, base.lyapunov, CELL, paper_loop.tau_v_max).ok
 
 
-def test_verify_exact_rejects_it(paper_loop, base, disputed):
-    cert = dataclasses.replace(base, lyapunov=disputed, digest="", margins={})
+def test_both_reject_a_p_on_a_cell_it_does_not_cover(paper_loop, base):
+    wide = (0.04, CELL[1])                     # 0.04 is unstable: no P can cover it
+    data = LoopData.from_loop(paper_loop)
+    assert not check_solution(data, base.lyapunov, wide, paper_loop.tau_v_max).ok
+    assert not exact_check(data, base.lyapunov, wide, paper_loop.tau_v_max).ok
+    cert = dataclasses.replace(base, tau_q=wide).sealed()
+    report = verify(cert, exact=True)
+    assert not report.ok and report.exact is not True
+
+
+def test_verify_exact_accepts_the_curvature_p(paper_loop, base, disputed):
+    margins = check_solution(LoopData.from_loop(paper_loop), disputed, CELL, paper_loop.tau_v_max).margins()
+    cert = dataclasses.replace(base, lyapunov=disputed, margins=margins).sealed()
     assert verify(cert).ok and verify(cert).exact is None
     report = verify(cert, exact=True)
-    assert not report.ok and report.exact is False and any("exact" in r for r in report.reasons)
+    assert report.ok and report.exact is True
 
 
 class Replay:
@@ -78,12 +89,20 @@ class Replay:
         return SolveOutcome(SolverStatus.OPTIMAL, 0.0, 0.0, "optimal (replayed)")
 
 
-@pytest.mark.parametrize("exact, status", [(False, CellStatus.CERTIFIED), (True, CellStatus.INCONCLUSIVE)])
-def test_certifier_exact_rejects_it(paper_loop, disputed, exact, status):
+@pytest.mark.parametrize("exact", [False, True])
+def test_certifier_certifies_the_replayed_p_in_both_modes(paper_loop, disputed, exact):
     opts = CertifyOptions(curvature="relaxed", formulations=("plain",), exact=exact)
     replay = Replay(None, disputed)
     replay.certifier = Certifier(paper_loop, "pdlf", options=opts, solver=replay)
     cert = replay.certifier.certify(CELL)
-    assert cert.status is status, cert.verification.reasons
-    if exact:
-        assert cert.verification.exact is False and "exact rational check failed" in cert.verification.reasons
+    assert cert.status is CellStatus.CERTIFIED, cert.verification.reasons
+    assert cert.verification.exact is (True if exact else None)
+
+
+def test_certifier_exact_refuses_a_replayed_p_on_an_uncovered_cell(paper_loop, base):
+    opts = CertifyOptions(curvature="relaxed", formulations=("plain",), exact=True)
+    replay = Replay(None, base.lyapunov)
+    replay.certifier = Certifier(paper_loop, "pdlf", options=opts, solver=replay)
+    cert = replay.certifier.certify((0.04, CELL[1]))
+    assert cert.status is CellStatus.INCONCLUSIVE
+    assert cert.verification is None or not cert.verification.ok

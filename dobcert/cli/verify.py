@@ -34,18 +34,20 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from dobcert.lmi.certificate import Certificate, verify
+    from dobcert.lmi.partition import read_certificate, verify_any
     from dobcert.model.config import load
 
-    cert = Certificate.from_json(args.file)
+    cert = read_certificate(args.file)  # a cell certificate or a box partition (its "format" key)
     loop = load(args.config) if args.config else None
-    report = verify(cert, loop, exact=args.exact)
+    report = verify_any(cert, loop, exact=args.exact)
     if args.json:
         print_json(report.to_dict())
     else:
         print(f"verified        {'yes' if report.ok else 'no'}")
         print(f"cell            tau_q in [{cert.tau_q[0]:g}, {cert.tau_q[1]:g}], tau_v_max {cert.tau_v_max:g}, "
               f"method {cert.method}, source {cert.source}")
+        if hasattr(report, "n_boxes"):
+            print(f"sub-boxes       {report.n_boxes} (exact cover of the box checked; worst leaf margins below)")
         for c in report.conditions:
             print(_margin_line(c))
         if report.exact is not None:

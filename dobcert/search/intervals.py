@@ -130,6 +130,15 @@ class BisectOptions:
     search_ratio : float
         While no cell at all is certified, the bracket search goes on down to b/a ≤
         ``search_ratio`` before it gives up.
+    finest_ratio : float
+        After the bracket search, every cell that is not certified and may hold stable τ_q
+        (by the sampled set) keeps being split, whether or not a neighbour is certified,
+        down to b/a ≤ ``finest_ratio`` (default 1.1: a 10 % cell; below it only the edge
+        bisection beside certified cells splits further, to ``rtol``). Cells it leaves
+        inconclusive are listed in ``BisectionResult.unfinished``.
+    partition_ratio : float
+        A cell that fails and is no wider than b/a ≤ ``partition_ratio`` is handed to the
+        box partitioner (``bisect(..., max_boxes=N)``, :mod:`dobcert.lmi.partition`).
     refute : bool
         Skip (label ``refuted``) cells holding a re-checked unstable sample. Needs the
         sampled exact set, which ``compare=True`` computes anyway.
@@ -140,6 +149,8 @@ class BisectOptions:
     cells_per_decade: float = 2.0
     bracket_ratio: float = 2.0
     search_ratio: float = 1.25
+    finest_ratio: float = 1.1
+    partition_ratio: float = 1.1
     refute: bool = True
     n_random: int | None = None
     n_tau_v: int | None = None
@@ -149,7 +160,7 @@ class BisectOptions:
     def __post_init__(self) -> None:
         if not (self.cells_per_decade > 0 and math.isfinite(self.cells_per_decade)):
             raise ModelError("cells_per_decade", f"must be a positive number, got {self.cells_per_decade!r}")
-        for key in ("bracket_ratio", "search_ratio"):
+        for key in ("bracket_ratio", "search_ratio", "finest_ratio", "partition_ratio"):
             v = getattr(self, key)
             if not (v > 1 and math.isfinite(v)):
                 raise ModelError(key, f"must be a finite number above 1, got {v!r}")

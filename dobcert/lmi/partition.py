@@ -1,0 +1,410 @@
+"""Box partition: one verified Lyapunov certificate per sub-box of the plant box.
+
+One affine P(θ) per τ_q cell can be too little where the loop is nearly unstable inside
+the box (README, "Known limits"; the ``gap`` example). Because the plant parameters are
+*constant* (Assumption 1), a τ_q cell is robustly stable on the box as soon as it is
+robustly stable on each member of a cover of the box by sub-boxes, and each sub-box may
+have its own P: the Lyapunov function only has to exist for each fixed θ. So
+:class:`PartitionCertifier` runs a branch and bound over θ beside the τ_q cells: it
+halves a failing sub-box at the midpoint of one parameter (the one with the largest
+curvature deficit in the failed check, else the one along which M(θ) varies most,
+‖M̃_j‖₂ of :class:`~dobcert.lmi.structure.LoopData`) and certifies each half with the
+ordinary :class:`~dobcert.lmi.certificate.Certifier` on the loop whose plant box is the
+half (:func:`narrowed_loop`), until every leaf is certified or ``max_boxes`` is reached.
+
+The split tree is stored (:class:`BoxNode`). :func:`verify_partition` checks, in exact
+rational arithmetic (:class:`fractions.Fraction` of the stored floats), that the root is
+the loop's box and that every split node's two children are its two halves at the
+stored split point, so the leaves cover the box exactly (a guillotine partition); then it
+re-checks every leaf certificate against its own sub-box loop with
+:func:`dobcert.lmi.certificate.verify` (fingerprint, digest, numpy check, margins).
+
+Examples
+--------
+>>> import dobcert
+>>> loop = dobcert.examples.paper()
+>>> half = narrowed_loop(loop, {"g": (1.0, 2.5)})
+>>> [(p.name, p.lo, p.hi) for p in half.plant.parameters]
+[('g', 1.0, 2.5), ('F2[1]', -3.0, -2.0)]
+>>> pc = PartitionCertifier(loop, "common", max_boxes=4).partition((0.1, 0.12))  # one common P fails
+>>> pc.status.value, [leaf.box[0] for leaf in pc.leaves], verify_partition(pc).ok
+('certified', [('g', 1.0, 2.5), ('g', 2.5, 4.0)], True)
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field, replace
+from fractions import Fraction
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from dobcert.core.exceptions import ModelError, VerificationError
+from dobcert.lmi.certificate import FORMAT as CELL_FORMAT
+from dobcert.lmi.certificate import Certificate, Certifier, CertifyOptions, _digest, _loop_for, verify
+from dobcert.lmi.check import VerificationReport
+from dobcert.lmi.status import CellStatus
+
+__all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",
+           "PartitionCertifier", "narrowed_loop", "verify_partition", "read_certificate", "verify_any"]
+
+#: File format tag of saved partition certificates.
+FORMAT = "dobcert-partition/1"
+#: Default budget of sub-boxes per τ_q cell (``--max-boxes``).
+DEFAULT_MAX_BOXES = 8
+
+Box = tuple  # ((name, lo, hi), ...) in the order of loop.plant.parameters
+
+
+def _box_of(loop) -> Box:
+    return tuple((p.name, float(p.lo), float(p.hi)) for p in loop.plant.parameters)
+
+
+def narrowed_loop(loop, box: Mapping[str, tuple[float, float]] | Box):
+    """The loop with its plant box narrowed to ``box`` (name → (lo, hi); others unchanged).
+
+    Raises
+    ------
+    ModelError
+        If a name is not an uncertain parameter or an interval leaves the loop's box.
+    """
+    from dobcert.model.plant import PlantBox
+
+    box = {n: (lo, hi) for n, lo, hi in box} if not isinstance(box, Mapping) else dict(box)
+    pars = {p.name: p for p in loop.plant.parameters}
+    unknown = set(box) - set(pars)
+    if unknown:
+        raise ModelError("box", f"unknown uncertain parameter(s) {sorted(unknown)}; known: {sorted(pars)}")
+    pb = loop.plant
+    fields = {key: [(float(lo), float(hi)) if lo < hi else float(lo) for lo, hi in getattr(pb, key)]
+              for key in ("g", "F1", "F2", "G")}
+    for name, (lo, hi) in box.items():
+        p = pars[name]
+        if not (p.lo <= lo < hi <= p.hi):
+            raise ModelError(f"box.{name}", f"must be an interval inside [{p.lo:g}, {p.hi:g}], got [{lo:g}, {hi:g}]")
+        fields[p.field][p.index] = (float(lo), float(hi))
+    plant = PlantBox(nu=pb.nu, g=fields["g"][0], F1=fields["F1"], F2=fields["F2"], G=fields["G"], S=pb.S)
+    actual = loop.actual if loop.actual is not None and plant.contains(loop.actual, rtol=0.0) is None else None
+    return replace(loop, plant=plant, actual=actual)
+
+
+@dataclass(frozen=True, eq=False)
+class BoxNode:
+    """A node of the split tree: a sub-box, and either two children (``split`` names the
+    parameter halved at ``at``) or a leaf ``certificate``."""
+
+    box: Box
+    split: str = ""
+    at: float = float("nan")
+    children: tuple = ()
+    certificate: Certificate | None = field(default=None, repr=False)
+
+    def leaves(self) -> list["BoxNode"]:
+        return [self] if not self.children else [leaf for c in self.children for leaf in c.leaves()]
+
+    def to_dict(self) -> dict:
+        d: dict = {"box": [[n, lo, hi] for n, lo, hi in self.box]}
+        if self.children:
+            d.update(split=self.split, at=self.at, children=[c.to_dict() for c in self.children])
+        else:
+            d["certificate"] = None if self.certificate is None else self.certificate.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BoxNode":
+        box = tuple((str(n), float(lo), float(hi)) for n, lo, hi in d["box"])
+        if "children" in d:
+            return cls(box, str(d["split"]), float(d["at"]), tuple(cls.from_dict(c) for c in d["children"]))
+        cert = d.get("certificate")
+        return cls(box, certificate=None if cert is None else Certificate.from_dict(cert))
+
+
+@dataclass(frozen=True, eq=False)
+class PartitionCertificate:
+    """A τ_q cell certified box by box. CERTIFIED only when every leaf of ``root`` holds a
+    verified certificate for its sub-box and the leaves cover the loop's box (module docstring).
+
+    ``n_solves`` counts the sub-box certifier calls, ``solve_time`` their wall time.
+    """
+
+    status: CellStatus
+    tau_q: tuple
+    tau_v_max: float
+    method: str
+    fingerprint: str
+    source: str
+    root: BoxNode
+    n_solves: int = 0
+    compile_time: float = 0.0
+    solve_time: float = 0.0
+    digest: str = ""
+
+    @property
+    def leaves(self) -> list[BoxNode]:
+        return self.root.leaves()
+
+    @property
+    def n_boxes(self) -> int:
+        return len(self.leaves)
+
+    def __repr__(self) -> str:
+        return (f"PartitionCertificate({self.status.value}, tau_q=[{self.tau_q[0]:g}, {self.tau_q[1]:g}], "
+                f"tau_v_max={self.tau_v_max:g}, method={self.method}, boxes={self.n_boxes}, solves={self.n_solves})")
+
+    def to_dict(self) -> dict:
+        """Plain-JSON form (format ``dobcert-partition/1``) with a SHA-256 digest of its content."""
+        from dobcert.core.serial import jsonable
+
+        d = jsonable({"format": FORMAT, "status": self.status.value, "tau_q": list(self.tau_q),
+                      "tau_v_max": self.tau_v_max, "method": self.method, "fingerprint": self.fingerprint,
+                      "source": self.source, "n_boxes": self.n_boxes, "n_solves": self.n_solves,
+                      "compile_time": self.compile_time, "solve_time": self.solve_time,
+                      "tree": self.root.to_dict()})
+        d["digest"] = _digest(d)
+        return d
+
+    def to_json(self, path) -> Path:
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
+        return path
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PartitionCertificate":
+        try:
+            if d.get("format") != FORMAT:
+                raise VerificationError(f"partition.format: expected {FORMAT!r}, got {d.get('format')!r}")
+            return cls(status=CellStatus(d["status"]), tau_q=(float(d["tau_q"][0]), float(d["tau_q"][1])),
+                       tau_v_max=float(d["tau_v_max"]), method=str(d["method"]), fingerprint=str(d["fingerprint"]),
+                       source=str(d["source"]), root=BoxNode.from_dict(d["tree"]), n_solves=int(d.get("n_solves", 0)),
+                       compile_time=float(d.get("compile_time") or 0.0), solve_time=float(d.get("solve_time") or 0.0),
+                       digest=str(d.get("digest", "")))
+        except VerificationError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise VerificationError(f"partition: malformed field ({type(exc).__name__}: {exc}); "
+                                    "regenerate it with `dobcert certify --max-boxes N`") from exc
+
+    @classmethod
+    def from_json(cls, path) -> "PartitionCertificate":
+        cert = read_certificate(path)
+        if not isinstance(cert, cls):
+            raise VerificationError(f"{path}: not a partition certificate (format {CELL_FORMAT!r})")
+        return cert
+
+
+class PartitionCertifier:
+    """Certify τ_q cells by branch and bound over the plant box (module docstring).
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    method : {"pdlf", "common"}
+    max_boxes : int
+        Most sub-boxes (leaves) per cell; default :data:`DEFAULT_MAX_BOXES`.
+    options : CertifyOptions, optional
+    root : Certifier, optional
+        The certifier of the whole box (shared with a driver so its program is compiled once).
+
+    Sub-box certifiers are cached by sub-box: splits are at midpoints, so the same
+    sub-boxes recur from cell to cell and each program is compiled once.
+    """
+
+    def __init__(self, loop, method: str = "pdlf", *, max_boxes: int = DEFAULT_MAX_BOXES,
+                 options: CertifyOptions | None = None, root: Certifier | None = None):
+        if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
+            raise ModelError("max_boxes", f"must be an integer >= 1, got {max_boxes!r}")
+        self.loop, self.method, self.max_boxes = loop, method, int(max_boxes)
+        self.options = options or CertifyOptions()
+        box = _box_of(loop)
+        self._certifiers = {box: root or Certifier(loop, method, options=self.options)}
+        self._data: dict = {}
+
+    def _certifier(self, box: Box) -> Certifier:
+        if box not in self._certifiers:
+            self._certifiers[box] = Certifier(narrowed_loop(self.loop, box), self.method, options=self.options)
+        return self._certifiers[box]
+
+    def _direction(self, box: Box, cert, split: Sequence[str] | None) -> int:
+        """Index of the parameter to halve: the largest curvature deficit of the failed
+        check if there is one, else the largest ‖M̃_j‖₂ (M's variation over the sub-box)."""
+        allowed = [i for i, (n, _, _) in enumerate(box) if split is None or n in split]
+        if not allowed:
+            raise ModelError("split", f"none of {split} is an uncertain parameter of the box")
+        report = getattr(cert, "verification", None)
+        deficit = tuple(getattr(report, "curvature_deficit", ()) or ())
+        if len(deficit) == len(box) and max(deficit[i] for i in allowed) > 0:
+            return max(allowed, key=lambda i: deficit[i])
+        if box not in self._data:
+            self._data[box] = [float(np.linalg.norm(m, 2)) for m in self._certifier(box).data.Mt]
+        return max(allowed, key=lambda i: self._data[box][i])
+
+    def partition(self, tau_q: Sequence[float], tau_v_max: float | None = None, *, first=None,
+                  split: Sequence[str] | None = None) -> PartitionCertificate:
+        """Branch and bound over θ for one cell; ``first`` is the whole box's answer if known.
+
+        ``split`` restricts the directions (parameter names). The result is CERTIFIED iff
+        every leaf is; otherwise INCONCLUSIVE (the box budget ran out), never INFEASIBLE.
+        """
+        a, b = (float(x) for x in tau_q)
+        tv = self.loop.tau_v_max if tau_v_max is None else float(tau_v_max)
+        t0, n_solves, compile_time = time.perf_counter(), 0, 0.0
+
+        def solve(box):
+            nonlocal n_solves, compile_time
+            n_solves += 1
+            c = self._certifier(box).certify((a, b), tv)
+            compile_time += float(getattr(c, "compile_time", 0.0) or 0.0)
+            return c
+
+        root_box = _box_of(self.loop)
+        first = first if first is not None else solve(root_box)
+        # leaves: box -> certificate; tree: box -> (param, at, left, right)
+        leaves: dict = {root_box: first}
+        tree: dict = {}
+        while True:
+            failing = [bx for bx, c in leaves.items() if c.status is not CellStatus.CERTIFIED]
+            if not failing or len(leaves) >= self.max_boxes or not root_box:
+                break
+            bx = max(failing, key=lambda x: np.prod([(hi - lo) for _, lo, hi in x]))  # widest first
+            j = self._direction(bx, leaves[bx], split)
+            name, lo, hi = bx[j]
+            m = (lo + hi) / 2
+            if not (lo < m < hi):  # cannot halve in floating point
+                break
+            kids = (bx[:j] + ((name, lo, m),) + bx[j + 1:], bx[:j] + ((name, m, hi),) + bx[j + 1:])
+            del leaves[bx]
+            tree[bx] = (name, m, kids)
+            for k in kids:
+                leaves[k] = solve(k)
+
+        def node(bx):
+            if bx in tree:
+                name, m, kids = tree[bx]
+                return BoxNode(bx, name, m, tuple(node(k) for k in kids))
+            return BoxNode(bx, certificate=leaves[bx])
+
+        ok = all(c.status is CellStatus.CERTIFIED for c in leaves.values())
+        return PartitionCertificate(status=CellStatus.CERTIFIED if ok else CellStatus.INCONCLUSIVE, tau_q=(a, b),
+                                    tau_v_max=tv, method=self.method, fingerprint=self.loop.fingerprint(),
+                                    source=self.loop.source, root=node(root_box), n_solves=n_solves,
+                                    compile_time=compile_time, solve_time=time.perf_counter() - t0)
+
+    def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None):
+        """The whole box's certificate if it certifies, else :meth:`partition`'s answer."""
+        first = self._certifiers[_box_of(self.loop)].certify(tau_q, tau_v_max)
+        if first.status is CellStatus.CERTIFIED or self.max_boxes < 2:
+            return first
+        return self.partition(tau_q, tau_v_max, first=first)
+
+
+@dataclass(frozen=True)
+class PartitionReport:
+    """Outcome of :func:`verify_partition`. ``conditions`` are, per condition name, the
+    leaf condition closest to failing; ``leaves`` the leaf reports in tree order."""
+
+    ok: bool
+    n_boxes: int
+    reasons: tuple = ()
+    leaves: tuple = ()
+    conditions: tuple = ()
+    exact: bool | None = None
+
+    def to_dict(self) -> dict:
+        from dobcert.core.serial import jsonable
+
+        return jsonable({"ok": self.ok, "format": FORMAT, "n_boxes": self.n_boxes, "exact": self.exact,
+                         "reasons": list(self.reasons), "leaves": [r.to_dict() for r in self.leaves]})
+
+
+def _cover_problems(node: BoxNode, path: str = "tree") -> list[str]:
+    """Exact (rational) check that every split node's children are its two halves."""
+    if not node.children:
+        return [] if node.certificate is not None else [f"{path}: a leaf without a certificate"]
+    names = [n for n, _, _ in node.box]
+    if len(node.children) != 2 or node.split not in names:
+        return [f"{path}: a split node needs two children and a parameter of its box (got {len(node.children)}, "
+                f"{node.split!r}); a sub-box is missing"]
+    j = names.index(node.split)
+    _, lo, hi = node.box[j]
+    at = Fraction(node.at) if np.isfinite(node.at) else None
+    if at is None or not (Fraction(lo) < at < Fraction(hi)):
+        return [f"{path}: split point {node.at!r} is not inside ({lo!r}, {hi!r})"]
+    want = [node.box[:j] + ((node.split, lo, node.at),) + node.box[j + 1:],
+            node.box[:j] + ((node.split, node.at, hi),) + node.box[j + 1:]]
+    out = []
+    for k, (child, w) in enumerate(zip(node.children, want)):
+        same = [c[0] == x[0] and Fraction(c[1]) == Fraction(x[1]) and Fraction(c[2]) == Fraction(x[2])
+                for c, x in zip(child.box, w)]
+        if len(child.box) != len(w) or not all(same):
+            out.append(f"{path}.{k}: box {child.box} is not the half {w}")
+        out += _cover_problems(child, f"{path}.{k}")
+    return out
+
+
+def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = False) -> PartitionReport:
+    """Re-check a partition certificate: exact cover of the box, then every leaf.
+
+    Raises
+    ------
+    VerificationError
+        If the loop cannot be found or was not the one the certificate was made for.
+    """
+    loop = _loop_for(cert) if loop is None else loop
+    if loop.fingerprint() != cert.fingerprint:
+        raise VerificationError(f"partition.fingerprint: the certificate was made for another loop "
+                                f"({cert.fingerprint[:12]}..., this loop is {loop.fingerprint()[:12]}...)")
+    problems = []
+    if cert.digest and cert.digest != _digest(cert.to_dict()):
+        problems.append("digest: the certificate's content does not match its digest (edited after it was made)")
+    box = _box_of(loop)
+    rb = cert.root.box
+    if len(rb) != len(box) or not all(r[0] == x[0] and Fraction(r[1]) == Fraction(x[1]) and Fraction(r[2]) == Fraction(x[2])
+                                      for r, x in zip(rb, box)):
+        problems.append(f"tree: the root box {rb} is not the loop's box {box}")
+    problems += _cover_problems(cert.root)
+    reports = []
+    for i, leaf in enumerate(cert.leaves):
+        c = leaf.certificate
+        if c is None:
+            continue
+        if c.tau_q[0] > cert.tau_q[0] or c.tau_q[1] < cert.tau_q[1] or c.tau_v_max < cert.tau_v_max:
+            problems.append(f"leaf {i}: certifies tau_q {c.tau_q}, tau_v_max {c.tau_v_max:g}, less than the cell")
+        try:
+            r = verify(c, narrowed_loop(loop, leaf.box), exact=exact)
+        except (VerificationError, ModelError) as exc:
+            problems.append(f"leaf {i}: {exc}")
+            continue
+        reports.append(r)
+        if not r.ok:
+            problems.append(f"leaf {i} {leaf.box}: " + "; ".join(r.reasons))
+    if cert.status is not CellStatus.CERTIFIED and not problems:
+        problems.append(f"status: recorded {cert.status.value}")
+    worst: dict = {}
+    for r in reports:
+        for cond in r.conditions:
+            if cond.name not in worst or cond.margin - cond.required < worst[cond.name].margin - worst[cond.name].required:
+                worst[cond.name] = cond
+    ex = None if not exact else bool(reports) and all(r.exact for r in reports) and not problems
+    return PartitionReport(ok=not problems, n_boxes=cert.n_boxes, reasons=tuple(problems), leaves=tuple(reports),
+                           conditions=tuple(worst.values()), exact=ex)
+
+
+def read_certificate(path) -> Certificate | PartitionCertificate:
+    """Read a certificate file of either format (dispatch on its ``format`` key)."""
+    try:
+        d = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise VerificationError(f"{path}: cannot read a certificate ({exc})") from exc
+    if not isinstance(d, dict):
+        raise VerificationError(f"{path}: a certificate is a JSON object")
+    return PartitionCertificate.from_dict(d) if d.get("format") == FORMAT else Certificate.from_dict(d)
+
+
+def verify_any(cert, loop=None, *, exact: bool = False) -> VerificationReport | PartitionReport:
+    """:func:`verify_partition` for a partition, :func:`dobcert.lmi.certificate.verify` otherwise."""
+    if isinstance(cert, PartitionCertificate):
+        return verify_partition(cert, loop, exact=exact)
+    return verify(cert, loop, exact=exact)

@@ -1,0 +1,103 @@
+"""Box partition certificates (dobcert.lmi.partition): cover check, leaf checks, file round trip.
+
+The case: the paper example with one common P (``method="common"``). README's known limits
+say one common P certifies nothing on the paper's whole box, while it does on narrower boxes;
+here the cell [0.1, 0.12] is not certified on the whole box and a two-box partition is.
+"""
+
+import dataclasses
+import json
+
+import pytest
+
+import dobcert
+from dobcert.cli import main
+from dobcert.lmi.certificate import certify
+from dobcert.lmi.check import check_solution
+from dobcert.lmi.partition import (
+    BoxNode,
+    PartitionCertificate,
+    PartitionCertifier,
+    narrowed_loop,
+    read_certificate,
+    verify_partition,
+)
+from dobcert.lmi.status import CellStatus
+from dobcert.lmi.structure import LoopData
+from dobcert.references.sampled import worst_abscissa
+
+CELL = (0.1, 0.12)
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return dobcert.examples.paper()
+
+
+@pytest.fixture(scope="module")
+def pc(loop):
+    return PartitionCertifier(loop, "common", max_boxes=4).partition(CELL)
+
+
+def test_the_whole_box_fails_and_the_partition_certifies(loop, pc):
+    assert certify(loop, CELL, method="common").status is not CellStatus.CERTIFIED
+    assert pc.status is CellStatus.CERTIFIED and pc.n_boxes >= 2
+    report = verify_partition(pc)
+    assert report.ok and report.n_boxes == pc.n_boxes and len(report.leaves) == pc.n_boxes
+    # every leaf's own certificate is for its sub-box, and the leaves' boxes tile the g range
+    gs = sorted((leaf.box[0][1], leaf.box[0][2]) for leaf in pc.leaves)
+    assert gs[0][0] == 1.0 and gs[-1][1] == 4.0 and all(x[1] == y[0] for x, y in zip(gs, gs[1:]))
+
+
+def test_consistent_with_exact_eigenvalues(loop, pc):
+    """A certified cell must be stable at every sample of it (a necessary condition)."""
+    for tq in (CELL[0], (CELL[0] * CELL[1]) ** 0.5, CELL[1]):
+        assert worst_abscissa(loop, tq).abscissa < 0
+
+
+def test_file_round_trip_and_cli(loop, pc, tmp_path):
+    path = pc.to_json(tmp_path / "p.json")
+    back = read_certificate(path)
+    assert isinstance(back, PartitionCertificate) and back.n_boxes == pc.n_boxes
+    assert verify_partition(back).ok
+    assert main(["verify", str(path)]) == 0
+    # tampering with the digest-covered content fails (edited split point)
+    d = json.loads(path.read_text())
+    d["tree"]["at"] = d["tree"]["at"] * (1 + 1e-9)
+    (tmp_path / "q.json").write_text(json.dumps(d))
+    assert main(["verify", str(tmp_path / "q.json")]) == 1
+
+
+def _drop_one(node: BoxNode) -> BoxNode:
+    return dataclasses.replace(node, children=node.children[:1])
+
+
+def test_removing_one_sub_box_fails(pc):
+    broken = dataclasses.replace(pc, root=_drop_one(pc.root), digest="")
+    r = verify_partition(broken)
+    assert not r.ok and any("missing" in x for x in r.reasons)
+
+
+def test_moved_split_point_fails_the_exact_cover(pc):
+    """Children still the old halves, but the split point claims another value: not a cover."""
+    moved = dataclasses.replace(pc.root, at=pc.root.at + 0.25)
+    r = verify_partition(dataclasses.replace(pc, root=moved, digest=""))
+    assert not r.ok and any("is not the half" in x for x in r.reasons)
+
+
+def test_a_sub_box_P_on_the_whole_box_fails(loop, pc):
+    leaf = pc.leaves[0]
+    # the numeric check of the sub-box's P against the whole box's vertex conditions fails
+    rep = check_solution(LoopData.from_loop(loop), leaf.certificate.lyapunov, CELL, loop.tau_v_max)
+    assert not rep.ok
+    # and it passes on its own sub-box (same check, other data)
+    sub = narrowed_loop(loop, leaf.box)
+    assert check_solution(LoopData.from_loop(sub), leaf.certificate.lyapunov, CELL, loop.tau_v_max).ok
+    # a partition that claims the whole box is one leaf holding that certificate fails
+    fake = dataclasses.replace(pc, root=BoxNode(pc.root.box, certificate=leaf.certificate), digest="")
+    assert not verify_partition(fake).ok
+
+
+def test_narrowed_loop_rejects_boxes_outside(loop):
+    with pytest.raises(dobcert.ModelError, match="box.g"):
+        narrowed_loop(loop, {"g": (0.5, 2.0)})

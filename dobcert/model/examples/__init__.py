@@ -6,9 +6,11 @@ the CLI and the benchmarks all use these, so the numbers they report are of one 
 * :func:`paper` — Section 5 of Joo (2024), shipped as ``paper.toml`` (a template);
 * :func:`zero_dynamics` — ν = 1 with one zero (n − ν = 1) and a PI controller (h = 1);
 * :func:`triple` — ν = 3, Q(s) = 1/(τs + 1)³, whose Lemma 1 interval has a finite end (g/g_n < 9);
+* :func:`gap` — ν = 1 with one zero and a fourth-order Q whose Lemma 1 set is two intervals,
+  the g-box spanning the gap (the hard case of README's "Known limits");
 * :func:`~dobcert.model.examples.synthetic.synthetic` — seeded random loops of any dimensions.
 
-The last three are not from the paper; they are documented test cases of its class.
+The last four are not from the paper; they are documented test cases of its class.
 
 Examples
 --------
@@ -27,7 +29,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from dobcert.model.loop import DOBLoop
 
-__all__ = ["paper", "zero_dynamics", "triple", "synthetic", "config_path", "paper_config_path", "BUILTIN"]
+__all__ = ["paper", "zero_dynamics", "triple", "gap", "synthetic", "config_path", "paper_config_path", "BUILTIN"]
 
 
 def config_path(name: str) -> Path:
@@ -94,7 +96,27 @@ def triple() -> DOBLoop:
     return _builtin("triple")
 
 
+def gap():
+    """ν = 1 plant with one zero, Q of order 4 over 3, g ∈ [1, 5] spanning Lemma 1's gap; τ̄_v = 1e-6.
+
+    p_b(s) = s⁴ + (2.1 + 0.3r)s³ + (2.3 + 0.755r)s² + (1.8 + 0.6r)s + (1 + r), r = g/g_n − 1,
+    is Hurwitz iff g ∈ (0, 2.878) ∪ (3.216, ∞) (``dobcert af``): both ends of the box are
+    A_f-stable, a band inside it is not, so Theorem 1 does not apply and small τ_q is
+    unstable near g ≈ 3. One affine P(g) per τ_q cell is too little near the lower edge of
+    the stable τ_q set; box partitions (:mod:`dobcert.lmi.partition`) certify there.
+    Shipped as ``gap.toml``.
+
+    Examples
+    --------
+    >>> from dobcert.references.lemma1 import af_exact
+    >>> af = af_exact(gap())
+    >>> [(round(lo, 3), hi) for lo, hi in af.g_intervals], af.box_inside
+    ([(0.0, 2.878), (3.216, inf)], False)
+    """
+    return _builtin("gap")
+
+
 from dobcert.model.examples.synthetic import synthetic  # noqa: E402
 
 #: Name → factory, for ``--example NAME`` style look-ups.
-BUILTIN = {"paper": paper, "zero_dynamics": zero_dynamics, "triple": triple}
+BUILTIN = {"paper": paper, "zero_dynamics": zero_dynamics, "triple": triple, "gap": gap}

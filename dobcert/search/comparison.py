@@ -33,7 +33,11 @@ class Comparison:
     """The two references of a run: Theorem 2's interval and the sampled exact stable set.
 
     ``analytic_interval`` is ``None`` exactly when Theorem 2 gives no interval at this τ̄_v;
-    ``analytic_reason`` then says which condition emptied it.
+    ``analytic_reason`` then says which condition emptied it. ``sampled_stable`` is the
+    seeded-sample set after the worst-case search moved its inner ends
+    (:func:`dobcert.references.worst_case.search_edges`, one
+    :class:`~dobcert.references.worst_case.EdgeMove` per end in ``worst_case``);
+    ``sampled_seeded`` is the set before it. Both are necessary conditions only.
     """
 
     analytic_interval: tuple[float, float] | None
@@ -42,6 +46,8 @@ class Comparison:
     n_spectra: int
     analytic_time: float
     sampled_time: float
+    worst_case: tuple = ()
+    sampled_seeded: tuple = ()
 
 
 class _Refuter:
@@ -120,16 +126,23 @@ def reference_answers(loop: DOBLoop, tau_q_range, options):
     """Theorem 2's interval and the sampled exact stable set; returns (Comparison, SampledStability)."""
     from dobcert.references.sampled import sampled_stability
     from dobcert.references.theorem2 import analytic_bounds
+    from dobcert.references.worst_case import search_edges
 
     t0 = time.perf_counter()
     ab = analytic_bounds(loop)
     t1 = time.perf_counter()
     kw = {k: getattr(options, k) for k in ("n_random", "n_tau_v", "n_grid") if getattr(options, k) is not None}
-    ss = sampled_stability(loop, tau_q_range=tau_q_range, tau_v_max=loop.tau_v_max, seed=options.seed, **kw)
+    seeded = sampled_stability(loop, tau_q_range=tau_q_range, tau_v_max=loop.tau_v_max, seed=options.seed, **kw)
+    moves: tuple = ()
+    ss = seeded
+    if getattr(options, "worst_case", True):
+        wkw = {k: getattr(options, k) for k in ("n_random", "n_tau_v") if getattr(options, k) is not None}
+        ss, moves = search_edges(loop, seeded, seed=options.seed, **wkw)
     t2 = time.perf_counter()
     iv = None if ab.interval is None else (float(ab.interval[0]), float(ab.interval[1]))
     comp = Comparison(iv, str(ab.reason), tuple((float(a), float(b)) for a, b in ss.stable_intervals),
-                      int(ss.n_spectra), t1 - t0, t2 - t1)
+                      int(seeded.n_spectra), t1 - t0, t2 - t1, worst_case=moves,
+                      sampled_seeded=tuple((float(a), float(b)) for a, b in seeded.stable_intervals))
     return comp, ss
 
 

@@ -320,3 +320,35 @@ def test_unknown_method_names_the_argument(loop):
     with pytest.raises(ModelError) as info:
         bisect(loop, (0.01, 10.0), method="magic", compare=False)
     assert info.value.field == "method"
+
+
+class TwoBandDouble(TruthDouble):
+    """Truth: CERTIFIED inside [1, 10] at any width, and inside [0.1, 0.2] only for cells
+    with b/a <= 1.1 (one P per cell is too little there); INFEASIBLE otherwise."""
+
+    def truth(self, cell, tau_v_max):
+        a, b = cell
+        ok = (1.0 <= a and b <= 10.0) or (0.1 <= a and b <= 0.2 and b / a <= 1.1)
+        return CellStatus.CERTIFIED if ok else CellStatus.INFEASIBLE
+
+
+def test_a_stable_interval_no_certified_cell_touches_is_still_split(loop):
+    """Issue 15, defect 1: below bracket_ratio the driver used to split only neighbours of
+    certified cells, so [0.1, 0.2] (certifiable only in 10 % cells) stayed inconclusive."""
+    double = TwoBandDouble()
+    r = bisect(loop, (0.05, 10.0), certifier=double, rtol=0.01)
+    check_partition(r)
+    check_never_mixed(r, double)
+    inner = [iv for iv in r.intervals if iv[1] <= 0.2 * 1.0001]
+    assert inner and inner[0][0] <= 0.1 * 1.01 and inner[-1][1] >= 0.2 / 1.01   # edges to rtol
+    assert any(lo <= 1.0 * 1.01 and hi == 10.0 for lo, hi in r.intervals)
+    # every sampled-stable cell the run leaves uncertified and away from a certified cell is
+    # listed, narrower than finest_ratio (the double's truth: (0.0536, 0.1) and (0.2, 1))
+    assert r.stranded and all(c in r.unfinished for c in r.stranded)
+    assert all(not c.certified and c.ratio <= BisectOptions().finest_ratio for c in r.stranded)
+    assert all(0.05 <= c.lo and c.hi <= 1.0 * 1.0001 and not (0.1 <= c.lo and c.hi <= 0.2) for c in r.stranded)
+    assert len(r.to_dict()["stranded"]) == len(r.stranded)
+    # with finest_ratio at the bracket ratio the interval is not found: the old behaviour
+    old = bisect(loop, (0.05, 10.0), certifier=TwoBandDouble(), rtol=0.01,
+                 options=BisectOptions(finest_ratio=2.0))
+    assert not [iv for iv in old.intervals if iv[1] <= 0.2 * 1.0001]

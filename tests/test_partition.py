@@ -101,3 +101,23 @@ def test_a_sub_box_P_on_the_whole_box_fails(loop, pc):
 def test_narrowed_loop_rejects_boxes_outside(loop):
     with pytest.raises(dobcert.ModelError, match="box.g"):
         narrowed_loop(loop, {"g": (0.5, 2.0)})
+
+
+@pytest.mark.slow
+def test_gap_example_cell_near_the_edge_needs_a_partition():
+    """Issue 15, defect 2: on the ``gap`` example a 10 % cell at 1e-3 (about 1.4x the
+    worst-case edge) is not certified by one P(g) over g in [1, 5]; split g-boxes certify it,
+    and every point of the cell is stable on a dense g grid (an independent necessary check)."""
+    import numpy as np
+
+    gap = dobcert.examples.gap()
+    cell = (1e-3, 1.1e-3)
+    pc = PartitionCertifier(gap, "pdlf", max_boxes=8)
+    first = pc._certifiers[pc.root_box].certify(cell)
+    assert first.status is not CellStatus.CERTIFIED
+    cert = pc.partition(cell, first=first)
+    assert cert.status is CellStatus.CERTIFIED and cert.n_boxes >= 2
+    assert verify_partition(cert).ok
+    dense = [{"g": float(g)} for g in np.linspace(1.0, 5.0, 801)]
+    for tq in (cell[0], (cell[0] * cell[1]) ** 0.5, cell[1]):
+        assert worst_abscissa(gap, tq, plants=dense, n_tau_v=24).abscissa < 0

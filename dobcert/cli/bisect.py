@@ -24,6 +24,7 @@ import time
 
 from dobcert.cli.common import add_config_argument, load_loop, print_json
 from dobcert.core.exceptions import ModelError
+from dobcert.lmi.partition import DEFAULT_MAX_BOXES
 from dobcert.search.intervals import DEFAULT_MAX_CELLS, DEFAULT_RTOL
 
 HELP = "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled exact set"
@@ -49,6 +50,9 @@ def add_arguments(parser) -> None:
                         help=f"budget of solved cells per method (default {DEFAULT_MAX_CELLS})")
     parser.add_argument("--deadline", type=float, default=None, metavar="S",
                         help="wall-clock budget in seconds per method (default: none)")
+    parser.add_argument("--max-boxes", type=int, default=DEFAULT_MAX_BOXES, metavar="N",
+                        help="split the plant box of a failing cell into at most N sub-boxes, one verified P "
+                             f"each (default {DEFAULT_MAX_BOXES}; 1: off)")
     parser.add_argument("--over", choices=("tau-q", "tau-v"), default="tau-q",
                         help="tau-q: certified tau_q intervals (default); tau-v: largest tau_v_max for --tau-q A B")
     parser.add_argument("--tau-q", type=float, nargs=2, default=None, metavar=("A", "B"),
@@ -73,6 +77,8 @@ def _validate(args) -> None:
     _positive("--deadline", args.deadline)
     if args.max_cells < 1:
         raise ModelError("--max-cells", f"must be at least 1, got {args.max_cells}")
+    if args.max_boxes < 1:
+        raise ModelError("--max-boxes", f"must be at least 1, got {args.max_boxes}")
     if args.over == "tau-v":
         if args.tau_q is None:
             raise ModelError("--tau-q", "--over tau-v needs the cell: --tau-q A B")
@@ -140,7 +146,7 @@ def _run_tau_q(args, loop) -> int:
         for m in _methods(args):
             results.append(bisect(loop, (args.tau_min, args.tau_max), method=m, rtol=args.rtol,
                                   tau_v_max=args.tau_v_max, max_cells=args.max_cells, deadline=args.deadline,
-                                  progress=bar.cells(m)))
+                                  progress=bar.cells(m), max_boxes=args.max_boxes))
     wall = time.perf_counter() - t0
     if args.plot:
         from dobcert.search.plots import plot_intervals
@@ -154,6 +160,10 @@ def _run_tau_q(args, loop) -> int:
             if not r.finished:
                 print(f"{r.method}: stopped on {r.stop_reason}; {len(r.unfinished)} cells unfinished "
                       "(raise --max-cells or --deadline)")
+            if r.stranded:
+                print(f"{r.method}: {len(r.stranded)} cells with stable samples left inconclusive: "
+                      + ", ".join(f"[{c.lo:.4g}, {c.hi:.4g}]" for c in r.stranded[:6])
+                      + (" ..." if len(r.stranded) > 6 else "") + " (raise --max-boxes or --max-cells)")
         print(f"wall time {wall:.2f} s" + (f"; plot written to {args.plot}" if args.plot else ""))
     return 0
 

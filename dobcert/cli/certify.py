@@ -19,6 +19,7 @@ import math
 
 from dobcert.cli.common import add_cell_arguments, add_config_argument, load_loop, print_json
 from dobcert.core.exceptions import ModelError
+from dobcert.lmi.partition import DEFAULT_MAX_BOXES
 
 HELP = "certify one tau_q cell with an LMI, verified outside the solver"
 
@@ -26,6 +27,9 @@ HELP = "certify one tau_q cell with an LMI, verified outside the solver"
 def add_arguments(parser) -> None:
     add_config_argument(parser)
     add_cell_arguments(parser)
+    parser.add_argument("--max-boxes", type=int, default=DEFAULT_MAX_BOXES, metavar="N",
+                        help="if one P does not certify the cell, split the plant box into at most N sub-boxes, "
+                             f"one verified P each (default {DEFAULT_MAX_BOXES}; 1: off)")
     parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
     parser.add_argument("--out", metavar="FILE", help="write the certificate (JSON) to FILE")
     parser.add_argument("--json", action="store_true", help="print the certificate as one JSON object")
@@ -44,8 +48,12 @@ def run(args) -> int:
     a, b = args.tau_q
     if not (math.isfinite(a) and math.isfinite(b) and 0 < a <= b):
         raise ModelError("--tau-q", f"need 0 < A <= B, got {a:g} {b:g}")
+    if args.max_boxes < 1:
+        raise ModelError("--max-boxes", f"must be at least 1, got {args.max_boxes}")
     loop = load_loop(args)
     cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, exact=args.exact)
+    if cert.status.value != "certified" and args.max_boxes > 1:
+        cert = _partition(loop, (a, b), args, cert)
     if args.out:
         try:
             cert.to_json(args.out)
@@ -53,6 +61,8 @@ def run(args) -> int:
             raise ModelError("--out", f"cannot write {args.out}: {exc.strerror or exc}") from exc
     if args.json:
         print_json(cert.to_dict())
+    elif hasattr(cert, "n_boxes"):
+        _print_partition(cert, args)
     else:
         print(f"status          {cert.status.value}")
         print(f"cell            tau_q in [{a:g}, {b:g}], tau_v in (0, {cert.tau_v_max:g}], "
@@ -67,3 +77,22 @@ def run(args) -> int:
         if args.out:
             print(f"written         {args.out}")
     return 0 if cert.status.value == "certified" else 1
+
+
+def _partition(loop, cell, args, first):
+    """Branch and bound over the plant box (:mod:`dobcert.lmi.partition`) after ``first`` failed."""
+    from dobcert.lmi.certificate import CertifyOptions
+    from dobcert.lmi.partition import PartitionCertifier
+
+    pc = PartitionCertifier(loop, args.method, max_boxes=args.max_boxes, options=CertifyOptions(exact=args.exact))
+    return pc.partition(cell, args.tau_v_max, first=first)
+
+
+def _print_partition(cert, args) -> None:
+    print(f"status          {cert.status.value} (box partition: {cert.n_boxes} sub-boxes, {cert.n_solves} solves)")
+    print(f"cell            tau_q in [{cert.tau_q[0]:g}, {cert.tau_q[1]:g}], tau_v in (0, {cert.tau_v_max:g}]")
+    for leaf in cert.leaves:
+        box = ", ".join(f"{n} in [{lo:g}, {hi:g}]" for n, lo, hi in leaf.box)
+        print(f"sub-box         {box}: {leaf.certificate.status.value}")
+    if args.out:
+        print(f"written         {args.out}")

@@ -34,6 +34,7 @@ Examples
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
@@ -213,12 +214,16 @@ class PartitionCertifier:
     """
 
     def __init__(self, loop, method: str = "pdlf", *, max_boxes: int = DEFAULT_MAX_BOXES,
-                 options: CertifyOptions | None = None, root: Certifier | None = None):
+                 options: CertifyOptions | None = None, root: Certifier | None = None,
+                 partition_ratio: float = math.inf):
         if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
             raise ModelError("max_boxes", f"must be an integer >= 1, got {max_boxes!r}")
+        if not partition_ratio > 1:
+            raise ModelError("partition_ratio", f"must be a number above 1, got {partition_ratio!r}")
         self.loop, self.method, self.max_boxes = loop, method, int(max_boxes)
+        self.partition_ratio = float(partition_ratio)
         self.options = options or CertifyOptions()
-        box = _box_of(loop)
+        self.root_box = box = _box_of(loop)
         self._certifiers = {box: root or Certifier(loop, method, options=self.options)}
         self._data: dict = {}
 
@@ -293,9 +298,10 @@ class PartitionCertifier:
                                     compile_time=compile_time, solve_time=time.perf_counter() - t0)
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None):
-        """The whole box's certificate if it certifies, else :meth:`partition`'s answer."""
-        first = self._certifiers[_box_of(self.loop)].certify(tau_q, tau_v_max)
-        if first.status is CellStatus.CERTIFIED or self.max_boxes < 2:
+        """The whole box's certificate if it certifies, else :meth:`partition`'s answer
+        (only for cells no wider than b/a ≤ ``partition_ratio``: wider cells are split in τ_q first)."""
+        first = self._certifiers[self.root_box].certify(tau_q, tau_v_max)
+        if first.status is CellStatus.CERTIFIED or self.max_boxes < 2 or tau_q[1] / tau_q[0] > self.partition_ratio:
             return first
         return self.partition(tau_q, tau_v_max, first=first)
 

@@ -132,13 +132,18 @@ class BisectOptions:
         ``search_ratio`` before it gives up.
     finest_ratio : float
         After the bracket search, every cell that is not certified and may hold stable τ_q
-        (by the sampled set) keeps being split, whether or not a neighbour is certified,
+        (by the sampled set, so only with ``compare=True`` and ``refute``) keeps being split,
+        whether or not a neighbour is certified,
         down to b/a ≤ ``finest_ratio`` (default 1.1: a 10 % cell; below it only the edge
         bisection beside certified cells splits further, to ``rtol``). Cells it leaves
         inconclusive are listed in ``BisectionResult.unfinished``.
     partition_ratio : float
         A cell that fails and is no wider than b/a ≤ ``partition_ratio`` is handed to the
         box partitioner (``bisect(..., max_boxes=N)``, :mod:`dobcert.lmi.partition`).
+    worst_case : bool
+        Move the inner ends of the sampled set with the worst-case search
+        (:func:`dobcert.references.worst_case.search_edges`) before the refuter and the
+        ratios use it (default on).
     refute : bool
         Skip (label ``refuted``) cells holding a re-checked unstable sample. Needs the
         sampled exact set, which ``compare=True`` computes anyway.
@@ -152,6 +157,7 @@ class BisectOptions:
     finest_ratio: float = 1.1
     partition_ratio: float = 1.1
     refute: bool = True
+    worst_case: bool = True
     n_random: int | None = None
     n_tau_v: int | None = None
     n_grid: int | None = None
@@ -172,7 +178,10 @@ class BisectionResult:
 
     ``intervals`` are the certified τ_q intervals (merged certified cells); ``cells`` the leaf
     partition of the range; ``unfinished`` the cells the run would still have solved or
-    split when it stopped (``stop_reason`` is ``"complete"``, ``"max_cells"`` or ``"deadline"``).
+    split when it stopped (``stop_reason`` is ``"complete"``, ``"max_cells"`` or ``"deadline"``),
+    and every cell left inconclusive although it may hold sampled-stable τ_q; ``stranded``
+    are those of them that no certified cell touches (not edge cells: stable samples the
+    run could not certify down to ``finest_ratio``).
     Times are wall-clock seconds: ``wall_time`` the whole call, ``certify_time`` inside the
     certifier (including the compilation on first use, reported as ``compile_time``), the
     rest mostly the comparison (``comparison.sampled_time``, ``analytic_time``).
@@ -194,6 +203,7 @@ class BisectionResult:
     certify_time: float
     comparison: Comparison | None = None
     ratios: dict = field(default_factory=dict)
+    stranded: tuple = ()
 
     @property
     def finished(self) -> bool:
@@ -214,7 +224,9 @@ class BisectionResult:
         """The JSON object of ``dobcert bisect --json`` for one method.
 
         Keys: ``loop``, ``method``, ``tau_q_range``, ``tau_v_max``, ``rtol``, ``certified``
-        (list of [lo, hi]), ``sampled_stable`` (list of [lo, hi], or null without comparison),
+        (list of [lo, hi]), ``sampled_stable`` (list of [lo, hi], or null without comparison:
+        the seeded samples' set after the worst-case search; ``sampled_seeded`` before it, and
+        ``worst_case`` one entry per moved end with its witness, all necessary conditions),
         ``analytic`` ({``interval``: [lo, hi] or null, ``reason``}, or null), ``ratios``,
         ``cells`` (the leaf partition, {``tau_q``, ``status``} with ``witness`` for refuted
         cells), ``status_counts``, ``unfinished``, ``stop_reason``, ``finished``, ``n_solves``,
@@ -230,6 +242,8 @@ class BisectionResult:
             "rtol": result.rtol,
             "certified": [list(iv) for iv in result.intervals],
             "sampled_stable": None if comp is None else [list(iv) for iv in comp.sampled_stable],
+            "sampled_seeded": None if comp is None else [list(iv) for iv in comp.sampled_seeded],
+            "worst_case": None if comp is None else [m.to_dict() for m in comp.worst_case],
             "analytic": None if comp is None else {
                 "interval": None if comp.analytic_interval is None else list(comp.analytic_interval),
                 "reason": comp.analytic_reason},
@@ -237,6 +251,8 @@ class BisectionResult:
             "cells": [_cell_dict(c) for c in result.cells],
             "status_counts": dict(Counter(c.status.value for c in result.cells)),
             "unfinished": [_cell_dict(c) for c in result.unfinished],
+            "stranded": [_cell_dict(c) for c in result.stranded],
+            "n_partitioned": sum(1 for c in result.cells if c.certified and hasattr(c.certificate, "n_boxes")),
             "stop_reason": result.stop_reason,
             "finished": result.finished,
             "n_solves": result.n_solves,
@@ -352,10 +368,7 @@ class _CellSearch:
         return [i for i, c in enumerate(self.leaves) if self._open(c) and c.ratio > limit]
 
     def _edge_cells(self) -> list[int]:
-        def beside_certified(i: int) -> bool:
-            return (i > 0 and self.leaves[i - 1].certified) or (i + 1 < len(self.leaves) and self.leaves[i + 1].certified)
-
-        return [i for i, c in enumerate(self.leaves) if self._open(c) and beside_certified(i)]
+        return [i for i, c in enumerate(self.leaves) if self._open(c) and self._beside_certified(i)]
 
     # ---- the two phases
     def bracket(self, coarse: list[tuple[float, float]]) -> None:
@@ -373,17 +386,46 @@ class _CellSearch:
                     return
                 self._split(i)
 
+    def _beside_certified(self, i: int) -> bool:
+        return (i > 0 and self.leaves[i - 1].certified) or (i + 1 < len(self.leaves) and self.leaves[i + 1].certified)
+
+    def _finish_cells(self) -> list[int]:
+        """Open cells wider than ``finest_ratio`` that no certified cell touches (those that
+        one touches are the edge bisection's). Only with the sampled set (``compare=True``):
+        without it every failing cell "may be stable" and this would split the whole range."""
+        if self.refuter is None:
+            return []
+        return [i for i, c in enumerate(self.leaves)
+                if self._open(c) and c.ratio > self.options.finest_ratio and not self._beside_certified(i)]
+
     def refine_edges(self) -> None:
         """Edge bisection: halve the widest non-certified neighbour of a certified cell
-        until every such neighbour is narrower than ``rtol`` (or holds no stable sample)."""
+        until every such neighbour is narrower than ``rtol`` (or holds no stable sample).
+        Between halvings, every open cell that no certified cell touches is split down to
+        ``finest_ratio`` first, so a stable interval without a certified cell yet (or the
+        far part of a halved neighbour) is not given up (issue 15, defect 1)."""
         while self._budget_left():
+            far = self._finish_cells()
+            if far:
+                for i in reversed(far):
+                    if not self._budget_left():
+                        return
+                    self._split(i)
+                continue
             todo = self._edge_cells()
             if not todo:
                 return
             self._split(max(todo, key=lambda i: self.leaves[i].ratio))
 
+    def stranded(self) -> list[int]:
+        """Solved, not certified cells that may hold stable τ_q and that no certified cell
+        touches: stable samples the run leaves inconclusive (beyond the edge cells)."""
+        return [i for i, c in enumerate(self.leaves)
+                if c.solved and not c.certified and self.refuter is not None
+                and self.refuter.may_be_stable(c.lo, c.hi) and not self._beside_certified(i)]
+
     def unfinished(self) -> tuple[Cell, ...]:
-        work = set(self._bracket_cells()) | set(self._edge_cells())
+        work = set(self._bracket_cells()) | set(self._edge_cells()) | set(self._finish_cells()) | set(self.stranded())
         return tuple(c for i, c in enumerate(self.leaves) if i in work or c.status is NotSolved.UNRESOLVED)
 
 
@@ -391,7 +433,7 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
            rtol: float = DEFAULT_RTOL, *, tau_v_max: float | None = None, certifier: CellCertifier | None = None,
            max_cells: int = DEFAULT_MAX_CELLS, deadline: float | None = None,
            progress: Callable[[Cell, int], None] | None = None, compare: bool = True,
-           options: BisectOptions | None = None) -> BisectionResult:
+           options: BisectOptions | None = None, max_boxes: int | None = None) -> BisectionResult:
     """Certified τ_q intervals over a range, beside Theorem 2's interval and the sampled exact set.
 
     Parameters
@@ -421,6 +463,12 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
         Compute Theorem 2's interval and the sampled exact stable set (and use the latter
         to skip refuted cells, see ``options.refute``).
     options : BisectOptions, optional
+    max_boxes : int, optional
+        Box partition budget of the default certifier: a cell no wider than
+        ``options.partition_ratio`` that one P(θ) does not certify is branched over the plant
+        box into at most this many sub-boxes, each with its own verified P
+        (:class:`dobcert.lmi.partition.PartitionCertifier`). Default
+        :data:`~dobcert.lmi.partition.DEFAULT_MAX_BOXES`; 1 switches it off.
 
     Returns
     -------
@@ -465,7 +513,13 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
             refuter = _Refuter(loop, loop.tau_v_max, comparison.sampled_stable, getattr(sampled, "witnesses", ()),
                                float(getattr(sampled, "rtol", 1e-3)))
     t0 = time.perf_counter()
-    certifier = default_certifier(loop, method) if certifier is None else certifier
+    if certifier is None:
+        from dobcert.lmi.partition import DEFAULT_MAX_BOXES, PartitionCertifier
+
+        boxes = DEFAULT_MAX_BOXES if max_boxes is None else max_boxes
+        base = default_certifier(loop, method)
+        certifier = base if boxes == 1 else PartitionCertifier(loop, method, max_boxes=boxes, root=base,
+                                                               partition_ratio=options.partition_ratio)
     build_time = time.perf_counter() - t0
     search = _CellSearch(certifier, loop.tau_v_max, rtol, options, refuter, int(max_cells),
                          None if deadline is None else t_start + float(deadline), progress)
@@ -475,7 +529,8 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
     return BisectionResult(
         loop_name=loop.name, method=str(getattr(certifier, "method", method)), tau_q_range=(lo, hi),
         tau_v_max=loop.tau_v_max, rtol=rtol, intervals=intervals, cells=tuple(search.leaves),
-        unfinished=search.unfinished(), stop_reason=search.stop_reason, n_solves=search.n_solves,
+        unfinished=search.unfinished(), stranded=tuple(search.leaves[i] for i in search.stranded()),
+        stop_reason=search.stop_reason, n_solves=search.n_solves,
         wall_time=time.perf_counter() - t_start, compile_time=build_time + search.compile_time,
         certify_time=search.solve_time,
         comparison=comparison, ratios=conservatism(intervals, comparison))

@@ -22,6 +22,9 @@ What it measures (issue 6):
    loop, both methods), with fitted log-log growth exponents, variable counts and LMI
    rows. Each solve is capped (TIME_LIMIT); a capped point is reported as such and
    left out of the time fits.
+5. ``partition`` — cost and gain of box partitions (issue 15) on the ``gap`` example:
+   cells near the lower edge with one P(g) over the whole box and with up to 8 verified
+   sub-boxes; status, boxes, solves and the time ratio partition / one box.
 
 Targets are reported, not asserted: re-solve overhead ratio ≤ 1.3; ``dobcert bisect``
 on the paper example ≤ 10 s; vertex cost linear in the number of vertices.
@@ -201,6 +204,35 @@ def bench_scaling(quick: bool) -> dict:
     return {"states": states, "vertices": vert, "exponents": exps, "time_limit_s": tl}
 
 
+#: Cells of the ``gap`` example near the lower edge of its stable τ_q set (about 7.0e-4
+#: by the worst-case search): 10 % cells at about 1.2x, 1.4x and 2.1x the edge.
+GAP_CELLS = [(8.5e-4, 9.35e-4), (1e-3, 1.1e-3), (1.5e-3, 1.65e-3)]
+
+
+def bench_partition(quick: bool) -> dict:
+    """Cost and gain of box partitions on the ``gap`` example: the same cells with one
+    P(g) over the whole box, and with up to 8 sub-boxes (each leaf verified)."""
+    from dobcert.lmi.partition import PartitionCertifier, verify_partition
+
+    loop = dobcert.examples.gap()
+    rows = []
+    for cell in GAP_CELLS[1:2] if quick else GAP_CELLS:
+        pc = PartitionCertifier(loop, "pdlf", max_boxes=8)
+        t0 = time.perf_counter()
+        first = pc._certifiers[pc.root_box].certify(cell)
+        t1 = time.perf_counter()
+        cert = first if first.status is CellStatus.CERTIFIED else pc.partition(cell, first=first)
+        t2 = time.perf_counter()
+        ok = cert.status is CellStatus.CERTIFIED and (not hasattr(cert, "n_boxes") or verify_partition(cert).ok)
+        rows.append({"cell": list(cell), "one_box_status": first.status.value, "one_box_s": t1 - t0,
+                     "partition_status": cert.status.value, "verified": ok,
+                     "boxes": getattr(cert, "n_boxes", 1), "solves": getattr(cert, "n_solves", 1),
+                     "partition_s": t2 - t0, "time_ratio": (t2 - t0) / (t1 - t0)})
+    return {"loop": loop.name, "cells": rows,
+            "gain": f"{sum(r['partition_status'] == 'certified' for r in rows)} certified with partitions vs "
+                    f"{sum(r['one_box_status'] == 'certified' for r in rows)} with one P of {len(rows)} cells"}
+
+
 def machine() -> dict:
     import clarabel
     import cvxpy
@@ -239,16 +271,22 @@ def _print(results: dict) -> None:
         print(f"  states {r['states']:3d}  vertices {r['vertices']:3d}  {r['method']:6s} {r['resolve_s']:.3f}s  "
               f"vars {r['variables']:6d}  LMIs {r['lmis']:4d}  rows {r['lmi_rows']:6d}  {r['status']}")
     print("  exponents: " + ", ".join(f"{k} {v:.2f}" for k, v in s["exponents"].items() if v is not None))
+    p = results["partition"]
+    print(f"\n[partition] {p['loop']}: {p['gain']}")
+    for r in p["cells"]:
+        print(f"  cell [{r['cell'][0]:.4g}, {r['cell'][1]:.4g}]  one P {r['one_box_status']} {r['one_box_s']:.2f}s  "
+              f"partition {r['partition_status']} ({r['boxes']} boxes, {r['solves']} solves, verified {r['verified']}) "
+              f"{r['partition_s']:.2f}s  ratio {r['time_ratio']:.1f}")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller problems; under 2 minutes")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--only", choices=["cell", "bisect", "solvers", "scaling"], action="append",
+    ap.add_argument("--only", choices=["cell", "bisect", "solvers", "scaling", "partition"], action="append",
                     help="run only these parts (repeatable)")
     args = ap.parse_args(argv)
-    parts = args.only or ["cell", "bisect", "solvers", "scaling"]
+    parts = args.only or ["cell", "bisect", "solvers", "scaling", "partition"]
     t0 = time.perf_counter()
     results = {"machine": machine(), "quick": args.quick}
     for name in parts:
@@ -258,7 +296,7 @@ def main(argv=None) -> int:
         from dobcert.cli.common import jsonable
 
         print(json.dumps(jsonable(results), indent=2))
-    elif set(parts) == {"cell", "bisect", "solvers", "scaling"}:
+    elif set(parts) == {"cell", "bisect", "solvers", "scaling", "partition"}:
         _print(results)
     else:
         print(json.dumps(results, indent=2, default=str))

@@ -121,3 +121,15 @@ def test_gap_example_cell_near_the_edge_needs_a_partition():
     dense = [{"g": float(g)} for g in np.linspace(1.0, 5.0, 801)]
     for tq in (cell[0], (cell[0] * cell[1]) ** 0.5, cell[1]):
         assert worst_abscissa(gap, tq, plants=dense, n_tau_v=24).abscissa < 0
+
+
+def test_cli_certify_partitions_a_failing_cell(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    assert main(["certify", "--tau-q", *map(str, CELL), "--method", "common", "--max-boxes", "1"]) == 1
+    assert main(["certify", "--tau-q", *map(str, CELL), "--method", "common", "--max-boxes", "4",
+                 "--out", str(out)]) == 0
+    assert "box partition" in capsys.readouterr().out
+    assert isinstance(read_certificate(out), PartitionCertificate)
+    assert main(["verify", str(out)]) == 0
+    assert main(["certify", "--tau-q", *map(str, CELL), "--max-boxes", "0"]) == 2
+    assert "--max-boxes" in capsys.readouterr().err

@@ -216,12 +216,12 @@ class PartitionCertifier:
     def __init__(self, loop, method: str = "pdlf", *, max_boxes: int = DEFAULT_MAX_BOXES,
                  options: CertifyOptions | None = None, root: Certifier | None = None,
                  partition_ratio: float = math.inf):
-        if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
-            raise ModelError("max_boxes", f"must be an integer >= 1, got {max_boxes!r}")
-        if not partition_ratio > 1:
+        from dobcert.model.validate import check_count, check_positive
+
+        self.loop, self.method, self.max_boxes = loop, method, check_count("max_boxes", max_boxes, 1)
+        self.partition_ratio = check_positive("partition_ratio", partition_ratio, allow_inf=True)
+        if not self.partition_ratio > 1:
             raise ModelError("partition_ratio", f"must be a number above 1, got {partition_ratio!r}")
-        self.loop, self.method, self.max_boxes = loop, method, int(max_boxes)
-        self.partition_ratio = float(partition_ratio)
         self.options = options or CertifyOptions()
         self.root_box = box = _box_of(loop)
         self._certifiers = {box: root or Certifier(loop, method, options=self.options)}

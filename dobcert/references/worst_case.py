@@ -34,6 +34,7 @@ import numpy as np
 from dobcert.core.serial import jsonable
 from dobcert.core.spectra import spectral_abscissae
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
+from dobcert.model.validate import check_positive
 from dobcert.references.sampled import TAU_V_MIN_RATIO, SampledStability, Witness, _Sampler, plant_samples, tau_v_grid
 from dobcert.systems.realizations import descriptor
 
@@ -103,6 +104,7 @@ class _Searcher:
     def at(self, tau_q: float) -> Witness:
         from scipy.optimize import minimize
 
+        tau_q = check_positive("tau_q", tau_q)
         s = self.sampler
         alpha = s.abscissae(np.array([float(tau_q)]))[0]          # (T, P)
         obj = _Objective(self.loop, tau_q, self.tv)

@@ -16,9 +16,14 @@ def test_certify_writes_a_file_that_verifies(tmp_path, capsys):
 
 
 def test_certify_json_and_not_certified_exit_1(capsys):
-    assert main(["certify", "--tau-q", "0.1", "0.12", "--method", "common", "--json"]) == 1
+    # one common P (no box partition) is proved infeasible on the paper's box
+    assert main(["certify", "--tau-q", "0.1", "0.12", "--method", "common", "--max-boxes", "1", "--json"]) == 1
     d = json.loads(capsys.readouterr().out)
     assert d["status"] != "certified" and d["method"] == "common" and d["source"] == "builtin:paper"
+    # by default the failing cell's box is partitioned (issue 15), and the sub-boxes certify
+    assert main(["certify", "--tau-q", "0.1", "0.12", "--method", "common", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["format"] == "dobcert-partition/1" and d["status"] == "certified" and d["n_boxes"] >= 2
 
 
 def test_config_argument_is_recorded_and_used(tmp_path, capsys):

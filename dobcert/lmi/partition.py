@@ -39,7 +39,7 @@ import time
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping, Sequence, cast
 
 import numpy as np
 
@@ -87,7 +87,9 @@ def narrowed_loop(loop, box: Mapping[str, tuple[float, float]] | Box):
         if not (p.lo <= lo < hi <= p.hi):
             raise ModelError(f"box.{name}", f"must be an interval inside [{p.lo:g}, {p.hi:g}], got [{lo:g}, {hi:g}]")
         fields[p.field][p.index] = (float(lo), float(hi))
-    plant = PlantBox(nu=pb.nu, g=fields["g"][0], F1=fields["F1"], F2=fields["F2"], G=fields["G"], S=pb.S)
+    # PlantBox converts (lo, hi) pairs and scalars to its interval arrays when built
+    plant = PlantBox(nu=pb.nu, g=fields["g"][0], F1=fields["F1"], F2=fields["F2"], G=fields["G"],  # type: ignore[arg-type]
+                     S=pb.S)
     actual = loop.actual if loop.actual is not None and plant.contains(loop.actual, rtol=0.0) is None else None
     return replace(loop, plant=plant, actual=actual)
 
@@ -358,7 +360,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = Fal
     VerificationError
         If the loop cannot be found or was not the one the certificate was made for.
     """
-    loop = _loop_for(cert) if loop is None else loop
+    loop = _loop_for(cast(Certificate, cert)) if loop is None else loop  # it reads only .source
     if loop.fingerprint() != cert.fingerprint:
         raise VerificationError(f"partition.fingerprint: the certificate was made for another loop "
                                 f"({cert.fingerprint[:12]}..., this loop is {loop.fingerprint()[:12]}...)")

@@ -45,7 +45,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence, cast
 
 import numpy as np
 
@@ -517,7 +517,9 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
         from dobcert.lmi.partition import DEFAULT_MAX_BOXES, PartitionCertifier
 
         boxes = DEFAULT_MAX_BOXES if max_boxes is None else max_boxes
-        base = default_certifier(loop, method)
+        from dobcert.lmi.certificate import Certifier
+
+        base = cast(Certifier, default_certifier(loop, method))
         certifier = base if boxes == 1 else PartitionCertifier(loop, method, max_boxes=boxes, root=base,
                                                                partition_ratio=options.partition_ratio)
     build_time = time.perf_counter() - t0

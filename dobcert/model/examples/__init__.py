@@ -96,7 +96,7 @@ def triple() -> DOBLoop:
     return _builtin("triple")
 
 
-def gap():
+def gap() -> DOBLoop:
     """ν = 1 plant with one zero, Q of order 4 over 3, g ∈ [1, 5] spanning Lemma 1's gap; τ̄_v = 1e-6.
 
     p_b(s) = s⁴ + (2.1 + 0.3r)s³ + (2.3 + 0.755r)s² + (1.8 + 0.6r)s + (1 + r), r = g/g_n − 1,

@@ -38,7 +38,7 @@ GOOD = [
     (["af"], 0),
     (["bisect", "--tau-min", "0.1", "--tau-max", "0.12"], 0),
     (["certify", "--tau-q", "0.1", "0.12"], 0),
-    (["certify", "--tau-q", "0.1", "0.12", "--method", "common"], 1),  # not certified: a negative answer
+    (["certify", "--tau-q", "0.1", "0.12", "--method", "common", "--max-boxes", "1"], 1),  # one P: not certified
     (["simulate", "--tau-q", "0.1", "--t-final", "5", "--dt", "0.01"], 0),
     (["verify", "FILE"], 0),
     (["map", "--tau-q-range", "0.1", "0.2", "--tau-v-range", "0.005", "0.01", "--rows", "2", "--rtol", "0.5",

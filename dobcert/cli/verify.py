@@ -52,14 +52,14 @@ def _result(args, cert, report) -> dict:
 
 
 def run(args) -> int:
-    from dobcert.lmi.certificate import Certificate, verify
+    from dobcert.lmi.partition import read_certificate, verify_any
     from dobcert.model.config import load
 
     name = safe(args.file, 200)
     try:
-        cert = Certificate.from_json(args.file)
+        cert = read_certificate(args.file)  # a cell certificate or a box partition (its "format" key)
         loop = load(args.config) if args.config else None
-        report = verify(cert, loop, exact=args.exact)
+        report = verify_any(cert, loop, exact=args.exact)
     except VerificationError as exc:
         msg = str(exc)
         raise VerificationError(msg if msg.startswith(name) else f"{name}: {msg}") from exc
@@ -75,6 +75,8 @@ def run(args) -> int:
         print(f"verified        {'yes' if report.ok else 'no'}")
         print(safe(f"cell            tau_q in [{cert.tau_q[0]:g}, {cert.tau_q[1]:g}], tau_v_max {cert.tau_v_max:g}, "
                    f"method {cert.method}, loop {cert.fingerprint[:16]}"))
+        if hasattr(report, "n_boxes"):
+            print(f"sub-boxes       {report.n_boxes} (exact cover of the box checked; worst leaf margins below)")
         for c in report.conditions:
             print(_margin_line(c))
         if report.exact is not None:

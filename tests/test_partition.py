@@ -1,0 +1,152 @@
+"""Box partition certificates (dobcert.lmi.partition): cover check, leaf checks, file round trip.
+
+The case: the paper example with one common P (``method="common"``). README's known limits
+say one common P certifies nothing on the paper's whole box, while it does on narrower boxes;
+here the cell [0.1, 0.12] is not certified on the whole box and a two-box partition is.
+"""
+
+import dataclasses
+import json
+
+import pytest
+
+import dobcert
+from dobcert.cli import main
+from dobcert.lmi.certificate import certify
+from dobcert.lmi.check import check_solution
+from dobcert.lmi.partition import (
+    BoxNode,
+    PartitionCertificate,
+    PartitionCertifier,
+    narrowed_loop,
+    read_certificate,
+    verify_partition,
+)
+from dobcert.lmi.status import CellStatus
+from dobcert.lmi.structure import LoopData
+from dobcert.references.sampled import worst_abscissa
+
+CELL = (0.1, 0.12)
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return dobcert.examples.paper()
+
+
+@pytest.fixture(scope="module")
+def pc(loop):
+    return PartitionCertifier(loop, "common", max_boxes=4).partition(CELL)
+
+
+def test_the_whole_box_fails_and_the_partition_certifies(loop, pc):
+    assert certify(loop, CELL, method="common").status is not CellStatus.CERTIFIED
+    assert pc.status is CellStatus.CERTIFIED and pc.n_boxes >= 2
+    report = verify_partition(pc)
+    assert report.ok and report.n_boxes == pc.n_boxes and len(report.leaves) == pc.n_boxes
+    # every leaf's own certificate is for its sub-box, and the leaves' boxes tile the g range
+    gs = sorted((leaf.box[0][1], leaf.box[0][2]) for leaf in pc.leaves)
+    assert gs[0][0] == 1.0 and gs[-1][1] == 4.0 and all(x[1] == y[0] for x, y in zip(gs, gs[1:]))
+
+
+def test_consistent_with_exact_eigenvalues(loop, pc):
+    """A certified cell must be stable at every sample of it (a necessary condition)."""
+    for tq in (CELL[0], (CELL[0] * CELL[1]) ** 0.5, CELL[1]):
+        assert worst_abscissa(loop, tq).abscissa < 0
+
+
+def test_file_round_trip_and_cli(loop, pc, tmp_path):
+    path = pc.to_json(tmp_path / "p.json")
+    back = read_certificate(path)
+    assert isinstance(back, PartitionCertificate) and back.n_boxes == pc.n_boxes
+    assert verify_partition(back).ok
+    assert main(["verify", str(path)]) == 0
+    # tampering with the digest-covered content fails (edited split point)
+    d = json.loads(path.read_text())
+    d["tree"]["at"] = d["tree"]["at"] * (1 + 1e-9)
+    (tmp_path / "q.json").write_text(json.dumps(d))
+    assert main(["verify", str(tmp_path / "q.json")]) == 1
+
+
+def _drop_one(node: BoxNode) -> BoxNode:
+    return dataclasses.replace(node, children=node.children[:1])
+
+
+def test_removing_one_sub_box_fails(pc):
+    broken = dataclasses.replace(pc, root=_drop_one(pc.root), digest="")
+    r = verify_partition(broken)
+    assert not r.ok and any("missing" in x for x in r.reasons)
+
+
+def test_moved_split_point_fails_the_exact_cover(pc):
+    """Children still the old halves, but the split point claims another value: not a cover."""
+    moved = dataclasses.replace(pc.root, at=pc.root.at + 0.25)
+    r = verify_partition(dataclasses.replace(pc, root=moved, digest=""))
+    assert not r.ok and any("is not the half" in x for x in r.reasons)
+
+
+def test_a_sub_box_P_on_the_whole_box_fails(loop, pc):
+    leaf = pc.leaves[0]
+    # the numeric check of the sub-box's P against the whole box's vertex conditions fails
+    rep = check_solution(LoopData.from_loop(loop), leaf.certificate.lyapunov, CELL, loop.tau_v_max)
+    assert not rep.ok
+    # and it passes on its own sub-box (same check, other data)
+    sub = narrowed_loop(loop, leaf.box)
+    assert check_solution(LoopData.from_loop(sub), leaf.certificate.lyapunov, CELL, loop.tau_v_max).ok
+    # a partition that claims the whole box is one leaf holding that certificate fails
+    fake = dataclasses.replace(pc, root=BoxNode(pc.root.box, certificate=leaf.certificate), digest="")
+    assert not verify_partition(fake).ok
+
+
+def test_narrowed_loop_rejects_boxes_outside(loop):
+    with pytest.raises(dobcert.ModelError, match="box.g"):
+        narrowed_loop(loop, {"g": (0.5, 2.0)})
+
+
+@pytest.mark.slow
+def test_gap_example_cell_near_the_edge_needs_a_partition():
+    """Issue 15, defect 2: on the ``gap`` example a 10 % cell at 1e-3 (about 1.4x the
+    worst-case edge) is not certified by one P(g) over g in [1, 5]; split g-boxes certify it,
+    and every point of the cell is stable on a dense g grid (an independent necessary check)."""
+    import numpy as np
+
+    gap = dobcert.examples.gap()
+    cell = (1e-3, 1.1e-3)
+    pc = PartitionCertifier(gap, "pdlf", max_boxes=8)
+    first = pc._certifiers[pc.root_box].certify(cell)
+    assert first.status is not CellStatus.CERTIFIED
+    cert = pc.partition(cell, first=first)
+    assert cert.status is CellStatus.CERTIFIED and cert.n_boxes >= 2
+    assert verify_partition(cert).ok
+    dense = [{"g": float(g)} for g in np.linspace(1.0, 5.0, 801)]
+    for tq in (cell[0], (cell[0] * cell[1]) ** 0.5, cell[1]):
+        assert worst_abscissa(gap, tq, plants=dense, n_tau_v=24).abscissa < 0
+
+
+def test_cli_certify_partitions_a_failing_cell(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    assert main(["certify", "--tau-q", *map(str, CELL), "--method", "common", "--max-boxes", "1"]) == 1
+    assert main(["certify", "--tau-q", *map(str, CELL), "--method", "common", "--max-boxes", "4",
+                 "--out", str(out)]) == 0
+    assert "box partition" in capsys.readouterr().out
+    assert isinstance(read_certificate(out), PartitionCertificate)
+    assert main(["verify", str(out)]) == 0
+    assert main(["certify", "--tau-q", *map(str, CELL), "--max-boxes", "0"]) == 2
+    assert "--max-boxes" in capsys.readouterr().err
+
+
+def test_a_partition_embeds_its_loop_and_needs_its_digest(tmp_path):
+    """Format 2: verify reads the loop from the file, a missing or stale digest fails it."""
+    from dobcert.lmi.partition import PartitionCertifier, read_certificate, verify_partition
+
+    loop = dobcert.examples.paper()
+    cert = PartitionCertifier(loop, "common", max_boxes=4).partition((0.3, 0.31))
+    assert cert.status.value == "certified" and cert.n_boxes >= 2 and cert.loop and cert.digest
+    path = cert.to_json(tmp_path / "p.json")
+    back = read_certificate(path)
+    assert verify_partition(back).ok
+    assert not verify_partition(dataclasses.replace(back, digest="")).ok
+    d = json.loads(path.read_text())
+    d["tau_v_max"] = 0.01                      # edited after it was sealed
+    path.write_text(json.dumps(d))
+    assert any("digest" in r for r in verify_partition(read_certificate(path)).reasons)

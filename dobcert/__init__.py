@@ -16,6 +16,8 @@ Public API (each name is imported lazily from the module of its pipeline stage):
   :func:`simulate`;
 * python-control: :func:`from_control` (with :class:`UncertainTF`, interval transfer
   functions), :func:`to_control`; the robust stability margin: :func:`stability_margin`.
+* certified performance recovery (``docs/recovery.md``): :func:`recovery_gains`,
+  :func:`recovery_sweep`, :func:`certify_recovery`, :func:`verify_recovery`.
 
 Examples
 --------
@@ -77,7 +79,7 @@ _LAZY = {
     "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",
     "sampled_stability": "dobcert.references.sampled", "SampledStability": "dobcert.references.sampled",
     "analytic_bounds": "dobcert.references.theorem2", "AnalyticBounds": "dobcert.references.theorem2",
-    "certify": "dobcert.lmi.certificate", "verify": "dobcert.lmi.certificate",
+    "certify": "dobcert.lmi.certificate", "verify": "dobcert.lmi.verification",
     "Certificate": "dobcert.lmi.certificate", "Certifier": "dobcert.lmi.certificate",
     "CertifyOptions": "dobcert.lmi.certificate", "VerificationReport": "dobcert.lmi.check",
     "certify_af": "dobcert.lmi.af", "AfCertificate": "dobcert.lmi.af",
@@ -89,6 +91,10 @@ _LAZY = {
     "from_control": "dobcert.systems.control", "to_control": "dobcert.systems.control",
     "UncertainTF": "dobcert.model.transfer", "AffinePlantBox": "dobcert.model.affine",
     "stability_margin": "dobcert.search.margin", "MarginResult": "dobcert.search.margin",
+    "recovery_gains": "dobcert.search.recovery", "RecoveryResult": "dobcert.search.recovery",
+    "recovery_sweep": "dobcert.search.recovery", "RecoverySweep": "dobcert.search.recovery",
+    "certify_recovery": "dobcert.lmi.recovery_certificate", "verify_recovery": "dobcert.lmi.recovery_certificate",
+    "RecoveryCertificate": "dobcert.lmi.recovery_certificate",
 }
 
 __all__ = [

@@ -45,6 +45,7 @@ COMMANDS = {
     "certify": "dobcert.cli.certify",
     "margin": "dobcert.cli.margin",
     "verify": "dobcert.cli.verify",
+    "recovery": "dobcert.cli.recovery",
     "analytic": "dobcert.cli.analytic",
     "af": "dobcert.cli.af",
     "simulate": "dobcert.cli.simulate",

@@ -1,5 +1,9 @@
 """``dobcert verify FILE [--config CONFIG] [--exact] [--json]``: re-check a saved certificate.
 
+A stability certificate (``dobcert certify --out``) or a recovery certificate
+(``dobcert recovery --out``, its bounded-real-lemma LMI at every vertex), told apart by
+the file's ``format``.
+
 Rebuilds every vertex condition from the certificate's P and the loop (numpy only).
 The loop is the certificate's recorded source (a built-in example or config path)
 unless ``--config`` names one. Exit status 0 when verified, 1 when not, 2 on bad
@@ -26,7 +30,7 @@ HELP = "re-check a saved certificate outside the solver (exit 0 verified, 1 not,
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("file", metavar="FILE", help="certificate written by `dobcert certify --out`")
+    parser.add_argument("file", metavar="FILE", help="certificate written by `dobcert certify --out` or `dobcert recovery --out`")
     parser.add_argument("--config", metavar="CONFIG", default=None,
                         help="TOML loop description (default: the certificate's recorded source)")
     parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
@@ -34,10 +38,11 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from dobcert.lmi.certificate import Certificate, verify
+    from dobcert.lmi.recovery_certificate import RecoveryCertificate
+    from dobcert.lmi.verification import read_certificate, verify
     from dobcert.model.config import load
 
-    cert = Certificate.from_json(args.file)
+    cert = read_certificate(args.file)
     loop = load(args.config) if args.config else None
     report = verify(cert, loop, exact=args.exact)
     if args.json:
@@ -46,6 +51,8 @@ def run(args) -> int:
         print(f"verified        {'yes' if report.ok else 'no'}")
         print(f"cell            tau_q in [{cert.tau_q[0]:g}, {cert.tau_q[1]:g}], tau_v_max {cert.tau_v_max:g}, "
               f"method {cert.method}, source {cert.source}")
+        if isinstance(cert, RecoveryCertificate):
+            print("gains           " + ", ".join(f"{k} {g:.6g}" for k, g in cert.gains.items()) + f" ({cert.norm})")
         for c in report.conditions:
             print(_margin_line(c))
         if report.exact is not None:

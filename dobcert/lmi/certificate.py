@@ -39,7 +39,7 @@ import numpy as np
 
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
 from dobcert.core.log import get_logger
-from dobcert.lmi.check import Condition, VerificationReport, check_solution
+from dobcert.lmi.check import VerificationReport, check_solution
 from dobcert.lmi.shortcuts import Shortcuts, as_pdlf, screen_passes
 from dobcert.lmi.solvers import Attempt, ClarabelSolver, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
@@ -190,9 +190,7 @@ class Certificate:
 
     def to_json(self, path: str | os.PathLike[str]) -> Path:
         """Write the certificate to ``path`` (JSON); returns the path."""
-        path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
-        return path
+        return write_json(path, self.to_dict())
 
     @classmethod
     def from_dict(cls, d: dict) -> "Certificate":
@@ -201,14 +199,7 @@ class Certificate:
             if d.get("format") != FORMAT:
                 raise VerificationError(f"certificate.format: expected {FORMAT!r}, got {d.get('format')!r}")
             ver = d.get("verification")
-            report = None
-            if ver is not None:
-                conds = tuple(Condition(c["name"], _num(c["margin"]), _num(c["required"]), _num(c["relative"]),
-                                        int(c["vertices"]), str(c["worst_vertex"])) for c in ver["conditions"])
-                report = VerificationReport(ok=bool(ver["ok"]), conditions=conds,
-                                            curvature_deficit=tuple(float(x) for x in ver["curvature_deficit"]),
-                                            bound=str(ver["bound"]), exact=ver.get("exact"),
-                                            reasons=tuple(ver["reasons"]), scale=float(ver["scale"]))
+            report = None if ver is None else VerificationReport.from_dict(ver)
             lyap = None if d.get("lyapunov") is None else LyapunovSolution.from_dict(d["lyapunov"])
             return cls(status=CellStatus(d["status"]), tau_q=(float(d["tau_q"][0]), float(d["tau_q"][1])),
                        tau_v_max=float(d["tau_v_max"]), method=str(d["method"]), fingerprint=str(d["fingerprint"]),
@@ -235,13 +226,25 @@ class Certificate:
         VerificationError
             If the file is unreadable, not JSON, or malformed.
         """
-        try:
-            d = json.loads(Path(path).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise VerificationError(f"{path}: cannot read a certificate ({exc})") from exc
-        if not isinstance(d, dict):
-            raise VerificationError(f"{path}: a certificate is a JSON object")
-        return cls.from_dict(d)
+        return cls.from_dict(read_json(path))
+
+
+def write_json(path: str | os.PathLike[str], d: dict) -> Path:
+    """Write a certificate's dict to ``path``; returns the path."""
+    path = Path(path)
+    path.write_text(json.dumps(d, indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def read_json(path: str | os.PathLike[str]) -> dict:
+    """The JSON object in ``path``; VerificationError (naming the file) if unreadable or not an object."""
+    try:
+        d = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise VerificationError(f"{path}: cannot read a certificate ({exc})") from exc
+    if not isinstance(d, dict):
+        raise VerificationError(f"{path}: a certificate is a JSON object")
+    return d
 
 
 def _num(x: str | float | None) -> float:

@@ -131,6 +131,15 @@ class VerificationReport:
         """{condition: relative margin}, as stored in certificates."""
         return {c.name: c.relative for c in self.conditions}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "VerificationReport":
+        """Rebuild from :meth:`to_dict` output ("inf"/"-inf" read back; raises KeyError/TypeError/ValueError)."""
+        num = lambda x: {"inf": np.inf, "-inf": -np.inf}.get(x, np.nan) if x is None or isinstance(x, str) else float(x)
+        conds = tuple(Condition(c["name"], num(c["margin"]), num(c["required"]), num(c["relative"]),
+                                int(c["vertices"]), str(c["worst_vertex"])) for c in d["conditions"])
+        return cls(ok=bool(d["ok"]), conditions=conds, curvature_deficit=tuple(float(x) for x in d["curvature_deficit"]),
+                   bound=str(d["bound"]), exact=d.get("exact"), reasons=tuple(d["reasons"]), scale=float(d["scale"]))
+
     def to_dict(self) -> dict:
         """JSON-ready (a non-finite margin or bound is written "inf"/"-inf")."""
         return jsonable({"ok": self.ok, "bound": self.bound, "exact": self.exact, "reasons": list(self.reasons),

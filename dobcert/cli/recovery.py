@@ -1,0 +1,111 @@
+"""``dobcert recovery [CONFIG] --tau-q A B [--json] [--plot FILE] [--sweep] [--out FILE]``.
+
+Certify H∞ bounds γ_d, γ_r on the recovery error e = y − y_n = T_d ḋ + T_r ẏ_r for every
+plant in the box, τ_v ∈ (0, τ̄_v] and τ_q ∈ [A, B] (``docs/recovery.md``), checked outside
+the solver, beside the sampled lower bound max |T(jω)|. With ``--sweep``, [A, B] is a range:
+``--cells`` geometric cells across it are certified, the simulated tail error of Figs. 2–3
+(divided by sup|ḋ| = 0.5) is measured at each, and the log-log slopes are reported.
+Exit status 0 when every cell is certified, 1 when not, 2 on bad input.
+
+Examples
+--------
+>>> from dobcert.cli import main
+>>> main(["recovery", "--tau-q", "0.1", "0.105", "--samples", "0"])  # doctest: +ELLIPSIS
+status          certified
+...
+0
+"""
+
+from __future__ import annotations
+
+import math
+
+from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.core.exceptions import ModelError
+
+HELP = "certify H-infinity bounds on the recovery error y - y_n per unit rate of d and y_r"
+
+
+def add_arguments(parser) -> None:
+    add_config_argument(parser)
+    parser.add_argument("--tau-q", nargs=2, type=float, required=True, metavar=("A", "B"),
+                        help="the cell [A, B] (with --sweep: the range swept), 0 < A <= B")
+    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
+                        help="Lyapunov structure: P affine in the box parameters (default) or one P")
+    parser.add_argument("--tau-v-max", type=float, default=None, metavar="T",
+                        help="bound on tau_v (default: the loop's unmodeled.tau_max)")
+    parser.add_argument("--sweep", action="store_true", help="certify geometric cells across [A, B] and fit slopes")
+    parser.add_argument("--cells", type=int, default=6, metavar="N", help="cells of the sweep (default 6)")
+    parser.add_argument("--samples", type=int, default=4, metavar="N",
+                        help="random box points of the sampled lower bound, besides the vertices (default 4)")
+    parser.add_argument("--out", metavar="FILE", help="write the recovery certificate (JSON) to FILE (one cell)")
+    parser.add_argument("--plot", metavar="FILE", help="save a figure (needs the 'plot' extra: matplotlib)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _cell_lines(r) -> list[str]:
+    lines = [f"status          {r.status.value}",
+             f"cell            tau_q in [{r.tau_q[0]:g}, {r.tau_q[1]:g}], tau_v in (0, {r.tau_v_max:g}], norm {r.norm}"]
+    for k, g in r.gains.items():
+        s = r.sampled[k]
+        lines.append(f"gain {k:<10} certified {g:.6g}, sampled {s.value:.6g}, ratio {r.ratios()[k]:.4f} "
+                     f"(argmax tau_q {s.tau_q:.4g}, tau_v {s.tau_v:.3g}, omega {s.omega:.4g}, plant g {s.plant.get('g', 0):g}, "
+                     f"F2 {s.plant.get('F2')})")
+    lines += [f"reason          {x}" for x in r.reasons]
+    return lines
+
+
+def run(args) -> int:
+    from dobcert.search.recovery import recovery_gains, recovery_sweep
+
+    a, b = args.tau_q
+    if not (math.isfinite(a) and math.isfinite(b) and 0 < a <= b):
+        raise ModelError("--tau-q", f"need 0 < A <= B, got {a:g} {b:g}")
+    if args.samples < 0:
+        raise ModelError("--samples", f"must be >= 0, got {args.samples}")
+    if args.sweep and (a == b or args.cells < 2):
+        raise ModelError("--sweep", "needs a range A < B and --cells >= 2")
+    if args.sweep and args.out:
+        raise ModelError("--out", "writes one cell's certificate; drop --sweep or --out")
+    if args.plot:
+        from dobcert.core.figures import require_matplotlib
+
+        require_matplotlib()  # fail before solving, with one line
+    loop = load_loop(args)
+    if args.sweep:
+        sw = recovery_sweep(loop, (a, b), n=args.cells, method=args.method, tau_v_max=args.tau_v_max,
+                            n_random=args.samples)
+        ok = all(r.status.value == "certified" for r in sw.results)
+        if args.plot:
+            sw.plot().savefig(args.plot, dpi=100)
+        if args.json:
+            print_json(sw.to_dict())
+            return 0 if ok else 1
+        print(f"{'tau_q cell':<22}{'status':<14}{'gamma_d':>10}{'sampled':>10}{'ratio':>8}"
+              f"{'gamma_r':>10}{'sampled':>10}{'ratio':>8}{'sim/0.5':>10}")
+        for r, sim in zip(sw.results, sw.simulated):
+            q = r.ratios()
+            print(f"[{r.tau_q[0]:.4g}, {r.tau_q[1]:.4g}]".ljust(22) + f"{r.status.value:<14}"
+                  f"{r.gains['d_dot']:>10.4g}{r.sampled['d_dot'].value:>10.4g}{q['d_dot']:>8.4f}"
+                  f"{r.gains['yr_dot']:>10.4g}{r.sampled['yr_dot'].value:>10.4g}{q['yr_dot']:>8.4f}{sim:>10.4g}")
+        print("slopes          " + ", ".join(f"{k} {v:.3f}" for k, v in sw.slopes.items()) + " (paper's bound: 0.5)")
+        if args.plot:
+            print(f"figure written to {args.plot}")
+        return 0 if ok else 1
+    r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples)
+    if args.out:
+        try:
+            r.certificate.to_json(args.out)
+        except OSError as exc:
+            raise ModelError("--out", f"cannot write {args.out}: {exc.strerror or exc}") from exc
+    if args.plot:
+        r.plot(loop=loop).savefig(args.plot, dpi=100)
+    if args.json:
+        print_json(r.to_dict())
+    else:
+        print("\n".join(_cell_lines(r)))
+        if args.out:
+            print(f"written         {args.out}")
+        if args.plot:
+            print(f"figure written to {args.plot}")
+    return 0 if r.status.value == "certified" else 1

@@ -1,0 +1,269 @@
+"""Bounded-real-lemma certificates for the recovery error e = y − y_n (``docs/recovery.md``).
+
+For one input channel k (ḋ or ẏ_r) of the error system
+(:func:`dobcert.systems.error.error_system`), ``E Z̃' = M(θ) Z̃ − E ψ``, ``e = C Z̃`` with
+ψ = Z_ss,k(θ) w the steady state, ``M(θ) ψ + N_k(θ) w = 0``, and ``V = Z̃ᵀ P E Z̃`` with P of
+the structure of :mod:`dobcert.lmi.structure`:
+
+    V̇ + e² − γ² w² = ξᵀ F ξ ≤ 0,
+
+* **eliminated** form (Z_ss,k does not depend on θ), ξ = (Z̃, w):
+  ``F = [[He(P M) + CᵀC, −P E Z_ss], [·, −γ²]]``;
+* **lifted** form (Z_ss,k depends on θ), ξ = (Z̃, ψ, w); the identity
+  ``2 (R_1ᵀ Z̃ + R_2ᵀ ψ)ᵀ (M ψ + N_k w) = 0`` with constant multipliers R_1, R_2 is added:
+  ``F = [[He(P M) + CᵀC, −P E + R_1 M, R_1 N_k], [·, He(R_2 M), R_2 N_k], [·, ·, −γ²]]``.
+
+F is multi-affine in (τ_q, τ_v) (P E is bilinear, He(P M) affine), so its four corner values
+bound the rectangle [a, b] × [0, τ̄_v]; in u it is quadratic with the same leading
+coefficient ``diag(He(P_j M̃_j), 0, …)`` as the stability LMI, so the multiconvexity
+conditions of :mod:`dobcert.lmi.check` make the u-vertices suffice. F ⪯ −μ I at every
+vertex, with P E ≻ 0, gives ‖T_k‖∞ ≤ γ for every (θ, τ) in the cell.
+
+:func:`solve_channel` minimises γ² (one SDP per channel and cell) and :func:`check_channel`
+re-checks the result in numpy: the stability part (P E ≻ 0, He(P M) ≺ 0, curvature) through
+:func:`dobcert.lmi.check.check_solution` of the stacked system, and F at every vertex with
+:func:`dobcert.lmi.check.fp_bound`, charged with the curvature deficit.
+
+Examples
+--------
+>>> import dobcert
+>>> from dobcert.systems.error import error_system
+>>> es = error_system(dobcert.examples.paper())
+>>> sol, out = solve_channel(es, "d_dot", (0.1, 0.105), 0.02, "pdlf")
+>>> check_channel(es, sol, (0.1, 0.105), 0.02).ok
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from dobcert.core.exceptions import SolverFailure, VerificationError
+from dobcert.lmi.check import Condition, VerificationReport, check_solution, fp_bound
+from dobcert.lmi.solvers import CvxpySolver
+from dobcert.lmi.structure import (
+    BLOCKS,
+    METHODS,
+    SYMMETRIC,
+    LoopData,
+    LyapunovSolution,
+    p_matrix,
+    pe_scaled,
+    s_vertices,
+    tau_vertices,
+    u_vertices,
+)
+
+__all__ = ["FORMS", "GainSolution", "NoGainSolution", "solve_channel", "check_channel", "certified_solution",
+           "brl_matrix", "loop_data"]
+
+#: How the steady state enters: eliminated (θ-free Z_ss) or lifted (ψ with multipliers).
+FORMS = ("eliminated", "lifted")
+#: Relative margins of the program: F ⪯ −μ I with μ = DECAY × scale, Q ⪰ PE_MARGIN I.
+DECAY = 1e-9
+PE_MARGIN = 1e-8
+#: γ² inflations tried by the check when the solver's γ² fails by rounding.
+INFLATE = (1.0 + 1e-7, 1.0 + 1e-5, 1.0 + 1e-3, 1.01)
+
+
+class NoGainSolution(SolverFailure):
+    """The solver returned no usable point; ``outcome`` is its :class:`~dobcert.lmi.solvers.SolveOutcome`."""
+
+    def __init__(self, message: str, outcome):
+        super().__init__(message)
+        self.outcome = outcome
+
+
+@dataclass(frozen=True, eq=False)
+class GainSolution:
+    """A numeric BRL solution for one channel: P (``lyapunov``), multipliers, γ².
+
+    ``R1``, ``R2`` are the lifted form's multipliers (``None`` in eliminated form).
+    """
+
+    channel: str
+    form: str
+    lyapunov: LyapunovSolution
+    gamma2: float
+    R1: np.ndarray | None = None
+    R2: np.ndarray | None = None
+
+    @property
+    def gamma(self) -> float:
+        return float(np.sqrt(self.gamma2))
+
+    def to_dict(self) -> dict:
+        return {"channel": self.channel, "form": self.form, "gamma2": self.gamma2,
+                "lyapunov": self.lyapunov.to_dict(),
+                "R1": None if self.R1 is None else self.R1.tolist(),
+                "R2": None if self.R2 is None else self.R2.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "GainSolution":
+        try:
+            mat = lambda x: None if x is None else np.array(x, dtype=float)
+            return cls(channel=str(d["channel"]), form=str(d["form"]), gamma2=float(d["gamma2"]),
+                       lyapunov=LyapunovSolution.from_dict(d["lyapunov"]), R1=mat(d.get("R1")), R2=mat(d.get("R2")))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise VerificationError(f"recovery certificate: malformed gain solution ({exc})") from exc
+
+
+def loop_data(es) -> LoopData:
+    """The stacked system (27)+(4)+(5) in normalised box coordinates (same class as stability)."""
+    return LoopData.from_descriptor(es.descriptor, es.lo, es.hi)
+
+
+def _n_u(es, data: LoopData, col: int, u) -> np.ndarray:
+    c = (np.asarray(es.lo) + np.asarray(es.hi)) / 2
+    r = (np.asarray(es.hi) - np.asarray(es.lo)) / 2
+    return es.descriptor.N(c + r * np.asarray(u, dtype=float))[:, col] if data.p else es.descriptor.N0[:, col]
+
+
+def brl_matrix(P, M, E, C, z, n_k, gamma2, R1=None, R2=None, bmat=np.block):
+    """F of the module docstring (numpy or cvxpy via ``bmat``); P = P(u, τ), E = diag(e)."""
+    PM = P @ M
+    CC = C.T @ C
+    if R1 is None:
+        Pb = -(P @ (E @ z)[:, None])
+        return bmat([[PM + PM.T + CC, Pb], [Pb.T, -gamma2 * np.ones((1, 1))]])
+    A12 = -P @ E + R1 @ M
+    b1 = R1 @ n_k[:, None]
+    b2 = R2 @ n_k[:, None]
+    R2M = R2 @ M
+    return bmat([[PM + PM.T + CC, A12, b1], [A12.T, R2M + R2M.T, b2], [b1.T, b2.T, -gamma2 * np.ones((1, 1))]])
+
+
+def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf", solver=None):
+    """Minimise γ² for one channel over the cell; returns (GainSolution, SolveOutcome).
+
+    Raises
+    ------
+    NoGainSolution
+        If the solver returns no finite point; its ``outcome`` says whether the solver
+        proved the program infeasible (the caller records infeasible or inconclusive).
+    """
+    import cvxpy as cp
+
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    ch = es.channel(channel)
+    data = loop_data(es)
+    a, b = (float(x) for x in tau_q)
+    tv = float(tau_v_max)
+    n, p = data.n, data.p
+    shapes = data.block_shapes()
+    K = 1 + (p if method == "pdlf" else 0)
+    terms = [{k: cp.Variable(s, symmetric=(k in SYMMETRIC)) for k, s in shapes.items()} for _ in range(K)]
+    lifted = not ch.theta_free
+    R1 = cp.Variable((n, n)) if lifted else None
+    R2 = cp.Variable((n, n)) if lifted else None
+    g2 = cp.Variable(nonneg=True)
+    mu = DECAY * data.scale
+    C = es.C
+    sym = lambda A: (A + A.T) / 2
+    cons = []
+    for u in u_vertices(p):
+        coef = (1.0, *u)[:K]
+        M = data.M(u)
+        nk = _n_u(es, data, ch.column, u)
+        for tq, tvv in tau_vertices(a, b, tv):
+            P = sum(c * p_matrix(t, tq, tvv, cp.bmat) for c, t in zip(coef, terms))
+            E = np.diag(es.descriptor.e_diag(tq, tvv))
+            F = brl_matrix(P, M, E, C, ch.z_ss, nk, g2, R1, R2, bmat=cp.bmat)
+            cons.append(sym(F) << -mu * np.eye(F.shape[0]))
+        for s in s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv)):
+            Q = sym(sum(c * pe_scaled(t, *s, bmat=cp.bmat) for c, t in zip(coef, terms)))
+            cons.append(Q >> PE_MARGIN * np.eye(n))
+    if method == "pdlf":
+        for j in range(p):
+            for tq, tvv in tau_vertices(a, b, tv):
+                H = p_matrix(terms[j + 1], tq, tvv, cp.bmat) @ data.Mt[j]
+                cons.append(sym(H + H.T) >> 0)
+    problem = cp.Problem(cp.Minimize(g2), cons)
+    out = (solver or CvxpySolver("CLARABEL")).solve(problem)
+    if not out.status.has_solution:
+        raise NoGainSolution(f"{channel}: the solver returned {out.status.value} ({out.message})", out)
+    blocks = []
+    for t in terms:
+        blk = {}
+        for k in BLOCKS:
+            v = t[k].value
+            if v is None or not np.all(np.isfinite(v)):
+                raise NoGainSolution(f"{channel}: the solver left P block {k} without a finite value", out)
+            v = np.asarray(v, dtype=float)
+            blk[k] = (v + v.T) / 2 if k in SYMMETRIC else v
+        blocks.append(blk)
+    mats = [None if R is None else np.asarray(R.value, dtype=float) for R in (R1, R2)]
+    if g2.value is None or any(m is not None and not np.all(np.isfinite(m)) for m in mats):
+        raise NoGainSolution(f"{channel}: the solver left gamma^2 or a multiplier without a finite value", out)
+    sol = GainSolution(channel=channel, form="lifted" if lifted else "eliminated",
+                       lyapunov=LyapunovSolution(method=method, terms=tuple(blocks)),
+                       gamma2=float(g2.value), R1=mats[0], R2=mats[1])
+    return sol, out
+
+
+def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> VerificationReport:
+    """Re-check a :class:`GainSolution` in numpy (module docstring); ``ok`` only if all pass.
+
+    Conditions: those of :func:`dobcert.lmi.check.check_solution` on the stacked system
+    (decay, pe, curvature), and ``brl``: −λ_max(F) above ``fp_bound`` plus the curvature
+    deficit at every (u, τ) vertex.
+    """
+    data = loop_data(es)
+    ch = es.channel(sol.channel)
+    a, b = (float(x) for x in tau_q)
+    tv = float(tau_v_max)
+    base = check_solution(data, sol.lyapunov, (a, b), tv)
+    problems = list(base.reasons)
+    want = "eliminated" if ch.theta_free else "lifted"
+    if sol.form not in FORMS or (sol.form == "eliminated" and want == "lifted"):
+        problems.append(f"{sol.channel}: form {sol.form!r} is not valid here (the steady state "
+                        f"{'does not depend' if ch.theta_free else 'depends'} on theta)")
+    if sol.form == "lifted" and (sol.R1 is None or sol.R2 is None or np.shape(sol.R1) != (data.n, data.n)
+                                 or np.shape(sol.R2) != (data.n, data.n)):
+        problems.append(f"{sol.channel}: the lifted form needs two {data.n}x{data.n} multipliers")
+    if ch.dc > ch.tol:
+        problems.append(f"{sol.channel}: C Z_ss = {ch.dc:.3g} is not zero, so T has a pole at s = 0")
+    if problems or not base.conditions:
+        return replace(base, ok=False, reasons=tuple(problems))
+    deficit = float(sum(base.curvature_deficit))
+    K = len(sol.lyapunov.terms)
+    worst = (np.inf, 0.0, "")
+    count = 0
+    with np.errstate(over="raise", invalid="raise"):
+        for u in u_vertices(data.p):
+            M = data.M(u)
+            absM = np.abs(data.Mc) + sum((np.abs(m) for m in data.Mt), np.zeros_like(M))
+            nk = _n_u(es, data, ch.column, u)
+            for tq, tvv in tau_vertices(a, b, tv):
+                P = sol.lyapunov.P(u, tq, tvv)
+                absP = sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.lyapunov.terms)
+                E = np.diag(es.descriptor.e_diag(tq, tvv))
+                F = brl_matrix(P, M, E, es.C, ch.z_ss, nk, sol.gamma2, sol.R1, sol.R2)
+                F = (F + F.T) / 2
+                absR = [None if R is None else np.abs(R) for R in (sol.R1, sol.R2)]
+                Fabs = brl_matrix(absP, absM, E, np.abs(es.C), np.abs(ch.z_ss), np.abs(nk), -abs(sol.gamma2), *absR)
+                Fabs = np.abs(Fabs) + np.abs(Fabs).T
+                lam = float(np.linalg.eigvalsh(F)[-1])
+                fp = fp_bound(F.shape[0], K + data.p + 3, Fabs, F) + deficit
+                count += 1
+                if -lam - fp < worst[0] - worst[1] or not worst[2]:
+                    worst = (-lam, fp, f"u={u}, tau=({tq:g}, {tvv:g})")
+    brl = Condition("brl", worst[0], worst[1], worst[0] / data.scale, count, worst[2])
+    reasons = () if brl.ok else (f"brl: margin {brl.margin:.3g} does not exceed the required {brl.required:.3g} "
+                                 f"at {brl.worst_vertex}",)
+    return replace(base, ok=bool(base.ok and brl.ok), conditions=(*base.conditions, brl),
+                   reasons=tuple(base.reasons) + reasons)
+
+
+def certified_solution(es, sol: GainSolution, tau_q, tau_v_max: float):
+    """Check ``sol``, inflating γ² by :data:`INFLATE` while only rounding fails; (sol, report)."""
+    report = check_channel(es, sol, tau_q, tau_v_max)
+    for f in INFLATE:
+        if report.ok:
+            break
+        sol = replace(sol, gamma2=sol.gamma2 * f)
+        report = check_channel(es, sol, tau_q, tau_v_max)
+    return sol, report

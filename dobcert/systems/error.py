@@ -1,0 +1,181 @@
+"""The error system of performance recovery: e = y − y_n driven by ẏ_r and ḋ.
+
+The DOB loop in descriptor form (27), ``E Ż = M(θ) Z + N(θ) V`` with V = [y_r; d], is
+stacked with the nominal closed loop (4)+(5) (states [η, x_n, z_n], input y_r, output
+y_n). The nominal states join the slow block, so the stacked system keeps the form
+``E_a(τ_q, τ_v) Ż_a = M_a(θ) Z_a + N_a(θ) V`` with E_a = diag(I, τ_q I, τ_v I), and
+``e = C_e Z_a`` with C_e = [e_x1ᵀ, −C_n] (y = x_1). ``docs/recovery.md`` derives:
+
+* G_k(s) = C_e (s E_a − M_a)⁻¹ N_a e_k has G_k(0) = 0 for both inputs, because Q(0) = 1;
+* with the steady state Z_ss,k(θ) = −M_a(θ)⁻¹ N_a(θ) e_k (so C_e Z_ss,k = 0), the change
+  of coordinates Z̃ = Z_a − Z_ss,k V_k gives ``E_a Z̃' = M_a Z̃ − E_a Z_ss,k V̇_k``,
+  ``e = C_e Z̃``: T_k(s) = G_k(s)/s = −C_e (s E_a − M_a)⁻¹ E_a Z_ss,k.
+  This is affine in θ exactly when Z_ss,k does not depend on θ, i.e.
+  ``M_j Z_ss,k + N_j e_k = 0`` for every j (:attr:`Channel.theta_free`). It holds for
+  ḋ on every loop (in steady state x = z = 0 and C_v v = −d, so no parameter acts).
+
+Examples
+--------
+>>> import numpy as np, dobcert
+>>> es = error_system(dobcert.examples.paper())
+>>> es.descriptor.n_slow, [c.name for c in es.channels], [c.theta_free for c in es.channels]
+(4, ['d_dot', 'yr_dot'], [True, True])
+>>> bool(abs(es.dc_gain(0, es.centre(), 0.1, 0.02)) < 1e-12)   # G(0) = 0: no DC term
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dobcert.model.normal_form import nominal_closed_loop
+from dobcert.systems.realizations import Blocks, Descriptor, descriptor
+
+__all__ = ["CHANNELS", "Channel", "ErrorSystem", "error_system"]
+
+#: (name, column of V = [y_r; d]) of the two exogenous derivatives.
+CHANNELS = (("d_dot", 1), ("yr_dot", 0))
+
+
+@dataclass(frozen=True, eq=False)
+class Channel:
+    """One input of T: its name, its column of V, its steady state and how it depends on θ.
+
+    ``residual`` is max_j ‖M_j Z_ss + N_j e_k‖∞ (θ-dependence of the steady state, 0 for
+    θ-free) and ``dc`` is |C_e Z_ss| (0 in exact arithmetic, the DC gain G_k(0)).
+    """
+
+    name: str
+    column: int
+    z_ss: np.ndarray
+    residual: float
+    dc: float
+    tol: float
+
+    @property
+    def theta_free(self) -> bool:
+        """Z_ss does not depend on θ (to the stated rounding tolerance ``tol``)."""
+        return bool(self.residual <= self.tol)
+
+
+@dataclass(frozen=True, eq=False)
+class ErrorSystem:
+    """DOB loop (27) stacked with the nominal loop (4)+(5); output e = y − y_n.
+
+    Attributes
+    ----------
+    descriptor : Descriptor
+        The stacked ``M_a(θ) = M_0 + Σ θ_j M_j`` and ``N_a``; slow block [X, X_n].
+    C : ndarray
+        (1, n) output row of e.
+    lo, hi : tuple of float
+        The box of θ.
+    channels : tuple of Channel
+        ḋ and ẏ_r.
+    """
+
+    descriptor: Descriptor
+    C: np.ndarray
+    lo: tuple
+    hi: tuple
+    channels: tuple
+
+    def centre(self) -> np.ndarray:
+        return (np.asarray(self.lo) + np.asarray(self.hi)) / 2
+
+    def channel(self, name: str) -> Channel:
+        return next(c for c in self.channels if c.name == name)
+
+    def transfer(self, k: int, theta, tau_q: float, tau_v: float, omega) -> np.ndarray:
+        """T_k(jω) = G_k(jω)/(jω) computed directly (ω > 0), and G_k'(0) at ω = 0.
+
+        This is the reference the sampled bound uses: it does not use Z_ss. At ω = 0,
+        G_k(0) = 0, so T_k(0) = G_k'(0) = −C_e M⁻¹ E M⁻¹ N e_k.
+        """
+        d = self.descriptor
+        M, N = d.M(theta), d.N(theta)[:, self.channels[k].column]
+        e = d.e_diag(tau_q, tau_v)
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        out = np.empty(w.shape, dtype=complex)
+        pos = w > 0
+        if np.any(pos):
+            A = 1j * w[pos, None, None] * np.diag(e)[None] - M[None]
+            x = np.linalg.solve(A, np.broadcast_to(N[None, :, None], (A.shape[0], N.size, 1)).astype(complex))
+            out[pos] = (self.C @ x)[:, 0, 0] / (1j * w[pos])
+        if np.any(~pos):
+            x = np.linalg.solve(M, N)
+            out[~pos] = -(self.C @ np.linalg.solve(M, e * x)).item()
+        return out
+
+    def transfer_realization(self, k: int, theta, tau_q: float, tau_v: float, omega) -> np.ndarray:
+        """T_k(jω) from the realization −C_e (jω E − M)⁻¹ E Z_ss,k (the one the LMI uses)."""
+        d = self.descriptor
+        M = d.M(theta)
+        e = d.e_diag(tau_q, tau_v)
+        b = -e * self.channels[k].z_ss
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        A = 1j * w[:, None, None] * np.diag(e)[None] - M[None]
+        x = np.linalg.solve(A, np.broadcast_to(b[None, :, None], (w.size, b.size, 1)).astype(complex))
+        return (self.C @ x)[:, 0, 0]
+
+    def dc_gain(self, k: int, theta, tau_q: float, tau_v: float) -> float:
+        """G_k(0) = −C_e M⁻¹ N e_k (zero for a loop with Q(0) = 1)."""
+        d = self.descriptor
+        return float(-(self.C @ np.linalg.solve(d.M(theta), d.N(theta)[:, self.channels[k].column])).item())
+
+
+def _stack(d: Descriptor, An, Bn, with_nominal: bool, M, N):
+    """Insert the nominal states after the slow block: [X, X_n, Z1, Z2]."""
+    ns, nn, n = d.n_slow, An.shape[0], M.shape[0]
+    idx = np.r_[0:ns, ns + nn:n + nn]
+    Ma = np.zeros((n + nn, n + nn)); Na = np.zeros((n + nn, N.shape[1]))
+    Ma[np.ix_(idx, idx)] = M
+    Na[idx] = N
+    if with_nominal:
+        Ma[ns:ns + nn, ns:ns + nn] = An
+        Na[ns:ns + nn, 0:1] = Bn
+    return Ma, Na
+
+
+def error_system(loop) -> ErrorSystem:
+    """Build the error system of a :class:`~dobcert.model.loop.DOBLoop` (module docstring).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> es = error_system(dobcert.examples.zero_dynamics())
+    >>> es.channel("d_dot").theta_free, es.channel("yr_dot").theta_free
+    (True, False)
+    """
+    d = descriptor(loop)
+    An, Bn, Cn = nominal_closed_loop(loop)
+    nn = An.shape[0]
+    M0, N0 = _stack(d, An, Bn, True, d.M0, d.N0)
+    stacked = [_stack(d, An, Bn, False, Mj, Nj) for Mj, Nj in zip(d.Mj, d.Nj)]
+    for a in (M0, N0, *(x for pair in stacked for x in pair)):
+        a.setflags(write=False)
+    old = d.blocks
+    sizes = [(name, old.sizes[name]) for name in old.names]
+    k = old.names.index("xi")
+    blocks = Blocks(sizes[:k] + [("nom", nn)] + sizes[k:])
+    aug = Descriptor(M0=M0, Mj=tuple(m for m, _ in stacked), N0=N0, Nj=tuple(n for _, n in stacked),
+                     names=d.names, blocks=blocks, n_slow=d.n_slow + nn, n_fast=d.n_fast, m=d.m)
+    C = np.zeros((1, M0.shape[0]))
+    C[0, blocks.start["x"]] = 1.0
+    C[0, blocks.sl("nom")] = -Cn.ravel()
+    pars = loop.plant.parameters
+    lo, hi = tuple(p.lo for p in pars), tuple(p.hi for p in pars)
+    centre = (np.asarray(lo) + np.asarray(hi)) / 2
+    Mc, Nc = aug.M(centre), aug.N(centre)
+    channels = []
+    for name, col in CHANNELS:
+        z = -np.linalg.solve(Mc, Nc[:, col])
+        z.setflags(write=False)
+        res = max((float(np.abs(Mj @ z + Nj[:, col]).max()) for Mj, Nj in zip(aug.Mj, aug.Nj)), default=0.0)
+        scale = max((float(np.abs(Mj).sum(axis=1).max() * np.abs(z).max() + np.abs(Nj[:, col]).max())
+                     for Mj, Nj in zip(aug.Mj, aug.Nj)), default=0.0)
+        channels.append(Channel(name=name, column=col, z_ss=z, residual=res,
+                                dc=float(abs((C @ z).item())), tol=64 * aug.M0.shape[0] * 2.2e-16 * max(scale, 1.0)))
+    return ErrorSystem(descriptor=aug, C=C, lo=lo, hi=hi, channels=tuple(channels))

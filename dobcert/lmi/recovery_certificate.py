@@ -195,7 +195,7 @@ def _certify_channel(es, name: str, tau_q, tv: float, method: str, solver) -> Ch
 
 
 def certify_recovery(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
-                     solver=None) -> RecoveryCertificate:
+                     solver=None, channels: Sequence[str] = CHANNEL_NAMES) -> RecoveryCertificate:
     """Minimise γ_d and γ_r over the cell (one BRL program each) and check both outside the solver.
 
     Parameters
@@ -209,6 +209,9 @@ def certify_recovery(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_
         Default: the loop's τ̄_v.
     solver : Solver, optional
         Default Clarabel (:class:`~dobcert.lmi.solvers.CvxpySolver`).
+    channels : sequence of str
+        Which of "d_dot", "yr_dot" to certify (default both; :func:`verify_recovery`
+        accepts only a certificate with both).
 
     Returns
     -------
@@ -229,8 +232,10 @@ def certify_recovery(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_
         raise ModelError("tau_v_max", f"must be a positive number, got {tau_v_max!r}")
     if method not in METHODS:
         raise ModelError("method", f"must be one of {METHODS}, got {method!r}")
+    if not channels or any(c not in CHANNEL_NAMES for c in channels):
+        raise ModelError("channels", f"must be a non-empty subset of {CHANNEL_NAMES}, got {tuple(channels)!r}")
     es = error_system(loop)
-    chans = tuple(_certify_channel(es, name, (a, b), tv, method, solver) for name in CHANNEL_NAMES)
+    chans = tuple(_certify_channel(es, name, (a, b), tv, method, solver) for name in channels)
     return RecoveryCertificate(status=_overall(c.status for c in chans), tau_q=(a, b), tau_v_max=tv, method=method,
                                fingerprint=loop.fingerprint(), source=loop.source, channels=chans)
 

@@ -174,7 +174,7 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
             F = brl_matrix(P, M, E, C, ch.z_ss, nk, g2, R1, R2, bmat=cp.bmat)
             cons.append(sym(F) << -mu * np.eye(F.shape[0]))
         for s in s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv)):
-            Q = sym(sum(c * pe_scaled(t, *s, bmat=cp.bmat) for c, t in zip(coef, terms)))
+            Q = sym(sum(c * pe_scaled(t, s[0], s[1], s[2], bmat=cp.bmat) for c, t in zip(coef, terms)))
             cons.append(Q >> PE_MARGIN * np.eye(n))
     if method == "pdlf":
         for j in range(p):

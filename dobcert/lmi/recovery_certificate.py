@@ -51,6 +51,7 @@ from dobcert.lmi.recovery import (
 from dobcert.lmi.solvers import SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import METHODS
+from dobcert.model.validate import check_cell, check_positive
 
 __all__ = ["FORMAT", "NORM", "ChannelCertificate", "RecoveryCertificate", "certify_recovery", "verify_recovery",
            "claimed_gamma"]
@@ -224,12 +225,8 @@ def certify_recovery(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_
     """
     from dobcert.systems.error import error_system
 
-    a, b = (float(x) for x in tau_q)
-    tv = loop.tau_v_max if tau_v_max is None else float(tau_v_max)
-    if not (math.isfinite(a) and math.isfinite(b) and 0 < a <= b):
-        raise ModelError("tau_q", f"need a cell (a, b) with 0 < a <= b, got {tuple(tau_q)!r}")
-    if not (math.isfinite(tv) and tv > 0):
-        raise ModelError("tau_v_max", f"must be a positive number, got {tau_v_max!r}")
+    a, b = check_cell("tau_q", tau_q)
+    tv = check_positive("tau_v_max", loop.tau_v_max if tau_v_max is None else tau_v_max)
     if method not in METHODS:
         raise ModelError("method", f"must be one of {METHODS}, got {method!r}")
     if not channels or any(c not in CHANNEL_NAMES for c in channels):
@@ -254,7 +251,7 @@ def verify_recovery(certificate: RecoveryCertificate, loop=None) -> Verification
     """
     from dobcert.systems.error import error_system
 
-    loop = _loop_for(certificate) if loop is None else loop
+    loop = _loop_for(certificate) if loop is None else loop  # type: ignore[arg-type]  # it reads .source only
     if loop.fingerprint() != certificate.fingerprint:
         raise VerificationError(f"certificate.fingerprint: the certificate was made for another loop "
                                 f"({certificate.fingerprint[:12]}..., this loop is {loop.fingerprint()[:12]}...)")

@@ -37,6 +37,7 @@ from scipy.optimize import minimize_scalar
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop
+from dobcert.model.validate import check_cell
 from dobcert.references.sampled import plant_samples, tau_v_grid
 from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop
 
@@ -155,16 +156,15 @@ def sampled_gains(loop: DOBLoop, tau_q, tau_v_max: float, *, n_random: int = 4, 
     dict
         {"d_dot": SampledGain, "yr_dot": SampledGain}.
     """
-    a, b = (float(x) for x in tau_q)
-    if not (0 < a <= b and math.isfinite(b)):
-        raise ModelError("tau_q", f"need 0 < a <= b, got ({a:g}, {b:g})")
+    a, b = check_cell("tau_q", tau_q)
     plants = plant_samples(loop, n_random, seed)
     taus_q = sorted({a, math.sqrt(a * b), b})
     taus_v = tau_v_grid(float(tau_v_max), n_tau_v)
     w = omega_grid(n_omega)
     out = {}
     for name in CHANNEL_INPUT:
-        best = (-1.0, 0.0, 0.0, 0.0, None)
+        best = (-1.0, 0.0, 0.0, 0.0)
+        best_plant: dict = {}
         count = 0
         for pt in plants:
             for tq in taus_q:
@@ -176,8 +176,7 @@ def sampled_gains(loop: DOBLoop, tau_q, tau_v_max: float, *, n_random: int = 4, 
                         continue
                     value, om = _refine(T, w, mag)
                     if value > best[0]:
-                        best = (value, tq, float(tv), om, pt)
-        pt = best[4]
+                        best, best_plant = (value, tq, float(tv), om), pt.to_dict()
         out[name] = SampledGain(channel=name, value=best[0], tau_q=best[1], tau_v=best[2], omega=best[3],
-                                plant={} if pt is None else pt.to_dict(), samples=count)
+                                plant=best_plant, samples=count)
     return out

@@ -25,11 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dobcert.core.exceptions import ModelError
 from dobcert.core.figures import new_axes
 from dobcert.core.serial import jsonable
 from dobcert.lmi.recovery_certificate import NORM, RecoveryCertificate, certify_recovery
 from dobcert.lmi.status import CellStatus
+from dobcert.model.validate import check_count, check_positive, check_range
 from dobcert.references.recovery import error_transfer, omega_grid, sampled_gains
 
 __all__ = ["RecoveryResult", "recovery_gains", "RecoverySweep", "recovery_sweep", "FIG23_DDOT_BOUND"]
@@ -209,15 +209,13 @@ def recovery_sweep(loop, tau_q_range, *, n: int = 6, width: float = 0.05, method
     Raises
     ------
     ModelError
-        If the range is not 0 < lo < hi, n < 2 or width ≤ 0.
+        If the range is not 0 < lo < hi < inf, n < 2 or width ≤ 0.
     """
     from dobcert.systems.simulation import simulate
 
-    lo, hi = (float(x) for x in tau_q_range)
-    if not (0 < lo < hi and math.isfinite(hi)):
-        raise ModelError("tau_q", f"the sweep range needs 0 < lo < hi, got ({lo:g}, {hi:g})")
-    if int(n) < 2 or not width > 0:
-        raise ModelError("n", f"need n >= 2 cells of positive width, got n = {n}, width = {width:g}")
+    lo, hi = check_range("tau_q_range", tau_q_range)
+    n = check_count("n", n, 2)
+    width = check_positive("width", width)
     starts = np.geomspace(lo, hi / (1 + width), int(n))
     cells = tuple((float(t), float(t * (1 + width))) for t in starts)
     results = tuple(recovery_gains(loop, c, method, tau_v_max=tau_v_max, **sample_kw) for c in cells)

@@ -47,8 +47,11 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.lmi.certificate import Certifier as Certifier
     from dobcert.lmi.certificate import CertifyOptions as CertifyOptions
     from dobcert.lmi.certificate import certify as certify
-    from dobcert.lmi.certificate import verify as verify
     from dobcert.lmi.check import VerificationReport as VerificationReport
+    from dobcert.lmi.recovery_certificate import RecoveryCertificate as RecoveryCertificate
+    from dobcert.lmi.recovery_certificate import certify_recovery as certify_recovery
+    from dobcert.lmi.recovery_certificate import verify_recovery as verify_recovery
+    from dobcert.lmi.verification import verify as verify
     from dobcert.model.affine import AffinePlantBox as AffinePlantBox
     from dobcert.model.transfer import UncertainTF as UncertainTF
     from dobcert.references.lemma1 import AfExact as AfExact
@@ -63,6 +66,10 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.search.maps import stability_map as stability_map
     from dobcert.search.margin import MarginResult as MarginResult
     from dobcert.search.margin import stability_margin as stability_margin
+    from dobcert.search.recovery import RecoveryResult as RecoveryResult
+    from dobcert.search.recovery import RecoverySweep as RecoverySweep
+    from dobcert.search.recovery import recovery_gains as recovery_gains
+    from dobcert.search.recovery import recovery_sweep as recovery_sweep
     from dobcert.search.sweeps import SweepResult as SweepResult
     from dobcert.search.sweeps import sweep as sweep
     from dobcert.search.tau_v import TauVResult as TauVResult

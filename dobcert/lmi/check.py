@@ -134,7 +134,11 @@ class VerificationReport:
     @classmethod
     def from_dict(cls, d: dict) -> "VerificationReport":
         """Rebuild from :meth:`to_dict` output ("inf"/"-inf" read back; raises KeyError/TypeError/ValueError)."""
-        num = lambda x: {"inf": np.inf, "-inf": -np.inf}.get(x, np.nan) if x is None or isinstance(x, str) else float(x)
+        def num(x: str | float | None) -> float:
+            if isinstance(x, str):
+                return {"inf": np.inf, "-inf": -np.inf}.get(x, np.nan)
+            return np.nan if x is None else float(x)
+
         conds = tuple(Condition(c["name"], num(c["margin"]), num(c["required"]), num(c["relative"]),
                                 int(c["vertices"]), str(c["worst_vertex"])) for c in d["conditions"])
         return cls(ok=bool(d["ok"]), conditions=conds, curvature_deficit=tuple(float(x) for x in d["curvature_deficit"]),

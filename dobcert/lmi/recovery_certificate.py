@@ -29,10 +29,11 @@ True
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 import numpy as np
 
@@ -48,10 +49,14 @@ from dobcert.lmi.recovery import (
     loop_data,
     solve_channel,
 )
-from dobcert.lmi.solvers import SolverStatus
+from dobcert.lmi.solvers import Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import METHODS
 from dobcert.model.validate import check_cell, check_positive
+
+if TYPE_CHECKING:
+    from dobcert.model.loop import DOBLoop
+    from dobcert.systems.error import ErrorSystem
 
 __all__ = ["FORMAT", "NORM", "ChannelCertificate", "RecoveryCertificate", "certify_recovery", "verify_recovery",
            "claimed_gamma"]
@@ -141,7 +146,7 @@ class RecoveryCertificate:
         d["digest"] = _digest(d)
         return d
 
-    def to_json(self, path) -> Path:
+    def to_json(self, path: str | os.PathLike[str]) -> Path:
         """Write the certificate to ``path`` (JSON); returns the path."""
         return write_json(path, self.to_dict())
 
@@ -163,7 +168,7 @@ class RecoveryCertificate:
                                     "regenerate it with `dobcert recovery --out`") from exc
 
 
-def _overall(statuses) -> CellStatus:
+def _overall(statuses: Iterable[CellStatus]) -> CellStatus:
     statuses = list(statuses)
     if all(s is CellStatus.CERTIFIED for s in statuses):
         return CellStatus.CERTIFIED
@@ -172,7 +177,8 @@ def _overall(statuses) -> CellStatus:
     return CellStatus.INFEASIBLE
 
 
-def _certify_channel(es, name: str, tau_q, tv: float, method: str, solver) -> ChannelCertificate:
+def _certify_channel(es: ErrorSystem, name: str, tau_q: tuple[float, float], tv: float, method: str,
+                     solver: Solver | None) -> ChannelCertificate:
     t0 = time.perf_counter()
     try:
         sol, out = solve_channel(es, name, tau_q, tv, method, solver)
@@ -195,8 +201,8 @@ def _certify_channel(es, name: str, tau_q, tv: float, method: str, solver) -> Ch
                               solve_time=t1 - t0, verify_time=time.perf_counter() - t1, message=out.message)
 
 
-def certify_recovery(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
-                     solver=None, channels: Sequence[str] = CHANNEL_NAMES) -> RecoveryCertificate:
+def certify_recovery(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
+                     solver: Solver | None = None, channels: Sequence[str] = CHANNEL_NAMES) -> RecoveryCertificate:
     """Minimise γ_d and γ_r over the cell (one BRL program each) and check both outside the solver.
 
     Parameters
@@ -237,7 +243,7 @@ def certify_recovery(loop, tau_q: Sequence[float], method: str = "pdlf", *, tau_
                                fingerprint=loop.fingerprint(), source=loop.source, channels=chans)
 
 
-def verify_recovery(certificate: RecoveryCertificate, loop=None) -> VerificationReport:
+def verify_recovery(certificate: RecoveryCertificate, loop: DOBLoop | None = None) -> VerificationReport:
     """Re-check a recovery certificate from its BRL solutions and the loop (numpy only).
 
     Checks the digest, that each certified channel's γ is :func:`claimed_gamma` of its

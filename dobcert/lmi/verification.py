@@ -14,15 +14,21 @@ True
 
 from __future__ import annotations
 
+import os
+from typing import TYPE_CHECKING
+
 from dobcert.core.exceptions import VerificationError
 from dobcert.lmi import certificate as stability
 from dobcert.lmi import recovery_certificate as recovery
 from dobcert.lmi.check import VerificationReport
 
+if TYPE_CHECKING:
+    from dobcert.model.loop import DOBLoop
+
 __all__ = ["read_certificate", "verify"]
 
 
-def read_certificate(path):
+def read_certificate(path: str | os.PathLike[str]) -> stability.Certificate | recovery.RecoveryCertificate:
     """A :class:`~dobcert.lmi.certificate.Certificate` or a :class:`~dobcert.lmi.recovery_certificate.RecoveryCertificate`.
 
     Raises
@@ -31,14 +37,16 @@ def read_certificate(path):
         If the file is unreadable, not a JSON object, or of an unknown format.
     """
     d = stability.read_json(path)
-    kinds = {stability.FORMAT: stability.Certificate, recovery.FORMAT: recovery.RecoveryCertificate}
-    kind = kinds.get(d.get("format"))
-    if kind is None:
-        raise VerificationError(f"{path}: certificate.format {d.get('format')!r} is not one of {sorted(kinds)}")
-    return kind.from_dict(d)
+    fmt = d.get("format")
+    if fmt == stability.FORMAT:
+        return stability.Certificate.from_dict(d)
+    if fmt == recovery.FORMAT:
+        return recovery.RecoveryCertificate.from_dict(d)
+    raise VerificationError(f"{path}: certificate.format {fmt!r} is not one of {[stability.FORMAT, recovery.FORMAT]}")
 
 
-def verify(certificate, loop=None, *, exact: bool = False) -> VerificationReport:
+def verify(certificate: stability.Certificate | recovery.RecoveryCertificate, loop: DOBLoop | None = None, *,
+           exact: bool = False) -> VerificationReport:
     """Re-check a stability or recovery certificate against the loop (default: its recorded source).
 
     ``exact=True`` (the rational re-check) exists for stability certificates only.

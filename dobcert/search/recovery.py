@@ -22,15 +22,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from dobcert.core.figures import new_axes
 from dobcert.core.serial import jsonable
 from dobcert.lmi.recovery_certificate import NORM, RecoveryCertificate, certify_recovery
+from dobcert.lmi.solvers import Solver
 from dobcert.lmi.status import CellStatus
 from dobcert.model.validate import check_count, check_positive, check_range
 from dobcert.references.recovery import error_transfer, omega_grid, sampled_gains
+
+if TYPE_CHECKING:
+    from dobcert.model.loop import DOBLoop
 
 __all__ = ["RecoveryResult", "recovery_gains", "RecoverySweep", "recovery_sweep", "FIG23_DDOT_BOUND"]
 
@@ -85,7 +90,7 @@ class RecoveryResult:
         g = ", ".join(f"{k} {self.gains[k]:.4g} (sampled {self.sampled[k].value:.4g})" for k in self.gains)
         return f"RecoveryResult({self.status.value}, tau_q=[{self.tau_q[0]:g}, {self.tau_q[1]:g}], {g})"
 
-    def plot(self, ax=None, loop=None):
+    def plot(self, ax: Any = None, loop: DOBLoop | None = None) -> Any:
         """|T(jω)| at each channel's argmax sample (needs ``loop``) and the certified γ; returns the Figure."""
         fig, ax = new_axes(ax, figsize=(6.0, 4.0))
         w = omega_grid(400)[1:]
@@ -105,8 +110,9 @@ class RecoveryResult:
         return fig
 
 
-def recovery_gains(loop, tau_q, method: str = "pdlf", *, tau_v_max: float | None = None, n_random: int = 4,
-                   n_tau_v: int = 6, n_omega: int = 400, seed: int = 0, solver=None) -> RecoveryResult:
+def recovery_gains(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
+                   n_random: int = 4, n_tau_v: int = 6, n_omega: int = 400, seed: int = 0,
+                   solver: Solver | None = None) -> RecoveryResult:
     """Certified H∞ bounds γ_d, γ_r of e = T_d ḋ + T_r ẏ_r over a cell, and sampled lower bounds.
 
     Parameters
@@ -165,7 +171,7 @@ class RecoverySweep:
         s = ", ".join(f"{k} {v:.3f}" for k, v in self.slopes.items())
         return f"RecoverySweep({len(self.cells)} cells, tau_q [{self.cells[0][0]:.4g}, {self.cells[-1][1]:.4g}], slopes: {s})"
 
-    def plot(self, ax=None):
+    def plot(self, ax: Any = None) -> Any:
         """Log-log γ, sampled bound, simulated tail / sup|ḋ| and a √τ_q line against τ_q; returns the Figure."""
         fig, ax = new_axes(ax, figsize=(6.5, 4.5))
         tq = self.centres
@@ -190,16 +196,16 @@ class RecoverySweep:
         return fig
 
 
-def _slope(x, y) -> float:
-    x, y = np.asarray(x, float), np.asarray(y, float)
+def _slope(xs: Sequence[float] | np.ndarray, ys: Sequence[float] | np.ndarray) -> float:
+    x, y = np.asarray(xs, float), np.asarray(ys, float)
     ok = np.isfinite(y) & (y > 0)
     if ok.sum() < 2:
         return math.nan
     return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
 
 
-def recovery_sweep(loop, tau_q_range, *, n: int = 6, width: float = 0.05, method: str = "pdlf",
-                   tau_v_max: float | None = None, simulate_kw: dict | None = None, **sample_kw) -> RecoverySweep:
+def recovery_sweep(loop: DOBLoop, tau_q_range: Sequence[float], *, n: int = 6, width: float = 0.05, method: str = "pdlf",
+                   tau_v_max: float | None = None, simulate_kw: dict | None = None, **sample_kw: Any) -> RecoverySweep:
     """Certify γ_d, γ_r on ``n`` geometric cells [t, t(1 + width)] spread across ``tau_q_range``.
 
     The simulation runs at each cell's geometric centre, at the loop's actual plant and

@@ -45,6 +45,7 @@ GOOD = [
       "--workers", "1"], 0),
     (["margin", "--tau-q", "0.1", "0.12", "--rtol", "0.5", "--max-solves", "4"], 0),
     (["sweep", str(config_path("paper")), "--tau-q-range", "0.1", "0.2", "--rtol", "0.5", "--workers", "1"], 0),
+    (["recovery", "--tau-q", "0.1", "0.105", "--samples", "0"], 0),
 ]
 #: (argv, what the one error line names): a missing config or file is bad input, exit 2.
 BAD = [
@@ -58,6 +59,7 @@ BAD = [
     (["map", "/nonexistent/loop.toml"], "loop.toml"),
     (["margin", "/nonexistent/loop.toml", "--tau-q", "0.1", "0.12"], "loop.toml"),
     (["sweep", "/nonexistent/loop.toml"], "loop.toml"),
+    (["recovery", "/nonexistent/loop.toml", "--tau-q", "0.1", "0.105"], "loop.toml"),
 ]
 
 

@@ -16,6 +16,8 @@ Public API (each name is imported lazily from the module of its pipeline stage):
   :func:`simulate`;
 * python-control: :func:`from_control` (with :class:`UncertainTF`, interval transfer
   functions), :func:`to_control`; the robust stability margin: :func:`stability_margin`.
+* certified performance recovery (``docs/recovery.md``): :func:`recovery_gains`,
+  :func:`recovery_sweep`, :func:`certify_recovery`, :func:`verify_recovery`.
 
 Examples
 --------
@@ -45,8 +47,11 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.lmi.certificate import Certifier as Certifier
     from dobcert.lmi.certificate import CertifyOptions as CertifyOptions
     from dobcert.lmi.certificate import certify as certify
-    from dobcert.lmi.certificate import verify as verify
     from dobcert.lmi.check import VerificationReport as VerificationReport
+    from dobcert.lmi.recovery_certificate import RecoveryCertificate as RecoveryCertificate
+    from dobcert.lmi.recovery_certificate import certify_recovery as certify_recovery
+    from dobcert.lmi.recovery_certificate import verify_recovery as verify_recovery
+    from dobcert.lmi.verification import verify as verify
     from dobcert.model.affine import AffinePlantBox as AffinePlantBox
     from dobcert.model.transfer import UncertainTF as UncertainTF
     from dobcert.references.lemma1 import AfExact as AfExact
@@ -61,6 +66,10 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.search.maps import stability_map as stability_map
     from dobcert.search.margin import MarginResult as MarginResult
     from dobcert.search.margin import stability_margin as stability_margin
+    from dobcert.search.recovery import RecoveryResult as RecoveryResult
+    from dobcert.search.recovery import RecoverySweep as RecoverySweep
+    from dobcert.search.recovery import recovery_gains as recovery_gains
+    from dobcert.search.recovery import recovery_sweep as recovery_sweep
     from dobcert.search.sweeps import SweepResult as SweepResult
     from dobcert.search.sweeps import sweep as sweep
     from dobcert.search.tau_v import TauVResult as TauVResult
@@ -77,7 +86,7 @@ _LAZY = {
     "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",
     "sampled_stability": "dobcert.references.sampled", "SampledStability": "dobcert.references.sampled",
     "analytic_bounds": "dobcert.references.theorem2", "AnalyticBounds": "dobcert.references.theorem2",
-    "certify": "dobcert.lmi.certificate", "verify": "dobcert.lmi.certificate",
+    "certify": "dobcert.lmi.certificate", "verify": "dobcert.lmi.verification",
     "Certificate": "dobcert.lmi.certificate", "Certifier": "dobcert.lmi.certificate",
     "CertifyOptions": "dobcert.lmi.certificate", "VerificationReport": "dobcert.lmi.check",
     "certify_af": "dobcert.lmi.af", "AfCertificate": "dobcert.lmi.af",
@@ -89,6 +98,10 @@ _LAZY = {
     "from_control": "dobcert.systems.control", "to_control": "dobcert.systems.control",
     "UncertainTF": "dobcert.model.transfer", "AffinePlantBox": "dobcert.model.affine",
     "stability_margin": "dobcert.search.margin", "MarginResult": "dobcert.search.margin",
+    "recovery_gains": "dobcert.search.recovery", "RecoveryResult": "dobcert.search.recovery",
+    "recovery_sweep": "dobcert.search.recovery", "RecoverySweep": "dobcert.search.recovery",
+    "certify_recovery": "dobcert.lmi.recovery_certificate", "verify_recovery": "dobcert.lmi.recovery_certificate",
+    "RecoveryCertificate": "dobcert.lmi.recovery_certificate",
 }
 
 __all__ = [

@@ -1,5 +1,9 @@
 """``dobcert verify FILE [--config CONFIG] [--exact] [--json]``: re-check a saved certificate.
 
+A stability certificate (``dobcert certify --out``), a box partition of one, or a
+recovery certificate (``dobcert recovery --out``, its bounded-real-lemma LMI at every
+vertex), told apart by the file's ``format``.
+
 Rebuilds every vertex condition from the certificate's P and the loop the certificate
 embeds (numpy only; no path named inside the file is ever opened). With ``--config``,
 also checks that the certificate covers that loop: the same fixed data, a plant box
@@ -37,7 +41,7 @@ INTERNAL_ERROR = 3
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("file", metavar="FILE", help="certificate written by `dobcert certify --out`")
+    parser.add_argument("file", metavar="FILE", help="certificate written by `dobcert certify --out` or `dobcert recovery --out`")
     parser.add_argument("--config", metavar="CONFIG", default=None,
                         help="TOML loop the certificate must cover (default: the loop embedded in the certificate)")
     parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
@@ -52,14 +56,15 @@ def _result(args, cert, report) -> dict:
 
 
 def run(args) -> int:
-    from dobcert.lmi.partition import read_certificate, verify_any
+    from dobcert.lmi.recovery_certificate import RecoveryCertificate
+    from dobcert.lmi.verification import read_certificate, verify
     from dobcert.model.config import load
 
     name = safe(args.file, 200)
     try:
-        cert = read_certificate(args.file)  # a cell certificate or a box partition (its "format" key)
+        cert = read_certificate(args.file)  # a cell, a box partition or a recovery certificate (its "format" key)
         loop = load(args.config) if args.config else None
-        report = verify_any(cert, loop, exact=args.exact)
+        report = verify(cert, loop, exact=args.exact)
     except VerificationError as exc:
         msg = str(exc)
         raise VerificationError(msg if msg.startswith(name) else f"{name}: {msg}") from exc
@@ -77,6 +82,8 @@ def run(args) -> int:
                    f"method {cert.method}, loop {cert.fingerprint[:16]}"))
         if hasattr(report, "n_boxes"):
             print(f"sub-boxes       {report.n_boxes} (exact cover of the box checked; worst leaf margins below)")
+        if isinstance(cert, RecoveryCertificate):
+            print("gains           " + ", ".join(f"{k} {g:.6g}" for k, g in cert.gains.items()) + f" ({cert.norm})")
         for c in report.conditions:
             print(_margin_line(c))
         if report.exact is not None:

@@ -46,8 +46,9 @@ import numpy as np
 from dobcert.core.exceptions import ModelError, VerificationError
 from dobcert.lmi.certfile import coverage, read_json
 from dobcert.lmi.certificate import FORMAT as CELL_FORMAT
-from dobcert.lmi.certificate import Certificate, Certifier, CertifyOptions, _digest, _embedded, embedded_loop, verify
+from dobcert.lmi.certificate import Certifier, CertifyOptions
 from dobcert.lmi.check import VerificationReport
+from dobcert.lmi.record import Certificate, _digest, _embedded, embedded_loop, verify
 from dobcert.lmi.status import CellStatus
 
 __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",

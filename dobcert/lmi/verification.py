@@ -1,0 +1,72 @@
+"""Re-check a saved certificate of any kind: a stability cell, a box partition, or recovery (BRL).
+
+:func:`read_certificate` tells the kinds apart by the file's ``format`` tag (read with the
+bounded, strict reader of :mod:`dobcert.lmi.certfile`) and :func:`verify` dispatches to
+:func:`dobcert.lmi.certificate.verify`, :func:`dobcert.lmi.partition.verify_partition` or
+:func:`dobcert.lmi.recovery_certificate.verify_recovery`; each rebuilds every vertex
+condition from the stored matrices and the loop the file embeds, with numpy only.
+
+Examples
+--------
+>>> import dobcert
+>>> verify(dobcert.certify(dobcert.examples.paper(), (0.1, 0.12))).ok
+True
+"""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING
+
+from dobcert.core.exceptions import VerificationError
+from dobcert.lmi import certificate as stability
+from dobcert.lmi import partition
+from dobcert.lmi import recovery_certificate as recovery
+from dobcert.lmi.certfile import read_json
+from dobcert.lmi.check import VerificationReport
+
+if TYPE_CHECKING:
+    from dobcert.model.loop import DOBLoop
+
+__all__ = ["AnyCertificate", "read_certificate", "verify"]
+
+
+AnyCertificate = stability.Certificate | partition.PartitionCertificate | recovery.RecoveryCertificate
+
+
+def read_certificate(path: str | os.PathLike[str]) -> AnyCertificate:
+    """A :class:`~dobcert.lmi.certificate.Certificate` or a :class:`~dobcert.lmi.recovery_certificate.RecoveryCertificate`.
+
+    Raises
+    ------
+    VerificationError
+        If the file is unreadable, not a JSON object, or of an unknown format.
+    """
+    d = read_json(path)
+    fmt = d.get("format")
+    if fmt == recovery.FORMAT:
+        return recovery.RecoveryCertificate.from_dict(d)
+    if fmt == partition.FORMAT:
+        return partition.PartitionCertificate.from_dict(d)
+    return stability.Certificate.from_dict(d, where=str(path))  # names the format it expects when it is neither
+
+
+def verify(certificate: AnyCertificate, loop: DOBLoop | None = None, *,
+           exact: bool = False) -> VerificationReport | partition.PartitionReport:
+    """Re-check a stability or recovery certificate against the loop (default: its recorded source).
+
+    ``exact=True`` (the rational re-check) exists for stability certificates only.
+
+    Raises
+    ------
+    VerificationError
+        If the loop cannot be found or differs, or ``exact`` is asked of a recovery certificate.
+    """
+    if isinstance(certificate, recovery.RecoveryCertificate):
+        if exact:
+            raise VerificationError("exact: the rational re-check covers stability certificates only; "
+                                    "verify a recovery certificate without --exact")
+        return recovery.verify_recovery(certificate, loop)
+    if isinstance(certificate, partition.PartitionCertificate):
+        return partition.verify_partition(certificate, loop, exact=exact)
+    return stability.verify(certificate, loop, exact=exact)

@@ -28,7 +28,7 @@ from dobcert.lmi.check import VerificationReport
 if TYPE_CHECKING:
     from dobcert.model.loop import DOBLoop
 
-__all__ = ["AnyCertificate", "read_certificate", "verify"]
+__all__ = ["AnyCertificate", "read_certificate", "certificate_from_dict", "verify"]
 
 
 AnyCertificate = stability.Certificate | partition.PartitionCertificate | recovery.RecoveryCertificate
@@ -42,18 +42,22 @@ def read_certificate(path: str | os.PathLike[str]) -> AnyCertificate:
     VerificationError
         If the file is unreadable, not a JSON object, or of an unknown format.
     """
-    d = read_json(path)
+    return certificate_from_dict(read_json(path), where=str(path))
+
+
+def certificate_from_dict(d: dict, where: str = "") -> AnyCertificate:
+    """The certificate a ``to_dict()`` output describes, by its ``format`` key (VerificationError if malformed)."""
     fmt = d.get("format")
     if fmt == recovery.FORMAT:
         return recovery.RecoveryCertificate.from_dict(d)
     if fmt == partition.FORMAT:
         return partition.PartitionCertificate.from_dict(d)
-    return stability.Certificate.from_dict(d, where=str(path))  # names the format it expects when it is neither
+    return stability.Certificate.from_dict(d, where=where)  # names the format it expects when it is neither
 
 
 def verify(certificate: AnyCertificate, loop: DOBLoop | None = None, *,
            exact: bool = False) -> VerificationReport | partition.PartitionReport:
-    """Re-check a stability or recovery certificate against the loop (default: its recorded source).
+    """Re-check a cell, partition or recovery certificate on the loop it embeds; ``loop``, if given, must be covered.
 
     ``exact=True`` (the rational re-check) exists for stability certificates only.
 

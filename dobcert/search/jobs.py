@@ -223,7 +223,7 @@ def run_job(job: BisectJob) -> dict:
 
 def _recheck(job: BisectJob, lo: float, hi: float, certs: list) -> str:
     """'' if a certificate among ``certs`` covers [lo, hi] and passes verify(); else why not."""
-    from dobcert.lmi.certificate import Certificate, verify
+    from dobcert.lmi.verification import certificate_from_dict, verify
 
     why = "no certificate returned for the cell"
     for d in certs:
@@ -231,11 +231,11 @@ def _recheck(job: BisectJob, lo: float, hi: float, certs: list) -> str:
             a, b = (float(x) for x in d["tau_q"])
             if not (a <= lo and hi <= b):
                 continue
-            cert = Certificate.from_dict(d)
+            cert = certificate_from_dict(d)  # a cell certificate or a box partition of one
             if cert.method != job.method or cert.tau_v_max < job.tv:
                 why = f"certificate is for method {cert.method}, tau_v_max {cert.tau_v_max:g}"
                 continue
-            report = verify(cert, job.loop)
+            report = verify(cert, job.loop.with_tau_v_max(job.tv))  # the loop the job certified: covered or not
         except (VerificationError, KeyError, TypeError, ValueError) as exc:
             why = f"certificate rejected: {exc}"
             continue

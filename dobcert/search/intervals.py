@@ -312,6 +312,7 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
 
     >>> import dobcert
     >>> from types import SimpleNamespace
+    >>> from dobcert.lmi.status import CellStatus
     >>> class Double:
     ...     method = "double"
     ...     def certify(self, tau_q, tau_v_max=None):

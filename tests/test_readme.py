@@ -17,7 +17,7 @@ def test_readme_opens_with_the_two_commands():
     block = re.match(r"```sh\n(.*?)```", text, re.S)
     assert block, "README.md must start with the set-up commands"
     lines = [line for line in block.group(1).splitlines() if line.strip()]
-    assert lines == ["pip install . && dobcert bisect", "pip install '.[test]' && python -m pytest"]
+    assert lines == ["pip install . && dobcert bisect", "pip install '.[test]' && python -m pytest -m \"not slow\""]
     ci = (README.parent / ".ci" / "run").read_text(encoding="utf-8")
     assert lines[1] in ci, ".ci/run must run exactly the README's test command"
 

@@ -28,6 +28,24 @@ def rounding_tol(A: np.ndarray) -> float:
     return 1e3 * A.shape[0] * np.finfo(float).eps * np.linalg.norm(matrix_balance(A, permute=False)[0], 1)
 
 
+def pencil_abscissa(loop, tau_q: float, tau_v: float, plant) -> float:
+    """Largest real part of the finite generalized eigenvalues of the descriptor pencil
+    (M(θ), E(τ_q, τ_v)) of (27), by QZ (scipy.linalg.eigvals(M, E)): no inversion and no
+    1/τ^(l+ν) entries. Used to confirm an unstable verdict of the implementable form,
+    whose float64 entries reach 1e38 at τ_q ~ 2e-5, τ_v ~ 1e-11 and so are themselves
+    rounded beyond use (measured on triple(): implementable float +60.0 and +0.21 even in
+    78-digit mpmath on the rounded matrix; the pencil by QZ −0.49999, agreeing with 50-digit
+    mpmath on E⁻¹M to 1e-15)."""
+    from scipy.linalg import eigvals
+
+    from dobcert.systems.realizations import descriptor
+
+    d = descriptor(loop)
+    pt = loop.point(plant)
+    ev = eigvals(d.M(loop.plant.theta(pt)), np.diag(d.e_diag(float(tau_q), float(tau_v))))
+    return float(np.real(ev[np.isfinite(ev)]).max())
+
+
 def abscissa(loop, tau_q: float, tau_v: float, plant) -> float:
     return float(np.linalg.eigvals(dobcert.closed_loop(loop, float(tau_q), float(tau_v), plant)).real.max())
 
@@ -67,10 +85,13 @@ def unstable_samples(loop, intervals, seed=20241107, tau_v_max=None, **kw) -> Sa
                 for tv in tau_vs:
                     A = dobcert.closed_loop(loop, float(tq), float(tv), plant=pt)
                     alpha = float(np.linalg.eigvals(A).real.max())
+                    flagged = alpha > rounding_tol(A)
+                    if flagged:   # confirm on the well-scaled pencil before calling it a counterexample
+                        alpha = pencil_abscissa(loop, tq, tv, pt)
                     n += 1
                     where = dict(interval=tuple(interval), tau_q=float(tq), tau_v=float(tv), plant=pt.to_dict())
                     worst = max(worst, (alpha, where), key=lambda w: w[0])
-                    if alpha > rounding_tol(A):
+                    if flagged and alpha > 0:
                         bad.append((alpha, where))
     return SamplingCheck(n, worst, tuple(bad))
 

@@ -117,3 +117,17 @@ def test_bad_arguments_name_the_field(capsys):
     assert main(["margin", "--tau-q", "0.06", "0.08", "--rtol", "-1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 2 and "Traceback" not in err and "rtol" in err
+
+
+def test_a_scaled_transfer_function_box_keeps_its_config_form():
+    """The margin scales the family; a certificate embeds its loop, so the scaled family
+    must still be written as num/den: the scaled TF's box is the scaled box, exactly."""
+    from dobcert.model.transfer import UncertainTF
+
+    tf = UncertainTF(num=[[1, 2], [2, 4]], den=[1, [2, 3], [1, 2]])
+    for k in (0.5, 1.0, 1.7):
+        a, b = tf.to_box().scaled(k), tf.scaled(k).to_box()
+        assert a.names == b.names
+        for f in ("base", "directions", "lo", "hi"):
+            np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-15)
+        assert a.origin is not None and a.origin.to_config() == b.origin.to_config()

@@ -233,10 +233,20 @@ class AffinePlantBox:
 
     # ---- scaling (the robust stability margin)
     def scaled(self, k: float) -> "AffinePlantBox":
-        """The box scaled by ``k`` > 0 about its centre (same base, directions and origin-free)."""
+        """The box scaled by ``k`` > 0 about its centre (same base and directions).
+
+        A family built from a transfer function keeps one, scaled the same way
+        (:meth:`dobcert.model.transfer.UncertainTF.scaled`), so the scaled loop still has
+        a config form (a certificate embeds its loop as data)."""
         c, r = (self.lo + self.hi) / 2, (self.hi - self.lo) / 2
+        origin = None
+        if hasattr(self.origin, "scaled"):
+            try:
+                origin = self.origin.scaled(k)
+            except ModelError:   # beyond an admissible scale: the box's own checks below name the field
+                origin = None
         return AffinePlantBox(nu=self.nu, base=self.base, directions=self.directions, names=self.names,
-                              lo=c - k * r, hi=c + k * r, S=self.S)
+                              lo=c - k * r, hi=c + k * r, S=self.S, origin=origin)
 
     def scale_limit(self) -> float:
         """Supremum of the scales k for which g stays positive over the scaled box (inf if always)."""

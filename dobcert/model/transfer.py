@@ -214,6 +214,23 @@ class UncertainTF:
         return AffinePlantBox(nu=nu, base=base, directions=np.array(dirs).reshape(len(dirs), L), names=tuple(names),
                               lo=np.array(lo, dtype=float), hi=np.array(hi, dtype=float), S=S, origin=self)
 
+    def scaled(self, k: float) -> "UncertainTF":
+        """Every interval coefficient scaled by ``k`` about its centre (fixed ones stay fixed).
+
+        θ of :meth:`to_box` are these coefficients (the numerator's as k·n(s), whose
+        intervals all scale with the common factor), so ``self.scaled(k).to_box()`` is
+        ``self.to_box().scaled(k)`` with a config form. Raises ModelError as the
+        constructor does when the scaled function is not admissible (e.g. a leading
+        coefficient's interval reaches 0).
+
+        Examples
+        --------
+        >>> UncertainTF(num=[[1, 3]], den=[1, [2, 4], 0]).scaled(1.5).to_config()
+        {'num': [[0.5, 3.5]], 'den': [1.0, [1.5, 4.5], 0.0]}
+        """
+        sc = lambda arr: [[(a + b) / 2 - k * (b - a) / 2, (a + b) / 2 + k * (b - a) / 2] for a, b in arr]
+        return UncertainTF(num=sc(self.num), den=sc(self.den))
+
     def to_config(self) -> dict:
         """``{"num": ..., "den": ...}`` in the TOML layout (numbers or [lo, hi])."""
         out = lambda arr: [float(a) if a == b else [float(a), float(b)] for a, b in arr]

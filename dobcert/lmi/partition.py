@@ -39,16 +39,16 @@ import time
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from pathlib import Path
-from typing import Mapping, Sequence, cast
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from dobcert.core.exceptions import ModelError, VerificationError
-from dobcert.lmi.certfile import coverage, read_json
+from dobcert.lmi.certfile import read_json
 from dobcert.lmi.certificate import FORMAT as CELL_FORMAT
 from dobcert.lmi.certificate import Certifier, CertifyOptions
 from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import Certificate, _digest, _embedded, embedded_loop, verify
+from dobcert.lmi.record import Certificate, _digest, _embedded, binding, verify
 from dobcert.lmi.status import CellStatus
 
 __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",
@@ -374,18 +374,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = Fal
     VerificationError
         If the certificate embeds no loop or an invalid one.
     """
-    own = embedded_loop(cast(Certificate, cert))  # the loop the file carries; nothing is read from disk
-    problems = []
-    if own.fingerprint() != cert.fingerprint:
-        problems.append("fingerprint: does not match the loop embedded in the certificate")
-    if loop is not None:
-        why = coverage(own, loop, cert.tau_v_max)
-        if why is not None:
-            problems.append(f"covers: the certificate does not cover this loop: {why}")
-    if not cert.digest:
-        problems.append("digest: missing; a certificate must carry the SHA-256 of its content")
-    elif cert.digest != _digest(cert._payload()):
-        problems.append("digest: the certificate's content does not match its digest (edited after it was made)")
+    own, problems = binding(cert, loop, _digest(cert._payload()))  # the loop the file carries
     loop = own
     box = _box_of(loop)
     rb = cert.root.box

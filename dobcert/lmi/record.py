@@ -38,7 +38,7 @@ from dobcert.lmi.structure import LoopData, LyapunovSolution
 if TYPE_CHECKING:
     from dobcert.model.loop import DOBLoop
 
-__all__ = ["Certificate", "verify", "embedded_loop", "write_json", "FORMAT", "MARGIN_RTOL"]
+__all__ = ["Certificate", "verify", "binding", "embedded_loop", "write_json", "FORMAT", "MARGIN_RTOL"]
 
 #: File format tag of saved certificates.
 FORMAT = "dobcert-certificate/2"
@@ -287,6 +287,34 @@ def embedded_loop(certificate: Certificate) -> DOBLoop:
         raise VerificationError("loop: nested too deeply to be a loop description") from exc
 
 
+def binding(certificate: Any, loop: DOBLoop | None, expected_digest: str) -> tuple[DOBLoop, list[str]]:
+    """What binds a certificate of any format to a loop: (the embedded loop, the problems found).
+
+    The embedded loop must have the certificate's fingerprint; ``loop``, if given, must be
+    covered by it (:func:`dobcert.lmi.certfile.coverage`); the digest must be present and
+    equal ``expected_digest`` (the SHA-256 of the content, as the format computes it).
+    Nothing named inside the certificate is read from disk.
+
+    Raises
+    ------
+    VerificationError
+        If the certificate embeds no loop or an invalid one.
+    """
+    own = embedded_loop(certificate)
+    problems = []
+    if own.fingerprint() != certificate.fingerprint:
+        problems.append("fingerprint: does not match the loop embedded in the certificate")
+    if loop is not None:
+        why = coverage(own, loop, certificate.tau_v_max)
+        if why is not None:
+            problems.append(f"covers: the certificate does not cover this loop: {why}")
+    if not certificate.digest:
+        problems.append("digest: missing; a certificate must carry the SHA-256 of its content")
+    elif certificate.digest != expected_digest:
+        problems.append("digest: the certificate's content does not match its digest (edited after it was made)")
+    return own, problems
+
+
 def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool = False) -> VerificationReport:
     """Re-check a certificate from its P and the loop it embeds, with numpy only (no cvxpy).
 
@@ -333,18 +361,7 @@ def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool
     >>> verify(cert, dobcert.examples.paper().with_tau_v_max(0.04)).reasons[0][:40]
     'covers: the certificate does not cover t'
     """
-    own = embedded_loop(certificate)
-    problems = []
-    if own.fingerprint() != certificate.fingerprint:
-        problems.append("fingerprint: does not match the loop embedded in the certificate")
-    if loop is not None:
-        why = coverage(own, loop, certificate.tau_v_max)
-        if why is not None:
-            problems.append(f"covers: the certificate does not cover this loop: {why}")
-    if not certificate.digest:
-        problems.append("digest: missing; a certificate must carry the SHA-256 of its content")
-    elif certificate.digest != certificate.compute_digest():
-        problems.append("digest: the certificate's content does not match its digest (edited after it was made)")
+    own, problems = binding(certificate, loop, certificate.compute_digest())
     if certificate.lyapunov is None:
         return VerificationReport(ok=False, conditions=(), reasons=(*problems, f"no P to verify (status "
                                                                     f"{certificate.status.value})"))

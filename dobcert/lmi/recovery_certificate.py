@@ -39,9 +39,8 @@ import numpy as np
 
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
 from dobcert.core.serial import jsonable
-from dobcert.lmi.certfile import coverage
 from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import _digest, _embedded, embedded_loop, write_json
+from dobcert.lmi.record import _digest, _embedded, binding, write_json
 from dobcert.lmi.recovery import (
     GainSolution,
     NoGainSolution,
@@ -277,18 +276,7 @@ def verify_recovery(certificate: RecoveryCertificate, loop: DOBLoop | None = Non
     """
     from dobcert.systems.error import error_system
 
-    own = embedded_loop(certificate)  # type: ignore[arg-type]  # reads .loop only; nothing is read from disk
-    problems = []
-    if own.fingerprint() != certificate.fingerprint:
-        problems.append("fingerprint: does not match the loop embedded in the certificate")
-    if loop is not None:
-        why = coverage(own, loop, certificate.tau_v_max)
-        if why is not None:
-            problems.append(f"covers: the certificate does not cover this loop: {why}")
-    if not certificate.digest:
-        problems.append("digest: missing; a certificate must carry the SHA-256 of its content")
-    elif certificate.digest != _digest(jsonable(certificate._payload())):
-        problems.append("digest: the certificate's content does not match its digest (edited after it was made)")
+    own, problems = binding(certificate, loop, _digest(jsonable(certificate._payload())))  # the loop the file carries
     loop = own
     if certificate.norm != NORM:
         problems.append(f"norm: {certificate.norm!r} is not checked by this version (only {NORM!r})")

@@ -150,3 +150,21 @@ def test_a_partition_embeds_its_loop_and_needs_its_digest(tmp_path):
     d["tau_v_max"] = 0.01                      # edited after it was sealed
     path.write_text(json.dumps(d))
     assert any("digest" in r for r in verify_partition(read_certificate(path)).reasons)
+
+
+def test_partition_header_fields_are_read_strictly():
+    """As for cell certificates (issue 11): a number written as a string is refused, naming the field."""
+    import pytest as _pytest
+
+    from dobcert.core.exceptions import VerificationError
+    from dobcert.lmi.partition import PartitionCertificate, PartitionCertifier
+
+    cert = PartitionCertifier(dobcert.examples.paper(), "common", max_boxes=4).partition((0.3, 0.31))
+    d = cert.to_dict()
+    d["tau_v_max"] = "0.02"
+    with _pytest.raises(VerificationError, match="tau_v_max"):
+        PartitionCertificate.from_dict(d)
+    d = cert.to_dict()
+    del d["loop"]
+    with _pytest.raises(VerificationError, match="loop"):
+        PartitionCertificate.from_dict(d)

@@ -48,7 +48,7 @@ from dobcert.lmi.certfile import read_json
 from dobcert.lmi.certificate import FORMAT as CELL_FORMAT
 from dobcert.lmi.certificate import Certifier, CertifyOptions
 from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import Certificate, _digest, _embedded, binding, verify
+from dobcert.lmi.record import Certificate, _digest, _embedded, binding, header, verify
 from dobcert.lmi.status import CellStatus
 
 __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",
@@ -189,11 +189,8 @@ class PartitionCertificate:
         try:
             if d.get("format") != FORMAT:
                 raise VerificationError(f"partition.format: expected {FORMAT!r}, got {d.get('format')!r}")
-            return cls(status=CellStatus(d["status"]), tau_q=(float(d["tau_q"][0]), float(d["tau_q"][1])),
-                       tau_v_max=float(d["tau_v_max"]), method=str(d["method"]), fingerprint=str(d["fingerprint"]),
-                       source=str(d["source"]), root=BoxNode.from_dict(d["tree"]), n_solves=int(d.get("n_solves", 0)),
-                       compile_time=float(d.get("compile_time") or 0.0), solve_time=float(d.get("solve_time") or 0.0),
-                       digest=str(d.get("digest", "")), loop=d["loop"] if isinstance(d.get("loop"), dict) else {})
+            return cls(**header(d, "partition"), root=BoxNode.from_dict(d["tree"]), n_solves=int(d.get("n_solves", 0)),
+                       compile_time=float(d.get("compile_time") or 0.0), solve_time=float(d.get("solve_time") or 0.0))
         except VerificationError:
             raise
         except (KeyError, TypeError, ValueError, IndexError) as exc:

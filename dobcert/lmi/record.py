@@ -38,7 +38,7 @@ from dobcert.lmi.structure import LoopData, LyapunovSolution
 if TYPE_CHECKING:
     from dobcert.model.loop import DOBLoop
 
-__all__ = ["Certificate", "verify", "binding", "embedded_loop", "write_json", "FORMAT", "MARGIN_RTOL"]
+__all__ = ["Certificate", "verify", "binding", "header", "embedded_loop", "write_json", "FORMAT", "MARGIN_RTOL"]
 
 #: File format tag of saved certificates.
 FORMAT = "dobcert-certificate/2"
@@ -285,6 +285,27 @@ def embedded_loop(certificate: Certificate) -> DOBLoop:
         raise VerificationError(f"loop.{safe(exc.field, 200)}: {safe(exc.reason, 400)}") from exc
     except RecursionError as exc:
         raise VerificationError("loop: nested too deeply to be a loop description") from exc
+
+
+def header(d: dict, where: str = "certificate") -> dict:
+    """The fields every certificate format shares, read strictly (:class:`~dobcert.lmi.certfile.Fields`):
+    status, tau_q, tau_v_max, method, fingerprint, source, digest and the embedded loop.
+
+    Raises
+    ------
+    VerificationError
+        Naming ``where`` and the field (a number written as a string, a missing loop, ...).
+    """
+    f = Fields(where)
+    if not isinstance(d, dict):
+        raise f.fail("file", f"a certificate is a JSON object, got {type(d).__name__}")
+    cell = f.array(d, "tau_q")
+    if len(cell) != 2:
+        raise f.fail("tau_q", f"must be [a, b], got a list of {len(cell)}")
+    return dict(status=_enum(f, CellStatus, f.text(d, "status"), "status"),
+                tau_q=(f.to_number(cell[0], "tau_q[0]"), f.to_number(cell[1], "tau_q[1]")),
+                tau_v_max=f.number(d, "tau_v_max"), method=f.text(d, "method"), fingerprint=f.text(d, "fingerprint"),
+                source=f.text(d, "source"), digest=f.text(d, "digest", default=""), loop=f.obj(d, "loop"))
 
 
 def binding(certificate: Any, loop: DOBLoop | None, expected_digest: str) -> tuple[DOBLoop, list[str]]:

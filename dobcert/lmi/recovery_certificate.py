@@ -40,7 +40,7 @@ import numpy as np
 from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
 from dobcert.core.serial import jsonable
 from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import _digest, _embedded, binding, write_json
+from dobcert.lmi.record import _digest, _embedded, binding, header, write_json
 from dobcert.lmi.recovery import (
     GainSolution,
     NoGainSolution,
@@ -171,11 +171,8 @@ class RecoveryCertificate:
         try:
             if d.get("format") != FORMAT:
                 raise VerificationError(f"certificate.format: expected {FORMAT!r}, got {d.get('format')!r}")
-            return cls(status=CellStatus(d["status"]), tau_q=(float(d["tau_q"][0]), float(d["tau_q"][1])),
-                       tau_v_max=float(d["tau_v_max"]), method=str(d["method"]), fingerprint=str(d["fingerprint"]),
-                       source=str(d["source"]), norm=str(d.get("norm", NORM)),
-                       channels=tuple(ChannelCertificate.from_dict(c) for c in d["channels"]),
-                       digest=str(d.get("digest", "")), loop=d["loop"] if isinstance(d.get("loop"), dict) else {})
+            return cls(**header(d, "certificate"), norm=str(d.get("norm", NORM)),
+                       channels=tuple(ChannelCertificate.from_dict(c) for c in d["channels"]))
         except VerificationError:
             raise
         except (KeyError, TypeError, ValueError, IndexError) as exc:

@@ -33,7 +33,6 @@ Examples
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -48,7 +47,7 @@ from dobcert.lmi.certfile import read_json
 from dobcert.lmi.certificate import FORMAT as CELL_FORMAT
 from dobcert.lmi.certificate import Certifier, CertifyOptions
 from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import Certificate, _digest, _embedded, binding, header, verify
+from dobcert.lmi.record import Certificate, _digest, _embedded, binding, header, verify, write_json
 from dobcert.lmi.status import CellStatus
 
 __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",
@@ -180,9 +179,8 @@ class PartitionCertificate:
         return replace(self, digest=_digest(self._payload()))
 
     def to_json(self, path) -> Path:
-        path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
-        return path
+        """Write the certificate to ``path`` (JSON); returns the path."""
+        return write_json(path, self.to_dict())
 
     @classmethod
     def from_dict(cls, d: dict) -> "PartitionCertificate":

@@ -83,7 +83,20 @@ def _why(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}"[:300]
 
 
-class InlineExecutor:
+class _Closing:
+    """``with executor:`` closes it on the way out (each executor defines ``close``)."""
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class InlineExecutor(_Closing):
     """Jobs one after another in this process (doctests, debugging: tracebacks stay local).
 
     An exception in a job is yielded as a :class:`JobFailure`, as the other executors do.
@@ -103,17 +116,11 @@ class InlineExecutor:
     def close(self) -> None:
         pass
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
     def __repr__(self) -> str:
         return "InlineExecutor()"
 
 
-class LocalExecutor:
+class LocalExecutor(_Closing):
     """``workers`` local processes (:class:`concurrent.futures.ProcessPoolExecutor`).
 
     Processes are started with ``spawn`` (clean interpreters: no inherited solver threads
@@ -162,17 +169,11 @@ class LocalExecutor:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
     def __repr__(self) -> str:
         return f"LocalExecutor(workers={self._workers})"
 
 
-class DaskExecutor:
+class DaskExecutor(_Closing):
     """Jobs on a running ``dask.distributed`` scheduler at ``address`` (``tcp://HOST:PORT``).
 
     Parameters
@@ -239,12 +240,6 @@ class DaskExecutor:
             self.client.close(timeout=10)
         except Exception:  # closing a client whose scheduler is gone
             pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     def __repr__(self) -> str:
         return f"DaskExecutor({self.address!r}, retries={self.retries})"

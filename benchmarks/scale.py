@@ -43,7 +43,8 @@ sys.path.insert(0, str(ROOT))
 
 import dobcert  # noqa: E402
 from dobcert.lmi.certificate import Certifier, CertifyOptions  # noqa: E402
-from dobcert.lmi.solvers import ClarabelSolver, CvxpySolver  # noqa: E402
+from dobcert.lmi.conic_solvers import ClarabelSolver  # noqa: E402
+from dobcert.lmi.solvers import CvxpySolver  # noqa: E402
 from dobcert.model.examples import synthetic  # noqa: E402
 
 #: (ν, n−ν, n̄−ν, h, l, m): closed-loop states h + n + (n̄−ν) + 2l + m = 8, 12, 16, 24, 32, 40.

@@ -86,9 +86,9 @@ MUTANTS = (
            (Patch(LMI + "check.py", "    return (4 * (n + K + 4) * (EPS",
                   "    return 0.0\n    return (4 * (n + K + 4) * (EPS"),)),
     Mutant("decay-margin-sign-flipped", "the decay margin is +λ_max(He(P M)) instead of −λ_max",
-           (Patch(LMI + "check.py", "best.offer(-lam, fp + total_deficit", "best.offer(lam, fp + total_deficit"),)),
+           (Patch(LMI + "check.py", "margin = -np.linalg.eigvalsh(H)[:, -1]", "margin = np.linalg.eigvalsh(H)[:, -1]"),)),
     Mutant("curvature-deficit-sign-flipped", "the curvature deficit is subtracted from the decay requirement",
-           (Patch(LMI + "check.py", "best.offer(-lam, fp + total_deficit", "best.offer(-lam, fp - total_deficit"),)),
+           (Patch(LMI + "check.py", "axis=(1, 2)) + total_deficit", "axis=(1, 2)) - total_deficit"),)),
     Mutant("p-symmetry-not-enforced", "the check accepts P11, P22, P33 that are not exactly symmetric",
            (Patch(LMI + "check.py", "elif k in SYMMETRIC and not np.array_equal(a, a.T):",
                   "elif False:"),
@@ -99,6 +99,10 @@ MUTANTS = (
     Mutant("sub-cell-accepted", "search.common.ask accepts a certificate for less than the asked cell",
            (Patch("dobcert/search/common.py", "if a > cell[0] or b < cell[1] or (tv is not None and tv < tau_v_max):",
                   "if False:"),)),
+    Mutant("box-young-term-dropped", "the box check leaves out Σ d_k r_k r_kᵀ (the S-procedure's price for the channels)",
+           (Patch(LMI + "box.py", "H = H + H.T + (R * d[None, :]) @ R.T", "H = H + H.T"),)),
+    Mutant("box-residual-ignored", "the box check ignores what the rank-one channels leave of M̃_j",
+           (Patch(LMI + "box.py", "        total += ej + n * n * _TINY", "        total += 0.0"),)),
 )
 
 

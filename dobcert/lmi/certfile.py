@@ -235,7 +235,7 @@ class Fields:
         return np.array(rows, dtype=float).reshape(len(rows), width)
 
     def lyapunov(self, d: dict, field: str = "lyapunov") -> LyapunovSolution:
-        """P's terms and curvature matrices (shapes are checked later, against the loop)."""
+        """P's terms, curvature matrices and box multipliers (shapes are checked later, against the loop)."""
         method = self.text(d, "method", f"{field}.method")
         terms = []
         for i, t in enumerate(self.array(d, "terms", f"{field}.terms")):
@@ -245,7 +245,8 @@ class Fields:
                           for k in BLOCKS})
         curv = tuple(self.matrix(c, f"{field}.curvature[{j}]")
                      for j, c in enumerate(self.array(d, "curvature", f"{field}.curvature", default=[])))
-        return LyapunovSolution(method=method, terms=tuple(terms), curvature=curv)
+        mult = self.matrix(self.get(d, "multipliers", f"{field}.multipliers", default=[]), f"{field}.multipliers")
+        return LyapunovSolution(method=method, terms=tuple(terms), curvature=curv, multipliers=tuple(mult))
 
 
 def _same(a, b) -> bool:

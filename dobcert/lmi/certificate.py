@@ -38,9 +38,10 @@ import numpy as np
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.log import get_logger
 from dobcert.lmi.check import VerificationReport, check_solution
+from dobcert.lmi.conic_solvers import ClarabelSolver, CvxoptSolver, cvxopt_available
 from dobcert.lmi.record import FORMAT, MARGIN_RTOL, Certificate, _embedded, embedded_loop, verify, write_json
 from dobcert.lmi.shortcuts import Shortcuts, as_pdlf, screen_passes
-from dobcert.lmi.solvers import Attempt, ClarabelSolver, CvxpySolver, Solver, SolverStatus
+from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
 from dobcert.model.validate import check_cell, check_positive
@@ -89,6 +90,19 @@ class CertifyOptions:
     reuse : bool
         Before solving, check the P of the nearest certified cells of this certifier on
         the new cell (:data:`dobcert.lmi.shortcuts.REUSE_TRIES`; a check costs milliseconds).
+    dense_from : int
+        From this many closed-loop states on, the native backend tries CVXOPT
+        (:class:`~dobcert.lmi.conic_solvers.CvxoptSolver`, a dense Schur-complement
+        interior-point method) before Clarabel on the same conic program, when the first
+        solver is "CLARABEL" and CVXOPT is installed. Measured (benchmarks/README.md,
+        section 5): 8 states, Clarabel 2× faster; 12 states even; 16 states CVXOPT 2.4–4.7×
+        faster; 24 states 9.5×. 0 puts CVXOPT first always; a huge number never.
+    box_from : int
+        From this many uncertain parameters on, each cell first tries the box program
+        (:mod:`dobcert.lmi.box_program`: one P, S-procedure multipliers, blocks of size
+        n + p, no box vertices) with the first conic solver. It is a sufficient condition
+        (more conservative than the vertex program, never less sound): when its P fails,
+        the vertex programs run as before. A huge number turns it off.
     """
 
     decay_margin: float = 1e-5
@@ -100,12 +114,18 @@ class CertifyOptions:
     backend: str = "clarabel"
     cheap_first: bool = True
     reuse: bool = True
+    dense_from: int = 12
+    box_from: int = 8
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
         if not (np.isfinite(self.decay_margin) and self.decay_margin > 0):
             raise ValueError(f"decay_margin must be a positive number, got {self.decay_margin!r}")
+        for name in ("dense_from", "box_from"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{name} must be a non-negative whole number, got {v!r}")
         if not self.solvers or not self.formulations:
             raise ValueError("solvers and formulations must each name at least one entry")
 
@@ -144,7 +164,8 @@ class Certifier:
         self.solvers: tuple[Solver, ...]
         native = self.options.backend == "clarabel" and self.options.curvature == "strict"
         if solver is None:
-            self.solvers = tuple(ClarabelSolver() if native and name.upper() == "CLARABEL" else CvxpySolver(name)
+            conic = {"CLARABEL": ClarabelSolver, "CVXOPT": CvxoptSolver} if native else {}
+            self.solvers = tuple(conic.get(name.upper(), lambda n=name: CvxpySolver(n))()
                                  for name in self.options.solvers)
         else:
             self.solvers = tuple(solver) if isinstance(solver, (list, tuple)) else (solver,)
@@ -152,6 +173,9 @@ class Certifier:
         # injected solver sees exactly the plan it is given
         self._strategies = solver is None
         self.data = LoopData.from_loop(loop)
+        if (self._strategies and native and self.options.solvers[0].upper() == "CLARABEL"
+                and self.data.n >= self.options.dense_from and cvxopt_available()):
+            self.solvers = (CvxoptSolver(),) + self.solvers  # dense Schur complement first on big loops
         self._programs: dict[tuple, Any] = {}
         self._fingerprint = loop.fingerprint()
         self._shortcuts = Shortcuts()
@@ -176,11 +200,13 @@ class Certifier:
         """The conic program (:mod:`dobcert.lmi.conic`) for a conic solver, else the cvxpy one."""
         if getattr(solver, "backend", "cvxpy") != "conic":
             return self.program(formulation, getattr(solver, "name", type(solver).__name__), method)
+        from dobcert.lmi.box_program import BoxProgram
         from dobcert.lmi.conic import ConicProgram
 
         key = ("conic", formulation, method)
         if key not in self._programs:
-            self._programs[key] = ConicProgram(self.data, method, formulation)
+            self._programs[key] = (BoxProgram(self.data, formulation) if method == "box"
+                                   else ConicProgram(self.data, method, formulation))
         return self._programs[key]
 
     def _plan(self) -> list:
@@ -221,24 +247,41 @@ class Certifier:
             cert = self._reuse(a, b, tv, earlier)
             if cert is not None:
                 return cert
+        if self._strategies and 0 < self.data.p and self.data.p >= self.options.box_from:
+            cert = self._cheap(a, b, tv, "box", earlier)
+            if cert.status is CellStatus.CERTIFIED:
+                return self._remember(cert)
+            earlier = list(cert.attempts)
         if self._strategies and self.options.cheap_first and self.method == "pdlf" and self._shortcuts.common_due():
-            cert = self._solve(a, b, tv, "common", self._plan()[:1], earlier)
-            ours = [replace(x, formulation=f"{x.formulation}/common") for x in cert.attempts[len(earlier):]]
-            cert = replace(cert, attempts=tuple(earlier) + tuple(ours))
+            cert = self._cheap(a, b, tv, "common", earlier)
             self._shortcuts.common_result(cert.status is CellStatus.CERTIFIED)
             if cert.status is CellStatus.CERTIFIED:
-                cert = self._as_pdlf(cert)
-                if cert.status is CellStatus.CERTIFIED:
-                    return self._remember(cert)
+                return self._remember(cert)
             earlier = list(cert.attempts)  # then the pdlf plan, never less than without the common try
         return self._remember(self._solve(a, b, tv, self.method, self._plan(), earlier))
+
+    def _cheap(self, a: float, b: float, tv: float, kind: str, earlier: list) -> Certificate:
+        """One P for the box, by the box program (``kind="box"``, first conic solver) or the
+        common vertex program (first solver); as the certifier's method (a pdlf P with
+        P_j = 0). Only CERTIFIED counts: the cheap program failing proves nothing."""
+        plan = self._plan()
+        if kind == "box":
+            plan = [(s, f) for s, f in plan if getattr(s, "backend", "cvxpy") == "conic"]
+        cert = self._solve(a, b, tv, kind, plan[:1], earlier)
+        ours = [replace(x, formulation=f"{x.formulation}/{kind}") for x in cert.attempts[len(earlier):]]
+        cert = replace(cert, attempts=tuple(earlier) + tuple(ours))
+        if cert.status is CellStatus.CERTIFIED and self.method == "pdlf":
+            cert = self._as_pdlf(cert, kind)
+        elif cert.status is CellStatus.CERTIFIED:
+            cert = replace(cert, formulation=f"{cert.formulation}/{kind}")
+        return cert
 
     def _remember(self, cert: Certificate) -> Certificate:
         if cert.status is CellStatus.CERTIFIED and self._strategies and cert.lyapunov is not None:
             self._shortcuts.remember(cert.tau_q, cert.tau_v_max, cert.lyapunov)
         return cert
 
-    def _as_pdlf(self, cert: Certificate) -> Certificate:
+    def _as_pdlf(self, cert: Certificate, kind: str = "common") -> Certificate:
         """A certified common P as the pdlf P (P_0, 0, ..., 0), checked again as such."""
         if cert.lyapunov is None:  # a certified cell always has its P
             return replace(cert, status=CellStatus.INCONCLUSIVE)
@@ -249,13 +292,13 @@ class Certifier:
             return replace(cert, status=CellStatus.INCONCLUSIVE, verification=report)
         return replace(cert, method="pdlf", lyapunov=sol, verification=report, margins=report.margins(),
                        verify_time=cert.verify_time + time.perf_counter() - t0, curvature=self.options.curvature,
-                       formulation=f"{cert.formulation}/common")
+                       formulation=f"{cert.formulation}/{kind}")
 
     def _reuse(self, a: float, b: float, tv: float, attempts: list) -> Certificate | None:
         """Check the P of the REUSE_TRIES nearest certified cells on [a, b]; certified or None."""
         for ca, cb, ctv, sol in self._shortcuts.nearest(a, b, tv):
             t0 = time.perf_counter()
-            if self.data.p >= 8 and not screen_passes(self.data, sol, (a, b), tv):
+            if self.data.p >= 8 and not sol.multipliers and not screen_passes(self.data, sol, (a, b), tv):
                 continue  # the batched screen rules it out before the per-vertex check
             report = self._check(sol, (a, b), tv)
             vt = time.perf_counter() - t0
@@ -328,7 +371,8 @@ class Certifier:
                 decided = (name, formulation, out, prog.compile_time, sol, report, vt)
             if report is not None and report.ok:
                 break
-        common: dict[str, Any] = dict(tau_q=(a, b), tau_v_max=tv, method=method, fingerprint=self._fingerprint,
+        common: dict[str, Any] = dict(tau_q=(a, b), tau_v_max=tv, method="common" if method == "box" else method,
+                                      fingerprint=self._fingerprint,
                                       source=self.loop.source, attempts=tuple(attempts), loop=self._loop_dict,
                                       curvature=self.options.curvature if method == "pdlf" else "none")
         if decided is not None and decided[5].ok:

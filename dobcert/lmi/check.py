@@ -20,6 +20,14 @@ max over the box ≤ max over the vertices of wᵀ(He(P M) + Σ_j Λ'_j)w < 0 by
 Everything is affine in τ, so the τ vertices suffice. V̇ = Zᵀ He(P M) Z < 0 and V > 0 at
 each fixed (τ, θ) then give exponential stability of E⁻¹ M(θ).
 
+4. ``decay_box``, for a certificate with S-procedure ``multipliers`` (a P constant over
+   the box): λ_max(W(τ)) < 0 at the four τ vertices, W of :mod:`dobcert.lmi.box`, with
+   the requirement raised by the bound on the channels' residuals. It implies (1) at
+   every point of the box, vertices included, at a cost that grows as (n + p)³ rather
+   than 2^p. The vertex family (1) is checked as well up to :data:`VERTEX_MAX_P`
+   parameters (both must pass); above that, (1) is implied and not enumerated. (2) is
+   unchanged (for such a P, Q does not depend on u: four matrices).
+
 **Scale.** The conditions are homogeneous in (P, Λ): multiplying every term of P and
 every Λ_j by c > 0 multiplies each vertex matrix by c and leaves every sign unchanged.
 The rounding bound below, however, is mostly relative, and for a P whose entries are
@@ -78,6 +86,7 @@ import numpy as np
 
 from dobcert.core.exceptions import VerificationError
 from dobcert.core.serial import jsonable
+from dobcert.lmi.box import box_matrices
 from dobcert.lmi.structure import (
     BLOCKS,
     EPS,
@@ -85,12 +94,12 @@ from dobcert.lmi.structure import (
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
+    channels,
     p_matrix,
     pe_scaled,
     s_vertices,
     sym,
     tau_vertices,
-    u_vertices,
 )
 
 __all__ = ["Condition", "VerificationReport", "fp_bound", "check_solution", "normalise", "TINY"]
@@ -195,6 +204,30 @@ class _Worst:
         return Condition(name, self.margin, self.required, self.margin / scale, count, self.at)
 
 
+#: With multipliers, the box vertices are also enumerated up to this many parameters.
+VERTEX_MAX_P = 12
+#: Vertices per batch of the vectorised check (memory: BATCH · n² floats per array).
+BATCH = 4096
+
+
+def _vertex_batches(p: int):
+    """{−1, 1}^p in the order of :func:`~dobcert.lmi.structure.u_vertices`, BATCH rows at a time."""
+    bits = np.arange(p - 1, -1, -1)
+    for lo in range(0, 2 ** p, BATCH):
+        idx = np.arange(lo, min(lo + BATCH, 2 ** p))
+        yield ((idx[:, None] >> bits[None, :]) & 1) * 2.0 - 1.0
+
+
+def _least(slack: np.ndarray) -> int:
+    """Index of the smallest slack; a non-finite slack counts as the smallest."""
+    bad = ~np.isfinite(slack)
+    return int(np.argmax(bad)) if bad.any() else int(np.argmin(slack))
+
+
+def _u(row) -> tuple:
+    return tuple(float(x) for x in row)
+
+
 def fp_bound(n: int, K: int, abs_prod: np.ndarray, H: np.ndarray) -> float:
     """fp(H) = 4 (n + K + 4) (eps ‖A_abs‖_F + n·tiny) + 2 n eps ‖Ĥ‖_F (module docstring).
 
@@ -229,6 +262,7 @@ def normalise(sol: LyapunovSolution) -> tuple[LyapunovSolution, int, tuple]:
     problems = []
     named = [(f"P term {i} block {k}", np.asarray(t[k], dtype=float)) for i, t in enumerate(sol.terms) for k in BLOCKS]
     named += [(f"curvature matrix {j}", np.asarray(c, dtype=float)) for j, c in enumerate(sol.curvature)]
+    named += [(f"multipliers of tau vertex {i}", np.asarray(m, dtype=float)) for i, m in enumerate(sol.multipliers)]
     bad = [label for label, a in named if not np.all(np.isfinite(a))]
     if bad:
         problems.append(f"{bad[0]} is not finite ({len(bad)} matrices have NaN or inf entries)")
@@ -250,7 +284,8 @@ def normalise(sol: LyapunovSolution) -> tuple[LyapunovSolution, int, tuple]:
                             "size is not exact",)
     terms = tuple({k: scale(np.asarray(t[k], dtype=float)) for k in BLOCKS} for t in sol.terms)
     curv = tuple(scale(np.asarray(c, dtype=float)) for c in sol.curvature)
-    return LyapunovSolution(method=sol.method, terms=terms, curvature=curv), e, ()
+    mult = tuple(scale(np.asarray(m, dtype=float)) for m in sol.multipliers)
+    return LyapunovSolution(method=sol.method, terms=terms, curvature=curv, multipliers=mult), e, ()
 
 
 def _shape_problems(data: LoopData, sol: LyapunovSolution) -> list[str]:
@@ -276,6 +311,14 @@ def _shape_problems(data: LoopData, sol: LyapunovSolution) -> list[str]:
     for j, c in enumerate(sol.curvature):
         if np.shape(c) != (data.n, data.n) or not np.all(np.isfinite(c)):
             out.append(f"curvature matrix {j} must be a finite {data.n}x{data.n} matrix")
+    if sol.multipliers:
+        c = channels(data.Mt)[0].shape[1]
+        if len(sol.multipliers) != 4 or any(np.shape(m) != (c,) for m in sol.multipliers):
+            out.append(f"multipliers must be 4 rows (one per tau vertex) of {c} numbers (one per channel)")
+        moving = [i for i, t in enumerate(sol.terms[1:], 1) for k in BLOCKS if np.any(np.asarray(t[k]) != 0)]
+        if moving or any(np.any(np.asarray(m) != 0) for m in sol.curvature):
+            out.append("multipliers certify a P that is constant over the box; this P has nonzero P_j or curvature "
+                       f"terms (term {moving[0] if moving else '-'})")
     return out
 
 
@@ -334,9 +377,11 @@ def check_solution(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float]
 
 def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float) -> VerificationReport:
     n, p = data.n, data.p
+    box = bool(sol.multipliers)
+    if box:  # one P for the box (shape-checked): zero P_j terms add nothing, so check it as common
+        sol = LyapunovSolution("common", sol.terms[:1], (), sol.multipliers)
     K = len(sol.terms)
     pdlf = sol.method == "pdlf"
-    us = u_vertices(p)
     absM = np.abs(data.Mc) + sum((np.abs(m) for m in data.Mt), np.zeros_like(data.Mc))
     abs_terms = lambda tq, tvv: sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.terms)
     conds = []
@@ -365,31 +410,46 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
         # informational: its deficit Σ δ_j is charged to the decay condition below
         conds.append(Condition("curvature", worst, -np.inf, worst / data.scale, count, worst_at))
     total_deficit = float(sum(deficits))
-    # (1) decay at every (u, τ) vertex
+    # (4) decay over the whole box through the S-procedure multipliers (lmi.box)
+    if box:
+        best = _Worst()
+        for W, A, resid, label in box_matrices(data, sol.terms[0], sol.multipliers, a, b, tv):
+            lam = float(np.linalg.eigvalsh(W)[-1])
+            best.offer(-lam, fp_bound(W.shape[0], W.shape[0] - n + 3, A, W) + resid, label)
+        conds.append(best.condition("decay_box", data.scale, 4))
+    # (1) decay at every (u, τ) vertex, in batches of vertices (the same matrices and bound as
+    # one vertex at a time: abs_terms and absM bound every u, since |u_j| <= 1)
     best = _Worst()
-    for u in us:
-        M = data.M(u)
-        for tq, tvv in tau_vertices(a, b, tv):
-            P = sol.P(u, tq, tvv)
+    Mts = np.array(data.Mt).reshape(p, n, n)
+    for tq, tvv in (tau_vertices(a, b, tv) if not box or p <= VERTEX_MAX_P else []):
+        Pk = np.array([p_matrix(t, tq, tvv) for t in sol.terms])
+        fp0 = fp_bound(n, K + p + 1, 2 * abs_terms(tq, tvv) @ absM + lam_abs, np.zeros((n, n)))
+        for U in _vertex_batches(p):
+            M = data.Mc[None] + np.einsum("vj,jab->vab", U, Mts)
+            P = np.einsum("vk,kab->vab", np.hstack([np.ones((len(U), 1)), U])[:, :K], Pk)
             H = P @ M
-            H = H + H.T + lam_sum
-            lam = float(np.linalg.eigvalsh(H)[-1])
-            fp = fp_bound(n, K + p + 1, 2 * abs_terms(tq, tvv) @ absM + lam_abs, H)
-            best.offer(-lam, fp + total_deficit, f"u={u}, tau=({tq:g}, {tvv:g})")
-    conds.append(best.condition("decay", data.scale, len(us) * 4))
-    # (2) P E > 0 at every (u, s) vertex
+            H = H + H.transpose(0, 2, 1) + lam_sum
+            margin = -np.linalg.eigvalsh(H)[:, -1]
+            required = fp0 + 2 * n * EPS * np.linalg.norm(H, axis=(1, 2)) + total_deficit
+            i = _least(margin - required)
+            best.offer(float(margin[i]), float(required[i]), f"u={_u(U[i])}, tau=({tq:g}, {tvv:g})")
+    if not box or p <= VERTEX_MAX_P:
+        conds.append(best.condition("decay", data.scale, 2 ** p * 4))
+    # (2) P E > 0 at every (u, s) vertex (for common, Q does not depend on u: one batch of one)
     best = _Worst()
     sq_lo, sq_hi, sv = np.sqrt(a), np.sqrt(b), np.sqrt(tv)
-    for u in us:
-        coef = (1.0, *u)[:K]
-        for s in s_vertices(sq_lo, sq_hi, sv):
-            Q = sum(c * pe_scaled(t, *s) for c, t in zip(coef, sol.terms))
-            Q = sym(Q)
-            lam = float(np.linalg.eigvalsh(Q)[0])
-            fp = fp_bound(n, K + 2, sum(np.abs(pe_scaled(t, *s)) for t in sol.terms), Q)
-            best.offer(lam, fp, f"u={u}, s=({s[0]:.6g}, {s[1]:.6g})")
+    for s in s_vertices(sq_lo, sq_hi, sv):
+        Qk = np.array([pe_scaled(t, *s) for t in sol.terms])
+        fp0 = fp_bound(n, K + 2, sum(np.abs(pe_scaled(t, *s)) for t in sol.terms), np.zeros((n, n)))
+        for U in (_vertex_batches(p) if K > 1 else [np.full((1, p), -1.0)]):
+            Q = np.einsum("vk,kab->vab", np.hstack([np.ones((len(U), 1)), U])[:, :K], Qk)
+            Q = (Q + Q.transpose(0, 2, 1)) / 2
+            lam = np.linalg.eigvalsh(Q)[:, 0]
+            fp = fp0 + 2 * n * EPS * np.linalg.norm(Q, axis=(1, 2))
+            i = _least(lam - fp)
+            best.offer(float(lam[i]), float(fp[i]), f"u={_u(U[i])}, s=({s[0]:.6g}, {s[1]:.6g})")
     pscale = max(1.0, float(sum(np.linalg.norm(t[k]) for t in sol.terms for k in BLOCKS)))
-    conds.append(best.condition("pe", pscale, len(us) * 4))
+    conds.append(best.condition("pe", pscale, 2 ** p * 4))
     reasons = tuple(f"{c.name}: margin {c.margin:.3g} does not exceed the required {c.required:.3g} at {c.worst_vertex}"
                     for c in conds if c.name != "curvature" and not c.ok)
     ok = not reasons

@@ -17,7 +17,7 @@ and one that removes the compile (docs/theory.md, section 5; issue 17):
 * **Closed-form coefficients.** Each LMI is ``svec(F_0) + A x ⪰ 0`` with A built from
   sparse maps ``x ↦ vec P(τ)`` and ``vec P ↦ svec He(P M)`` (Kronecker products), per
   vertex and cell, in milliseconds; Clarabel's own API solves it
-  (:class:`dobcert.lmi.solvers.ClarabelSolver`).
+  (:class:`dobcert.lmi.conic_solvers.ClarabelSolver`).
 
 **Constraint generation** for p ≥ ``CG_MIN_P``: the decay and Q LMIs are imposed on a
 working set of box vertices, every vertex is screened with batched eigenvalues
@@ -48,8 +48,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from dobcert.core.exceptions import SolverFailure
+from dobcert.lmi.conic_solvers import ConicProblem
 from dobcert.lmi.programs import balancing, unbalance
-from dobcert.lmi.solvers import ConicProblem, SolveOutcome
+from dobcert.lmi.solvers import SolveOutcome
 from dobcert.lmi.structure import (
     BLOCKS,
     METHODS,
@@ -247,6 +248,23 @@ class ConicProgram:
     def _row(self, coef, D) -> sp.csr_matrix:
         return sp.kron(sp.csr_matrix(np.asarray(coef, dtype=float)[None, :]), D, format="csr")
 
+    def q_lmis(self, coef) -> list:
+        """(A, b) of Q(u, s) − I ⪰ 0 at the s vertices of the current cell, for the term
+        coefficients ``coef`` = (1, u) (common: (1,)). At s_v = 0, Q = diag(top, P33): the
+        top block per s_q, and P33 once."""
+        a, b, tv, _ = self._current()
+        EQ, out = self.EQ, []
+        svs = s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv))
+        for sq, sv, sqv in svs:
+            if sv == 0:
+                out.append((self._row(coef, -(EQ["top"]["0"] + sq * EQ["top"]["q"])), -self.I["top"]))
+            else:
+                out.append((self._row(coef, -(EQ["full"]["0"] + sq * EQ["full"]["q"] + sv * EQ["full"]["v"]
+                                              + sqv * EQ["full"]["qv"])), -self.I["full"]))
+        if self.I["v"].size and any(sv == 0 for _, sv, _ in svs):
+            out.append((self._row(coef, -EQ["v"]["0"]), -self.I["v"]))
+        return out
+
     def assemble(self, vertices) -> ConicProblem:
         """The conic data (s = b − A x ∈ PSD cones) for the current cell on these box vertices."""
         a, b, tv, mu = self._current()
@@ -259,8 +277,6 @@ class ConicProgram:
             cones.append(("psd", int(round((np.sqrt(8 * len(b0) + 1) - 1) / 2))))
 
         taus = tau_vertices(a, b, tv)  # the vertex sets the checks use (lmi.structure)
-        svs = s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv))
-        EQ = self.EQ
         for u in vertices:
             coef = (1.0, *u)[:K]
             Dk = {key: self.G[0][key] + sum((uj * self.G[j + 1][key] for j, uj in enumerate(u)),
@@ -268,14 +284,8 @@ class ConicProgram:
             for tq, tvv in taus:  # −He(P M) − μ I ⪰ 0
                 lmi(self._row(coef, Dk["0"] + tq * Dk["q"] + tvv * Dk["v"]), -mu * self.I["full"])
             if K > 1 or u is vertices[0]:  # Q − I ⪰ 0 (common: Q does not depend on u)
-                for sq, sv, sqv in svs:
-                    if sv == 0:  # Q = diag(top, P33): the top block here, P33 once below
-                        lmi(self._row(coef, -(EQ["top"]["0"] + sq * EQ["top"]["q"])), -self.I["top"])
-                    else:
-                        lmi(self._row(coef, -(EQ["full"]["0"] + sq * EQ["full"]["q"] + sv * EQ["full"]["v"]
-                                              + sqv * EQ["full"]["qv"])), -self.I["full"])
-                if self.I["v"].size and any(sv == 0 for _, sv, _ in svs):
-                    lmi(self._row(coef, -EQ["v"]["0"]), -self.I["v"])
+                for A, b0 in self.q_lmis(coef):
+                    lmi(A, b0)
         if K > 1:  # multiconvexity He(P_j(τ) M̃_j) ⪰ 0
             for j in range(p):
                 e = np.zeros(K)

@@ -63,7 +63,7 @@ class Shortcuts:
 def as_pdlf(sol: LyapunovSolution, p: int) -> LyapunovSolution:
     """A common P as the pdlf P (P_0, 0, ..., 0): the same matrix at every θ."""
     zero = {k: np.zeros_like(v) for k, v in sol.terms[0].items()}
-    return LyapunovSolution("pdlf", (sol.terms[0],) + (zero,) * p)
+    return LyapunovSolution("pdlf", (sol.terms[0],) + (zero,) * p, multipliers=sol.multipliers)
 
 
 def screen_passes(data, sol: LyapunovSolution, tau_q, tau_v_max: float) -> bool:

@@ -37,7 +37,7 @@ from typing import Protocol, runtime_checkable
 from dobcert.core.exceptions import SolverFailure
 
 __all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver",
-           "CvxpySolver", "ClarabelSolver", "ConicProblem", "SOLVER_DEFAULTS", "SOLVER_RETRIES", "captured_output"]
+           "CvxpySolver", "CVXOPT_STATUS_MAP", "SOLVER_DEFAULTS", "SOLVER_RETRIES", "captured_output"]
 
 
 class SolverStatus(str, Enum):
@@ -97,6 +97,17 @@ CLARABEL_STATUS_MAP = {
     "NumericalError": SolverStatus.SOLVER_ERROR,
     "InsufficientProgress": SolverStatus.SOLVER_ERROR,
     "Unsolved": SolverStatus.SOLVER_ERROR,
+}
+
+
+#: CVXOPT's ``conelp`` statuses → SolverStatus, as cvxpy's cvxopt_conif.py maps them.
+#: "unknown" (iteration limit or a numerical stall) is a solver error: its point is not
+#: trusted enough to be worth the check, and the next solver of the plan runs.
+CVXOPT_STATUS_MAP = {
+    "optimal": SolverStatus.OPTIMAL,
+    "primal infeasible": SolverStatus.INFEASIBLE,
+    "dual infeasible": SolverStatus.UNBOUNDED,
+    "unknown": SolverStatus.SOLVER_ERROR,
 }
 
 
@@ -299,77 +310,3 @@ class CvxpySolver:
         it = getattr(stats, "num_iters", None) if stats is not None else None
         return SolveOutcome(map_status(problem.status), None if st is None else float(st), wall, str(problem.status),
                             "".join(out), iterations=None if it is None else int(it))
-
-
-@dataclass(frozen=True, eq=False)
-class ConicProblem:
-    """minimise ½xᵀPx + qᵀx subject to b − A x ∈ K, K a product of cones.
-
-    ``cones`` are ("psd", n) (Clarabel's scaled upper-triangle svec of an n × n block),
-    ("zero", k) or ("nonneg", k), in the order of A's rows. Built by
-    :class:`dobcert.lmi.conic.ConicProgram`.
-    """
-
-    P: object
-    q: object
-    A: object
-    b: object
-    cones: tuple
-
-
-@dataclass(frozen=True)
-class ClarabelSolver:
-    """Clarabel through its own Python API (``clarabel.DefaultSolver``), on a :class:`ConicProblem`.
-
-    ``options`` are (key, value) pairs set on ``clarabel.DefaultSettings``. Statuses map
-    through :data:`CLARABEL_STATUS_MAP`; the retries are those of :data:`SOLVER_RETRIES`
-    for ``"CLARABEL"``, the same settings as through cvxpy.
-
-    Examples
-    --------
-    >>> import numpy as np, scipy.sparse as sp
-    >>> prob = ConicProblem(sp.csc_matrix((1, 1)), np.ones(1), sp.csc_matrix(-np.ones((1, 1))), np.zeros(1),
-    ...                     (("nonneg", 1),))
-    >>> out = ClarabelSolver().solve(prob)   # min x s.t. x >= 0
-    >>> out.status.value, abs(float(out.x[0])) < 1e-6
-    ('optimal', True)
-    """
-
-    name: str = "CLARABEL"
-    options: tuple = ()
-    variant: str = ""
-    backend = "conic"  # what the Certifier hands it: a ConicProblem, not a cvxpy problem
-
-    @property
-    def label(self) -> str:
-        return f"{self.name}[{self.variant}]" if self.variant else self.name
-
-    def retries(self) -> tuple:
-        if self.variant:
-            return ()
-        return tuple(ClarabelSolver(self.name, tuple(self.options) + tuple(extra), variant)
-                     for variant, extra in SOLVER_RETRIES.get("CLARABEL", ()))
-
-    def solve(self, problem: ConicProblem) -> SolveOutcome:
-        import clarabel
-        import numpy as np
-        import scipy.sparse as sp
-
-        kinds = {"psd": clarabel.PSDTriangleConeT, "zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT}
-        t0 = time.perf_counter()
-        try:
-            settings = clarabel.DefaultSettings()
-            settings.verbose = False
-            for key, value in self.options:
-                setattr(settings, key, value)
-            cones = [kinds[k](int(n)) for k, n in problem.cones]
-            with captured_output() as out:  # Clarabel prints from Rust when verbose: never on our stdout
-                sol = clarabel.DefaultSolver(sp.csc_matrix(problem.P), np.asarray(problem.q, float),
-                                             sp.csc_matrix(problem.A), np.asarray(problem.b, float), cones,
-                                             settings).solve()
-        except (ArithmeticError, ValueError, RuntimeError, TypeError, AttributeError, KeyError) as exc:
-            return SolveOutcome(SolverStatus.RAISED, None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
-        status = CLARABEL_STATUS_MAP.get(str(sol.status), SolverStatus.UNKNOWN)
-        x = np.asarray(sol.x, dtype=float) if status.has_solution else None
-        return SolveOutcome(status, float(sol.solve_time), time.perf_counter() - t0, str(sol.status), "".join(out),
-                            iterations=int(sol.iterations), x=x)

@@ -48,7 +48,7 @@ from dobcert.systems.realizations import Descriptor, descriptor
 
 __all__ = [
     "BLOCKS", "METHODS", "SYMMETRIC", "EPS", "LoopData", "LyapunovSolution", "sym",
-    "p_matrix", "pe_scaled", "tau_vertices", "s_vertices", "u_vertices",
+    "p_matrix", "pe_scaled", "tau_vertices", "s_vertices", "u_vertices", "channels", "CHANNEL_RTOL",
 ]
 
 _S = TypeVar("_S", float, Fraction)  # a square-root bound: floats (check) or exact rationals (rational)
@@ -97,6 +97,44 @@ def tau_vertices(a, b, tau_v_max):
 def s_vertices(s_lo: _S, s_hi: _S, s_v: _S) -> list[tuple[_S, _S | float, _S | float]]:
     """S = {√a, √b} × {0, √τ̄_v} as (s_q, s_v, s_q s_v) triples."""
     return [(s_lo, 0.0, 0.0), (s_lo, s_v, s_lo * s_v), (s_hi, 0.0, 0.0), (s_hi, s_v, s_hi * s_v)]
+
+
+#: Singular values below this fraction of the largest are left in a channel's residual.
+CHANNEL_RTOL = 1e-10
+
+
+def channels(Mt) -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
+    """Rank-one channels of the normalised parameters: M̃_j = Σ_{k ∈ j} l_k r_kᵀ + E_j.
+
+    From the SVD of each M̃_j (numpy's LAPACK ``gesdd``): l_k = σ_k^½ u_k, r_k = σ_k^½ v_k
+    for σ_k > CHANNEL_RTOL σ_1. Returns (L, R, owner, E): L and R are n × c, ``owner[k]``
+    the parameter of channel k, ``E[j]`` the float residual M̃_j − Σ l_k r_kᵀ (the check
+    bounds its effect, :mod:`dobcert.lmi.box`). Shared by the box program and the box
+    check, so both speak of the same channels and multipliers. A sign flip of (u_k, v_k)
+    leaves l_k l_kᵀ and r_k r_kᵀ unchanged.
+
+    Examples
+    --------
+    >>> L, R, owner, E = channels([np.outer([1.0, 2.0], [0.0, 3.0])])
+    >>> L.shape, owner, float(abs(E[0]).max()) < 1e-15
+    ((2, 1), (0,), True)
+    """
+    n = Mt[0].shape[0] if len(Mt) else 0
+    ls, rs, owner, res = [], [], [], []
+    for j, m in enumerate(Mt):
+        u, sv, vt = np.linalg.svd(np.asarray(m, dtype=float))
+        keep = [k for k in range(len(sv)) if sv[k] > CHANNEL_RTOL * sv[0]] if len(sv) and sv[0] > 0 else []
+        approx = np.zeros_like(m, dtype=float)
+        for k in keep:
+            lk, rk = np.sqrt(sv[k]) * u[:, k], np.sqrt(sv[k]) * vt[k]
+            ls.append(lk)
+            rs.append(rk)
+            owner.append(j)
+            approx = approx + np.outer(lk, rk)
+        res.append(np.asarray(m, dtype=float) - approx)
+    L = np.column_stack(ls) if ls else np.zeros((n, 0))
+    R = np.column_stack(rs) if rs else np.zeros((n, 0))
+    return L, R, tuple(owner), tuple(res)
 
 
 def u_vertices(p: int) -> list[tuple[float, ...]]:
@@ -191,23 +229,32 @@ class LyapunovSolution:
     """Numeric P: ``terms[0]`` is P_0, ``terms[j]`` multiplies u_j (pdlf), each a dict of BLOCKS.
 
     ``curvature[j]`` is Λ_{j+1} (n × n, pdlf only; zeros for exact multiconvexity).
+    ``multipliers`` (a P constant over the box only): one row per τ vertex of
+    :func:`tau_vertices`, the scalars d_k > 0 of the S-procedure over the box for the
+    rank-one channels of :func:`channels` (:mod:`dobcert.lmi.box`); empty when the
+    decay is certified at the box vertices instead.
     """
 
     method: str
     terms: tuple
     curvature: tuple = ()
+    multipliers: tuple = ()
 
     def to_dict(self) -> dict:
-        return {"method": self.method,
-                "terms": [{k: np.asarray(t[k]).tolist() for k in BLOCKS} for t in self.terms],
-                "curvature": [np.asarray(c).tolist() for c in self.curvature]}
+        out = {"method": self.method,
+               "terms": [{k: np.asarray(t[k]).tolist() for k in BLOCKS} for t in self.terms],
+               "curvature": [np.asarray(c).tolist() for c in self.curvature]}
+        if self.multipliers:
+            out["multipliers"] = [np.asarray(m).tolist() for m in self.multipliers]
+        return out
 
     @classmethod
     def from_dict(cls, d: dict) -> "LyapunovSolution":
         try:
             terms = tuple({k: np.array(t[k], dtype=float).reshape(np.shape(t[k])) for k in BLOCKS} for t in d["terms"])
             curv = tuple(np.array(c, dtype=float) for c in d.get("curvature", []))
-            return cls(method=str(d["method"]), terms=terms, curvature=curv)
+            mult = tuple(np.array(m, dtype=float).reshape(-1) for m in d.get("multipliers", []))
+            return cls(method=str(d["method"]), terms=terms, curvature=curv, multipliers=mult)
         except (KeyError, TypeError, ValueError) as exc:
             raise VerificationError(f"certificate.lyapunov: malformed P ({exc}); regenerate the certificate") from exc
 

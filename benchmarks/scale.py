@@ -6,6 +6,7 @@ Usage::
     python benchmarks/scale.py              # default run
     python benchmarks/scale.py --quick      # smaller loops, lower caps
     python benchmarks/scale.py --json out.json
+    python benchmarks/scale.py --only grow       # before/after, N = 8 … 40 and p = 1 … 16
     python benchmarks/scale.py --only cells --only bisect
 
 Parts:
@@ -18,6 +19,15 @@ Parts:
     Loops: growing states N at p = 2, growing parameters p (1 to 9) at 10 states. Each solve is
     capped (``--cap``); a capped point is reported and left out of the fits. The old path
     is skipped above ``OLD_MAX_P`` parameters (its cvxpy program has 2^p·4 LMIs).
+``grow``
+    Before and after on the same cells, in one run, with the certifier's own plan
+    (strategies on, reuse off): *before* is ``CertifyOptions(dense_from=BIG_NUMBER,
+    box_from=BIG_NUMBER)`` (Clarabel only, vertex programs with constraint generation),
+    *after* the defaults (CVXOPT first from 12 states, the box program first from 8
+    parameters). States N = 8 … 40 at p = 2 (pdlf) and parameters p = 1 … 16 at N = 14
+    (common and pdlf). Per cell: wall time, the solver and program that certified,
+    assembly, solve and check times, iterations, and the fitted exponents (time against
+    N, against p, and against 2^p).
 ``bisect``
     The main job (``dobcert.bisect``) per built-in example and on a synthetic loop with
     5 parameters and 14 states: ``timing.certify / timing.sampled`` and the certified
@@ -135,6 +145,75 @@ def bench_cells(quick: bool, cap: float, max_states: int) -> dict:
     return {"states": states, "params": params, "exponents": fits, "cap_s": cap}
 
 
+#: Off: a threshold no loop reaches.
+NEVER = 10 ** 9
+#: 14 closed-loop states; up to 17 uncertain slots (g, F2, F1, G).
+WIDE = dict(seed=3, nu=2, nz=7, nz_bar=0, h=0, l=2, m=1, tau_max=0.005)
+
+
+def _grow_cell(loop, method: str, after: bool) -> dict:
+    opts = CertifyOptions(reuse=False) if after else CertifyOptions(reuse=False, dense_from=NEVER, box_from=NEVER)
+    t0 = time.perf_counter()
+    c = Certifier(loop, method, options=opts)
+    build = time.perf_counter() - t0
+    rows = []
+    for cell in (CELL, (CELL[0] * 1.05, CELL[1] * 1.05)):
+        t0 = time.perf_counter()
+        cert = c.certify(cell)
+        wall = time.perf_counter() - t0
+        last = cert.attempts[-1] if cert.attempts else None
+        progs = {k: v for k, v in c._programs.items() if k[0] == "conic"}
+        stats = [dict(v.stats, program=k[2]) for k, v in progs.items() if getattr(v, "stats", None)]
+        rows.append({"wall_s": wall, "status": cert.status.value, "solver": cert.solver,
+                     "formulation": cert.formulation, "verify_s": cert.verify_time,
+                     "attempts": [(a.solver, a.formulation, a.status.value, round(a.wall_time, 3)) for a in cert.attempts],
+                     "solve_s": sum(a.solve_time or 0.0 for a in cert.attempts), "programs": stats,
+                     "last_solver": None if last is None else last.solver})
+    return {"build_s": build, "first": rows[0], "resolve": rows[1]}
+
+
+def bench_grow(quick: bool) -> dict:
+    states, params = [], []
+    for nu, nz, nzb, h, l, m in STATE_DIMS[: 4 if quick else None]:
+        loop = synthetic(seed=7, nu=nu, nz=nz, nz_bar=nzb, h=h, l=l, m=m, n_uncertain=2, tau_max=0.005)
+        row = {"states": loop.n_states, "p": 2, "method": "pdlf"}
+        for side in ("after", "before"):
+            row[side] = _grow_cell(loop, "pdlf", side == "after")
+        states.append(row)
+        _say(row)
+    for p in ([2, 4, 8, 12] if quick else [1, 2, 4, 6, 8, 10, 12, 14, 16]):
+        loop = synthetic(n_uncertain=p, **WIDE)
+        for method in ("common", "pdlf"):
+            row = {"states": loop.n_states, "p": len(loop.plant.parameters), "method": method}
+            for side in ("after", "before"):
+                row[side] = _grow_cell(loop, method, side == "after")
+            params.append(row)
+            _say(row)
+    fits = {}
+    for side in ("after", "before"):
+        ok = lambda r, side=side: r[side]["first"]["status"] == "certified"
+        rows = [r for r in states if ok(r)]
+        fits[f"states_{side}"] = _fit([r["states"] for r in rows], [r[side]["first"]["wall_s"] for r in rows])
+        for method in ("common", "pdlf"):
+            rows = [r for r in params if r["method"] == method and ok(r)]
+            ts = [r[side]["first"]["wall_s"] for r in rows]
+            fits[f"params_{method}_{side}_vs_p"] = _fit([r["p"] for r in rows], ts)
+            fits[f"params_{method}_{side}_vs_2^p"] = _fit([2 ** r["p"] for r in rows], ts)
+            big = [r for r in rows if r["p"] >= 8]
+            fits[f"params_{method}_{side}_vs_p_from_8"] = _fit([r["p"] for r in big],
+                                                                [r[side]["first"]["wall_s"] for r in big])
+    return {"states": states, "params": params, "exponents": fits}
+
+
+def _say(row: dict) -> None:
+    a, b = row["after"], row["before"]
+    print(f"  N={row['states']:3d} p={row['p']:2d} {row['method']:6s} after {a['first']['wall_s']:8.2f}s "
+          f"({a['first']['status']}, {a['first']['last_solver']} {a['first']['formulation']}) "
+          f"resolve {a['resolve']['wall_s']:7.2f}s | before {b['first']['wall_s']:8.2f}s ({b['first']['status']}) "
+          f"resolve {b['resolve']['wall_s']:7.2f}s | x{b['first']['wall_s'] / max(a['first']['wall_s'], 1e-9):.1f}",
+          file=sys.stderr, flush=True)
+
+
 def _bisect(loop, backend: str, strategies: bool) -> dict:
     opts = CertifyOptions(backend=backend, cheap_first=strategies, reuse=strategies)
     t0 = time.perf_counter()
@@ -168,17 +247,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", type=Path)
-    ap.add_argument("--only", action="append", choices=("cells", "bisect"))
+    ap.add_argument("--only", action="append", choices=("cells", "grow", "bisect"))
     ap.add_argument("--cap", type=float, default=None, help="seconds per Clarabel solve (default 60, quick 20)")
     ap.add_argument("--max-states", type=int, default=24)
     ap.add_argument("--old-synthetic", action="store_true")
     args = ap.parse_args(argv)
     cap = args.cap or (20.0 if args.quick else 60.0)
-    parts = args.only or ["cells", "bisect"]
+    parts = args.only or ["cells", "grow", "bisect"]
     res = {"argv": sys.argv[1:], "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     for part in parts:  # written after each part, so a long run keeps what it measured
-        res[part] = bench_cells(args.quick, cap, args.max_states) if part == "cells" else bench_bisect(
-            args.quick, args.old_synthetic)
+        res[part] = (bench_cells(args.quick, cap, args.max_states) if part == "cells" else bench_grow(args.quick)
+                     if part == "grow" else bench_bisect(args.quick, args.old_synthetic))
         if args.json:
             args.json.write_text(json.dumps(res, indent=1, default=str))
     if not args.json:

@@ -15,6 +15,8 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from test_conic import no_unstable_sample
 
 from dobcert.lmi.box import residual_bound
@@ -120,3 +122,25 @@ def test_the_certifier_tries_the_box_first_and_its_file_verifies(tmp_path, certi
     on = Certifier(wide_loop(8), "pdlf", options=CertifyOptions(reuse=False)).certify(CELL)
     assert on.attempts[0].formulation.endswith("/box") and on.status is CellStatus.CERTIFIED
     assert on.method == "pdlf" and verify(on, wide_loop(8)).ok
+
+
+NEVER = 10 ** 9
+
+
+@pytest.mark.slow
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2 ** 31 - 1), nz=st.integers(3, 7), nz_bar=st.integers(0, 2), h=st.integers(0, 2),
+       l=st.integers(2, 3), m=st.integers(1, 2), p=st.integers(6, 10), method=st.sampled_from(["common", "pdlf"]),
+       lo=st.sampled_from([0.2, 0.5, 1.0]))
+def test_on_drawn_big_loops_the_new_plan_certifies_whatever_the_old_one_does(seed, nz, nz_bar, h, l, m, p, method,
+                                                                              lo):
+    """CVXOPT first (from 12 states) and the box program first (from 8 parameters) against the
+    plan without either, on the same cell; every new certificate verifies and has no unstable sample."""
+    loop = synthetic(seed=seed, nu=2, nz=nz, nz_bar=nz_bar, h=h, l=l, m=m, n_uncertain=p, tau_max=0.005)
+    cell = (lo, 1.2 * lo)
+    old = Certifier(loop, method, options=CertifyOptions(reuse=False, dense_from=NEVER, box_from=NEVER)).certify(cell)
+    new = Certifier(loop, method, options=CertifyOptions(reuse=False)).certify(cell)
+    if old.status is CellStatus.CERTIFIED:
+        assert new.status is CellStatus.CERTIFIED, (old.attempts, new.attempts)
+    if new.status is CellStatus.CERTIFIED:
+        assert verify(new, loop).ok and corners_stable(loop, new, n=12)

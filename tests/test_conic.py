@@ -28,7 +28,7 @@ from dobcert.model.loop import spectral_abscissa
 from strategies import box_samples, loops
 
 OLD = CertifyOptions(backend="cvxpy", cheap_first=False, reuse=False)
-NEW_PLAIN = CertifyOptions(backend="clarabel", cheap_first=False, reuse=False)
+NEW_PLAIN = CertifyOptions(backend="clarabel", cheap_first=False, reuse=False, box_from=10 ** 9)  # vertex programs only
 
 
 def unsvec(v: np.ndarray) -> np.ndarray:

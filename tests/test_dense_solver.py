@@ -88,18 +88,20 @@ def test_cvxopt_and_clarabel_certify_the_same_cells(name, method, cells):
 def test_a_big_loop_is_solved_by_cvxopt_first_and_certified():
     loop = synthetic(**BIG)
     c = Certifier(loop, "pdlf", options=CertifyOptions(reuse=False))
-    assert c.data.n == 16 and type(c.solvers[0]) is CvxoptSolver
+    plan = [(type(s).__name__, f) for s, f in c._plan()]
+    assert c.data.n == 16 and plan[:4] == [("CvxoptSolver", "balanced"), ("CvxoptSolver", "plain"),
+                                           ("ClarabelSolver", "balanced"), ("ClarabelSolver", "plain")]
     cert = c.certify((0.5, 0.6))
     assert cert.status is CellStatus.CERTIFIED and cert.solver == "CVXOPT"
     assert verify(cert, loop).ok and no_unstable_sample(loop, cert, n_random=3, n_tv=3, n_tq=3)
     small = Certifier(dobcert.examples.paper(), "pdlf")
-    assert type(small.solvers[0]) is ClarabelSolver  # 8 states: below dense_from
+    assert type(small._plan()[0][0]) is ClarabelSolver  # 8 states: below dense_from
 
 
 def test_without_cvxopt_the_certifier_uses_clarabel(monkeypatch):
     monkeypatch.setattr(certificate_module, "cvxopt_available", lambda: False)
     c = Certifier(synthetic(**BIG), "pdlf")
-    assert [type(s) for s in c.solvers][:1] == [ClarabelSolver]
+    assert type(c._plan()[0][0]) is ClarabelSolver
     with pytest.raises(ValueError, match="dense_from"):
         CertifyOptions(dense_from=-1)
 

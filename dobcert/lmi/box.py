@@ -2,7 +2,7 @@
 
 For a P that does not depend on θ, the decay LMI ``He(P(τ) M(u)) ≺ 0`` for all u in
 [−1, 1]^p has 2^p vertices. Each parameter enters M through a low-rank channel
-(docs/theory.md, section 6): with the rank-one channels of
+(docs/theory.md, section 5): with the rank-one channels of
 :func:`~dobcert.lmi.structure.channels`, ``M(u) = M_c + Σ_j u_j (Σ_{k∈j} l_k r_kᵀ + E_j)``.
 For |u_j| ≤ 1 and any d_k > 0, Young's inequality gives, for every x,
 

@@ -94,6 +94,10 @@ class BoxProgram:
         self.stats: dict[str, Any] = {}
         self.x: np.ndarray | None = None
 
+    def size_hint(self) -> tuple[int, int]:
+        """(largest PSD block, number of blocks): four W blocks of n + c and the Q blocks."""
+        return self.N, 4 + 4 + (1 if self.data.sizes[2] else 0)
+
     def set_cell(self, tau_q, tau_v_max: float, decay_margin: float) -> None:
         self.base.set_cell(tau_q, tau_v_max, decay_margin)
 
@@ -128,7 +132,7 @@ class BoxProgram:
         self.x = np.asarray(out.x, dtype=float) if out.x is not None and out.status.has_solution else None
         self.stats = {"rounds": 1, "working_set": 0, "vertices": 2 ** self.data.p, "iterations": out.iterations,
                       "solve_s": out.solve_time, "compile_s": self.compile_time, "cones": len(prob.cones),
-                      "variables": prob.A.shape[1], "channels": self.c, "screen_s": 0.0}
+                      "variables": self.nv + 4 * self.c, "channels": self.c, "screen_s": 0.0}
         return SolveOutcome(out.status, out.solve_time, time.perf_counter() - t0,
                             f"{out.message}; box program, {self.c} channels", out.output, iterations=out.iterations)
 

@@ -94,11 +94,11 @@ class CertifyOptions:
         From this many closed-loop states on, the native backend tries CVXOPT
         (:class:`~dobcert.lmi.conic_solvers.CvxoptSolver`, a dense Schur-complement
         interior-point method) before Clarabel on the same conic program, when the first
-        solver is "CLARABEL" and CVXOPT is installed. Measured (benchmarks/README.md,
-        section 5): 8 states, Clarabel 2× faster; 12 states even; 16 states CVXOPT 2.4–4.7×
-        faster; 24 states 9.5×. 0 puts CVXOPT first always; a huge number never.
+        solver is "CLARABEL", CVXOPT is installed, and the program has its largest block
+        of at least this many rows and at most three blocks per row (:func:`dense_suits`:
+        few large blocks, where Clarabel's factorisation fills in). A huge number: never.
     box_from : int
-        From this many uncertain parameters on, each cell first tries the box program
+        From this many uncertain parameters on (default 6), each cell first tries the box program
         (:mod:`dobcert.lmi.box_program`: one P, S-procedure multipliers, blocks of size
         n + p, no box vertices) with the first conic solver. It is a sufficient condition
         (more conservative than the vertex program, never less sound): when its P fails,
@@ -115,7 +115,7 @@ class CertifyOptions:
     cheap_first: bool = True
     reuse: bool = True
     dense_from: int = 12
-    box_from: int = 8
+    box_from: int = 6
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -128,6 +128,25 @@ class CertifyOptions:
                 raise ValueError(f"{name} must be a non-negative whole number, got {v!r}")
         if not self.solvers or not self.formulations:
             raise ValueError("solvers and formulations must each name at least one entry")
+
+
+def dense_suits(hint: tuple[int, int], dense_from: int) -> bool:
+    """CVXOPT before Clarabel for a program whose largest PSD block has ``hint[0]`` rows and
+    which has ``hint[1]`` blocks: big blocks, and not many more blocks than rows.
+
+    Measured (benchmarks/README.md, section 5; Clarabel time / CVXOPT time on the same
+    program): 24 rows, 21 blocks: 9.5; 16 rows, 44 blocks: 2.4; 12 rows, 21 blocks: 1.8;
+    8 rows, 21 blocks: 0.4; 14 rows, 69 blocks: 0.6; 14 rows, 261 blocks: 0.4; 14 rows,
+    600 blocks: 0.2. CVXOPT's dense Schur complement costs per block; Clarabel's sparse
+    factorisation fills in when the blocks are few and large.
+
+    Examples
+    --------
+    >>> dense_suits((24, 21), 12), dense_suits((14, 261), 12), dense_suits((8, 21), 12)
+    (True, False, False)
+    """
+    rows, blocks = hint
+    return rows >= dense_from and blocks <= 3 * rows
 
 
 def _label(solver: object) -> str:
@@ -173,9 +192,10 @@ class Certifier:
         # injected solver sees exactly the plan it is given
         self._strategies = solver is None
         self.data = LoopData.from_loop(loop)
+        self._dense: Solver | None = None
         if (self._strategies and native and self.options.solvers[0].upper() == "CLARABEL"
                 and self.data.n >= self.options.dense_from and cvxopt_available()):
-            self.solvers = (CvxoptSolver(),) + self.solvers  # dense Schur complement first on big loops
+            self._dense = CvxoptSolver()  # dense Schur complement first on big loops (see _plan)
         self._programs: dict[tuple, Any] = {}
         self._fingerprint = loop.fingerprint()
         self._shortcuts = Shortcuts()
@@ -210,9 +230,14 @@ class Certifier:
         return self._programs[key]
 
     def _plan(self) -> list:
-        """(solver, formulation) pairs in order; a solver_error inserts the solver's retries."""
-        first = [(self.solvers[0], f) for f in self.options.formulations]
-        return first + [(s, self.options.formulations[0]) for s in self.solvers[1:]]
+        """(solver, formulation) pairs in order; a solver_error inserts the solver's retries.
+
+        On a big loop (``dense_from``) CVXOPT's pairs come first, then the same plan as on a
+        small loop, so the plan never has less than it had without CVXOPT.
+        """
+        forms = self.options.formulations
+        dense = [(self._dense, f) for f in forms] if self._dense is not None else []
+        return dense + [(self.solvers[0], f) for f in forms] + [(s, forms[0]) for s in self.solvers[1:]]
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
         """Certify the cell ``tau_q = (a, b)``; the certificate embeds the loop and is sealed (digest).
@@ -264,7 +289,8 @@ class Certifier:
         """One P for the box, by the box program (``kind="box"``, first conic solver) or the
         common vertex program (first solver); as the certifier's method (a pdlf P with
         P_j = 0). Only CERTIFIED counts: the cheap program failing proves nothing."""
-        plan = self._plan()
+        plan = [(s, f) for s, f in self._plan() if not (s is self._dense and not dense_suits(
+            self._program_for(s, f, kind).size_hint(), self.options.dense_from))]
         if kind == "box":
             plan = [(s, f) for s, f in plan if getattr(s, "backend", "cvxpy") == "conic"]
         cert = self._solve(a, b, tv, kind, plan[:1], earlier)
@@ -333,6 +359,8 @@ class Certifier:
         while plan:
             solver, formulation = plan.pop(0)
             prog = self._program_for(solver, formulation, method)
+            if solver is self._dense and not dense_suits(prog.size_hint(), self.options.dense_from):
+                continue  # many small blocks: Clarabel, next in the plan, is the faster one here
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()
             try:
@@ -389,6 +417,9 @@ class Certifier:
             return Certificate(status=CellStatus.INCONCLUSIVE, lyapunov=sol, solver=name, solver_status=out.status,
                                formulation=formulation, compile_time=ct, solve_time=out.solve_time,
                                verify_time=vt, verification=report, margins=report.margins(), **common)
+        if not attempts:  # nothing ran (an empty plan): inconclusive, never certified
+            return Certificate(status=CellStatus.INCONCLUSIVE, lyapunov=None, solver="none",
+                               solver_status=SolverStatus.UNKNOWN, formulation="", **common)
         last = attempts[-1]
         return Certificate(status=CellStatus.INCONCLUSIVE, lyapunov=None, solver=last.solver,
                            solver_status=last.status, formulation=last.formulation, **common)

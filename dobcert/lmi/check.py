@@ -80,7 +80,7 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -210,7 +210,7 @@ VERTEX_MAX_P = 12
 BATCH = 4096
 
 
-def _vertex_batches(p: int):
+def _vertex_batches(p: int) -> Iterator[np.ndarray]:
     """{−1, 1}^p in the order of :func:`~dobcert.lmi.structure.u_vertices`, BATCH rows at a time."""
     bits = np.arange(p - 1, -1, -1)
     for lo in range(0, 2 ** p, BATCH):
@@ -224,7 +224,7 @@ def _least(slack: np.ndarray) -> int:
     return int(np.argmax(bad)) if bad.any() else int(np.argmin(slack))
 
 
-def _u(row) -> tuple:
+def _u(row: np.ndarray) -> tuple:
     return tuple(float(x) for x in row)
 
 
@@ -444,10 +444,10 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
         for U in (_vertex_batches(p) if K > 1 else [np.full((1, p), -1.0)]):
             Q = np.einsum("vk,kab->vab", np.hstack([np.ones((len(U), 1)), U])[:, :K], Qk)
             Q = (Q + Q.transpose(0, 2, 1)) / 2
-            lam = np.linalg.eigvalsh(Q)[:, 0]
-            fp = fp0 + 2 * n * EPS * np.linalg.norm(Q, axis=(1, 2))
-            i = _least(lam - fp)
-            best.offer(float(lam[i]), float(fp[i]), f"u={_u(U[i])}, s=({s[0]:.6g}, {s[1]:.6g})")
+            low = np.linalg.eigvalsh(Q)[:, 0]
+            floor = fp0 + 2 * n * EPS * np.linalg.norm(Q, axis=(1, 2))
+            i = _least(low - floor)
+            best.offer(float(low[i]), float(floor[i]), f"u={_u(U[i])}, s=({s[0]:.6g}, {s[1]:.6g})")
     pscale = max(1.0, float(sum(np.linalg.norm(t[k]) for t in sol.terms for k in BLOCKS)))
     conds.append(best.condition("pe", pscale, 2 ** p * 4))
     reasons = tuple(f"{c.name}: margin {c.margin:.3g} does not exceed the required {c.required:.3g} at {c.worst_vertex}"

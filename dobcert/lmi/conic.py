@@ -248,6 +248,14 @@ class ConicProgram:
     def _row(self, coef, D) -> sp.csr_matrix:
         return sp.kron(sp.csr_matrix(np.asarray(coef, dtype=float)[None, :]), D, format="csr")
 
+    def size_hint(self) -> tuple[int, int]:
+        """(largest PSD block, number of blocks) of the next solve's program (full or working set)."""
+        p, K = self.data.p, self.K
+        ns, nf, m = self.data.sizes
+        nq = 4 + (1 if m else 0)
+        V = 2 ** p if p < CG_MIN_P else max(len(self.working or ()), 2)
+        return self.data.n, (V * (4 + nq) + 4 * p if K > 1 else 4 * V + nq)
+
     def q_lmis(self, coef) -> list:
         """(A, b) of Q(u, s) − I ⪰ 0 at the s vertices of the current cell, for the term
         coefficients ``coef`` = (1, u) (common: (1,)). At s_v = 0, Q = diag(top, P33): the

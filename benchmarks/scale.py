@@ -177,8 +177,8 @@ def bench_grow(quick: bool) -> dict:
     for nu, nz, nzb, h, l, m in STATE_DIMS[: 4 if quick else None]:
         loop = synthetic(seed=7, nu=nu, nz=nz, nz_bar=nzb, h=h, l=l, m=m, n_uncertain=2, tau_max=0.005)
         row = {"states": loop.n_states, "p": 2, "method": "pdlf"}
-        for side in ("after", "before"):
-            row[side] = _grow_cell(loop, "pdlf", side == "after")
+        for side in ("after", "before"):  # before: Clarabel at 40 states takes about 5 minutes a cell
+            row[side] = _grow_cell(loop, "pdlf", side == "after") if side == "after" or loop.n_states <= 32 else None
         states.append(row)
         _say(row)
     for p in ([2, 4, 8, 12] if quick else [1, 2, 4, 6, 8, 10, 12, 14, 16]):
@@ -191,7 +191,7 @@ def bench_grow(quick: bool) -> dict:
             _say(row)
     fits = {}
     for side in ("after", "before"):
-        ok = lambda r, side=side: r[side]["first"]["status"] == "certified"
+        ok = lambda r, side=side: r[side] is not None and r[side]["first"]["status"] == "certified"
         rows = [r for r in states if ok(r)]
         fits[f"states_{side}"] = _fit([r["states"] for r in rows], [r[side]["first"]["wall_s"] for r in rows])
         for method in ("common", "pdlf"):
@@ -207,11 +207,11 @@ def bench_grow(quick: bool) -> dict:
 
 def _say(row: dict) -> None:
     a, b = row["after"], row["before"]
+    before = (f"before {b['first']['wall_s']:8.2f}s ({b['first']['status']}) resolve {b['resolve']['wall_s']:7.2f}s"
+              f" | x{b['first']['wall_s'] / max(a['first']['wall_s'], 1e-9):.1f}" if b else "before: not run")
     print(f"  N={row['states']:3d} p={row['p']:2d} {row['method']:6s} after {a['first']['wall_s']:8.2f}s "
           f"({a['first']['status']}, {a['first']['last_solver']} {a['first']['formulation']}) "
-          f"resolve {a['resolve']['wall_s']:7.2f}s | before {b['first']['wall_s']:8.2f}s ({b['first']['status']}) "
-          f"resolve {b['resolve']['wall_s']:7.2f}s | x{b['first']['wall_s'] / max(a['first']['wall_s'], 1e-9):.1f}",
-          file=sys.stderr, flush=True)
+          f"resolve {a['resolve']['wall_s']:7.2f}s | {before}", file=sys.stderr, flush=True)
 
 
 def _bisect(loop, backend: str, strategies: bool) -> dict:
@@ -229,14 +229,14 @@ def _bisect(loop, backend: str, strategies: bool) -> dict:
             "sampled_stable": d["sampled_stable"], "n_solves": d["n_solves"], "status_counts": d["status_counts"]}
 
 
-def bench_bisect(quick: bool, old_synthetic: bool) -> dict:
+def bench_bisect(quick: bool, old_synthetic: bool, old: bool = True) -> dict:
     out = {}
     loops = {name: f() for name, f in dobcert.examples.BUILTIN.items()}
     loops["synthetic_p5_n14"] = synthetic(**BIG)
     for name, loop in loops.items():
         row = {"states": loop.n_states, "p": len(loop.plant.parameters),
                "new": _bisect(loop, "clarabel", True)}
-        if name != "synthetic_p5_n14" or old_synthetic:
+        if old and (name != "synthetic_p5_n14" or old_synthetic):
             row["old"] = _bisect(loop, "cvxpy", False)
             row["speedup_certify"] = row["old"]["timing"]["certify"] / row["new"]["timing"]["certify"]
         out[name] = row
@@ -251,13 +251,14 @@ def main(argv=None) -> int:
     ap.add_argument("--cap", type=float, default=None, help="seconds per Clarabel solve (default 60, quick 20)")
     ap.add_argument("--max-states", type=int, default=24)
     ap.add_argument("--old-synthetic", action="store_true")
+    ap.add_argument("--no-old", action="store_true", help="bisect: the default certifier only (no cvxpy path)")
     args = ap.parse_args(argv)
     cap = args.cap or (20.0 if args.quick else 60.0)
     parts = args.only or ["cells", "grow", "bisect"]
     res = {"argv": sys.argv[1:], "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     for part in parts:  # written after each part, so a long run keeps what it measured
         res[part] = (bench_cells(args.quick, cap, args.max_states) if part == "cells" else bench_grow(args.quick)
-                     if part == "grow" else bench_bisect(args.quick, args.old_synthetic))
+                     if part == "grow" else bench_bisect(args.quick, args.old_synthetic, not args.no_old))
         if args.json:
             args.json.write_text(json.dumps(res, indent=1, default=str))
     if not args.json:

@@ -111,12 +111,16 @@ def test_the_residual_bound_covers_a_truncated_channel():
     assert 2 * p_fro * float(fro2) ** 0.5 <= residual_bound(P, [m], L, R, owner, E) <= 1e-9 * p_fro
 
 
-def test_the_certifier_tries_the_box_first_and_its_file_verifies(tmp_path, certified):
+def test_a_box_certificate_file_verifies(tmp_path, certified):
     loop, cert = certified[16]
     back = Certificate.from_json(cert.to_json(tmp_path / "box.json"))
     assert back.lyapunov.multipliers and all(np.array_equal(a, b) for a, b in
                                             zip(back.lyapunov.multipliers, cert.lyapunov.multipliers))
     assert verify(back, loop).ok
+
+
+@pytest.mark.slow
+def test_box_from_switches_the_box_program():
     off = Certifier(wide_loop(8), "pdlf", options=CertifyOptions(reuse=False, box_from=100)).certify(CELL)
     assert not any(a.formulation.endswith("/box") for a in off.attempts)
     on = Certifier(wide_loop(8), "pdlf", options=CertifyOptions(reuse=False)).certify(CELL)
@@ -129,14 +133,16 @@ NEVER = 10 ** 9
 
 @pytest.mark.slow
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2 ** 31 - 1), nz=st.integers(3, 7), nz_bar=st.integers(0, 2), h=st.integers(0, 2),
-       l=st.integers(2, 3), m=st.integers(1, 2), p=st.integers(6, 10), method=st.sampled_from(["common", "pdlf"]),
+@given(seed=st.integers(0, 2 ** 31 - 1), nz=st.integers(3, 5), nz_bar=st.integers(0, 1), h=st.integers(0, 1),
+       l=st.just(2), m=st.integers(1, 2), p=st.integers(6, 9), method=st.sampled_from(["common", "pdlf"]),
        lo=st.sampled_from([0.2, 0.5, 1.0]))
 def test_on_drawn_big_loops_the_new_plan_certifies_whatever_the_old_one_does(seed, nz, nz_bar, h, l, m, p, method,
                                                                               lo):
     """CVXOPT first (from 12 states) and the box program first (from 8 parameters) against the
     plan without either, on the same cell; every new certificate verifies and has no unstable sample."""
-    loop = synthetic(seed=seed, nu=2, nz=nz, nz_bar=nz_bar, h=h, l=l, m=m, n_uncertain=p, tau_max=0.005)
+    # 10 to 15 states; pdlf up to 7 parameters (the old plan's pdlf program on 2^8 vertices takes minutes)
+    loop = synthetic(seed=seed, nu=2, nz=nz, nz_bar=nz_bar, h=h, l=l, m=m, n_uncertain=p if method == "common"
+                     else min(p, 7), tau_max=0.005)
     cell = (lo, 1.2 * lo)
     old = Certifier(loop, method, options=CertifyOptions(reuse=False, dense_from=NEVER, box_from=NEVER)).certify(cell)
     new = Certifier(loop, method, options=CertifyOptions(reuse=False)).certify(cell)

@@ -192,10 +192,13 @@ class Certifier:
         # injected solver sees exactly the plan it is given
         self._strategies = solver is None
         self.data = LoopData.from_loop(loop)
+        # CVXOPT twice in the plan (see _plan): first where it suits the program, else as the
+        # fallback right after Clarabel's first formulation; two instances, told apart by identity
         self._dense: Solver | None = None
+        self._dense_fallback: Solver | None = None
         if (self._strategies and native and self.options.solvers[0].upper() == "CLARABEL"
-                and self.data.n >= self.options.dense_from and cvxopt_available()):
-            self._dense = CvxoptSolver()  # dense Schur complement first on big loops (see _plan)
+                and cvxopt_available()):
+            self._dense, self._dense_fallback = CvxoptSolver(), CvxoptSolver()
         self._programs: dict[tuple, Any] = {}
         self._fingerprint = loop.fingerprint()
         self._shortcuts = Shortcuts()
@@ -232,12 +235,28 @@ class Certifier:
     def _plan(self) -> list:
         """(solver, formulation) pairs in order; a solver_error inserts the solver's retries.
 
-        On a big loop (``dense_from``) CVXOPT's pairs come first, then the same plan as on a
-        small loop, so the plan never has less than it had without CVXOPT.
+        With the default solvers, CVXOPT's pairs come first and run only on a program they
+        suit (:func:`dense_suits`: big loops, few blocks); otherwise CVXOPT runs once, right
+        after Clarabel's first formulation fails. On the gap example's too-wide cells Clarabel
+        ends in solver errors and inaccurate infeasibility (2–3 s through the whole chain);
+        CVXOPT proves the program infeasible in 0.3 s. Either way the plan has every pair it
+        had without CVXOPT, in the same order.
         """
         forms = self.options.formulations
-        dense = [(self._dense, f) for f in forms] if self._dense is not None else []
-        return dense + [(self.solvers[0], f) for f in forms] + [(s, forms[0]) for s in self.solvers[1:]]
+        first = [(self.solvers[0], f) for f in forms]
+        rest = [(s, forms[0]) for s in self.solvers[1:]]
+        if self._dense is None or self._dense_fallback is None:
+            return first + rest
+        return ([(self._dense, f) for f in forms] + first[:1] + [(self._dense_fallback, forms[0])]
+                + first[1:] + rest)
+
+    def _runs(self, solver: Any, prog: Any) -> bool:
+        """Whether a CVXOPT pair of the plan runs on this program (see :meth:`_plan`)."""
+        if solver is self._dense:
+            return dense_suits(prog.size_hint(), self.options.dense_from)
+        if solver is self._dense_fallback:
+            return not dense_suits(prog.size_hint(), self.options.dense_from)
+        return True
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
         """Certify the cell ``tau_q = (a, b)``; the certificate embeds the loop and is sealed (digest).
@@ -289,8 +308,7 @@ class Certifier:
         """One P for the box, by the box program (``kind="box"``, first conic solver) or the
         common vertex program (first solver); as the certifier's method (a pdlf P with
         P_j = 0). Only CERTIFIED counts: the cheap program failing proves nothing."""
-        plan = [(s, f) for s, f in self._plan() if not (s is self._dense and not dense_suits(
-            self._program_for(s, f, kind).size_hint(), self.options.dense_from))]
+        plan = [(s, f) for s, f in self._plan() if self._runs(s, self._program_for(s, f, kind))]
         if kind == "box":
             plan = [(s, f) for s, f in plan if getattr(s, "backend", "cvxpy") == "conic"]
         cert = self._solve(a, b, tv, kind, plan[:1], earlier)
@@ -359,8 +377,8 @@ class Certifier:
         while plan:
             solver, formulation = plan.pop(0)
             prog = self._program_for(solver, formulation, method)
-            if solver is self._dense and not dense_suits(prog.size_hint(), self.options.dense_from):
-                continue  # many small blocks: Clarabel, next in the plan, is the faster one here
+            if not self._runs(solver, prog):
+                continue  # CVXOPT where it does not suit, or a second time
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()
             try:

@@ -249,11 +249,16 @@ class ConicProgram:
         return sp.kron(sp.csr_matrix(np.asarray(coef, dtype=float)[None, :]), D, format="csr")
 
     def size_hint(self) -> tuple[int, int]:
-        """(largest PSD block, number of blocks) of the next solve's program (full or working set)."""
+        """(largest PSD block, number of blocks) of the program on all 2^p box vertices.
+
+        With constraint generation (p ≥ CG_MIN_P) a round has fewer, but the working set
+        grows inside one solve, so the hint is the full program's (the solver chosen for
+        the first round would otherwise meet hundreds of blocks in the last).
+        """
         p, K = self.data.p, self.K
-        ns, nf, m = self.data.sizes
+        m = self.data.sizes[2]
         nq = 4 + (1 if m else 0)
-        V = 2 ** p if p < CG_MIN_P else max(len(self.working or ()), 2)
+        V = 2 ** p
         return self.data.n, (V * (4 + nq) + 4 * p if K > 1 else 4 * V + nq)
 
     def q_lmis(self, coef) -> list:

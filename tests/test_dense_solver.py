@@ -89,13 +89,15 @@ def test_a_big_loop_is_solved_by_cvxopt_first_and_certified():
     loop = synthetic(**BIG)
     c = Certifier(loop, "pdlf", options=CertifyOptions(reuse=False))
     plan = [(type(s).__name__, f) for s, f in c._plan()]
-    assert c.data.n == 16 and plan[:4] == [("CvxoptSolver", "balanced"), ("CvxoptSolver", "plain"),
-                                           ("ClarabelSolver", "balanced"), ("ClarabelSolver", "plain")]
+    assert c.data.n == 16 and plan[:2] == [("CvxoptSolver", "balanced"), ("CvxoptSolver", "plain")]
+    # without CVXOPT's pairs, the plan of a certifier without CVXOPT, in the same order
+    assert [x for x in plan if x[0] != "CvxoptSolver"] == [("ClarabelSolver", "balanced"),
+                                                          ("ClarabelSolver", "plain"), ("CvxpySolver", "balanced")]
     cert = c.certify((0.5, 0.6))
     assert cert.status is CellStatus.CERTIFIED and cert.solver == "CVXOPT"
     assert verify(cert, loop).ok and no_unstable_sample(loop, cert, n_random=3, n_tv=3, n_tq=3)
-    small = Certifier(dobcert.examples.paper(), "pdlf")
-    assert type(small._plan()[0][0]) is ClarabelSolver  # 8 states: below dense_from
+    small = Certifier(dobcert.examples.paper(), "pdlf", options=CertifyOptions(reuse=False))
+    assert small.certify((0.2, 0.25)).attempts[0].solver == "CLARABEL"  # 8 states: below dense_from
 
 
 def test_without_cvxopt_the_certifier_uses_clarabel(monkeypatch):

@@ -250,13 +250,13 @@ class Certifier:
         return ([(self._dense, f) for f in forms] + first[:1] + [(self._dense_fallback, forms[0])]
                 + first[1:] + rest)
 
-    def _runs(self, solver: Any, prog: Any) -> bool:
-        """Whether a CVXOPT pair of the plan runs on this program (see :meth:`_plan`)."""
-        if solver is self._dense:
-            return dense_suits(prog.size_hint(), self.options.dense_from)
-        if solver is self._dense_fallback:
-            return not dense_suits(prog.size_hint(), self.options.dense_from)
-        return True
+    def _runs(self, solver: Any, formulation: str, method: str) -> bool:
+        """Whether a pair of the plan runs on the ``method`` program (see :meth:`_plan`): CVXOPT
+        first only where it suits, as the fallback only where it did not run first."""
+        if solver is not self._dense and solver is not self._dense_fallback:
+            return True
+        suits = dense_suits(self._program_for(solver, formulation, method).size_hint(), self.options.dense_from)
+        return suits if solver is self._dense else not suits
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
         """Certify the cell ``tau_q = (a, b)``; the certificate embeds the loop and is sealed (digest).
@@ -308,9 +308,8 @@ class Certifier:
         """One P for the box, by the box program (``kind="box"``, first conic solver) or the
         common vertex program (first solver); as the certifier's method (a pdlf P with
         P_j = 0). Only CERTIFIED counts: the cheap program failing proves nothing."""
-        plan = [(s, f) for s, f in self._plan() if self._runs(s, self._program_for(s, f, kind))]
-        if kind == "box":
-            plan = [(s, f) for s, f in plan if getattr(s, "backend", "cvxpy") == "conic"]
+        plan = [(s, f) for s, f in self._plan() if kind != "box" or getattr(s, "backend", "cvxpy") == "conic"]
+        plan = [(s, f) for s, f in plan if self._runs(s, f, kind)]
         cert = self._solve(a, b, tv, kind, plan[:1], earlier)
         ours = [replace(x, formulation=f"{x.formulation}/{kind}") for x in cert.attempts[len(earlier):]]
         cert = replace(cert, attempts=tuple(earlier) + tuple(ours))
@@ -377,7 +376,7 @@ class Certifier:
         while plan:
             solver, formulation = plan.pop(0)
             prog = self._program_for(solver, formulation, method)
-            if not self._runs(solver, prog):
+            if not self._runs(solver, formulation, method):
                 continue  # CVXOPT where it does not suit, or a second time
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()

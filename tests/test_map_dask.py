@@ -169,12 +169,18 @@ def test_a_worker_killed_mid_job_costs_no_row(cluster, serial, capsys):
         t.start()
         try:
             _wait_for(lambda: _busy_worker(watch) is not None, 120, "a worker to start a row")
-            time.sleep(0.3)  # into the job: imports, the program's compilation, solves
-            addr = _busy_worker(watch)
-            if addr is not None:
-                killed["task"] = sorted(watch.processing()[addr])
-                os.kill(pids[addr], signal.SIGKILL)
-                killed["worker"] = addr
+            # kill a worker that is still on its row a moment after it was seen on it (a paper
+            # row now takes well under a second, so the moment is short and the watch repeats)
+            deadline = time.monotonic() + 120
+            while t.is_alive() and "worker" not in killed and time.monotonic() < deadline:
+                addr = _busy_worker(watch)
+                if addr is not None:
+                    time.sleep(0.05)  # into the job: imports, the program's assembly, solves
+                    if _busy_worker(watch) == addr:
+                        killed["task"] = sorted(watch.processing()[addr])
+                        os.kill(pids[addr], signal.SIGKILL)
+                        killed["worker"] = addr
+                time.sleep(0.01)
         finally:
             t.join(timeout=600)
         watch.wait_for_workers(2, timeout=120)  # the nanny restarts it for the next tests

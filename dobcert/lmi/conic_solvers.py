@@ -22,7 +22,12 @@ from dobcert.lmi.solvers import (
     captured_output,
 )
 
-__all__ = ["ConicProblem", "ClarabelSolver", "CvxoptSolver", "cvxopt_available"]
+__all__ = ["ConicProblem", "ClarabelSolver", "CvxoptSolver", "cvxopt_available", "CVXOPT_MAXITERS"]
+
+#: CVXOPT's iteration cap (its default is 100). Solves that certified took 8–22 iterations
+#: on every program measured (paper, gap, synthetic loops of 8–40 states, box programs);
+#: on gap's cells a stalled solve ran all 100 (1.9 s) and ended "unknown".
+CVXOPT_MAXITERS = 40
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,7 +168,7 @@ class CvxoptSolver:
                 raise ValueError("CVXOPT's conelp takes a linear objective only (P must be zero)")
             G, h, A, b, dims = _cvxopt_form(problem)
             spm = lambda M: cvxopt.spmatrix(M.data.tolist(), M.row.tolist(), M.col.tolist(), size=M.shape)
-            opts = {"show_progress": False, **dict(self.options)}
+            opts = {"show_progress": False, "maxiters": CVXOPT_MAXITERS, **dict(self.options)}
             extra = {} if A is None else {"A": spm(A), "b": cvxopt.matrix(b)}
             with captured_output() as out:
                 sol = solvers.conelp(cvxopt.matrix(np.asarray(problem.q, float)), spm(G), cvxopt.matrix(h), dims,

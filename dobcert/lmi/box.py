@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dobcert.lmi.structure import EPS, channels, p_matrix, tau_vertices
+from dobcert.lmi.structure import EPS, p_matrix, tau_vertices
 
 __all__ = ["box_matrices", "residual_bound"]
 
@@ -70,7 +70,7 @@ def box_matrices(data, P0: dict, multipliers, a: float, b: float, tv: float) -> 
 
     ``P0`` holds the blocks of P; ``multipliers[i]`` the d of τ vertex i.
     """
-    L, R, owner, E = channels(data.Mt)
+    L, R, owner, E = data.channels
     absMc = np.abs(data.Mc)
     out = []
     for (tq, tvv), d in zip(tau_vertices(a, b, tv), multipliers):

@@ -47,7 +47,7 @@ from dobcert.lmi.conic import ConicProgram, svec_op
 from dobcert.lmi.conic_solvers import ConicProblem
 from dobcert.lmi.programs import unbalance
 from dobcert.lmi.solvers import SolveOutcome
-from dobcert.lmi.structure import LoopData, LyapunovSolution, channels, tau_vertices
+from dobcert.lmi.structure import LoopData, LyapunovSolution, tau_vertices
 
 __all__ = ["BoxProgram"]
 
@@ -64,12 +64,15 @@ class BoxProgram:
 
     method = "common"
 
-    def __init__(self, data: LoopData, formulation: str = "balanced"):
+    def __init__(self, data: LoopData, formulation: str = "balanced", base: ConicProgram | None = None):
         t0 = time.perf_counter()
         self.data, self.formulation = data, formulation
-        self.base = ConicProgram(data, "common", formulation)  # the layout, the Q blocks, the balancing
+        if base is not None and (base.method != "common" or base.formulation != formulation or base.data is not data):
+            raise ValueError("base must be the common ConicProgram of the same data and formulation")
+        # the layout, the Q blocks and the balancing; the certifier passes the one it already has
+        self.base = base if base is not None else ConicProgram(data, "common", formulation)
         t = self.base.d
-        L, R, self.owner, _ = channels(data.Mt)
+        L, R, self.owner, _ = data.channels
         self.c = L.shape[1]
         n, c = data.n, self.c
         N = self.N = n + c

@@ -228,8 +228,8 @@ class Certifier:
 
         key = ("conic", formulation, method)
         if key not in self._programs:
-            self._programs[key] = (BoxProgram(self.data, formulation) if method == "box"
-                                   else ConicProgram(self.data, method, formulation))
+            self._programs[key] = (BoxProgram(self.data, formulation, base=self._program_for(solver, formulation, "common"))
+                                   if method == "box" else ConicProgram(self.data, method, formulation))
         return self._programs[key]
 
     def _plan(self) -> list:

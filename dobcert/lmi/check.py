@@ -94,7 +94,6 @@ from dobcert.lmi.structure import (
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
-    channels,
     p_matrix,
     pe_scaled,
     s_vertices,
@@ -312,7 +311,7 @@ def _shape_problems(data: LoopData, sol: LyapunovSolution) -> list[str]:
         if np.shape(c) != (data.n, data.n) or not np.all(np.isfinite(c)):
             out.append(f"curvature matrix {j} must be a finite {data.n}x{data.n} matrix")
     if sol.multipliers:
-        c = channels(data.Mt)[0].shape[1]
+        c = data.channels[0].shape[1]
         if len(sol.multipliers) != 4 or any(np.shape(m) != (c,) for m in sol.multipliers):
             out.append(f"multipliers must be 4 rows (one per tau vertex) of {c} numbers (one per channel)")
         moving = [i for i, t in enumerate(sol.terms[1:], 1) for k in BLOCKS if np.any(np.asarray(t[k]) != 0)]

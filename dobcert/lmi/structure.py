@@ -39,6 +39,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cached_property
 from typing import Callable, Sequence, TypeVar
 
 import numpy as np
@@ -218,6 +219,12 @@ class LoopData:
     def M(self, u) -> np.ndarray:
         """M at normalised parameters u ∈ [−1, 1]^p."""
         return self.Mc + sum((uj * m for uj, m in zip(u, self.Mt)), np.zeros_like(self.Mc))
+
+    @cached_property
+    def channels(self) -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
+        """:func:`channels` of ``Mt``, computed once per loop data (the box program and every
+        box check use the same ones)."""
+        return channels(self.Mt)
 
     def block_shapes(self) -> dict:
         ns, nf, m = self.sizes

@@ -14,6 +14,9 @@ Examples
 >>> s.common_result(False); s.common_result(False)
 >>> [s.common_due() for _ in range(4)]   # after CHEAP_PATIENCE failures: every other cell
 [False, True, False, True]
+>>> s.common_result(False)                # one more: the gap doubles (up to CHEAP_MAX_SKIP)
+>>> [s.common_due() for _ in range(6)]
+[False, False, True, False, False, True]
 """
 
 from __future__ import annotations
@@ -22,13 +25,15 @@ import numpy as np
 
 from dobcert.lmi.structure import LyapunovSolution
 
-__all__ = ["Shortcuts", "REUSE_TRIES", "CHEAP_PATIENCE", "as_pdlf", "screen_passes"]
+__all__ = ["Shortcuts", "REUSE_TRIES", "CHEAP_PATIENCE", "CHEAP_MAX_SKIP", "as_pdlf", "screen_passes"]
 
 #: How many of the nearest certified cells' P are re-checked on a new cell before solving.
 REUSE_TRIES = 2
-#: The common P is skipped after this many failures in a row (and tried again after as
-#: many pdlf solves), so a loop where one P never suffices pays little for it.
+#: The common P is skipped after this many failures in a row: tried again after one pdlf
+#: solve, and after each further failure the gap doubles up to CHEAP_MAX_SKIP solves, so a
+#: loop where one P never suffices pays little for it; a success resets it.
 CHEAP_PATIENCE = 2
+CHEAP_MAX_SKIP = 8
 
 
 class Shortcuts:
@@ -47,11 +52,12 @@ class Shortcuts:
         return sorted(self.certified, key=dist)[:REUSE_TRIES]
 
     def common_due(self) -> bool:
-        """Try common first, unless it failed CHEAP_PATIENCE times in a row (then again later)."""
+        """Try common first, unless it failed CHEAP_PATIENCE times in a row (then again after
+        1, 2, 4, ... skipped cells, at most CHEAP_MAX_SKIP)."""
         if self.fails < CHEAP_PATIENCE:
             return True
         self.skipped += 1
-        if self.skipped >= CHEAP_PATIENCE:
+        if self.skipped > min(2 ** (self.fails - CHEAP_PATIENCE), CHEAP_MAX_SKIP):
             self.skipped = 0
             return True
         return False

@@ -15,7 +15,7 @@ import pytest
 import dobcert
 from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
 from dobcert.lmi.status import CellStatus
-from dobcert.search.intervals import BisectOptions, Cell, NotSolved, _CellSearch, _Refuter, bisect, merge
+from dobcert.search.intervals import BisectOptions, Cell, NotSolved, _CellSearch, _coarse, _Refuter, bisect, merge
 from dobcert.search.tau_v import bisect_tau_v
 
 from doubles import SimpleCertificate
@@ -352,3 +352,89 @@ def test_a_stable_interval_no_certified_cell_touches_is_still_split(loop):
     old = bisect(loop, (0.05, 10.0), certifier=TwoBandDouble(), rtol=0.01,
                  options=BisectOptions(finest_ratio=2.0))
     assert not [iv for iv in old.intervals if iv[1] <= 0.2 * 1.0001]
+
+
+# ------------------------------------------------------------------ the learned coarse width
+
+
+def _leaf_map(r):
+    """Leaves as {(lo, hi): status}."""
+    return {(c.lo, c.hi): c.status for c in r.cells}
+
+
+PRESPLIT_CASES = {
+    "wide cells fail": dict(certifiable=((0.01, 10.0),), max_ratio=2.0),
+    "upper part certified whole": dict(),
+    "only 30 % cells": dict(certifiable=((0.05, 2.0),), max_ratio=1.3),
+    "two intervals": dict(certifiable=((0.05, 2.0), (3.0, 10.0)), max_ratio=2.0),
+    "inconclusive band": dict(certifiable=((0.01, 10.0),), max_ratio=2.0, inconclusive=(0.2, 0.3)),
+    "solver failure": dict(certifiable=((0.01, 10.0),), max_ratio=2.0, failing=(0.2, 0.3)),
+}
+
+
+@pytest.mark.parametrize("case", PRESPLIT_CASES)
+@pytest.mark.parametrize("rtol", [0.05, 0.01])
+def test_presplit_keeps_the_certified_set_and_the_failing_leaves(loop, case, rtol):
+    """The learned width changes which cells are solved, not the answer: the same intervals,
+    and the same non-certified leaves (a certified leaf may come as its two halves)."""
+    runs = {}
+    for on in (True, False):
+        double = TruthDouble(**PRESPLIT_CASES[case])
+        runs[on] = r = bisect(loop, (0.01, 10.0), rtol=rtol, certifier=double, compare=False,
+                              options=BisectOptions(presplit=on))
+        check_partition(r)
+        check_never_mixed(r, double)
+        assert r.stop_reason == "complete" and r.n_solves == len(double.calls)
+    assert runs[True].intervals == runs[False].intervals
+    failing = {on: {k: s for k, s in _leaf_map(runs[on]).items() if s is not CellStatus.CERTIFIED} for on in runs}
+    assert failing[True] == failing[False]
+    assert runs[True].n_solves <= runs[False].n_solves + 1
+
+
+def test_presplit_skips_the_refusals_of_too_wide_cells(loop):
+    """Six coarse half-decade cells that fail and whose halves certify: without the learned
+    width 6 refusals + 12 halves; with it, the first coarse cell and its halves, then the
+    halves of the other five (1 + 2 + 10). Counts of solves, not a timing."""
+    counts = {}
+    for on in (True, False):
+        double = TruthDouble(certifiable=((0.01, 10.0),), max_ratio=2.0)
+        r = bisect(loop, (0.01, 10.0), certifier=double, compare=False, options=BisectOptions(presplit=on))
+        assert r.intervals == ((0.01, 10.0),)
+        counts[on] = r.n_solves
+        wide = [cell for cell, _ in double.calls if cell[1] / cell[0] > 2.0]
+        assert len(wide) == (1 if on else 6)
+    assert counts == {True: 13, False: 18}
+
+
+class WideOnlyDouble(TruthDouble):
+    """TruthDouble, except that the coarse cell ``whole`` certifies while its halves do not
+    (as a solver may find the wide certificate and miss the narrow ones)."""
+
+    def __init__(self, whole, **kw):
+        super().__init__(**kw)
+        self.whole = whole
+
+    def truth(self, cell, tau_v_max):
+        a, b = cell
+        if (a, b) == self.whole:
+            return CellStatus.CERTIFIED
+        if self.whole[0] <= a and b <= self.whole[1]:
+            return CellStatus.INFEASIBLE
+        return super().truth(cell, tau_v_max)
+
+
+def test_presplit_solves_the_whole_cell_when_a_half_fails_and_then_stops(loop):
+    coarse = _coarse(0.01, 10.0, BisectOptions().cells_per_decade)
+    whole = coarse[2]
+    runs = {}
+    for on in (True, False):
+        double = WideOnlyDouble(whole, certifiable=((0.01, 10.0),), max_ratio=2.0)
+        runs[on] = r = bisect(loop, (0.01, 10.0), certifier=double, compare=False, options=BisectOptions(presplit=on))
+        check_partition(r)
+        check_never_mixed(r, double)
+        assert any((c.lo, c.hi) == whole and c.certified for c in r.cells)
+        if on:  # pre-split from coarse[1]; the halves of coarse[2] fail, so coarse[2] is solved whole,
+            # the mode ends, and coarse[3] is solved whole (it fails) before its halves
+            calls = [cell for cell, _ in double.calls]
+            assert whole in calls and coarse[1] not in calls and coarse[3] in calls and coarse[4] not in calls
+    assert runs[True].intervals == runs[False].intervals == ((0.01, 10.0),)

@@ -53,3 +53,22 @@ def test_certified_intervals_lie_inside_the_sampled_stable_set(run):
         assert any(a <= lo and hi <= b for a, b in stable), (
             f"{loop.name}: certified [{lo:.6g}, {hi:.6g}] is not inside the sampled stable set {stable}")
     print(f"\n{loop.name}: certified {result.intervals} inside sampled {stable}; ratios {result.ratios}")
+
+
+@pytest.mark.slow
+def test_learned_width_certifies_the_same_on_the_gap_loop():
+    """gap(): its half-decade cells fail and their halves certify, so the learned width
+    (BisectOptions.presplit) runs. With the real certifier, on and off in one test: the same
+    intervals and the same non-certified leaves, fewer solves with it on, every certified
+    cell verified at every vertex, and no unstable sample in the intervals."""
+    loop = dobcert.examples.gap()
+    runs = {on: bisect(loop, (0.01, 10.0), method="pdlf", options=BisectOptions(presplit=on)) for on in (True, False)}
+    assert runs[True].intervals == runs[False].intervals and runs[True].intervals
+    failing = {on: {(c.lo, c.hi): c.status for c in r.cells if not c.certified} for on, r in runs.items()}
+    assert failing[True] == failing[False]
+    assert runs[True].n_solves < runs[False].n_solves
+    for c in runs[True].cells:
+        if c.certified:
+            assert dobcert.verify(c.certificate, loop).ok, (c.lo, c.hi)
+    check = unstable_samples(loop, runs[True].intervals)
+    assert not check.counterexamples, check.counterexamples[:3]

@@ -103,6 +103,13 @@ MUTANTS = (
            (Patch(LMI + "box.py", "H = H + H.T + (R * d[None, :]) @ R.T", "H = H + H.T"),)),
     Mutant("box-residual-ignored", "the box check ignores what the rank-one channels leave of M̃_j",
            (Patch(LMI + "box.py", "        total += ej + n * n * _TINY", "        total += 0.0"),)),
+    Mutant("presplit-keeps-uncertified-halves", "the learned width keeps two failing halves without solving the whole cell",
+           (Patch("dobcert/search/intervals.py", "whole = self._evaluate(a, b) if tried else None", "whole = None"),)),
+    Mutant("presplit-drops-the-failing-half", "the learned width keeps only the certified half of a pre-split cell",
+           (Patch("dobcert/search/intervals.py",
+                  "                else:\n                    leaves += halves\n                continue",
+                  "                else:\n                    leaves += [h for h in halves if h.certified] or halves\n"
+                  "                continue"),)),
 )
 
 

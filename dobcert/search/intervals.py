@@ -98,6 +98,17 @@ class BisectOptions:
     refute : bool
         Skip (label ``refuted``) cells holding a re-checked unstable sample. Needs the
         sampled exact set, which ``compare=True`` computes anyway.
+    presplit : bool
+        Learn the coarse width (default on). When a solved coarse cell fails and *both* of
+        its geometric halves certify, the cells are too wide rather than in the wrong place,
+        so the next coarse cells are solved as their two halves straight away, skipping a
+        refusal each (a refused cell costs about two certified ones: the certifier runs its
+        whole plan first). A coarse cell is pre-split only where the bracket search would
+        split it on failure anyway (b/a > ``bracket_ratio``, no unstable sample, possibly
+        stable), and if a half fails the whole cell is solved too and kept when it
+        certifies, so the leaves, and the certified set, are those of ``presplit=False``,
+        except that a cell certified whole may appear as two certified halves. The mode
+        ends when such a whole cell certifies.
     n_random, n_tau_v, n_grid, seed : int
         Passed to :func:`dobcert.references.sampled.sampled_stability` (``None``: its defaults).
     """
@@ -109,6 +120,7 @@ class BisectOptions:
     partition_ratio: float = 1.1
     refute: bool = True
     worst_case: bool = True
+    presplit: bool = True
     n_random: int | None = None
     n_tau_v: int | None = None
     n_grid: int | None = None
@@ -201,7 +213,7 @@ class _CellSearch:
         ``bracket_ratio`` (``search_ratio`` while nothing is certified), coarse to fine, so
         that certified cells and their failing neighbours are found wherever the sampled
         set allows stability."""
-        self.leaves = [self._evaluate(a, b) for a, b in coarse]
+        self.leaves = self._coarse_leaves(coarse) if self.options.presplit else [self._evaluate(a, b) for a, b in coarse]
         while self._budget_left():
             todo = self._bracket_cells()
             if not todo:
@@ -210,6 +222,46 @@ class _CellSearch:
                 if not self._budget_left():
                     return
                 self._split(i)
+
+    def _splits_on_failure(self, a: float, b: float) -> bool:
+        """Whether the bracket search would split a failing cell (a, b) whatever else is
+        certified: wider than ``bracket_ratio`` (the largest split limit) and than rtol,
+        and possibly stable."""
+        r = b / a
+        return (r > self.options.bracket_ratio and r - 1.0 > self.rtol
+                and (self.refuter is None or self.refuter.may_be_stable(a, b)))
+
+    def _halves(self, a: float, b: float) -> list[Cell]:
+        m = math.sqrt(a * b)
+        return [self._evaluate(a, m), self._evaluate(m, b)]
+
+    def _coarse_leaves(self, coarse: list[tuple[float, float]]) -> list[Cell]:
+        """The coarse cells, left to right, with the learned width of ``BisectOptions.presplit``."""
+        leaves: list[Cell] = []
+        presplit = False
+        for a, b in coarse:
+            ahead = presplit and self._splits_on_failure(a, b) and self._budget_left()
+            if ahead and (self.refuter is None or self.refuter.witness(a, b) is None):
+                halves = self._halves(a, b)
+                if all(h.certified for h in halves):
+                    leaves += halves
+                    continue
+                tried = any(not h.certified and h.status is not NotSolved.UNRESOLVED for h in halves)
+                whole = self._evaluate(a, b) if tried else None
+                if whole is not None and whole.certified:
+                    leaves.append(whole)
+                    presplit = False
+                else:
+                    leaves += halves
+                continue
+            cell = self._evaluate(a, b)
+            if cell.solved and not cell.certified and self._splits_on_failure(a, b):
+                halves = self._halves(a, b)  # the split the bracket search makes anyway, made now
+                presplit = all(h.certified for h in halves)
+                leaves += halves
+            else:
+                leaves.append(cell)
+        return leaves
 
     def _beside_certified(self, i: int) -> bool:
         return (i > 0 and self.leaves[i - 1].certified) or (i + 1 < len(self.leaves) and self.leaves[i + 1].certified)

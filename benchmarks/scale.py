@@ -32,7 +32,9 @@ Parts:
     The main job (``dobcert.bisect``) per built-in example and on a synthetic loop with
     5 parameters and 14 states: ``timing.certify / timing.sampled`` and the certified
     intervals, old path and new path (all strategies on). The old path on the synthetic
-    loop only with ``--old-synthetic`` (the issue measured 338 s for it).
+    loop only with ``--old-synthetic`` (the issue measured 338 s for it). Beside the new
+    path, the same run with ``BisectOptions(presplit=False)``, the driver before it learned
+    the coarse width (``presplit_off``).
 
 Every certified cell on either path was accepted by the same check
 (:func:`dobcert.lmi.check.check_solution` at every vertex); this script only times.
@@ -56,6 +58,7 @@ from dobcert.lmi.certificate import Certifier, CertifyOptions  # noqa: E402
 from dobcert.lmi.conic_solvers import ClarabelSolver  # noqa: E402
 from dobcert.lmi.solvers import CvxpySolver  # noqa: E402
 from dobcert.model.examples import synthetic  # noqa: E402
+from dobcert.search.intervals import BisectOptions  # noqa: E402
 
 #: (ν, n−ν, n̄−ν, h, l, m): closed-loop states h + n + (n̄−ν) + 2l + m = 8, 12, 16, 24, 32, 40.
 STATE_DIMS = [(2, 0, 0, 0, 2, 2), (2, 1, 1, 1, 3, 1), (2, 2, 2, 2, 3, 2), (3, 3, 3, 3, 4, 4),
@@ -214,15 +217,16 @@ def _say(row: dict) -> None:
           f"resolve {a['resolve']['wall_s']:7.2f}s | {before}", file=sys.stderr, flush=True)
 
 
-def _bisect(loop, backend: str, strategies: bool) -> dict:
+def _bisect(loop, backend: str, strategies: bool, presplit: bool = True) -> dict:
     opts = CertifyOptions(backend=backend, cheap_first=strategies, reuse=strategies)
     t0 = time.perf_counter()
-    res = dobcert.bisect(loop, certifier=Certifier(loop, "pdlf", options=opts))
+    res = dobcert.bisect(loop, certifier=Certifier(loop, "pdlf", options=opts),
+                         options=BisectOptions(presplit=presplit))
     wall = time.perf_counter() - t0
     d = res.to_dict()
     tm = d["timing"]
     ratio = tm["certify"] / tm["sampled"] if tm.get("sampled") else None
-    print(f"  bisect {loop.source or '?':28s} {backend:8s} strategies={strategies!s:5s} {wall:7.2f}s "
+    print(f"  bisect {loop.source or '?':28s} {backend:8s} strategies={strategies!s:5s} presplit={presplit!s:5s} {wall:7.2f}s "
           f"certify/sampled {ratio if ratio is None else round(ratio, 1)}  {d['certified']} "
           f"(sampled {d['sampled_stable']})", file=sys.stderr, flush=True)
     return {"wall_s": wall, "timing": tm, "ratio_certify_sampled": ratio, "certified": d["certified"],
@@ -235,7 +239,8 @@ def bench_bisect(quick: bool, old_synthetic: bool, old: bool = True) -> dict:
     loops["synthetic_p5_n14"] = synthetic(**BIG)
     for name, loop in loops.items():
         row = {"states": loop.n_states, "p": len(loop.plant.parameters),
-               "new": _bisect(loop, "clarabel", True)}
+               "new": _bisect(loop, "clarabel", True),
+               "presplit_off": _bisect(loop, "clarabel", True, presplit=False)}
         if old and (name != "synthetic_p5_n14" or old_synthetic):
             row["old"] = _bisect(loop, "cvxpy", False)
             row["speedup_certify"] = row["old"]["timing"]["certify"] / row["new"]["timing"]["certify"]

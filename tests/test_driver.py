@@ -9,8 +9,12 @@ test_driver_soundness.py.
 """
 
 import math
+from dataclasses import replace
+from types import SimpleNamespace
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import dobcert
 from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
@@ -438,3 +442,105 @@ def test_presplit_solves_the_whole_cell_when_a_half_fails_and_then_stops(loop):
             calls = [cell for cell, _ in double.calls]
             assert whole in calls and coarse[1] not in calls and coarse[3] in calls and coarse[4] not in calls
     assert runs[True].intervals == runs[False].intervals == ((0.01, 10.0),)
+
+
+class StandInRefuter(_Refuter):
+    """The refuter's bookkeeping (may_be_stable, witness, known) over given stable and
+    unstable τ_q sets, with a stand-in for the sampled search and its re-check: a point is
+    a witness iff it lies in ``unstable``. For driver-logic tests only."""
+
+    def __init__(self, stable, unstable):
+        self.unstable, self.stable, self.known = list(unstable), list(stable), []
+        self.find = lambda tq: SimpleNamespace(tau_q=tq)
+
+    def _recheck(self, w) -> bool:
+        return any(lo <= w.tau_q <= hi for lo, hi in self.unstable)
+
+
+def _run(on, lo, hi, rtol, options, double_kw, sets, max_cells=10 ** 5):
+    """The bisect phases by hand, to inject the stand-in refuter."""
+    double = TruthDouble(**double_kw)
+    refuter = None if sets is None else StandInRefuter(*sets)
+    opts = replace(options, presplit=on)
+    search = _CellSearch(double, 1.0, rtol, opts, refuter, max_cells, None, None)
+    search.bracket(_coarse(lo, hi, opts.cells_per_decade))
+    search.refine_edges()
+    return search, merge(search.leaves)
+
+
+@st.composite
+def driver_cases(draw):
+    """A range, options, a double's truth and (mostly) a sampled stable set around it."""
+    lo = 10 ** draw(st.floats(-2.5, -1.0))
+    hi = lo * 10 ** draw(st.floats(0.5, 3.0))
+    u = lambda: math.exp(draw(st.floats(math.log(lo), math.log(hi))))
+    starts = [u() for _ in range(draw(st.integers(1, 2)))]
+    stable = sorted((a, min(a * 10 ** draw(st.floats(0.05, 1.5)), hi * 1.01)) for a in starts)
+    certifiable = [(a * 10 ** draw(st.floats(0, 0.2)), b / 10 ** draw(st.floats(0, 0.2))) for a, b in stable]
+    double_kw = dict(certifiable=[(a, b) for a, b in certifiable if b > a],
+                     max_ratio=draw(st.sampled_from([None, 1.3, 1.8, 2.0])))
+    if draw(st.booleans()):
+        a = u()
+        double_kw["inconclusive"] = (a, a * 1.3)
+    unstable, x = [], lo / 2
+    for a, b in stable:
+        if a > x:
+            unstable.append((x, a))
+        x = b
+    unstable.append((x, hi * 2))
+    unstable = [part for part in unstable if draw(st.integers(0, 4))]  # a part whose witness fails its re-check
+    sets = (stable, unstable) if draw(st.booleans()) else None
+    options = BisectOptions(cells_per_decade=draw(st.sampled_from([0.5, 1.0, 2.0, 3.0, 3 / math.log10(8)])),
+                            bracket_ratio=draw(st.sampled_from([1.2, 1.5, 2.0, 3.0])),
+                            search_ratio=draw(st.sampled_from([1.1, 1.25, 2.5])),
+                            finest_ratio=draw(st.sampled_from([1.1, 1.3])))
+    rtol = draw(st.sampled_from([0.01, 0.05, 0.3, 1.5]))
+    return lo, hi, rtol, options, double_kw, sets
+
+
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(driver_cases())
+def test_presplit_changes_no_answer_on_drawn_cases(case):
+    """Differential, over ranges, options, truths and refuters: presplit on and off give the
+    same intervals and the same non-certified leaves with their labels (budget not hit)."""
+    lo, hi, rtol, options, double_kw, sets = case
+    (s1, i1), (s0, i0) = (_run(on, lo, hi, rtol, options, double_kw, sets) for on in (True, False))
+    assert s1.stop_reason == s0.stop_reason == "complete"
+    assert i1 == i0
+    failing = [{(c.lo, c.hi): c.status for c in s.leaves if not c.certified} for s in (s1, s0)]
+    assert failing[0] == failing[1]
+
+
+def test_presplit_needs_every_coarse_cell_wider_than_bracket_ratio(loop):
+    """Ratio-2 cells at bracket_ratio 2: rounding makes the edges' ratios 2 ± 4e-16, and
+    splitting the one slightly above 2 early would make 'found' true before the first round,
+    which then would not split the other two (a lost interval). Off for the whole grid."""
+    options = BisectOptions(cells_per_decade=3 / math.log10(8))
+    ratios = [b / a for a, b in _coarse(0.01, 0.08, options.cells_per_decade)]
+    assert len(ratios) == 3 and max(ratios) > 2.0 >= min(ratios)  # the rounding this is about
+    kw = dict(certifiable=((0.01, 0.0200001), (0.0399999, 0.08)), max_ratio=1.5)
+    runs = {on: bisect(loop, (0.01, 0.08), rtol=0.05, compare=False, certifier=TruthDouble(**kw),
+                       options=replace(options, presplit=on)) for on in (True, False)}
+    assert runs[True].intervals == runs[False].intervals and len(runs[True].intervals) == 2
+
+
+def test_presplit_keeps_a_solved_cell_when_the_budget_ends(loop):
+    """With one solve allowed, the first coarse cell stays a solved leaf, not two unresolved halves."""
+    double = TruthDouble(certifiable=((0.01, 10.0),), max_ratio=2.0)
+    r = bisect(loop, (0.01, 10.0), certifier=double, compare=False, max_cells=1)
+    assert r.cells[0].tau_q == _coarse(0.01, 10.0, 2.0)[0] and r.cells[0].status is CellStatus.INFEASIBLE
+    assert all(c.status is NotSolved.UNRESOLVED for c in r.cells[1:])
+
+
+def test_presplit_splits_refuted_coarse_cells_in_the_same_round(loop):
+    """Found by review: if the coarse pass split only solved cells early, a refuted but
+    possibly stable neighbour would be split a round later, the search_ratio cut-off (while
+    nothing is certified) would fall at another depth, and (0.0109, 0.0118) was lost."""
+    lo, hi = 0.004135082281769719, 0.038107548962438065
+    options = BisectOptions(cells_per_decade=2.0, bracket_ratio=2.0, search_ratio=1.1, finest_ratio=1.3)
+    kw = dict(certifiable=[(0.0109, 0.0118), (0.023055103059698157, 0.027674387247449955)])
+    sets = ([(0.010318009801564719, 0.014964425914289353), (0.014646388472431422, 0.03848862445206245)],
+            [(0.0020675411408848593, 0.010318009801564719), (0.03848862445206245, 0.07621509792487613)])
+    (s1, i1), (s0, i0) = (_run(on, lo, hi, 0.05, options, kw, sets) for on in (True, False))
+    assert len(i0) == 2 and i1 == i0
+    assert any(c.status is NotSolved.REFUTED for c in s1.leaves)

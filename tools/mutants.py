@@ -106,10 +106,20 @@ MUTANTS = (
     Mutant("presplit-keeps-uncertified-halves", "the learned width keeps two failing halves without solving the whole cell",
            (Patch("dobcert/search/intervals.py", "whole = self._evaluate(a, b) if tried else None", "whole = None"),)),
     Mutant("presplit-drops-the-failing-half", "the learned width keeps only the certified half of a pre-split cell",
+           (Patch("dobcert/search/intervals.py", "        return halves, True\n",
+                  "        return [h for h in halves if h.certified] or halves, True\n"),)),
+    Mutant("presplit-split-after-budget", "the coarse pass splits a solved cell with no budget left for its halves",
+           (Patch("dobcert/search/intervals.py", "if self._open(cell) and self._budget_left():", "if self._open(cell):"),)),
+    Mutant("presplit-any-grid", "the coarse pass makes the first round's split on grids the first round does not split",
            (Patch("dobcert/search/intervals.py",
-                  "                else:\n                    leaves += halves\n                continue",
-                  "                else:\n                    leaves += [h for h in halves if h.certified] or halves\n"
-                  "                continue"),)),
+                  "        return all(b / a > self.options.bracket_ratio and b / a - 1.0 > self.rtol for a, b in coarse)",
+                  "        return True"),)),
+    Mutant("presplit-ignores-sampled-set", "the learned width pre-splits cells the sampled set says are unstable",
+           (Patch("dobcert/search/intervals.py", "if presplit and self._may_be_stable(a, b) and self._budget_left():",
+                  "if presplit and self._budget_left():"),)),
+    Mutant("presplit-refuted-cells-late", "the coarse pass makes the first round's split for solved cells only",
+           (Patch("dobcert/search/intervals.py", "if self._open(cell) and self._budget_left():",
+                  "if cell.solved and self._open(cell) and self._budget_left():"),)),
 )
 
 

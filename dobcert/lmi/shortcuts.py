@@ -30,9 +30,10 @@ __all__ = ["Shortcuts", "REUSE_TRIES", "CHEAP_PATIENCE", "CHEAP_MAX_SKIP", "as_p
 #: How many of the nearest certified cells' P are re-checked on a new cell before solving.
 REUSE_TRIES = 2
 #: The common P is skipped after this many failures in a row: tried again after one pdlf
-#: solve, and after each further failure the gap doubles up to CHEAP_MAX_SKIP solves, so a
-#: loop where one P never suffices pays little for it; a success resets it.
+#: solve, and after each further failure the gap doubles, so a loop where one P never
+#: suffices pays little for it; a success resets it.
 CHEAP_PATIENCE = 2
+#: The longest gap, in cells, between two common tries.
 CHEAP_MAX_SKIP = 8
 
 
@@ -57,7 +58,7 @@ class Shortcuts:
         if self.fails < CHEAP_PATIENCE:
             return True
         self.skipped += 1
-        if self.skipped > min(2 ** (self.fails - CHEAP_PATIENCE), CHEAP_MAX_SKIP):
+        if self.skipped > min(2 ** min(self.fails - CHEAP_PATIENCE, 30), CHEAP_MAX_SKIP):
             self.skipped = 0
             return True
         return False

@@ -99,16 +99,21 @@ class BisectOptions:
         Skip (label ``refuted``) cells holding a re-checked unstable sample. Needs the
         sampled exact set, which ``compare=True`` computes anyway.
     presplit : bool
-        Learn the coarse width (default on). When a solved coarse cell fails and *both* of
-        its geometric halves certify, the cells are too wide rather than in the wrong place,
-        so the next coarse cells are solved as their two halves straight away, skipping a
-        refusal each (a refused cell costs about two certified ones: the certifier runs its
-        whole plan first). A coarse cell is pre-split only where the bracket search would
-        split it on failure anyway (b/a > ``bracket_ratio``, no unstable sample, possibly
-        stable), and if a half fails the whole cell is solved too and kept when it
-        certifies, so the leaves, and the certified set, are those of ``presplit=False``,
-        except that a cell certified whole may appear as two certified halves. The mode
-        ends when such a whole cell certifies.
+        Learn the coarse width (default on). This needs every coarse cell wider than
+        ``bracket_ratio`` (and than rtol), so that the bracket search's first round splits
+        each failing one that may hold stable τ_q, whatever else is certified. The coarse
+        pass then makes that first round's split at once, cell by cell. When a solved coarse
+        cell fails and *both* its halves certify, the cells are too wide rather than in the
+        wrong place, so the next coarse cells are solved as their two halves straight away,
+        skipping a refusal each: a refused cell costs about two certified ones, because the
+        certifier runs its whole plan first. If a half fails, the whole cell is solved too,
+        kept when it certifies, and the mode ends. With a budget that is not exhausted,
+        the leaves that are not certified and the certified set are those of
+        ``presplit=False`` (for a certifier whose answer depends on the cell only), except
+        that a cell certified whole may appear as two certified halves. Where wide cells
+        certify again further up, each then costs two solves instead of one. When
+        ``max_cells`` or the deadline stops the run, the cells solved first differ: the
+        coarse pass goes depth-first, one level, instead of breadth-first.
     n_random, n_tau_v, n_grid, seed : int
         Passed to :func:`dobcert.references.sampled.sampled_stability` (``None``: its defaults).
     """
@@ -212,7 +217,8 @@ class _CellSearch:
         """Bracket search: solve the coarse cells, then split every open cell wider than
         ``bracket_ratio`` (``search_ratio`` while nothing is certified), coarse to fine, so
         that certified cells and their failing neighbours are found wherever the sampled
-        set allows stability."""
+        set allows stability. With ``BisectOptions.presplit`` the coarse pass makes the
+        first round's splits on the way (:meth:`_coarse_leaves`)."""
         self.leaves = self._coarse_leaves(coarse) if self.options.presplit else [self._evaluate(a, b) for a, b in coarse]
         while self._budget_left():
             todo = self._bracket_cells()
@@ -223,41 +229,49 @@ class _CellSearch:
                     return
                 self._split(i)
 
-    def _splits_on_failure(self, a: float, b: float) -> bool:
-        """Whether the bracket search would split a failing cell (a, b) whatever else is
-        certified: wider than ``bracket_ratio`` (the largest split limit) and than rtol,
-        and possibly stable."""
-        r = b / a
-        return (r > self.options.bracket_ratio and r - 1.0 > self.rtol
-                and (self.refuter is None or self.refuter.may_be_stable(a, b)))
+    def _may_be_stable(self, a: float, b: float) -> bool:
+        return self.refuter is None or self.refuter.may_be_stable(a, b)
+
+    def _early_split(self, coarse: list[tuple[float, float]]) -> bool:
+        """Whether the bracket search's first round splits every failing coarse cell that
+        may be stable, whatever is certified: all wider than ``bracket_ratio`` (the largest
+        split limit) and than rtol. Decided for the grid, not per cell, so that rounding in
+        the edges cannot make some cells eligible and others not."""
+        return all(b / a > self.options.bracket_ratio and b / a - 1.0 > self.rtol for a, b in coarse)
 
     def _halves(self, a: float, b: float) -> list[Cell]:
         m = math.sqrt(a * b)
         return [self._evaluate(a, m), self._evaluate(m, b)]
 
+    def _presplit(self, a: float, b: float) -> tuple[list[Cell], bool]:
+        """A coarse cell solved as its halves, and as a whole too if a half fails. Returns
+        the leaves and whether the mode goes on."""
+        halves = self._halves(a, b)
+        if all(h.certified for h in halves):
+            return halves, True
+        tried = any(not h.certified and h.status is not NotSolved.UNRESOLVED for h in halves)
+        whole = self._evaluate(a, b) if tried else None
+        if whole is not None and whole.certified:
+            return [whole], False
+        return halves, True
+
     def _coarse_leaves(self, coarse: list[tuple[float, float]]) -> list[Cell]:
-        """The coarse cells, left to right, with the learned width of ``BisectOptions.presplit``."""
+        """The coarse cells, left to right, with the bracket search's first round made on
+        the way, and the learned width of ``BisectOptions.presplit``."""
+        if not self._early_split(coarse):
+            return [self._evaluate(a, b) for a, b in coarse]
         leaves: list[Cell] = []
         presplit = False
         for a, b in coarse:
-            ahead = presplit and self._splits_on_failure(a, b) and self._budget_left()
-            if ahead and (self.refuter is None or self.refuter.witness(a, b) is None):
-                halves = self._halves(a, b)
-                if all(h.certified for h in halves):
-                    leaves += halves
-                    continue
-                tried = any(not h.certified and h.status is not NotSolved.UNRESOLVED for h in halves)
-                whole = self._evaluate(a, b) if tried else None
-                if whole is not None and whole.certified:
-                    leaves.append(whole)
-                    presplit = False
-                else:
-                    leaves += halves
+            if presplit and self._may_be_stable(a, b) and self._budget_left():  # a half with a witness is refuted
+                cells, presplit = self._presplit(a, b)
+                leaves += cells
                 continue
             cell = self._evaluate(a, b)
-            if cell.solved and not cell.certified and self._splits_on_failure(a, b):
-                halves = self._halves(a, b)  # the split the bracket search makes anyway, made now
-                presplit = all(h.certified for h in halves)
+            if self._open(cell) and self._budget_left():  # the first round's split, made now
+                halves = self._halves(a, b)
+                if cell.solved:
+                    presplit = all(h.certified for h in halves)
                 leaves += halves
             else:
                 leaves.append(cell)

@@ -8,6 +8,7 @@ nothing about the loop's stability: the integration tests with the real
 test_driver_soundness.py.
 """
 
+import hashlib
 import math
 from dataclasses import replace
 from types import SimpleNamespace
@@ -445,9 +446,10 @@ def test_presplit_solves_the_whole_cell_when_a_half_fails_and_then_stops(loop):
 
 
 class StandInRefuter(_Refuter):
-    """The refuter's bookkeeping (may_be_stable, witness, known) over given stable and
-    unstable τ_q sets, with a stand-in for the sampled search and its re-check: a point is
-    a witness iff it lies in ``unstable``. For driver-logic tests only."""
+    """The refuter's bookkeeping (may_be_stable, witness, known) over a given stable set,
+    with a stand-in for the sampled search and its re-check: a point is a witness iff it
+    lies in one of the bands ``unstable`` (which may cover only parts of the gaps, so that
+    which witnesses are known depends on the cells asked before). Driver-logic tests only."""
 
     def __init__(self, stable, unstable):
         self.unstable, self.stable, self.known = list(unstable), list(stable), []
@@ -457,9 +459,26 @@ class StandInRefuter(_Refuter):
         return any(lo <= w.tau_q <= hi for lo, hi in self.unstable)
 
 
+class QuirkyDouble(TruthDouble):
+    """TruthDouble that answers INCONCLUSIVE on a fixed pseudo-random subset of the cells it
+    would certify (``quirk``: one in that many, 0 for none). It still answers from the cell
+    alone, but not monotonically: a half may fail where the whole certifies."""
+
+    def __init__(self, quirk=0, **kw):
+        super().__init__(**kw)
+        self.quirk = quirk
+
+    def truth(self, cell, tau_v_max):
+        status = super().truth(cell, tau_v_max)
+        digest = int(hashlib.sha256(repr(tuple(cell)).encode()).hexdigest(), 16)
+        if self.quirk and status is CellStatus.CERTIFIED and digest % self.quirk == 0:
+            return CellStatus.INCONCLUSIVE
+        return status
+
+
 def _run(on, lo, hi, rtol, options, double_kw, sets, max_cells=10 ** 5):
     """The bisect phases by hand, to inject the stand-in refuter."""
-    double = TruthDouble(**double_kw)
+    double = QuirkyDouble(**double_kw)
     refuter = None if sets is None else StandInRefuter(*sets)
     opts = replace(options, presplit=on)
     search = _CellSearch(double, 1.0, rtol, opts, refuter, max_cells, None, None)
@@ -470,45 +489,64 @@ def _run(on, lo, hi, rtol, options, double_kw, sets, max_cells=10 ** 5):
 
 @st.composite
 def driver_cases(draw):
-    """A range, options, a double's truth and (mostly) a sampled stable set around it."""
+    """A range, options, a double's truth and (mostly) a sampled stable set around it,
+    with witnesses in all of its gaps or only in bands of them."""
     lo = 10 ** draw(st.floats(-2.5, -1.0))
-    hi = lo * 10 ** draw(st.floats(0.5, 3.0))
+    hi = lo * 10 ** draw(st.floats(0.3, 3.0))
     u = lambda: math.exp(draw(st.floats(math.log(lo), math.log(hi))))
-    starts = [u() for _ in range(draw(st.integers(1, 2)))]
+    starts = [u() for _ in range(draw(st.integers(1, 3)))]
     stable = sorted((a, min(a * 10 ** draw(st.floats(0.05, 1.5)), hi * 1.01)) for a in starts)
     certifiable = [(a * 10 ** draw(st.floats(0, 0.2)), b / 10 ** draw(st.floats(0, 0.2))) for a, b in stable]
+    options = BisectOptions(cells_per_decade=draw(st.sampled_from([0.2, 0.5, 1.0, 2.0, 3.0, 3 / math.log10(8)])),
+                            bracket_ratio=draw(st.sampled_from([1.2, 1.5, 2.0, 3.0])),
+                            search_ratio=draw(st.sampled_from([1.1, 1.25, 2.5])),
+                            finest_ratio=draw(st.sampled_from([1.1, 1.3, 2.0])))
+    coarse = 10 ** (1 / options.cells_per_decade)  # about the coarse ratio: max_ratio between it and its halves'
     double_kw = dict(certifiable=[(a, b) for a, b in certifiable if b > a],
-                     max_ratio=draw(st.sampled_from([None, 1.3, 1.8, 2.0])))
+                     max_ratio=draw(st.sampled_from([None, 1.3, 2.0, math.sqrt(coarse) * 1.01, coarse * 0.99])),
+                     quirk=draw(st.sampled_from([0, 0, 2, 3, 5])))
     if draw(st.booleans()):
         a = u()
         double_kw["inconclusive"] = (a, a * 1.3)
-    unstable, x = [], lo / 2
+    if draw(st.booleans()):
+        a = u()
+        double_kw["failing"] = (a, a * 10 ** draw(st.floats(0.01, 0.5)))
+    gaps, x = [], lo / 2
     for a, b in stable:
         if a > x:
-            unstable.append((x, a))
-        x = b
-    unstable.append((x, hi * 2))
-    unstable = [part for part in unstable if draw(st.integers(0, 4))]  # a part whose witness fails its re-check
-    sets = (stable, unstable) if draw(st.booleans()) else None
-    options = BisectOptions(cells_per_decade=draw(st.sampled_from([0.5, 1.0, 2.0, 3.0, 3 / math.log10(8)])),
-                            bracket_ratio=draw(st.sampled_from([1.2, 1.5, 2.0, 3.0])),
-                            search_ratio=draw(st.sampled_from([1.1, 1.25, 2.5])),
-                            finest_ratio=draw(st.sampled_from([1.1, 1.3])))
+            gaps.append((x, a))
+        x = max(x, b)
+    gaps.append((x, hi * 2))
+    unstable = []
+    for g0, g1 in gaps:
+        if draw(st.booleans()):  # the whole gap, or nothing (a re-check that fails)
+            unstable += [(g0, g1)] if draw(st.integers(0, 4)) else []
+        else:  # bands of it
+            for _ in range(draw(st.integers(0, 3))):
+                c, w = math.exp(draw(st.floats(math.log(g0), math.log(g1)))), 10 ** draw(st.floats(-3, -0.5))
+                unstable.append((max(g0, c / (1 + w)), min(g1, c * (1 + w))))
+    sets = (stable, unstable) if draw(st.integers(0, 3)) else None
     rtol = draw(st.sampled_from([0.01, 0.05, 0.3, 1.5]))
     return lo, hi, rtol, options, double_kw, sets
 
 
-@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=1500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(driver_cases())
 def test_presplit_changes_no_answer_on_drawn_cases(case):
-    """Differential, over ranges, options, truths and refuters: presplit on and off give the
-    same intervals and the same non-certified leaves with their labels (budget not hit)."""
+    """Differential, over ranges, options, truths (non-monotone ones, solver failures) and
+    refuters (witness bands, so the order of questions matters): presplit on and off give
+    the same intervals, the same non-certified leaves with their labels, and the same
+    stranded and unfinished cells (budget not hit)."""
     lo, hi, rtol, options, double_kw, sets = case
     (s1, i1), (s0, i0) = (_run(on, lo, hi, rtol, options, double_kw, sets) for on in (True, False))
     assert s1.stop_reason == s0.stop_reason == "complete"
     assert i1 == i0
     failing = [{(c.lo, c.hi): c.status for c in s.leaves if not c.certified} for s in (s1, s0)]
     assert failing[0] == failing[1]
+    for part in ("stranded", "unfinished"):
+        cells = [{(c.lo, c.hi) for c in (s.unfinished() if part == "unfinished" else [s.leaves[k] for k in s.stranded()])}
+                 for s in (s1, s0)]
+        assert cells[0] == cells[1], part
 
 
 def test_presplit_needs_every_coarse_cell_wider_than_bracket_ratio(loop):
@@ -544,3 +582,18 @@ def test_presplit_splits_refuted_coarse_cells_in_the_same_round(loop):
     (s1, i1), (s0, i0) = (_run(on, lo, hi, 0.05, options, kw, sets) for on in (True, False))
     assert len(i0) == 2 and i1 == i0
     assert any(c.status is NotSolved.REFUTED for c in s1.leaves)
+
+
+def test_presplit_asks_the_whole_cell_for_a_witness_first(loop):
+    """Found by review: the refuter tries the midpoint of a cell's largest unstable part,
+    and a known witness refutes every cell holding it. Here only (0.0564, 0.0568) re-checks
+    as unstable: the whole coarse cell (0.0562, 0.1) finds it, its lower half alone does not.
+    Solving the halves first would send that half to the certifier instead of refuting it."""
+    options = BisectOptions(cells_per_decade=2.0, bracket_ratio=2.0, search_ratio=1.25, finest_ratio=2.0)
+    kw = dict(certifiable=((0.01, 0.04),), max_ratio=2.0)
+    sets = ([(0.01, 0.04), (0.08, 10.0)], [(0.0564, 0.0568)])
+    runs = {on: _run(on, 0.01, 10.0, 0.05, options, kw, sets) for on in (True, False)}
+    labels = {on: {(c.lo, c.hi): c.status for c in s.leaves if 0.05 < c.lo < 0.06} for on, (s, _) in runs.items()}
+    assert labels[True] == labels[False] and NotSolved.REFUTED in labels[True].values()
+    assert runs[True][0].n_solves == runs[False][0].n_solves
+    assert runs[True][1] == runs[False][1]

@@ -106,8 +106,8 @@ class BisectOptions:
         cell fails and *both* its halves certify, the cells are too wide rather than in the
         wrong place, so the next coarse cells are solved as their two halves straight away,
         skipping a refusal each: a refused cell costs about two certified ones, because the
-        certifier runs its whole plan first. If a half fails, the whole cell is solved too,
-        kept when it certifies, and the mode ends. With a budget that is not exhausted,
+        certifier runs its whole plan first. If a half fails, the whole cell is solved
+        too; if it certifies it is kept and the mode ends. With a budget that is not exhausted,
         the leaves that are not certified and the certified set are those of
         ``presplit=False`` (for a certifier whose answer depends on the cell only), except
         that a cell certified whole may appear as two certified halves. Where wide cells
@@ -263,7 +263,10 @@ class _CellSearch:
         leaves: list[Cell] = []
         presplit = False
         for a, b in coarse:
-            if presplit and self._may_be_stable(a, b) and self._budget_left():  # a half with a witness is refuted
+            # The whole cell's witness first, as presplit=False asks: the refuter's answers
+            # depend on the witnesses it already knows, so a half could be solved instead.
+            if (presplit and self._may_be_stable(a, b) and self._budget_left()
+                    and (self.refuter is None or self.refuter.witness(a, b) is None)):
                 cells, presplit = self._presplit(a, b)
                 leaves += cells
                 continue

@@ -15,8 +15,9 @@ Usage::
     python tools/mutants.py -k tau-v,tau-q  # a subset of mutants (substrings of names)
     python tools/mutants.py --tests tests/test_hard_questions.py
 
-The exit status is 0 when every mutant was killed, 1 when one survived, 2 when the
-unmutated copy fails its own tests or a mutant could not be applied. At most two
+The exit status is 0 when every mutant was killed, 1 when one survived or its tests ran
+past ``--timeout`` (reported as timed out: neither killed nor survived), 2 when the
+unmutated copy fails its own tests or times out, or a mutant could not be applied. At most two
 mutants run at a time (the machine has two cores). Run it before resolving any issue
 that touches the certificate path (dobcert/lmi, dobcert/search).
 """
@@ -27,6 +28,7 @@ import argparse
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -163,21 +165,34 @@ def pytest_args(tests: list[str], stop_first: bool) -> list[str]:
             *(f"--ignore={t}" for t in SELF_TESTS), *tests]
 
 
-def run_tests(tree: Path, tests: list[str], stop_first: bool) -> tuple[int, list[str], float, str]:
+#: Exit code reported for a test run stopped by ``--timeout`` (not pytest's own codes).
+TIMED_OUT = -1
+
+
+def run_tests(tree: Path, tests: list[str], stop_first: bool, timeout: float) -> tuple[int, list[str], float, str]:
     env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
     env.pop("CI", None)  # the random tests may explore (they are derandomized under CI only)
     cmd = [sys.executable, "-m", "pytest", *pytest_args(tests, stop_first)]
     t0 = time.perf_counter()
-    out = subprocess.run(["nice", *cmd], cwd=tree, env=env, capture_output=True, text=True)
-    return out.returncode, _FAIL.findall(out.stdout), time.perf_counter() - t0, out.stdout[-3000:]
+    # A session of its own, so that a timeout also stops the workers a test started.
+    proc = subprocess.Popen(["nice", *cmd], cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    try:
+        stdout, _ = proc.communicate(timeout=timeout)
+        rc = proc.returncode
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        stdout, _ = proc.communicate()
+        rc = TIMED_OUT
+    return rc, _FAIL.findall(stdout), time.perf_counter() - t0, stdout[-3000:]
 
 
-def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: Path) -> tuple:
+def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: Path, timeout: float) -> tuple:
     tree = copy_tree(tmp / (mutant.name if mutant else "baseline"))
     try:
         if mutant is not None:
             apply(mutant, tree)
-        return run_tests(tree, tests, stop_first)
+        return run_tests(tree, tests, stop_first, timeout)
     finally:
         shutil.rmtree(tree, ignore_errors=True)
 
@@ -190,6 +205,8 @@ def main(argv=None) -> int:
                     help="pytest arguments (default: the quick suite, tests and doctests)")
     ap.add_argument("--all-killers", action="store_true", help="do not stop at the first failing test")
     ap.add_argument("--no-baseline", action="store_true", help="skip the run of the unmutated copy")
+    ap.add_argument("--timeout", type=float, default=1200.0, metavar="S",
+                    help="seconds per test run (default 1200); a run stopped by it is reported as timed out")
     ap.add_argument("--list", action="store_true")
     args = ap.parse_args(argv)
     chosen = [m for m in MUTANTS if any(k in m.name for k in args.select.split(","))]
@@ -211,11 +228,20 @@ def main(argv=None) -> int:
         jobs = ([None] if not args.no_baseline else []) + chosen
         print(f"{len(chosen)} mutants; pytest {' '.join(pytest_args(args.tests, not args.all_killers))}", flush=True)
         with ThreadPoolExecutor(max_workers=2) as pool:
-            futures = [(m, pool.submit(run_mutant, m, args.tests, not args.all_killers, tmp)) for m in jobs]
-            survived = killed = 0
+            futures = [(m, pool.submit(run_mutant, m, args.tests, not args.all_killers, tmp, args.timeout))
+                       for m in jobs]
+            survived = killed = timed_out = 0
             for m, future in futures:  # reported in table order, each as soon as it is known
                 rc, failed, secs, tail = future.result()
-                if m is None:
+                if rc == TIMED_OUT:  # neither killed nor survived: the tests did not finish
+                    timed_out += 1
+                    print(f"{'baseline (unmutated)' if m is None else m.name:32s} TIMED OUT after {secs:.0f} s "
+                          f"(--timeout); last output:\n{tail[-600:]}", flush=True)
+                    if m is None:
+                        for _m, f in futures:
+                            f.cancel()
+                        return 2
+                elif m is None:
                     if rc != 0:
                         print(f"baseline: the unmutated copy fails its tests (exit {rc}):\n{tail}", file=sys.stderr)
                         for _m, f in futures:
@@ -233,8 +259,8 @@ def main(argv=None) -> int:
                             print(f"{'':32s}    also {test}")
                     else:
                         print(f"{m.name:32s} killed (pytest exit {rc}, no test named) ({secs:.0f} s)\n{tail}", flush=True)
-    print(f"{killed} killed, {survived} survived, {time.perf_counter() - t_start:.0f} s")
-    return 1 if survived else 0
+    print(f"{killed} killed, {survived} survived, {timed_out} timed out, {time.perf_counter() - t_start:.0f} s")
+    return 1 if survived or timed_out else 0
 
 
 if __name__ == "__main__":

@@ -597,3 +597,17 @@ def test_presplit_asks_the_whole_cell_for_a_witness_first(loop):
     assert labels[True] == labels[False] and NotSolved.REFUTED in labels[True].values()
     assert runs[True][0].n_solves == runs[False][0].n_solves
     assert runs[True][1] == runs[False][1]
+
+
+def test_presplit_leaves_a_cell_without_stable_samples_whole(loop):
+    """A coarse cell the sampled set calls unstable, whose witness fails its re-check, is
+    solved whole and not split (it may hold no stable τ_q): in presplit mode too."""
+    options = BisectOptions()
+    kw = dict(certifiable=((0.01, 0.1), (1.0, 10.0)), max_ratio=2.0)
+    sets = ([(0.01, 0.1), (1.0, 10.0)], [])  # no witness re-checks anywhere
+    runs = {on: _run(on, 0.01, 10.0, 0.01, options, kw, sets) for on in (True, False)}
+    band = _coarse(0.01, 10.0, options.cells_per_decade)[2]  # (0.1, 0.316): no stable sample
+    for on, (s, _) in runs.items():
+        assert [(c.lo, c.hi) for c in s.leaves if band[0] <= c.lo < band[1]] == [band], on
+    assert runs[True][1] == runs[False][1] == ((0.01, 0.1), (1.0, 10.0))
+    assert runs[True][0].n_solves < runs[False][0].n_solves

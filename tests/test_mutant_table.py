@@ -43,3 +43,10 @@ def test_the_table_names_the_mutants_of_issue_16_once_each():
 def test_this_file_is_excluded_from_the_mutated_runs():
     assert "tests/" + Path(__file__).name in MUTANTS.SELF_TESTS
     assert f"--ignore=tests/{Path(__file__).name}" in MUTANTS.pytest_args(["tests"], True)
+
+
+def test_the_tests_a_mutant_runs_first_exist():
+    """A renamed test file would silently drop out of the first pass (pytest would error)."""
+    assert MUTANTS.FIRST
+    for name in MUTANTS.FIRST:
+        assert (ROOT / name).is_file(), name

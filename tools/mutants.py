@@ -10,7 +10,7 @@ do not delete the mutant.
 
 Usage::
 
-    python tools/mutants.py                 # every mutant, the quick suite (-m "not slow")
+    python tools/mutants.py                 # every mutant: FIRST's tests, then the quick suite (-m "not slow")
     python tools/mutants.py --list          # the table
     python tools/mutants.py -k tau-v,tau-q  # a subset of mutants (substrings of names)
     python tools/mutants.py --tests tests/test_hard_questions.py
@@ -187,11 +187,22 @@ def run_tests(tree: Path, tests: list[str], stop_first: bool, timeout: float) ->
     return rc, _FAIL.findall(stdout), time.perf_counter() - t0, stdout[-3000:]
 
 
-def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: Path, timeout: float) -> tuple:
+#: The certificate path's own quick tests: a mutant runs these first, and the whole
+#: selection only if it survives them. A check that refuses everything makes the earlier
+#: tests (in collection order) spend their cell budgets before these would catch it.
+FIRST = ("tests/test_verification.py", "tests/test_driver.py", "tests/test_box.py")
+
+
+def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: Path, timeout: float,
+               first: list[str]) -> tuple:
     tree = copy_tree(tmp / (mutant.name if mutant else "baseline"))
     try:
         if mutant is not None:
             apply(mutant, tree)
+            if first:
+                out = run_tests(tree, first, stop_first, timeout)
+                if out[0] != 0:
+                    return out
         return run_tests(tree, tests, stop_first, timeout)
     finally:
         shutil.rmtree(tree, ignore_errors=True)
@@ -205,6 +216,9 @@ def main(argv=None) -> int:
                     help="pytest arguments (default: the quick suite, tests and doctests)")
     ap.add_argument("--all-killers", action="store_true", help="do not stop at the first failing test")
     ap.add_argument("--no-baseline", action="store_true", help="skip the run of the unmutated copy")
+    ap.add_argument("--first", nargs="*", default=None, metavar="TEST",
+                    help="tests a mutant runs first, the rest only if it survives them (default: FIRST with the "
+                         "default --tests; none with --tests given; --first alone: none)")
     ap.add_argument("--timeout", type=float, default=1200.0, metavar="S",
                     help="seconds per test run (default 1200); a run stopped by it is reported as timed out")
     ap.add_argument("--list", action="store_true")
@@ -228,7 +242,8 @@ def main(argv=None) -> int:
         jobs = ([None] if not args.no_baseline else []) + chosen
         print(f"{len(chosen)} mutants; pytest {' '.join(pytest_args(args.tests, not args.all_killers))}", flush=True)
         with ThreadPoolExecutor(max_workers=2) as pool:
-            futures = [(m, pool.submit(run_mutant, m, args.tests, not args.all_killers, tmp, args.timeout))
+            first = list(FIRST) if args.first is None and args.tests == ap.get_default("tests") else (args.first or [])
+            futures = [(m, pool.submit(run_mutant, m, args.tests, not args.all_killers, tmp, args.timeout, first))
                        for m in jobs]
             survived = killed = timed_out = 0
             for m, future in futures:  # reported in table order, each as soon as it is known

@@ -202,7 +202,7 @@ class _CellSearch:
     def _open(self, c: Cell) -> bool:
         """Not certified, solved or refuted, wider than rtol, and possibly holding stable τ_q."""
         return (not c.certified and c.status is not NotSolved.UNRESOLVED and c.ratio - 1.0 > self.rtol
-                and (self.refuter is None or self.refuter.may_be_stable(c.lo, c.hi)))
+                and self._may_be_stable(c.lo, c.hi))
 
     def _bracket_cells(self) -> list[int]:
         found = any(c.certified for c in self.leaves)
@@ -219,7 +219,7 @@ class _CellSearch:
         that certified cells and their failing neighbours are found wherever the sampled
         set allows stability. With ``BisectOptions.presplit`` the coarse pass makes the
         first round's splits on the way (:meth:`_coarse_leaves`)."""
-        self.leaves = self._coarse_leaves(coarse) if self.options.presplit else [self._evaluate(a, b) for a, b in coarse]
+        self.leaves = self._coarse_leaves(coarse)
         while self._budget_left():
             todo = self._bracket_cells()
             if not todo:
@@ -249,16 +249,16 @@ class _CellSearch:
         halves = self._halves(a, b)
         if all(h.certified for h in halves):
             return halves, True
-        tried = any(not h.certified and h.status is not NotSolved.UNRESOLVED for h in halves)
-        whole = self._evaluate(a, b) if tried else None
-        if whole is not None and whole.certified:
-            return [whole], False
+        if any(not h.certified and h.status is not NotSolved.UNRESOLVED for h in halves):
+            whole = self._evaluate(a, b)
+            if whole.certified:
+                return [whole], False
         return halves, True
 
     def _coarse_leaves(self, coarse: list[tuple[float, float]]) -> list[Cell]:
-        """The coarse cells, left to right, with the bracket search's first round made on
-        the way, and the learned width of ``BisectOptions.presplit``."""
-        if not self._early_split(coarse):
+        """The coarse cells, left to right; with ``BisectOptions.presplit``, the bracket
+        search's first round made on the way, and the learned width."""
+        if not (self.options.presplit and self._early_split(coarse)):
             return [self._evaluate(a, b) for a, b in coarse]
         leaves: list[Cell] = []
         presplit = False

@@ -8,6 +8,7 @@ here the cell [0.1, 0.12] is not certified on the whole box and a two-box partit
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 import dobcert
@@ -168,3 +169,85 @@ def test_partition_header_fields_are_read_strictly():
     del d["loop"]
     with _pytest.raises(VerificationError, match="loop"):
         PartitionCertificate.from_dict(d)
+
+
+# --------------------------------------------------------------------------- transfer-function plants (issue 22, item 4)
+
+#: The paper example with its plant written as the transfer function g / (s² + f s) (θ = (g, f)).
+TF_PAPER = dobcert.examples.paper().to_toml().replace(
+    "nu = 2", "num = [[1.0, 4.0]]\nden = [1.0, [2.0, 3.0], 0.0]").replace(
+    'g = [1.0, 4.0]\nF1 = []\nF2 = [0.0, [-3.0, -2.0]]\nG = []\nS = []\n', "", 1)
+
+
+def tf_loop(text=TF_PAPER):
+    from dobcert.model.config import loads
+
+    loop = loads(text)
+    assert hasattr(loop.plant, "directions"), "the plant must be an affine family (a transfer function)"
+    return loop
+
+
+def with_zero(num: str):
+    """k (s + z) / (s³ + d₂ s² + 5 s + d₀), d₂ in [3, 4], d₀ in [1, 2]: one coefficient moves several entries."""
+    text = TF_PAPER.replace("num = [[1.0, 4.0]]", f"num = {num}").replace(
+        "den = [1.0, [2.0, 3.0], 0.0]", "den = [1.0, [3.0, 4.0], 5.0, [1.0, 2.0]]")
+    return tf_loop(text[:text.index("[plant.actual]")] + text[text.index("[nominal]"):])
+
+
+def test_the_box_partition_works_on_a_transfer_function_loop(tmp_path, capsys):
+    """`certify TF --method common --tau-q 0.15 0.2 --max-boxes 4` ended in KeyError 'theta' (exit 1):
+    now the family is split in its own coefficients and the file verifies, also in rationals."""
+    path = tmp_path / "tf.toml"
+    path.write_text(TF_PAPER)
+    out = tmp_path / "p.json"
+    assert main(["certify", str(path), "--method", "common", "--tau-q", "0.15", "0.2", "--max-boxes", "4",
+                 "--out", str(out)]) == 0
+    assert "box partition" in capsys.readouterr().out
+    cert = read_certificate(out)
+    assert isinstance(cert, PartitionCertificate) and cert.n_boxes >= 2
+    assert {n for leaf in cert.leaves for n, _, _ in leaf.box} == {"num[0]", "den[1]"}
+    assert verify_partition(cert, tf_loop(), exact=True).ok
+    assert main(["verify", str(out), "--config", str(path)]) == 0
+
+
+def test_bisect_partitions_a_transfer_function_loop():
+    """bisect reached the same crash; on [0.1, 0.2] the paper family is stable (its sampled set) and
+    one common P does not certify every cell, so the partition must run and its cells verify."""
+    from dobcert.lmi.verification import verify
+    from dobcert.search.intervals import bisect
+
+    loop = tf_loop()
+    res = bisect(loop, (0.1, 0.2), "common", max_boxes=4)
+    assert res.intervals == ((0.1, 0.2),)
+    parts = [c.certificate for c in res.cells if c.certified and isinstance(c.certificate, PartitionCertificate)]
+    assert parts, "no cell needed a partition: the test would not reach narrowed_loop"
+    assert all(verify(p, loop).ok for p in parts)
+
+
+def test_narrowing_a_transfer_function_keeps_its_family_and_config_form():
+    """Narrowed in any coefficient, the family has the same base and directions, and its config
+    (what a certificate embeds) rebuilds it bit for bit (the same fingerprint)."""
+    from dobcert.model.config import loop_from_dict, loop_to_dict
+
+    loop = with_zero("[[1.0, 2.0], [2.0, 4.0]]")
+    for box in ({"num[0]": (1.25, 1.5)}, {"den[1]": (3.0, 3.125)}, {"den[3]": (1.5, 2.0), "num[0]": (1.0, 1.5)}):
+        sub = narrowed_loop(loop, box)
+        for key in ("base", "directions", "S"):
+            assert np.array_equal(getattr(sub.plant, key), getattr(loop.plant, key))
+        assert loop_from_dict(loop_to_dict(sub)).fingerprint() == sub.fingerprint()
+
+
+def test_a_numerator_split_moves_off_a_midpoint_it_cannot_write_exactly():
+    """num = k (s + 0.7), k in [1, 2]: at k = 1.5, fl(0.7 * 1.5) / 1.5 != 0.7, so the narrowed
+    function would have another zero; the split moves to the nearest float that works."""
+    from dobcert.lmi.partition import _box_of, _halves
+
+    loop = with_zero("[[1.0, 2.0], [0.7, 1.4]]")
+    assert (0.7 * 1.5) / 1.5 != 0.7
+    with pytest.raises(dobcert.ModelError, match="box.num"):
+        narrowed_loop(loop, {"num[0]": (1.5, 2.0)})   # its lower end is the one the zero is read from
+    box = _box_of(loop)
+    at, kids = _halves(loop, box, 0)
+    assert at != 1.5 and abs(at - 1.5) < 1e-14 and kids[0][0] == ("num[0]", 1.0, at)
+    for k in kids:
+        assert np.array_equal(narrowed_loop(loop, k).plant.S, loop.plant.S)

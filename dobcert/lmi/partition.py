@@ -68,31 +68,43 @@ def _box_of(loop) -> Box:
 def narrowed_loop(loop, box: Mapping[str, tuple[float, float]] | Box):
     """The loop with its plant box narrowed to ``box`` (name → (lo, hi); others unchanged).
 
+    Works on every plant kind: a normal-form box narrows its entries
+    (:meth:`~dobcert.model.plant.PlantBox.narrowed`), an affine family (a transfer
+    function) its θ, with the same base and directions
+    (:meth:`~dobcert.model.affine.AffinePlantBox.narrowed`).
+
     Raises
     ------
     ModelError
         If a name is not an uncertain parameter or an interval leaves the loop's box.
     """
-    from dobcert.model.plant import PlantBox
-
     box = {n: (lo, hi) for n, lo, hi in box} if not isinstance(box, Mapping) else dict(box)
-    pars = {p.name: p for p in loop.plant.parameters}
-    unknown = set(box) - set(pars)
-    if unknown:
-        raise ModelError("box", f"unknown uncertain parameter(s) {sorted(unknown)}; known: {sorted(pars)}")
-    pb = loop.plant
-    fields = {key: [(float(lo), float(hi)) if lo < hi else float(lo) for lo, hi in getattr(pb, key)]
-              for key in ("g", "F1", "F2", "G")}
-    for name, (lo, hi) in box.items():
-        p = pars[name]
-        if not (p.lo <= lo < hi <= p.hi):
-            raise ModelError(f"box.{name}", f"must be an interval inside [{p.lo:g}, {p.hi:g}], got [{lo:g}, {hi:g}]")
-        fields[p.field][p.index] = (float(lo), float(hi))
-    # PlantBox converts (lo, hi) pairs and scalars to its interval arrays when built
-    plant = PlantBox(nu=pb.nu, g=fields["g"][0], F1=fields["F1"], F2=fields["F2"], G=fields["G"],  # type: ignore[arg-type]
-                     S=pb.S)
+    plant = loop.plant.narrowed(box)
     actual = loop.actual if loop.actual is not None and plant.contains(loop.actual, rtol=0.0) is None else None
     return replace(loop, plant=plant, actual=actual)
+
+
+def _halves(loop, bx: Box, j: int) -> tuple[float, tuple] | None:
+    """(split point, the two halves) of sub-box ``bx`` along parameter ``j``: at the midpoint,
+    or the nearest float to it whose halves narrow the loop exactly (a transfer function's
+    numerator, :meth:`~dobcert.model.transfer.UncertainTF.narrowed`); None if none is found."""
+    name, lo, hi = bx[j]
+    m = (lo + hi) / 2
+    candidates, up, down = [m], m, m
+    for _ in range(16):
+        up, down = float(np.nextafter(up, np.inf)), float(np.nextafter(down, -np.inf))
+        candidates += [up, down]
+    for at in candidates:
+        if not (lo < at < hi):  # cannot halve in floating point
+            continue
+        kids = (bx[:j] + ((name, lo, at),) + bx[j + 1:], bx[:j] + ((name, at, hi),) + bx[j + 1:])
+        try:
+            for k in kids:
+                narrowed_loop(loop, k)
+        except ModelError:
+            continue
+        return at, kids
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -282,13 +294,12 @@ class PartitionCertifier:
                 break
             bx = max(failing, key=lambda x: np.prod([(hi - lo) for _, lo, hi in x]))  # widest first
             j = self._direction(bx, leaves[bx], split)
-            name, lo, hi = bx[j]
-            m = (lo + hi) / 2
-            if not (lo < m < hi):  # cannot halve in floating point
+            halves = _halves(self.loop, bx, j)
+            if halves is None:  # cannot halve (in floating point, or exactly in the loop's own form)
                 break
-            kids = (bx[:j] + ((name, lo, m),) + bx[j + 1:], bx[:j] + ((name, m, hi),) + bx[j + 1:])
+            m, kids = halves
             del leaves[bx]
-            tree[bx] = (name, m, kids)
+            tree[bx] = (bx[j][0], m, kids)
             for k in kids:
                 leaves[k] = solve(k)
 

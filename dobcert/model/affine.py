@@ -32,7 +32,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
-from dobcert.model.plant import PlantPoint, UncertainParameter
+from dobcert.model.plant import PlantPoint, UncertainParameter, _checked_box
 from dobcert.model.validate import _check_hurwitz, _finite_array, _fmt
 
 __all__ = ["AffinePlantBox", "KEYS"]
@@ -247,6 +247,46 @@ class AffinePlantBox:
                 origin = None
         return AffinePlantBox(nu=self.nu, base=self.base, directions=self.directions, names=self.names,
                               lo=c - k * r, hi=c + k * r, S=self.S, origin=origin)
+
+    def narrowed(self, box: Mapping[str, tuple[float, float]]) -> "AffinePlantBox":
+        """The family with the θ_j named in ``box`` restricted to their (lo, hi): the same
+        base and directions, so the same plants over the smaller parameter box.
+
+        A family built from a transfer function keeps one (the coefficients narrowed,
+        :meth:`dobcert.model.transfer.UncertainTF.narrowed`) so that the narrowed loop has a
+        config form, and that transfer function must give back exactly this family (a
+        certificate embeds its loop as data and is checked against the family it rebuilds).
+
+        Raises
+        ------
+        ModelError
+            If a name is not a θ_j, an interval is not inside its range with lo < hi, or
+            the narrowed transfer function does not reproduce the family bit for bit.
+
+        Examples
+        --------
+        >>> box = AffinePlantBox(nu=2, base=[0.0, 0.0, 0.0], names=("g", "f"), lo=(1.0, 2.0), hi=(4.0, 3.0),
+        ...                      directions=[[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+        >>> box.narrowed({"f": (2.0, 2.5)}).F2.tolist()
+        [[0.0, 0.0], [-2.5, -2.0]]
+        """
+        _checked_box(self.parameters, box)
+        lo, hi = self.lo.copy(), self.hi.copy()
+        for name, (a, b) in box.items():
+            j = self.names.index(name)
+            lo[j], hi[j] = float(a), float(b)
+        origin = None
+        if hasattr(self.origin, "narrowed"):
+            origin = self.origin.narrowed(box)
+            back = origin.to_box()
+            same = back.names == self.names and all(
+                np.array_equal(x, y) for x, y in ((back.base, self.base), (back.directions, self.directions),
+                                                  (back.S, self.S), (back.lo, lo), (back.hi, hi)))
+            if not same:
+                raise ModelError("box", f"the transfer function narrowed to {dict(box)} does not give back the same "
+                                        "family exactly (rounding in its coefficients); split at another point")
+        return AffinePlantBox(nu=self.nu, base=self.base, directions=self.directions, names=self.names, lo=lo, hi=hi,
+                              S=self.S, origin=origin)
 
     def scale_limit(self) -> float:
         """Supremum of the scales k for which g stays positive over the scaled box (inf if always)."""

@@ -88,6 +88,20 @@ class UncertainParameter:
     hi: float
 
 
+def _checked_box(parameters, box: Mapping[str, tuple[float, float]]) -> dict:
+    """The parameters by name, after checking that ``box`` names only them, each with an
+    interval lo < hi inside its range (ModelError naming ``box.NAME`` otherwise)."""
+    pars = {p.name: p for p in parameters}
+    unknown = set(box) - set(pars)
+    if unknown:
+        raise ModelError("box", f"unknown uncertain parameter(s) {sorted(unknown)}; known: {sorted(pars)}")
+    for name, (lo, hi) in box.items():
+        p = pars[name]
+        if not (p.lo <= lo < hi <= p.hi):
+            raise ModelError(f"box.{name}", f"must be an interval inside [{p.lo:g}, {p.hi:g}], got [{lo:g}, {hi:g}]")
+    return pars
+
+
 @dataclass(frozen=True, eq=False)
 class PlantBox:
     """The uncertain plant (1)–(2) as a box of parameters (Assumption 1).
@@ -193,6 +207,28 @@ class PlantBox:
             c, r = (arr[:, 0] + arr[:, 1]) / 2, (arr[:, 1] - arr[:, 0]) / 2
             return [(float(a), float(b)) for a, b in zip(c - k * r, c + k * r)]
         return PlantBox(nu=self.nu, g=scale(self.g)[0], F1=scale(self.F1), F2=scale(self.F2), G=scale(self.G), S=self.S)
+
+    def narrowed(self, box: Mapping[str, tuple[float, float]]) -> "PlantBox":
+        """The box with the uncertain entries named in ``box`` narrowed to their (lo, hi).
+
+        Raises
+        ------
+        ModelError
+            If a name is not an uncertain parameter or an interval is not inside its range
+            with lo < hi.
+
+        Examples
+        --------
+        >>> PlantBox(nu=2, g=(1.0, 4.0), F2=(0.0, (-3.0, -2.0))).narrowed({"g": (1.0, 2.5)}).g.tolist()
+        [[1.0, 2.5]]
+        """
+        pars = _checked_box(self.parameters, box)
+        fields = {key: [(float(lo), float(hi)) if lo < hi else float(lo) for lo, hi in getattr(self, key)]
+                  for key in ("g", "F1", "F2", "G")}
+        for name, (lo, hi) in box.items():
+            fields[pars[name].field][pars[name].index] = (float(lo), float(hi))
+        return PlantBox(nu=self.nu, g=fields["g"][0], F1=fields["F1"], F2=fields["F2"], G=fields["G"],  # type: ignore[arg-type]
+                        S=self.S)
 
     def scale_limit(self) -> float:
         """Supremum of the scales k for which g stays positive over :meth:`scaled` (inf if g is fixed)."""

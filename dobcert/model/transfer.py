@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -80,6 +80,18 @@ def _strip(name: str, arr: np.ndarray) -> tuple[np.ndarray, int]:
     if k == len(arr):
         raise ModelError(name, "must have a nonzero coefficient")
     return arr[k:], k
+
+
+def _exact_multiple(n: float, a: float, field: str) -> float:
+    """fl(n·a) if dividing it by a gives back n exactly, else ModelError naming ``field``.
+
+    The exact n·a is the centre of the set of x with fl(x / a) = n, so if its nearest
+    float fl(n·a) is not in that set, no float is (then split at another a)."""
+    x = n * a
+    if x / a != n:
+        raise ModelError(field, f"{_fmt(n)} * {_fmt(a)} has no float that divided by {_fmt(a)} gives back the zero "
+                                f"polynomial's coefficient {_fmt(n)} exactly; split at another point")
+    return float(x)
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,6 +242,41 @@ class UncertainTF:
         """
         sc = lambda arr: [[(a + b) / 2 - k * (b - a) / 2, (a + b) / 2 + k * (b - a) / 2] for a, b in arr]
         return UncertainTF(num=sc(self.num), den=sc(self.den))
+
+    def narrowed(self, box: Mapping[str, tuple[float, float]]) -> "UncertainTF":
+        """The function with the interval coefficients named in ``box`` (the θ names of
+        :meth:`to_box`, ``"num[k]"``, ``"den[i]"``) narrowed to their (lo, hi).
+
+        The zeros stay fixed: narrowing the numerator's leading coefficient k to [a, b]
+        writes every other numerator entry as n_i·[a, b], its end paired with a chosen so
+        that dividing it by a gives back n_i exactly (the constructor recovers n(s) that
+        way), so ``self.narrowed(box).to_box()`` has the same base and directions.
+
+        Raises
+        ------
+        ModelError
+            Naming ``box.NAME``: a name that is not an interval coefficient, or a
+            numerator end with no float that gives back n_i exactly.
+
+        Examples
+        --------
+        >>> UncertainTF(num=[[1, 2], [2, 4]], den=[1, [3, 4], 5]).narrowed({"num[0]": (1.0, 1.5)}).to_config()
+        {'num': [[1.0, 1.5], [2.0, 3.0]], 'den': [1.0, [3.0, 4.0], 5.0]}
+        """
+        names = {p.name: p for p in self.to_box().parameters}
+        num, den = self.num.copy(), self.den.copy()
+        for name, (a, b) in box.items():
+            if name not in names:
+                raise ModelError("box", f"unknown uncertain coefficient {name!r}; known: {sorted(names)}")
+            a, b = float(a), float(b)
+            if name.startswith("den["):
+                den[int(name[4:-1])] = (a, b)
+                continue
+            num[self._num_off] = (a, b)
+            for i, n in enumerate(self._monic[::-1][1:], start=1):
+                x = _exact_multiple(n, a, f"box.{name}")
+                num[self._num_off + i] = (x, n * b) if n >= 0 else (n * b, x)
+        return UncertainTF(num=num.tolist(), den=den.tolist())
 
     def to_config(self) -> dict:
         """``{"num": ..., "den": ...}`` in the TOML layout (numbers or [lo, hi])."""

@@ -155,3 +155,23 @@ def test_verify_a_transplanted_p_exits_1(capsys, tmp_path, cert_file, paper_loop
     lyap = dobcert.core.serial.jsonable(theirs.lyapunov.to_dict())
     path = _tampered(cert_file, tmp_path, lambda d: (d.update(lyapunov=lyap), _unsign(d)))
     assert main(["verify", str(path)]) == 1
+
+
+@pytest.mark.parametrize("argv", [["certify", "--tau-q", "0.1", "0.12"], ["bisect"], ["verify", "c.json"]],
+                         ids=lambda a: a[0])
+def test_an_internal_error_exits_3_with_one_line(argv, monkeypatch, capsys):
+    """Issue 22: a bug (here a KeyError raised inside the command, as the partition's 'theta' crash
+    did) must exit 3, which is never a verdict, not 1 (a negative answer) with a traceback."""
+    import importlib
+
+    def broken(args):
+        raise KeyError("theta")
+
+    command = argv[0]
+    monkeypatch.setattr(importlib.import_module(COMMANDS[command]), "run", broken)
+    assert main(argv) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error" in err and "KeyError" in err and "Traceback" not in err
+    monkeypatch.setattr(importlib.import_module(COMMANDS[command]), "run", broken)
+    assert main([*argv, "-v"]) == 3
+    assert "Traceback" in capsys.readouterr().err   # -v keeps the traceback for the report

@@ -10,7 +10,9 @@ valid one, exit status 2.
 
 Exit status: 0 success (for ``verify``: verified); 1 a negative mathematical answer
 (``verify``: not verified); 2 bad input or usage (one line on stderr, never a
-traceback); 3 incomplete (``map``, ``sweep``: some jobs unresolved); 130 interrupted.
+traceback); 3 incomplete (``map``, ``sweep``: some jobs unresolved) or an internal error
+of any command (one line on stderr; ``-v`` adds the traceback), never a verdict; 130
+interrupted.
 
 Examples
 --------
@@ -36,7 +38,10 @@ from dobcert.core.exceptions import DobcertError
 from dobcert.core.log import version
 from dobcert.core.text import safe as _safe
 
-__all__ = ["main", "COMMANDS", "EXIT_CODES"]
+__all__ = ["main", "COMMANDS", "EXIT_CODES", "INTERNAL_ERROR"]
+
+#: Exit status of an internal error (a bug): distinct from 1, a negative answer.
+INTERNAL_ERROR = 3
 
 #: subcommand -> module (in the order shown by --help)
 COMMANDS = {
@@ -59,7 +64,7 @@ EXIT_CODES = {
     1: "a negative answer (verify: the certificate does not hold or does not cover the loop)",
     2: "bad input or usage: one line on stderr naming the file and field",
     3: "incomplete or internal error: map/sweep left jobs unresolved (rerun with --checkpoint to resume); "
-       "verify hit an internal error (never a verdict)",
+       "any command hit an internal error (a bug; never a verdict)",
     130: "interrupted",
 }
 
@@ -142,3 +147,11 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `dobcert bisect | head`: the reader left; not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as exc:  # a bug of ours: exit 3, never 1 (a negative answer) nor a bare traceback
+        if args.verbose:
+            import traceback
+
+            traceback.print_exc(file=sys.stderr)
+        print(_safe(f"dobcert {args.command}: internal error ({type(exc).__name__}: {exc}); this is not a verdict, "
+                    "please report it (rerun with -v for the traceback)", 400), file=sys.stderr)
+        return INTERNAL_ERROR

@@ -11,8 +11,10 @@ A certificate file is data from anywhere. This module reads it without trusting 
   (``margins: must be an object, got a list``); numbers are JSON numbers, never strings
   or booleans, and integers must fit a float;
 * :func:`coverage` decides whether a certificate made for one loop (the loop embedded
-  in it) also covers a user's loop: the same fixed data, a plant box inside the
-  certificate's box and τ̄_v no larger than the certificate's.
+  in it) also covers a user's loop: the same fixed data, a set of plants inside the
+  certificate's (:func:`plant_coverage`: the sets themselves, exactly, never their
+  interval hulls when the certificate's plant is an affine family) and τ̄_v no larger
+  than the certificate's.
 
 Nothing here opens a path named inside a file.
 
@@ -31,6 +33,7 @@ from __future__ import annotations
 
 import json
 import math
+from fractions import Fraction
 from typing import Any, Literal, overload
 
 import numpy as np
@@ -39,7 +42,7 @@ from dobcert.core.exceptions import ConfigError, VerificationError
 from dobcert.core.text import QUOTE_LIMIT, read_text, safe
 from dobcert.lmi.structure import BLOCKS, LyapunovSolution
 
-__all__ = ["MAX_CERTIFICATE_BYTES", "MAX_DEPTH", "Fields", "read_json", "coverage"]
+__all__ = ["MAX_CERTIFICATE_BYTES", "MAX_DEPTH", "Fields", "read_json", "coverage", "plant_coverage"]
 
 #: Largest certificate file read (bytes).
 MAX_CERTIFICATE_BYTES = 64 << 20
@@ -258,9 +261,9 @@ def coverage(cert_loop, user_loop, tau_v_max: float) -> str | None:
     """Why a certificate for ``cert_loop`` at τ̄_v = ``tau_v_max`` does not cover ``user_loop``, or None.
 
     A certificate covers every loop with the same fixed data (nominal model, controller,
-    Q-filter, unmodeled dynamics A_v, B_v, C_v, the plant's ν and S), a plant box inside
-    its own box, and ``unmodeled.tau_max`` ≤ its τ̄_v: its conditions hold on a superset of
-    that loop's (τ_v, θ) set (docs/theory.md).
+    Q-filter, unmodeled dynamics A_v, B_v, C_v, the plant's ν and S), a set of plants
+    inside its own (:func:`plant_coverage`), and ``unmodeled.tau_max`` ≤ its τ̄_v: its
+    conditions hold on a superset of that loop's (τ_v, θ) set (docs/theory.md).
 
     Examples
     --------
@@ -286,15 +289,87 @@ def coverage(cert_loop, user_loop, tau_v_max: float) -> str | None:
     for key, (x, y) in fixed.items():
         if not _same(x, y):
             return f"{key} differs from the loop the certificate was made for; it covers a different loop"
-    for key in ("g", "F1", "F2", "G"):
-        cb, ub = np.atleast_2d(getattr(c.plant, key)), np.atleast_2d(getattr(u.plant, key))
-        if cb.shape != ub.shape:
-            return f"plant.{key} has another length than in the certificate's loop"
-        for i, ((clo, chi), (ulo, uhi)) in enumerate(zip(cb, ub)):
-            if ulo < clo or uhi > chi:
-                return (f"plant.{key}[{i}] = [{ulo:g}, {uhi:g}] is not inside the certificate's box "
-                        f"[{clo:g}, {chi:g}]")
+    why = plant_coverage(c.plant, u.plant)
+    if why is not None:
+        return why
     if u.unmodeled.tau_max > tau_v_max:
         return (f"the certificate's tau_v_max {tau_v_max:g} is smaller than the loop's unmodeled.tau_max "
                 f"{u.unmodeled.tau_max:g}; it says nothing about tau_v in ({tau_v_max:g}, {u.unmodeled.tau_max:g}]")
+    return None
+
+
+def _hull_exact(plant, key: str) -> list[tuple[Fraction, Fraction]]:
+    """The interval hull of ``plant.key`` over its box, in exact rationals.
+
+    A box of independent entries is its own hull; an affine family's hull entry is
+    base + Σ_j min/max(θ_j d_j) over lo_j ≤ θ_j ≤ hi_j, summed exactly (no rounding)."""
+    if not hasattr(plant, "directions"):
+        return [(Fraction(lo), Fraction(hi)) for lo, hi in np.atleast_2d(getattr(plant, key))]
+    nz, nu = plant.nz, plant.nu
+    sl = {"g": slice(0, 1), "F1": slice(1, 1 + nz), "F2": slice(1 + nz, 1 + nz + nu), "G": slice(1 + nz + nu, None)}[key]
+    lo, hi = [Fraction(x) for x in plant.lo], [Fraction(x) for x in plant.hi]
+    out = []
+    for e in range(plant.base.size)[sl]:
+        b, ends = Fraction(plant.base[e]), [(lo[j] * Fraction(d), hi[j] * Fraction(d))
+                                            for j, d in enumerate(plant.directions[:, e])]
+        out.append((b + sum((min(x) for x in ends), Fraction(0)), b + sum((max(x) for x in ends), Fraction(0))))
+    return out
+
+
+def plant_coverage(cert_plant, user_plant) -> str | None:
+    """Why the plants of ``user_plant`` are not all plants of ``cert_plant``, or None.
+
+    Decided on the sets themselves, exactly (rational arithmetic, no tolerance):
+
+    * a certificate for a box of independent entries (normal form,
+      :class:`~dobcert.model.plant.PlantBox`) covers any plant set whose exact interval
+      hull lies in that box (a box, or an affine family: the hull of
+      base + Σ θ_j d_j is attained at its vertices, :func:`_hull_exact`);
+    * a certificate for an affine family (:class:`~dobcert.model.affine.AffinePlantBox`,
+      e.g. a transfer function with interval coefficients, where one coefficient moves
+      several normal-form entries together) covers only the same family: the same base
+      and directions, bit for bit, with a parameter box inside its own. Its set is a
+      slice of its hull, and the hull holds plants it says nothing about, so a box, or a
+      family with other directions, is refused.
+
+    Examples
+    --------
+    >>> from dobcert.model.transfer import UncertainTF
+    >>> tf = UncertainTF(num=[[1, 2], [2, 4]], den=[1, [3, 4], 5, [1, 2]]).to_box()
+    >>> plant_coverage(tf, tf.narrowed({"den[1]": (3.0, 3.5)})) is None
+    True
+    >>> from dobcert.model.plant import PlantBox
+    >>> hull = PlantBox(nu=2, g=(1.0, 2.0), F1=[(0.0, 5.0)], F2=[(-3.0, -1.0), (-2.0, -1.0)], G=[1.0], S=tf.S)
+    >>> plant_coverage(tf, hull)[:72]
+    "plant: the certificate's plant is an affine family (a transfer function'"
+    >>> plant_coverage(hull, tf) is None   # the family lies in its hull
+    True
+    """
+    c, u = cert_plant, user_plant
+    if hasattr(c, "directions"):
+        if not hasattr(u, "directions"):
+            return ("plant: the certificate's plant is an affine family (a transfer function's coefficients "
+                    f"{', '.join(c.names)}: one moves several normal-form entries together), the loop's is a box of "
+                    "independent normal-form entries, which holds plants outside that family; give the same "
+                    "transfer function (with intervals inside the certificate's)")
+        if c.directions.shape != u.directions.shape:
+            return (f"plant: the loop's family has {u.directions.shape[0]} parameters moving {u.directions.shape[1]} "
+                    f"normal-form entries, the certificate's {c.directions.shape[0]} moving {c.directions.shape[1]}")
+        if not np.array_equal(c.base, u.base):
+            return "plant.base: the loop's affine family has another base (its fixed coefficients differ)"
+        for j, nm in enumerate(c.names):
+            if not np.array_equal(c.directions[j], u.directions[j]):
+                return f"plant.directions[{j}]: parameter {nm} moves the normal form in another direction in the loop"
+            if Fraction(u.lo[j]) < Fraction(c.lo[j]) or Fraction(u.hi[j]) > Fraction(c.hi[j]):
+                return (f"plant.{nm} = [{u.lo[j]:g}, {u.hi[j]:g}] is not inside the certificate's box "
+                        f"[{c.lo[j]:g}, {c.hi[j]:g}]")
+        return None
+    for key in ("g", "F1", "F2", "G"):
+        cb, ub = _hull_exact(c, key), _hull_exact(u, key)
+        if len(cb) != len(ub):
+            return f"plant.{key} has another length than in the certificate's loop"
+        for i, ((clo, chi), (ulo, uhi)) in enumerate(zip(cb, ub)):
+            if ulo < clo or uhi > chi:
+                return (f"plant.{key}[{i}] = [{float(ulo):g}, {float(uhi):g}] is not inside the certificate's box "
+                        f"[{float(clo):g}, {float(chi):g}]")
     return None

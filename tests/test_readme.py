@@ -55,3 +55,15 @@ def test_python_control_section_is_a_passing_doctest(tmp_path):
         os.chdir(cwd)
     result = runner.summarize(verbose=False)
     assert result.attempted >= 10 and result.failed == 0
+
+
+def test_the_docs_give_the_box_programs_threshold_the_code_uses():
+    """Issue 22, item 5: theory.md §5 said the box program starts at 8 parameters while the code used 6."""
+    from dobcert.lmi.certificate import CertifyOptions
+
+    n = CertifyOptions().box_from
+    docs = README.parent / "docs"
+    assert f"`CertifyOptions.box_from` ({n}) parameters on" in (docs / "theory.md").read_text(encoding="utf-8")
+    assert f"(option `box_from`, {n})" in (docs / "design.md").read_text(encoding="utf-8")
+    assert f"With {n} or more uncertain parameters, each cell first tries a **box certificate**" in \
+        README.read_text(encoding="utf-8")

@@ -19,10 +19,12 @@ from dobcert.lmi.partition import (
     BoxNode,
     PartitionCertificate,
     PartitionCertifier,
+    _box_of,
     narrowed_loop,
     read_certificate,
     verify_partition,
 )
+from dobcert.lmi.record import _embedded, verify
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData
 from dobcert.references.sampled import worst_abscissa
@@ -84,6 +86,46 @@ def test_moved_split_point_fails_the_exact_cover(pc):
     moved = dataclasses.replace(pc.root, at=pc.root.at + 0.25)
     r = verify_partition(dataclasses.replace(pc, root=moved, digest=""))
     assert not r.ok and any("is not the half" in x for x in r.reasons)
+
+
+def _with_box(node: BoxNode, name: str, lo: float, hi: float) -> BoxNode:
+    return dataclasses.replace(node, box=tuple((n, lo, hi) if n == name else (n, a, b) for n, a, b in node.box))
+
+
+def test_a_child_shrunk_in_a_coordinate_it_was_not_split_on_is_refused(loop, pc):
+    """Issue 22, item 6: pc splits on g; shrinking one child in F2[1] (not split on, the last
+    parameter) and resealing leaves a gap in the cover (F2[1] in (-2.5, -2] of that half), which
+    only the cover check can see: the child's own certificate covers its smaller box."""
+    assert pc.root.split == "g" and pc.root.box[-1][0] == "F2[1]"
+    child = _with_box(pc.root.children[0], "F2[1]", -3.0, -2.5)
+    assert verify(child.certificate, narrowed_loop(loop, child.box)).ok   # the leaf alone is fine
+    forged = dataclasses.replace(pc, root=dataclasses.replace(pc.root, children=(child, *pc.root.children[1:])))
+    r = verify_partition(forged.sealed())   # digest recomputed: only the mathematics can refuse it
+    assert not r.ok and any(x.startswith("tree.0: box") and "is not the half" in x for x in r.reasons), r.reasons
+
+
+@pytest.fixture(scope="module")
+def last_split(loop):
+    """A partition split on the last parameter, F2[1] at -2.5, one verified pdlf certificate per half."""
+    box = _box_of(loop)
+    kids = tuple(box[:-1] + (("F2[1]", lo, hi),) for lo, hi in ((-3.0, -2.5), (-2.5, -2.0)))
+    leaves = tuple(BoxNode(k, certificate=certify(narrowed_loop(loop, k), CELL, method="pdlf")) for k in kids)
+    assert all(leaf.certificate.status is CellStatus.CERTIFIED for leaf in leaves)
+    return PartitionCertificate(status=CellStatus.CERTIFIED, tau_q=CELL, tau_v_max=loop.tau_v_max, method="pdlf",
+                                fingerprint=loop.fingerprint(), source=loop.source,
+                                root=BoxNode(box, "F2[1]", -2.5, leaves), n_solves=2, loop=_embedded(loop)).sealed()
+
+
+def test_a_partition_split_on_the_last_parameter_verifies_and_its_cover_is_checked(last_split):
+    """Issue 22, item 6: the only partition in the tests split on the first parameter."""
+    assert verify_partition(last_split).ok
+    moved = dataclasses.replace(last_split.root, at=-2.25)    # children still the halves at -2.5
+    r = verify_partition(dataclasses.replace(last_split, root=moved).sealed())
+    assert not r.ok and any("is not the half" in x for x in r.reasons), r.reasons
+    kids = last_split.root.children
+    gap = (_with_box(kids[0], "F2[1]", -3.0, -2.75), kids[1])   # F2[1] in (-2.75, -2.5) uncovered
+    r = verify_partition(dataclasses.replace(last_split, root=dataclasses.replace(last_split.root, children=gap)).sealed())
+    assert not r.ok and any(x.startswith("tree.0: box") for x in r.reasons), r.reasons
 
 
 def test_a_sub_box_P_on_the_whole_box_fails(loop, pc):
@@ -240,7 +282,7 @@ def test_narrowing_a_transfer_function_keeps_its_family_and_config_form():
 def test_a_numerator_split_moves_off_a_midpoint_it_cannot_write_exactly():
     """num = k (s + 0.7), k in [1, 2]: at k = 1.5, fl(0.7 * 1.5) / 1.5 != 0.7, so the narrowed
     function would have another zero; the split moves to the nearest float that works."""
-    from dobcert.lmi.partition import _box_of, _halves
+    from dobcert.lmi.partition import _halves
 
     loop = with_zero("[[1.0, 2.0], [0.7, 1.4]]")
     assert (0.7 * 1.5) / 1.5 != 0.7

@@ -288,3 +288,21 @@ def test_exact_pd_decides_what_floating_point_cannot():
     assert not is_positive_definite([[1, 1], [1, 1 - tiny]])   # det < 0
     lo, hi = sqrt_bounds(Fraction(2))
     assert lo * lo <= 2 <= hi * hi and hi - lo < Fraction(1, 2**58)
+
+
+def test_a_certificate_for_0_06_to_0_065_presented_for_0_06_to_10_is_refused(paper_loop):
+    """Issue 22, item 6: the certificate-path tests widened cells only downwards, so a numpy check
+    that read only the lower end a of the cell [a, b] went unseen. A P certified on [0.06, 0.065],
+    claimed (digest recomputed) for [0.06, 10], shares the lower end and must fail at the upper one."""
+    cert = certify(paper_loop, (0.06, 0.065))
+    assert cert.status is CellStatus.CERTIFIED and verify(cert).ok
+    wide = dataclasses.replace(cert, tau_q=(0.06, 10.0)).sealed()
+    r = verify(wide)
+    assert not r.ok
+    decay = next(c for c in r.conditions if c.name == "decay")
+    assert not decay.ok and "tau=(10," in decay.worst_vertex      # refused at the upper end, b = 10
+    assert any("decay" in x and "tau=(10," in x for x in r.reasons), r.reasons
+    # the same check, called directly on the P: fine on its own cell, not on the wider one
+    data = LoopData.from_loop(paper_loop)
+    assert check_solution(data, cert.lyapunov, (0.06, 0.065), 0.02).ok
+    assert not check_solution(data, cert.lyapunov, (0.06, 10.0), 0.02).ok

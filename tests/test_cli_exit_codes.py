@@ -172,6 +172,13 @@ def test_an_internal_error_exits_3_with_one_line(argv, monkeypatch, capsys):
     assert main(argv) == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "internal error" in err and "KeyError" in err and "Traceback" not in err
-    monkeypatch.setattr(importlib.import_module(COMMANDS[command]), "run", broken)
-    assert main([*argv, "-v"]) == 3
+    import logging
+
+    log = logging.getLogger("dobcert")
+    try:
+        assert main([*argv, "-v"]) == 3
+    finally:  # -v gave the dobcert logger a handler on this test's (captured) stderr
+        for h in [h for h in log.handlers if not isinstance(h, logging.NullHandler)]:
+            log.removeHandler(h)
+        log.setLevel(logging.NOTSET)
     assert "Traceback" in capsys.readouterr().err   # -v keeps the traceback for the report

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dobcert.lmi.structure import EPS, p_matrix, tau_vertices
+from dobcert.lmi.structure import EPS, data_bound, p_matrix, tau_vertices
 
 __all__ = ["box_matrices", "residual_bound"]
 
@@ -72,6 +72,7 @@ def box_matrices(data, P0: dict, multipliers, a: float, b: float, tv: float) -> 
     """
     L, R, owner, E = data.channels
     absMc = np.abs(data.Mc)
+    absM = absMc + sum((np.abs(m) for m in data.Mt), np.zeros_like(absMc))
     out = []
     for (tq, tvv), d in zip(tau_vertices(a, b, tv), multipliers):
         d = np.asarray(d, dtype=float)
@@ -84,5 +85,7 @@ def box_matrices(data, P0: dict, multipliers, a: float, b: float, tv: float) -> 
         top = 2 * aP @ absMc + (np.abs(R) * np.abs(d)[None, :]) @ np.abs(R).T
         aPL = aP @ np.abs(L)
         A = np.block([[top, aPL], [aPL.T, np.diag(np.abs(d))]])
-        out.append((W, A, residual_bound(P, data.Mt, L, R, owner, E), f"box, tau=({tq:g}, {tvv:g})"))
+        # the residuals' bound, plus what rounding the loop data once can move (lmi.check, "The loop data")
+        resid = residual_bound(P, data.Mt, L, R, owner, E) + data_bound(aP, absM)
+        out.append((W, A, resid, f"box, tau=({tq:g}, {tvv:g})"))
     return out

@@ -61,9 +61,18 @@ Frobenius norm; LAPACK's eigensolvers add absolute terms of order n·safmin (saf
 tiny). 4(n + K + 4)·n·tiny exceeds the first by a factor above 2⁵¹ and the second by
 4(n + K + 4). After :func:`normalise` the relative terms dominate for any reasonable
 P, so the absolute term matters only for data that would otherwise underflow; it also
-makes the requirement strictly positive, so a margin of +1e-320 never passes. The loop data M_0, M_j are the float64 assembly of
-:func:`dobcert.descriptor`; their own rounding (a few ulps relative) is covered by
-the same factor. For a rigorous answer use ``exact=True`` (:mod:`dobcert.lmi.rational`).
+makes the requirement strictly positive, so a margin of +1e-320 never passes.
+
+**The loop data.** M_c and M̃_j are assembled in exact rational arithmetic from the
+loop's numbers and rounded once (:class:`~dobcert.lmi.structure.LoopData`), so each
+entry of the float data differs from the exact one by at most
+ρ = :data:`~dobcert.lmi.structure.DATA_ROUNDING` times its size: |M̂(u) − M(u)| ≤
+ρ M_abs entrywise for |u_j| ≤ 1, M_abs = |M̂_c| + Σ|M̂_j|. Hence
+‖He(P (M̂ − M))‖₂ ≤ ρ ‖2 |P| M_abs‖_F, which is added to every decay requirement, as
+ρ ‖2 |P_j| |M̃_j|‖_F to every curvature term (:func:`~dobcert.lmi.structure.data_bound`). (Assembled in floats,
+M_j = M(e_j) − M(0) cancels when the nominal entries are large: an error 10³ times
+the rest of the bound was seen.) ``exact=True`` (:mod:`dobcert.lmi.rational`) uses the
+exact data themselves.
 
 The structure of P and the vertex sets are in :mod:`dobcert.lmi.structure`.
 
@@ -94,6 +103,7 @@ from dobcert.lmi.structure import (
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
+    data_bound,
     p_matrix,
     pe_scaled,
     s_vertices,
@@ -400,7 +410,8 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
                 H = Pj @ data.Mt[j]
                 H = H + H.T + Lj
                 lam = float(np.linalg.eigvalsh(H)[0])
-                fp = fp_bound(n, 2, 2 * np.abs(Pj) @ np.abs(data.Mt[j]) + np.abs(Lj), H)
+                fp = (fp_bound(n, 2, 2 * np.abs(Pj) @ np.abs(data.Mt[j]) + np.abs(Lj), H)
+                      + data_bound(np.abs(Pj), np.abs(data.Mt[j])))
                 need = max(need, -lam + fp)
                 count += 1
                 if lam < worst:
@@ -422,7 +433,8 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
     Mts = np.array(data.Mt).reshape(p, n, n)
     for tq, tvv in (tau_vertices(a, b, tv) if not box or p <= VERTEX_MAX_P else []):
         Pk = np.array([p_matrix(t, tq, tvv) for t in sol.terms])
-        fp0 = fp_bound(n, K + p + 1, 2 * abs_terms(tq, tvv) @ absM + lam_abs, np.zeros((n, n)))
+        aP = abs_terms(tq, tvv)
+        fp0 = fp_bound(n, K + p + 1, 2 * aP @ absM + lam_abs, np.zeros((n, n))) + data_bound(aP, absM)
         for U in _vertex_batches(p):
             M = data.Mc[None] + np.einsum("vj,jab->vab", U, Mts)
             P = np.einsum("vk,kab->vab", np.hstack([np.ones((len(U), 1)), U])[:, :K], Pk)

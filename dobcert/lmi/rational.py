@@ -2,8 +2,9 @@
 
 Every vertex condition of :mod:`dobcert.lmi.check` is rebuilt from the float64 P
 (each float is a dyadic rational, ``fractions.Fraction`` converts it exactly) and the
-loop's affine family M(θ) = M_0 + Σ_j θ_j M_j (the float64 matrices of
-:func:`dobcert.descriptor` and the box ends, taken as exact rationals), and each
+loop's affine family M(θ) = M_0 + Σ_j θ_j M_j, assembled without rounding from the
+loop's own numbers (:func:`dobcert.systems.realizations.exact_affine`, normalised over
+the box in :class:`~dobcert.lmi.structure.LoopData`: ``data.exact``), and each
 "≻ 0" is decided exactly by Sylvester's criterion: a symmetric matrix is positive
 definite iff all its leading principal minors are positive. The minors come from
 fraction-free Bareiss elimination on the matrix scaled to integers (the k-th pivot of
@@ -28,7 +29,8 @@ The argument that these imply stability is the one in :mod:`dobcert.lmi.check`. 
 conditions are homogeneous in (P, Λ), and rational arithmetic does not round, so no
 rescaling is needed here; non-finite and subnormal entries are still refused, as in
 the numeric check, so that both checks accept the same inputs.
-The one thing taken on trust is the float64 assembly of M_0, M_j from the loop data.
+Nothing is rounded: neither P nor the loop data (the config's numbers, as the float64
+values they were read as, are the exact rationals the check starts from).
 
 Examples
 --------
@@ -50,6 +52,7 @@ import numpy as np
 
 from dobcert.lmi.check import normalise
 from dobcert.lmi.structure import SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
+from dobcert.systems.realizations import rational
 
 __all__ = ["ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds", "curvature_deficit"]
 
@@ -67,11 +70,7 @@ class ExactReport:
 
 def _q(a) -> np.ndarray:
     """Float array → object array of exact Fractions."""
-    a = np.asarray(a, dtype=float)
-    out = np.empty(a.shape, dtype=object)
-    for idx, x in np.ndenumerate(a):
-        out[idx] = Fraction(float(x))
-    return out
+    return rational(np.asarray(a, dtype=float))
 
 
 def _obmat(rows):
@@ -205,12 +204,7 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
         return ExactReport(ok=False, checked=0, failures=tuple(asym))
     K = len(sol.terms)
     terms = [{k: _q(v) for k, v in t.items()} for t in sol.terms]
-    M0, Mj = _q(data.M0), [_q(m) for m in data.Mj]
-    lo = [Fraction(float(x)) for x in data.lo]
-    hi = [Fraction(float(x)) for x in data.hi]
-    c = [(x + y) / 2 for x, y in zip(lo, hi)]
-    r = [(y - x) / 2 for x, y in zip(lo, hi)]
-    Mt = [rj * m for rj, m in zip(r, Mj)]
+    Mc, Mt = data.exact[0], list(data.exact[1:])  # the exact family, never the rounded floats
     eye = _eye(n)
     taus = tau_vertices(a, b, tv)
     failures, checked = [], 0
@@ -236,8 +230,7 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
     for u in u_vertices(p):
         qu = [Fraction(int(x)) for x in u]
         coef = [Fraction(1), *qu][:K]
-        M = M0 + sum((cj * m for cj, m in zip(c, Mj)), np.zeros((n, n), dtype=object)) \
-            + sum((uj * m for uj, m in zip(qu, Mt)), np.zeros((n, n), dtype=object))
+        M = Mc + sum((uj * m for uj, m in zip(qu, Mt)), np.zeros((n, n), dtype=object))
         for tq, tvv in taus:
             P = sum(cf * p_matrix(t, tq, tvv, _obmat) for cf, t in zip(coef, terms))
             need_pd(-(_he(P @ M) + lam_total), f"decay at u={u}, tau=({float(tq):g}, {float(tvv):g})")

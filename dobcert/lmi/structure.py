@@ -45,10 +45,10 @@ from typing import Callable, Sequence, TypeVar
 import numpy as np
 
 from dobcert.core.exceptions import VerificationError
-from dobcert.systems.realizations import Descriptor, descriptor
+from dobcert.systems.realizations import Descriptor, descriptor, rational, rounded
 
 __all__ = [
-    "BLOCKS", "METHODS", "SYMMETRIC", "EPS", "LoopData", "LyapunovSolution", "sym",
+    "BLOCKS", "METHODS", "SYMMETRIC", "EPS", "DATA_ROUNDING", "data_bound", "LoopData", "LyapunovSolution", "sym",
     "p_matrix", "pe_scaled", "tau_vertices", "s_vertices", "u_vertices", "channels", "CHANNEL_RTOL",
 ]
 
@@ -61,6 +61,9 @@ METHODS = ("common", "pdlf")
 #: Blocks that must be exactly symmetric for P E to be symmetric.
 SYMMETRIC = ("P11", "P22", "P33")
 EPS = float(np.finfo(float).eps)
+#: Relative error of each entry of :attr:`LoopData.Mc` and ``Mt`` against the exact family:
+#: rounding to nearest once gives |fl(x) − x| ≤ u|x| ≤ u/(1 − u)·|fl(x)|, u = eps/2, below this.
+DATA_ROUNDING = EPS
 
 
 def sym(a):
@@ -138,6 +141,17 @@ def channels(Mt) -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
     return L, R, tuple(owner), tuple(res)
 
 
+def data_bound(abs_p: np.ndarray, abs_m: np.ndarray) -> float:
+    """ρ ‖2 |P| M_abs‖_F: how far rounding the loop data once can move He(P M) (:mod:`dobcert.lmi.check`).
+
+    Examples
+    --------
+    >>> bool(data_bound(np.eye(2), np.eye(2)) == DATA_ROUNDING * 2 * np.sqrt(2))
+    True
+    """
+    return DATA_ROUNDING * float(np.linalg.norm(2 * abs_p @ abs_m))
+
+
 def u_vertices(p: int) -> list[tuple[float, ...]]:
     """{−1, 1}^p, the vertices of the normalised box."""
     return list(itertools.product((-1.0, 1.0), repeat=p))
@@ -158,11 +172,18 @@ class LoopData:
     lo, hi : tuple of float
         The box of θ.
     Mc : ndarray
-        M at the box centre, ``M_0 + Σ c_j M_j``.
+        M at the box centre, ``M_0 + Σ c_j M_j``, the nearest float to each entry of
+        ``exact[0]``.
     Mt : tuple of ndarray
-        ``M̃_j = r_j M_j`` (r_j the half-width of θ_j).
+        ``M̃_j = r_j M_j`` (r_j the half-width of θ_j), the nearest floats to ``exact[1:]``.
     scale : float
         ‖M_c‖₂ + Σ ‖M̃_j‖₂, the data's scale (margins are relative to it).
+    exact : tuple of ndarray
+        (M_c, M̃_1, …, M̃_p) as object arrays of ``Fraction``, assembled without rounding
+        from the descriptor's exact family (:func:`dobcert.systems.realizations.exact_affine`)
+        and the box ends. ``Mc`` and ``Mt`` are these rounded once, so every entry of the
+        float data is within :data:`DATA_ROUNDING` · |entry| of the exact one; the numeric
+        check charges that (:mod:`dobcert.lmi.check`), the rational check uses ``exact``.
     """
 
     descriptor: Descriptor
@@ -171,6 +192,7 @@ class LoopData:
     Mc: np.ndarray
     Mt: tuple
     scale: float
+    exact: tuple = ()
 
     @classmethod
     def from_loop(cls, loop) -> "LoopData":
@@ -181,14 +203,26 @@ class LoopData:
 
     @classmethod
     def from_descriptor(cls, d: Descriptor, lo, hi) -> "LoopData":
-        """Normalise ``d`` over the box ``lo ≤ θ ≤ hi``."""
-        c = [(a + b) / 2 for a, b in zip(lo, hi)]
-        r = [(b - a) / 2 for a, b in zip(lo, hi)]
-        Mc = d.M(np.array(c)) if len(c) else d.M0.copy()
-        Mt = tuple(rj * Mj for rj, Mj in zip(r, d.Mj))
+        """Normalise ``d`` over the box ``lo ≤ θ ≤ hi``, in exact rationals, then round once.
+
+        M_c = M_0 + Σ c_j M_j and M̃_j = r_j M_j are formed from ``d.exact`` (or, for a
+        descriptor without one, from its floats taken as exact) with c_j, r_j the exact
+        midpoints and half-widths of the float box ends; each entry is then rounded to the
+        nearest float. In floats, M_c would cancel when the nominal entries are large.
+        """
+        lo, hi = tuple(float(x) for x in lo), tuple(float(x) for x in hi)
+        family = d.exact or (rational(d.M0), *(rational(m) for m in d.Mj))
+        c = [(Fraction(a) + Fraction(b)) / 2 for a, b in zip(lo, hi)]
+        r = [(Fraction(b) - Fraction(a)) / 2 for a, b in zip(lo, hi)]
+        Mc_q = family[0]
+        for cj, Mj in zip(c, family[1:]):
+            Mc_q = Mc_q + cj * Mj
+        exact = (Mc_q, *(rj * Mj for rj, Mj in zip(r, family[1:])))
+        for q in exact:
+            q.setflags(write=False)
+        Mc, *Mt = (rounded(q) for q in exact)
         scale = float(np.linalg.norm(Mc, 2) + sum(np.linalg.norm(m, 2) for m in Mt))
-        return cls(descriptor=d, lo=tuple(float(x) for x in lo), hi=tuple(float(x) for x in hi),
-                   Mc=Mc, Mt=Mt, scale=scale)
+        return cls(descriptor=d, lo=lo, hi=hi, Mc=Mc, Mt=tuple(Mt), scale=scale, exact=exact)
 
     @property
     def M0(self) -> np.ndarray:

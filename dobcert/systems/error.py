@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dobcert.model.normal_form import nominal_closed_loop
-from dobcert.systems.realizations import Blocks, Descriptor, descriptor
+from dobcert.systems.realizations import Blocks, Descriptor, descriptor, rational
 
 __all__ = ["CHANNELS", "Channel", "ErrorSystem", "error_system"]
 
@@ -130,7 +130,7 @@ def _stack(d: Descriptor, An, Bn, with_nominal: bool, M, N):
     """Insert the nominal states after the slow block: [X, X_n, Z1, Z2]."""
     ns, nn, n = d.n_slow, An.shape[0], M.shape[0]
     idx = np.r_[0:ns, ns + nn:n + nn]
-    Ma = np.zeros((n + nn, n + nn)); Na = np.zeros((n + nn, N.shape[1]))
+    Ma = np.zeros((n + nn, n + nn), dtype=M.dtype); Na = np.zeros((n + nn, N.shape[1]), dtype=N.dtype)
     Ma[np.ix_(idx, idx)] = M
     Na[idx] = N
     if with_nominal:
@@ -154,14 +154,17 @@ def error_system(loop) -> ErrorSystem:
     nn = An.shape[0]
     M0, N0 = _stack(d, An, Bn, True, d.M0, d.N0)
     stacked = [_stack(d, An, Bn, False, Mj, Nj) for Mj, Nj in zip(d.Mj, d.Nj)]
-    for a in (M0, N0, *(x for pair in stacked for x in pair)):
-        a.setflags(write=False)
     old = d.blocks
     sizes = [(name, old.sizes[name]) for name in old.names]
     k = old.names.index("xi")
     blocks = Blocks(sizes[:k] + [("nom", nn)] + sizes[k:])
+    # the exact family, stacked the same way (A_n's floats taken as exact; zeros are exact)
+    none = np.zeros((d.M0.shape[0], 1), dtype=object)
+    exact = tuple(_stack(d, rational(An), rational(Bn), j == 0, m, none)[0] for j, m in enumerate(d.exact))
+    for a in (M0, N0, *exact, *(x for pair in stacked for x in pair)):
+        a.setflags(write=False)
     aug = Descriptor(M0=M0, Mj=tuple(m for m, _ in stacked), N0=N0, Nj=tuple(n for _, n in stacked),
-                     names=d.names, blocks=blocks, n_slow=d.n_slow + nn, n_fast=d.n_fast, m=d.m)
+                     names=d.names, blocks=blocks, n_slow=d.n_slow + nn, n_fast=d.n_fast, m=d.m, exact=exact)
     C = np.zeros((1, M0.shape[0]))
     C[0, blocks.start["x"]] = 1.0
     C[0, blocks.sl("nom")] = -Cn.ravel()

@@ -127,6 +127,8 @@ MUTANTS = (
     Mutant("presplit-refuted-cells-late", "the coarse pass makes the first round's split for solved cells only",
            (Patch("dobcert/search/intervals.py", "if self._open(cell) and self._budget_left():",
                   "if cell.solved and self._open(cell) and self._budget_left():"),)),
+    Mutant("recovery-lambda-not-charged", "the gain check ignores the curvature matrices Λ_j it charges to stability",
+           (Patch(LMI + "recovery.py", "                F[:data.n, :data.n] += lam\n", ""),)),
     Mutant("loop-data-rounding-not-charged", "the check leaves out the rounding of the loop data (data_bound is 0)",
            (Patch(LMI + "structure.py", "    return DATA_ROUNDING * float(np.linalg.norm(2 * abs_p @ abs_m))",
                   "    return 0.0"),)),

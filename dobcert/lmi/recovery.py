@@ -36,12 +36,13 @@ True
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from dobcert.core.exceptions import SolverFailure, VerificationError
-from dobcert.lmi.check import Condition, VerificationReport, check_solution, fp_bound
+from dobcert.lmi.check import Condition, VerificationReport, check_solution, fp_bound, normalise
 from dobcert.lmi.solvers import CvxpySolver
 from dobcert.lmi.structure import (
     BLOCKS,
@@ -49,9 +50,11 @@ from dobcert.lmi.structure import (
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
+    data_bound,
     p_matrix,
     pe_scaled,
     s_vertices,
+    sym,
     tau_vertices,
     u_vertices,
 )
@@ -110,9 +113,18 @@ class GainSolution:
             raise VerificationError(f"recovery certificate: malformed gain solution ({exc})") from exc
 
 
+_LOOP_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def loop_data(es) -> LoopData:
-    """The stacked system (27)+(4)+(5) in normalised box coordinates (same class as stability)."""
-    return LoopData.from_descriptor(es.descriptor, es.lo, es.hi)
+    """The stacked system (27)+(4)+(5) in normalised box coordinates (same class as stability).
+
+    Assembled exactly and rounded once (:meth:`LoopData.from_descriptor`, some ms), once per
+    error system: the program and every check of it use the same data.
+    """
+    if es not in _LOOP_DATA:
+        _LOOP_DATA[es] = LoopData.from_descriptor(es.descriptor, es.lo, es.hi)
+    return _LOOP_DATA[es]
 
 
 def _n_u(es, data: LoopData, col: int, u) -> np.ndarray:
@@ -208,8 +220,20 @@ def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> Verificatio
     """Re-check a :class:`GainSolution` in numpy (module docstring); ``ok`` only if all pass.
 
     Conditions: those of :func:`dobcert.lmi.check.check_solution` on the stacked system
-    (decay, pe, curvature), and ``brl``: −λ_max(F) above ``fp_bound`` plus the curvature
-    deficit at every (u, τ) vertex.
+    (decay, pe, curvature), and ``brl``: −λ_max(F + diag(Σ_j Λ_j, 0)) above ``fp_bound``
+    plus the curvature deficit Σ_j δ_j and the loop data's rounding at every (u, τ) vertex.
+
+    **Why Λ_j is charged to F.** Along u_j, ξᵀFξ is quadratic with leading coefficient
+    ξ_1ᵀ He(P_j M̃_j) ξ_1 (``docs/recovery.md`` §3; every other block of F is affine in u).
+    The stability check accepts it only as ≥ −ξ_1ᵀ Λ'_j ξ_1 with Λ'_j = Λ_j + δ_j I ⪰ 0
+    (:mod:`dobcert.lmi.check`, condition 3), so the argument of ``docs/theory.md`` §5
+    (relaxed curvature) gives max over the box ≤ max over the vertices of
+    ξᵀ(F + diag(Σ_j Λ'_j, 0))ξ. Charging δ_j alone, as before, left a file free to carry a
+    large Λ_j that pays for negative curvature in the stability check but not in the gain:
+    a γ below the true worst-case gain of an interior plant then passed. The program never
+    writes Λ_j (they are zero), so honest certificates are unchanged. Both δ_j and Λ_j are
+    in P's own units here (the stability check works on P scaled by 2^-e; δ_j is scaled
+    back exactly).
     """
     data = loop_data(es)
     ch = es.channel(sol.channel)
@@ -228,8 +252,10 @@ def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> Verificatio
         problems.append(f"{sol.channel}: C Z_ss = {ch.dc:.3g} is not zero, so T has a pole at s = 0")
     if problems or not base.conditions:
         return replace(base, ok=False, reasons=tuple(problems))
-    deficit = float(sum(base.curvature_deficit))
-    K = len(sol.lyapunov.terms)
+    e = normalise(sol.lyapunov)[1]  # check_solution's deficits are for P·2^-e: back to P's units (exact)
+    deficit = float(np.ldexp(float(sum(base.curvature_deficit)), e))
+    lam, lam_abs = _curvature_charge(sol.lyapunov, data.n)
+    K = len(sol.lyapunov.terms) + len(sol.lyapunov.curvature)
     worst = (np.inf, 0.0, "")
     count = 0
     with np.errstate(over="raise", invalid="raise"):
@@ -243,19 +269,42 @@ def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> Verificatio
                 E = np.diag(es.descriptor.e_diag(tq, tvv))
                 F = brl_matrix(P, M, E, es.C, ch.z_ss, nk, sol.gamma2, sol.R1, sol.R2)
                 F = (F + F.T) / 2
+                F[:data.n, :data.n] += lam
                 absR = [None if R is None else np.abs(R) for R in (sol.R1, sol.R2)]
                 Fabs = brl_matrix(absP, absM, E, np.abs(es.C), np.abs(ch.z_ss), np.abs(nk), -abs(sol.gamma2), *absR)
                 Fabs = np.abs(Fabs) + np.abs(Fabs).T
-                lam = float(np.linalg.eigvalsh(F)[-1])
-                fp = fp_bound(F.shape[0], K + data.p + 3, Fabs, F) + deficit
+                Fabs[:data.n, :data.n] += lam_abs
+                top = float(np.linalg.eigvalsh(F)[-1])
+                fp = fp_bound(F.shape[0], K + data.p + 3, Fabs, F) + deficit + _data_bound(absP, absM, absR)
                 count += 1
-                if -lam - fp < worst[0] - worst[1] or not worst[2]:
-                    worst = (-lam, fp, f"u={u}, tau=({tq:g}, {tvv:g})")
+                if -top - fp < worst[0] - worst[1] or not worst[2]:
+                    worst = (-top, fp, f"u={u}, tau=({tq:g}, {tvv:g})")
     brl = Condition("brl", worst[0], worst[1], worst[0] / data.scale, count, worst[2])
+    charged = (f" (F includes the curvature matrices Lambda_j, lambda_max(sum Lambda_j) = "
+               f"{float(np.linalg.eigvalsh(lam)[-1]):.3g}, charged to the gain as to stability)"
+               if np.any(lam != 0) else "")
     reasons = () if brl.ok else (f"brl: margin {brl.margin:.3g} does not exceed the required {brl.required:.3g} "
-                                 f"at {brl.worst_vertex}",)
+                                 f"at {brl.worst_vertex}{charged}",)
     return replace(base, ok=bool(base.ok and brl.ok), conditions=(*base.conditions, brl),
                    reasons=tuple(base.reasons) + reasons)
+
+
+def _curvature_charge(lyap: LyapunovSolution, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(Σ_j sym(Λ_j), Σ_j |sym(Λ_j)|): what the curvature matrices add to F's (1,1) block."""
+    lam, lam_abs = np.zeros((n, n)), np.zeros((n, n))
+    for c in lyap.curvature:
+        L = sym(np.asarray(c, dtype=float))
+        lam, lam_abs = lam + L, lam_abs + np.abs(L)
+    return lam, lam_abs
+
+
+def _data_bound(absP: np.ndarray, absM: np.ndarray, absR: list) -> float:
+    """How far rounding the loop data once moves F: ρ ‖2 |P| M_abs‖_F, plus ρ ‖|R_1| M_abs‖_F
+    and ρ ‖2 |R_2| M_abs‖_F in lifted form (:mod:`dobcert.lmi.check`, "The loop data")."""
+    out = data_bound(absP, absM)
+    if absR[0] is not None:
+        out += data_bound(absR[0], absM) / np.sqrt(2) + data_bound(absR[1], absM)
+    return float(out)
 
 
 def certified_solution(es, sol: GainSolution, tau_q, tau_v_max: float):

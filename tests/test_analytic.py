@@ -223,3 +223,25 @@ def test_af_not_hurwitz_means_no_interval():
 def test_bad_arguments(paper_loop, kw):
     with pytest.raises(ModelError):
         analytic_bounds(paper_loop, **kw)
+
+
+def test_terms_equal_to_rounding_are_reported_as_a_tie(paper_loop):
+    """At g = 1, f = −3, τ̄_v = 1e-4 the best δ is the kink where 64γ4²τ̄_v/δ = 64γ8²δτ̄_v
+    (δ = γ4/γ8, by hand from the γ's): the two τ_lo terms are equal up to rounding,
+    so both are reported, in Theorem 2's order, whichever of them rounding makes larger."""
+    from dobcert.references.theorem2 import TAU_LO_TERMS, TIE_RTOL, _attaining
+
+    b = analytic_bounds(paper_loop, plant={"g": 1.0, "F2": [0.0, -3.0]}, tau_v_max=1e-4)
+    g = b.gammas
+    assert b.delta == pytest.approx(g[4] / g[8], rel=1e-12)
+    lo = [b.tau_lo_terms[k] for k in TAU_LO_TERMS]
+    assert lo[1] == pytest.approx(lo[2], rel=1e-14) and lo[0] < lo[1]
+    assert b.tau_lo_active == TAU_LO_TERMS[1:]
+    assert b.to_dict()["tau_lo_active"] == list(TAU_LO_TERMS[1:])
+    x = lo[1]
+    for near in (np.nextafter(x, 0), np.nextafter(x, 1), x * (1 + TIE_RTOL / 2)):  # either one rounding up wins
+        assert _attaining([0.0, x, near], largest=True) == (1, 2)
+        assert _attaining([0.0, near, x], largest=True) == (1, 2)
+    assert _attaining([0.0, x, x * (1 + 4 * TIE_RTOL)], largest=True) == (2,)   # a real difference is no tie
+    assert _attaining([x, x * (1 + TIE_RTOL / 2), math.inf], largest=False) == (0, 1)
+    assert _attaining([math.inf, math.inf], largest=False) == (0, 1)           # two removed terms

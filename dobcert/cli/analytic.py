@@ -55,10 +55,11 @@ def run(args) -> int:
     table.add_row("delta range", f"[{dlo:.6g}, {dhi:.6g}]", "EMPTY" if dlo > dhi else "")
     table.add_row("delta", f"{b.delta:.6g}", "maximises tau_hi/tau_lo" if dlo <= dhi else "range empty")
     table.add_row("1/(16 gamma11)", f"{b.gamma11_bound:.6g}", "ok" if b.tau_v_max <= b.gamma11_bound else "< tau_v_max")
-    for name, v in b.tau_lo_terms.items():
-        table.add_row(f"tau_lo: {name}", f"{v:.6g}", "active (max)" if name == b.tau_lo_active else "")
-    for name, v in b.tau_hi_terms.items():
-        table.add_row(f"tau_hi: {name}", f"{v:.6g}", "active (min)" if name == b.tau_hi_active else "")
+    for side, terms, active, extreme in (("tau_lo", b.tau_lo_terms, b.tau_lo_active, "max"),
+                                         ("tau_hi", b.tau_hi_terms, b.tau_hi_active, "min")):
+        tie = ", tied" if len(active) > 1 else ""
+        for name, v in terms.items():
+            table.add_row(f"{side}: {name}", f"{v:.6g}", f"active ({extreme}{tie})" if name in active else "")
     iv = "empty" if b.interval is None else f"({b.interval[0]:.6g}, {b.interval[1]:.6g})"
     table.add_row("interval", iv, "")
     table.add_row("non-empty below tau_v_max", f"{threshold:.6g}", "")

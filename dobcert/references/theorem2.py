@@ -86,7 +86,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -101,6 +101,24 @@ __all__ = ["AnalyticBounds", "PointGammas", "analytic_bounds", "gammas_at", "ana
 #: Names of the three τ_lo and τ_hi terms, in the order of Theorem 2.
 TAU_LO_TERMS = ("16 gamma10 tau_v", "64 gamma4^2 tau_v / delta", "64 gamma8^2 delta tau_v")
 TAU_HI_TERMS = ("1/(8 (2 gamma1^2 + gamma3))", "delta / (64 gamma5^2 tau_v)", "1/(64 delta gamma9^2 tau_v)")
+
+#: Two values within this relative distance of each other tie: every term (and every plant
+#: point) that ties with the max or min is reported as attaining it, in the order of
+#: Theorem 2 (of the points). The best δ often sits where two terms are equal by
+#: construction (a kink, L1/δ = L2 δ), and each term is a few flops from the γ's, so such
+#: terms differ by rounding only (a few ulp, ~1e-16 relative), which decides nothing; 1e-9
+#: is far above that and far below any difference that matters for the interval.
+TIE_RTOL = 1e-9
+
+
+def _tie(v: float, best: float) -> bool:
+    return v == best or abs(v - best) <= TIE_RTOL * abs(best)
+
+
+def _attaining(values: Sequence[float], largest: bool) -> tuple[int, ...]:
+    """Indices (in order) of the values that tie with the largest (or smallest) one."""
+    best = max(values) if largest else min(values)
+    return tuple(i for i, v in enumerate(values) if _tie(v, best))
 
 
 @dataclass(frozen=True)
@@ -130,7 +148,8 @@ def _constants(points: list[PointGammas]) -> _Constants:
         "dhi": [inv(32 * p.gammas[7] ** 2) for p in points],
         "g11": [p.gammas[11] for p in points],
     }
-    pick = {k: (int(np.argmax(v)) if k in ("L0", "L1", "L2", "dlo", "g11") else int(np.argmin(v))) for k, v in cols.items()}
+    # the first point (in the order of ``points``) that attains each constant, ties within TIE_RTOL included
+    pick = {k: _attaining(v, largest=k in ("L0", "L1", "L2", "dlo", "g11"))[0] for k, v in cols.items()}
     val = {k: cols[k][i] for k, i in pick.items()}
     return _Constants(L=(val["L0"], val["L1"], val["L2"]), H=(val["H0"], val["H1"], val["H2"]),
                       d_lo=val["dlo"], d_hi=val["dhi"], g11=val["g11"], argmax=pick)
@@ -191,10 +210,13 @@ class AnalyticBounds:
         max and min of their terms at ``delta`` (also when the interval is empty).
     tau_lo_terms, tau_hi_terms : dict
         Each term of Theorem 2 by name (:data:`TAU_LO_TERMS`, :data:`TAU_HI_TERMS`) at ``delta``.
-    tau_lo_active, tau_hi_active : str
-        The name of the term that attains τ_lo and τ_hi.
+    tau_lo_active, tau_hi_active : tuple of str
+        The names of the terms that attain τ_lo and τ_hi, in the order of Theorem 2: more
+        than one when terms tie within :data:`TIE_RTOL` (at the best δ two terms are often
+        equal by construction); empty when Theorem 2 does not apply at any point.
     active_plants : dict
-        ``{"tau_lo": plant, "tau_hi": plant}``: the evaluated plant whose γ's give the active terms.
+        ``{"tau_lo": plant, "tau_hi": plant}``: the first evaluated plant whose γ's give the
+        first active term (ties within :data:`TIE_RTOL` resolved by the order of ``points``).
     tau_v_max : float
     gamma11_bound : float
         1/(16 γ11) (inf when γ11 = 0).
@@ -219,8 +241,8 @@ class AnalyticBounds:
     tau_hi: float
     tau_lo_terms: dict
     tau_hi_terms: dict
-    tau_lo_active: str
-    tau_hi_active: str
+    tau_lo_active: tuple[str, ...]
+    tau_hi_active: tuple[str, ...]
     tau_v_max: float
     gamma11_bound: float
     P_s: np.ndarray
@@ -237,7 +259,7 @@ class AnalyticBounds:
                 "delta_range": list(self.delta_range), "interval": None if self.interval is None else list(self.interval),
                 "reason": self.reason, "violations": list(self.violations), "tau_lo": self.tau_lo, "tau_hi": self.tau_hi,
                 "tau_lo_terms": dict(self.tau_lo_terms), "tau_hi_terms": dict(self.tau_hi_terms),
-                "tau_lo_active": self.tau_lo_active, "tau_hi_active": self.tau_hi_active,
+                "tau_lo_active": list(self.tau_lo_active), "tau_hi_active": list(self.tau_hi_active),
                 "active_plants": dict(self.active_plants),
                 "tau_v_max": self.tau_v_max, "gamma11_bound": self.gamma11_bound, "robust": self.robust,
                 "n_points": len(self.points), "theta_sup": self.theta_sup})
@@ -264,16 +286,17 @@ def _evaluate(c: _Constants, tv: float) -> dict:
         at = f"at the best delta = {delta:.6g}"
     lo_t, hi_t = _terms(c, tv, delta)
     tau_lo, tau_hi = max(lo_t), min(hi_t)
-    ilo, ihi = int(np.argmax(lo_t)), int(np.argmin(hi_t))
+    lo_act = tuple(TAU_LO_TERMS[i] for i in _attaining(lo_t, largest=True))
+    hi_act = tuple(TAU_HI_TERMS[i] for i in _attaining(hi_t, largest=False))
     if not tau_lo < tau_hi:
-        violations.append(f"tau_lo >= tau_hi: tau_lo = {TAU_LO_TERMS[ilo]} = {tau_lo:.6g} >= "
-                          f"tau_hi = {TAU_HI_TERMS[ihi]} = {tau_hi:.6g} ({at})")
-    lo_key, hi_key = ("L0", "L1", "L2")[ilo], ("H0", "H1", "H2")[ihi]
+        violations.append(f"tau_lo >= tau_hi: tau_lo = {' = '.join(lo_act)} = {tau_lo:.6g} >= "
+                          f"tau_hi = {' = '.join(hi_act)} = {tau_hi:.6g} ({at})")
+    lo_key, hi_key = "L" + str(TAU_LO_TERMS.index(lo_act[0])), "H" + str(TAU_HI_TERMS.index(hi_act[0]))
     return dict(delta=delta, delta_range=(d_lo, d_hi), violations=tuple(violations),
                 active_points={"tau_lo": c.argmax[lo_key], "tau_hi": c.argmax[hi_key]},
                 interval=None if violations else (tau_lo, tau_hi), tau_lo=tau_lo, tau_hi=tau_hi,
                 tau_lo_terms=dict(zip(TAU_LO_TERMS, lo_t)), tau_hi_terms=dict(zip(TAU_HI_TERMS, hi_t)),
-                tau_lo_active=TAU_LO_TERMS[ilo], tau_hi_active=TAU_HI_TERMS[ihi], gamma11_bound=g11_bound)
+                tau_lo_active=lo_act, tau_hi_active=hi_act, gamma11_bound=g11_bound)
 
 
 def _theta_sup(signal_bounds: float | None) -> float:
@@ -338,8 +361,10 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
     --------
     >>> import dobcert
     >>> b = analytic_bounds(dobcert.examples.paper(), plant={"g": 1.0, "F2": [0.0, -3.0]}, tau_v_max=1e-4)
-    >>> b.tau_lo_active, b.tau_hi_active
-    ('64 gamma4^2 tau_v / delta', '1/(8 (2 gamma1^2 + gamma3))')
+    >>> b.tau_lo_active                  # the best delta is where these two are equal: a tie
+    ('64 gamma4^2 tau_v / delta', '64 gamma8^2 delta tau_v')
+    >>> b.tau_hi_active
+    ('1/(8 (2 gamma1^2 + gamma3))',)
     """
     tv = resolve_tau_v_max(loop, tau_v_max)
     th = _theta_sup(signal_bounds)
@@ -350,7 +375,7 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
         return AnalyticBounds(gammas={i: nan for i in range(1, 13)}, delta=nan, delta_range=(nan, nan), interval=None,
                               reason=_not_applicable(failed, n), violations=(_not_applicable(failed, n),), tau_lo=nan,
                               tau_hi=nan, tau_lo_terms={k: nan for k in TAU_LO_TERMS},
-                              tau_hi_terms={k: nan for k in TAU_HI_TERMS}, tau_lo_active="", tau_hi_active="",
+                              tau_hi_terms={k: nan for k in TAU_HI_TERMS}, tau_lo_active=(), tau_hi_active=(),
                               tau_v_max=tv, gamma11_bound=nan, P_s=empty, P_f=empty, P_v=empty, active_plants={},
                               points=(), robust=robust, theta_sup=th)
     ev = _evaluate(_constants(points), tv)

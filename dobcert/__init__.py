@@ -33,11 +33,6 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
-from dobcert.core.log import version
-from dobcert.model import examples
-from dobcert.model.config import load
-from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
-from dobcert.systems.realizations import closed_loop, closed_loop_system, descriptor, reduced
 
 if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each is imported on first use;
     # "X as X" marks a re-export)
@@ -52,7 +47,16 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.lmi.recovery_certificate import certify_recovery as certify_recovery
     from dobcert.lmi.recovery_certificate import verify_recovery as verify_recovery
     from dobcert.lmi.verification import verify as verify
+    from dobcert.model import examples as examples
     from dobcert.model.affine import AffinePlantBox as AffinePlantBox
+    from dobcert.model.config import load as load
+    from dobcert.model.loop import Controller as Controller
+    from dobcert.model.loop import DOBLoop as DOBLoop
+    from dobcert.model.loop import NominalModel as NominalModel
+    from dobcert.model.loop import PlantBox as PlantBox
+    from dobcert.model.loop import PlantPoint as PlantPoint
+    from dobcert.model.loop import QFilter as QFilter
+    from dobcert.model.loop import Unmodeled as Unmodeled
     from dobcert.model.transfer import UncertainTF as UncertainTF
     from dobcert.references.lemma1 import AfExact as AfExact
     from dobcert.references.lemma1 import af_exact as af_exact
@@ -76,13 +80,23 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.search.tau_v import bisect_tau_v as bisect_tau_v
     from dobcert.systems.control import from_control as from_control
     from dobcert.systems.control import to_control as to_control
+    from dobcert.systems.realizations import closed_loop as closed_loop
+    from dobcert.systems.realizations import closed_loop_system as closed_loop_system
+    from dobcert.systems.realizations import descriptor as descriptor
+    from dobcert.systems.realizations import reduced as reduced
     from dobcert.systems.simulation import SimulationResult as SimulationResult
     from dobcert.systems.simulation import simulate as simulate
 
-__version__ = version()
-
-# name -> module of the pipeline stage that defines it
+# name -> module of the pipeline stage that defines it. Nothing heavy is imported by
+# ``import dobcert`` (not even numpy), so the command line starts fast
+# (benchmarks/startup.py, tests/test_startup.py).
 _LAZY = {
+    "load": "dobcert.model.config",
+    "DOBLoop": "dobcert.model.loop", "PlantBox": "dobcert.model.loop", "PlantPoint": "dobcert.model.loop",
+    "NominalModel": "dobcert.model.loop", "Controller": "dobcert.model.loop", "QFilter": "dobcert.model.loop",
+    "Unmodeled": "dobcert.model.loop",
+    "closed_loop": "dobcert.systems.realizations", "closed_loop_system": "dobcert.systems.realizations",
+    "descriptor": "dobcert.systems.realizations", "reduced": "dobcert.systems.realizations",
     "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",
     "sampled_stability": "dobcert.references.sampled", "SampledStability": "dobcert.references.sampled",
     "analytic_bounds": "dobcert.references.theorem2", "AnalyticBounds": "dobcert.references.theorem2",
@@ -104,19 +118,26 @@ _LAZY = {
     "RecoveryCertificate": "dobcert.lmi.recovery_certificate",
 }
 
+#: lazy names that are modules themselves
+_LAZY_MODULES = {"examples": "dobcert.model.examples"}
+
 __all__ = [
-    "examples", "load", "closed_loop", "closed_loop_system", "descriptor", "reduced",
-    "DOBLoop", "PlantBox", "PlantPoint", "NominalModel", "Controller", "QFilter", "Unmodeled",
-    "DobcertError", "ModelError", "ConfigError", "SolverFailure", "VerificationError",
+    "examples", "DobcertError", "ModelError", "ConfigError", "SolverFailure", "VerificationError",
     *_LAZY,
 ]
 
 
 def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
+    if name == "__version__":  # package metadata: read on first use (importlib.metadata is not free)
+        from dobcert.core.log import version
+
+        value: Any = version()
+    elif name in _LAZY_MODULES:
+        value = importlib.import_module(_LAZY_MODULES[name])
+    elif name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+    else:
         raise AttributeError(f"module 'dobcert' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
     globals()[name] = value
     return value
 

@@ -166,4 +166,5 @@ def test_facade_types_the_lazy_names():
             for imp in node.body:
                 if isinstance(imp, ast.ImportFrom):
                     typed.update({a.asname or a.name: imp.module for a in imp.names})
-    assert typed == dobcert._LAZY
+    modules = {name: path.rpartition(".")[0] for name, path in dobcert._LAZY_MODULES.items()}  # from pkg import mod
+    assert typed == {**dobcert._LAZY, **modules}

@@ -1,7 +1,11 @@
 """The ``dobcert`` command line.
 
 Each subcommand lives in its own module of this package and exposes ``HELP`` (one line),
-``add_arguments(parser)`` and ``run(args) -> int``.
+``add_arguments(parser)`` and ``run(args) -> int``. :data:`REGISTRY` names the module and
+repeats its one-line help, so that ``dobcert --help`` and ``--version`` import no command
+module and ``dobcert CMD ...`` imports CMD's module only (benchmarks/startup.py measures
+it; tests/test_cli_startup.py checks it). A command module imports what only ``run``
+needs (sympy, scipy, cvxpy, rich, matplotlib, dask) inside ``run``.
 
 ``dobcert CONFIG`` with no subcommand runs the main job, ``dobcert bisect CONFIG``, when
 CONFIG names a file (it exists, ends in ``.toml`` or contains a path separator). Any
@@ -31,27 +35,62 @@ import difflib
 import importlib
 import os
 import sys
+from dataclasses import dataclass
+from types import ModuleType
 
 from dobcert.core.exceptions import DobcertError
-from dobcert.core.log import version
 from dobcert.core.text import safe as _safe
 
-__all__ = ["main", "COMMANDS", "EXIT_CODES"]
+__all__ = ["main", "COMMANDS", "REGISTRY", "Command", "EXIT_CODES"]
+
+
+@dataclass(frozen=True)
+class Command:
+    """A subcommand: its module (imported only when the command runs) and its one-line help.
+
+    ``help`` repeats the module's ``HELP`` so that ``dobcert --help`` lists every command
+    without importing any of them (tests/test_startup.py checks that the two agree).
+    """
+
+    module: str
+    help: str
+
+    def __post_init__(self) -> None:
+        if not self.module.startswith("dobcert.cli.") or not self.help or "\n" in self.help:
+            raise ValueError(f"a command is a dobcert.cli module and a one-line help, got {self!r}")
+
+    def load(self) -> ModuleType:
+        """The command's module (``HELP``, ``add_arguments(parser)``, ``run(args) -> int``)."""
+        return importlib.import_module(self.module)
+
+
+#: subcommand -> Command, in the order shown by --help
+REGISTRY = {
+    "bisect": Command("dobcert.cli.bisect",
+                      "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled exact set"),
+    "map": Command("dobcert.cli.map",
+                   "certified tau_q sets over a grid of tau_v_max (the stability map), on local processes or Dask"),
+    "sweep": Command("dobcert.cli.sweep",
+                     "the main job over many configs (one row per config), on local processes or Dask"),
+    "certify": Command("dobcert.cli.certify", "certify one tau_q cell with an LMI, verified outside the solver"),
+    "margin": Command("dobcert.cli.margin",
+                      "robust stability margin: how far the plant box may grow with the cell still certified"),
+    "verify": Command("dobcert.cli.verify",
+                      "re-check a saved certificate outside the solver (exit 0 verified, 1 not, 2 bad input)"),
+    "recovery": Command("dobcert.cli.recovery",
+                        "certify H-infinity bounds on the recovery error y - y_n per unit rate of d and y_r"),
+    "analytic": Command("dobcert.cli.analytic",
+                        "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, tau_hi) or why it is empty"),
+    "af": Command("dobcert.cli.af",
+                  "Lemma 1: the exact set of g for which A_f is Hurwitz, and whether the g-box lies inside it"),
+    "simulate": Command("dobcert.cli.simulate",
+                        "simulate the DOB loop against the nominal loop and the loop without DOB (Figs. 2-6)"),
+    "check": Command("dobcert.cli.check",
+                     "validate a loop description and summarise its dimensions, box and nominal poles"),
+}
 
 #: subcommand -> module (in the order shown by --help)
-COMMANDS = {
-    "bisect": "dobcert.cli.bisect",
-    "map": "dobcert.cli.map",
-    "sweep": "dobcert.cli.sweep",
-    "certify": "dobcert.cli.certify",
-    "margin": "dobcert.cli.margin",
-    "verify": "dobcert.cli.verify",
-    "recovery": "dobcert.cli.recovery",
-    "analytic": "dobcert.cli.analytic",
-    "af": "dobcert.cli.af",
-    "simulate": "dobcert.cli.simulate",
-    "check": "dobcert.cli.check",
-}
+COMMANDS = {name: command.module for name, command in REGISTRY.items()}
 
 #: The exit-status contract, printed by ``dobcert --help``.
 EXIT_CODES = {
@@ -71,22 +110,38 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _build() -> argparse.ArgumentParser:
+class _Version(argparse.Action):
+    """``--version``: reads the package metadata only when asked (importlib.metadata is not free)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):  # noqa: A002 - argparse API
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from dobcert.core.log import version
+
+        print(f"dobcert {version()}")
+        parser.exit()
+
+
+def _build(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; only ``command``'s module is imported (every command is listed with its help)."""
     epilog = "exit status:\n" + "\n".join(f"  {code:<4} {text}" for code, text in EXIT_CODES.items())
     parser = _Parser(prog="dobcert", description="Certified robust stability of disturbance-observer loops "
                                                  "under unmodeled dynamics (Joo 2024).",
                      epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action="version", version=f"dobcert {version()}")
+    parser.add_argument("--version", action=_Version)
     common = _Parser(add_help=False)  # same class as the subparsers (parents=[...] is typed by it)
     common.add_argument("-v", "--verbose", action="count", default=0,
                         help="log what the library does to stderr (-v: solver fallbacks and stops, -vv: every cell)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, modname in COMMANDS.items():
-        mod = importlib.import_module(modname)
-        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP, epilog=epilog, parents=[common],
+    for name, cmd in REGISTRY.items():
+        p = sub.add_parser(name, help=cmd.help, description=cmd.help, epilog=epilog, parents=[common],
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-        mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        if name == command:
+            mod = cmd.load()
+            mod.add_arguments(p)
+            p.set_defaults(_run=mod.run)
     return parser
 
 
@@ -122,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         if not _looks_like_config(argv[0]):
             return _unknown_command(argv[0])
         argv = ["bisect", *argv]  # `dobcert CONFIG` is the main job
-    parser = _build()
+    parser = _build(argv[0] if argv and argv[0] in COMMANDS else None)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors

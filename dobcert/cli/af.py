@@ -25,7 +25,6 @@ Examples
 from __future__ import annotations
 
 from dobcert.cli.common import add_config_argument, load_loop, print_json
-from dobcert.references.lemma1 import af_exact
 
 HELP = "Lemma 1: the exact set of g for which A_f is Hurwitz, and whether the g-box lies inside it"
 
@@ -41,6 +40,8 @@ def _fmt_interval(lo: float, hi: float) -> str:
 
 def run(args) -> int:
     from rich.table import Table
+
+    from dobcert.references.lemma1 import af_exact  # sympy: only when the command runs
 
     loop = load_loop(args)
     af = af_exact(loop)

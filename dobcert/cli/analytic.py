@@ -20,7 +20,6 @@ Examples
 from __future__ import annotations
 
 from dobcert.cli.common import add_config_argument, load_loop, positive_float, print_json
-from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
 
 HELP = "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, tau_hi) or why it is empty"
 
@@ -34,6 +33,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from rich.table import Table
+
+    from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold  # scipy: only when the command runs
 
     loop = load_loop(args)
     b = analytic_bounds(loop, tau_v_max=args.tau_v_max)

@@ -25,7 +25,7 @@ import time
 from dobcert.cli.common import add_config_argument, load_loop, print_json
 from dobcert.core.exceptions import ModelError
 from dobcert.lmi.partition import DEFAULT_MAX_BOXES
-from dobcert.search.intervals import DEFAULT_MAX_CELLS, DEFAULT_RTOL
+from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
 
 HELP = "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled exact set"
 

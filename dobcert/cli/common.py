@@ -19,10 +19,7 @@ import json
 import math
 import sys
 
-from dobcert.core.serial import jsonable
 from dobcert.core.text import safe
-from dobcert.model import examples
-from dobcert.model.config import load
 
 __all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json", "positive_float",
            "positive_int"]
@@ -78,11 +75,16 @@ def add_cell_arguments(parser) -> None:
 
 def load_loop(args):
     """The loop named by ``args.config``, or the paper example."""
+    from dobcert.model import examples  # here: `dobcert CMD --help` never loads numpy (tests/test_startup.py)
+    from dobcert.model.config import load
+
     path = getattr(args, "config", None)
     return examples.paper() if path is None else load(path)
 
 
 def print_json(obj, stream=None) -> None:
     """Print one JSON object."""
+    from dobcert.core.serial import jsonable
+
     json.dump(jsonable(obj), stream or sys.stdout, indent=2)
     (stream or sys.stdout).write("\n")

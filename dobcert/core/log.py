@@ -19,7 +19,6 @@ True
 from __future__ import annotations
 
 import logging
-from importlib import metadata
 
 __all__ = ["get_logger", "version", "LOGGER_NAME"]
 
@@ -36,6 +35,8 @@ def get_logger(name: str = LOGGER_NAME) -> logging.Logger:
 
 def version() -> str:
     """The installed version of dobcert, from its package metadata."""
+    from importlib import metadata  # here, not at import: it costs the command line's start-up ~30 ms
+
     try:
         return metadata.version("dobcert")
     except metadata.PackageNotFoundError:  # pragma: no cover - running from a bare source tree

@@ -46,7 +46,6 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.signal import cont2discrete
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
@@ -101,6 +100,8 @@ def _discretise(A: np.ndarray, B: np.ndarray, dt: float, hold: str) -> tuple[np.
     Γ₂ = D, Φ = A_d and G_k = B_d − A_d Γ₂ recover the unshifted recursion, whose state is
     the loop's own and can be checked against the divergence bound.
     """
+    from scipy.signal import cont2discrete  # here: scipy.signal alone takes ~1 s to import
+
     n, m = B.shape
     method = "zoh" if hold == "zoh" else "foh"
     Ad, Bd, _, Dd, _ = cont2discrete((A, B, np.eye(n), np.zeros((n, m))), dt, method=method)

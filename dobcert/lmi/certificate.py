@@ -39,7 +39,7 @@ from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.log import get_logger
 from dobcert.lmi.check import VerificationReport, check_solution
 from dobcert.lmi.conic_solvers import ClarabelSolver, CvxoptSolver, cvxopt_available
-from dobcert.lmi.record import FORMAT, MARGIN_RTOL, Certificate, _embedded, embedded_loop, verify, write_json
+from dobcert.lmi.record import FORMAT, Certificate, _embedded, embedded_loop, verify, write_json
 from dobcert.lmi.shortcuts import Shortcuts, as_pdlf, screen_passes
 from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
@@ -76,8 +76,6 @@ class CertifyOptions:
         equilibration off) are tried on the same program before the next formulation.
     exact : bool
         Also re-check in rational arithmetic before calling a cell certified.
-    margin_rtol : float
-        Relative tolerance when comparing a file's recorded margins with recomputed ones.
     backend : {"clarabel", "cvxpy"}
         How "CLARABEL" is called: ``"clarabel"`` assembles the conic program directly
         (:mod:`dobcert.lmi.conic`: no compile, no Q ⪯ tI blocks, constraint generation
@@ -110,7 +108,6 @@ class CertifyOptions:
     solvers: tuple = ("CLARABEL", "SCS")
     formulations: tuple = ("balanced", "plain")
     exact: bool = False
-    margin_rtol: float = MARGIN_RTOL
     backend: str = "clarabel"
     cheap_first: bool = True
     reuse: bool = True

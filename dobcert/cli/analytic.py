@@ -20,7 +20,6 @@ Examples
 from __future__ import annotations
 
 from dobcert.cli.common import add_config_argument, load_loop, positive_float, print_json
-from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold
 
 HELP = "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, tau_hi) or why it is empty"
 
@@ -34,6 +33,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from rich.table import Table
+
+    from dobcert.references.theorem2 import analytic_bounds, tau_v_threshold  # scipy: only when the command runs
 
     loop = load_loop(args)
     b = analytic_bounds(loop, tau_v_max=args.tau_v_max)
@@ -55,10 +56,11 @@ def run(args) -> int:
     table.add_row("delta range", f"[{dlo:.6g}, {dhi:.6g}]", "EMPTY" if dlo > dhi else "")
     table.add_row("delta", f"{b.delta:.6g}", "maximises tau_hi/tau_lo" if dlo <= dhi else "range empty")
     table.add_row("1/(16 gamma11)", f"{b.gamma11_bound:.6g}", "ok" if b.tau_v_max <= b.gamma11_bound else "< tau_v_max")
-    for name, v in b.tau_lo_terms.items():
-        table.add_row(f"tau_lo: {name}", f"{v:.6g}", "active (max)" if name == b.tau_lo_active else "")
-    for name, v in b.tau_hi_terms.items():
-        table.add_row(f"tau_hi: {name}", f"{v:.6g}", "active (min)" if name == b.tau_hi_active else "")
+    for side, terms, active, extreme in (("tau_lo", b.tau_lo_terms, b.tau_lo_active, "max"),
+                                         ("tau_hi", b.tau_hi_terms, b.tau_hi_active, "min")):
+        tie = ", tied" if len(active) > 1 else ""
+        for name, v in terms.items():
+            table.add_row(f"{side}: {name}", f"{v:.6g}", f"active ({extreme}{tie})" if name in active else "")
     iv = "empty" if b.interval is None else f"({b.interval[0]:.6g}, {b.interval[1]:.6g})"
     table.add_row("interval", iv, "")
     table.add_row("non-empty below tau_v_max", f"{threshold:.6g}", "")

@@ -336,6 +336,25 @@ def binding(certificate: Any, loop: DOBLoop | None, expected_digest: str) -> tup
     return own, problems
 
 
+def _margin_holds(recorded: float, recomputed: float, rtol: float) -> bool:
+    """Does a recorded relative margin not overstate the recomputed one?
+
+    Finite margins may exceed the recomputed one by ``rtol`` (relative, plus ``rtol``·1e-3
+    absolute): the margin is printed from the solver's side, the recomputation redone in
+    numpy, and both are rounded eigenvalue bounds. A margin over no constraint at all (a
+    point box has no θ direction, so no curvature condition) is +inf exactly, with no
+    rounding; a recorded +inf is accepted only when the recomputed one is +inf too. NaN
+    is never accepted.
+    """
+    if np.isnan(recorded) or np.isnan(recomputed):
+        return False
+    if recorded == np.inf:
+        return recomputed == np.inf
+    if recorded == -np.inf or recomputed == np.inf:
+        return True
+    return bool(recorded <= recomputed + rtol * abs(recomputed) + rtol * 1e-3)
+
+
 def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool = False) -> VerificationReport:
     """Re-check a certificate from its P and the loop it embeds, with numpy only (no cvxpy).
 
@@ -395,7 +414,7 @@ def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool
     new_margins = report.margins()
     for name, value in certificate.margins.items():
         new = new_margins.get(name)
-        if new is None or not np.isfinite(value) or value > new + rtol * abs(new) + rtol * 1e-3:
+        if new is None or not _margin_holds(value, new, rtol):
             shown = "nothing" if new is None else f"{new:.6g}"
             problems.append(f"margins.{safe(name, 40)}: recorded {value:.6g} overstates the recomputed {shown}")
     if report.ok and certificate.status is not CellStatus.CERTIFIED:

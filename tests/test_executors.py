@@ -92,19 +92,35 @@ def test_a_cell_claimed_certified_without_certificate_is_demoted(job, record):
 
 def test_an_edited_certificate_is_demoted(job, record):
     forged = copy.deepcopy(record)
-    cert = forged["certificates"][0]
-    cert["tau_q"] = [cert["tau_q"][0] / 2, cert["tau_q"][1]]   # widen the cell it claims
-    c = next(c for c in forged["result"]["cells"] if c["status"] == "certified")
-    c["tau_q"] = [c["tau_q"][0] / 2, c["tau_q"][1]]
+    cells = forged["result"]["cells"]
+    k = next(i for i, c in enumerate(cells) if c["status"] == "certified")
+    assert k > 0 and cells[k - 1]["status"] != "certified"
+    # the first certified cell swallows its (refuted) left neighbour, and its certificate is widened
+    # to match: the cells still partition the range, so only the re-check can refuse it
+    wide = [cells[k - 1]["tau_q"][0], cells[k]["tau_q"][1]]
+    cells[k - 1:k + 1] = [dict(cells[k], tau_q=wide)]
+    cert = next(d for d in forged["certificates"] if d["tau_q"][0] == record["result"]["cells"][k]["tau_q"][0])
+    cert["tau_q"] = wide
     row = accept(job, forged)
-    assert row.n_demoted >= 1
+    assert row.status is JobStatus.DONE and row.n_demoted == 1
     assert all(a >= accept(job, record).certified[0][0] for a, _ in row.certified)
+
+
+def test_a_cell_that_overlaps_its_neighbour_rejects_the_record(job, record):
+    forged = copy.deepcopy(record)
+    c = next(c for c in forged["result"]["cells"] if c["status"] == "certified")
+    c["tau_q"] = [c["tau_q"][0] / 2, c["tau_q"][1]]  # no longer a partition of the range
+    row = accept(job, forged)
+    assert row.status is JobStatus.UNRESOLVED and row.certified == () and "partition" in row.note
 
 
 def test_a_certificate_for_a_smaller_tau_v_does_not_count(job, record):
     other = BisectJob(job.loop, job.tau_q_range, tau_v_max=0.05, rtol=job.rtol)
     forged = copy.deepcopy(record)
     forged["key"] = other.key()  # replay the 0.03 answer as the answer at 0.05
+    row = accept(other, forged)
+    assert row.status is JobStatus.UNRESOLVED and row.certified == () and "tau_v_max" in row.note
+    forged["result"]["tau_v_max"] = 0.05  # the result edited to match: its certificates still do not count
     row = accept(other, forged)
     assert row.certified == () and row.n_demoted == row.n_rechecked > 0
 

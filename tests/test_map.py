@@ -96,7 +96,10 @@ def test_interrupted_run_resumes_without_redoing_finished_rows(small_map, tmp_pa
     assert code == 0 and (again["ran"], again["resumed"]) == (1, 2)
     assert same_rows(again["rows"]) == same_rows(m["rows"])
     assert [r["resumed"] for r in again["rows"]].count(True) == 2
-    assert len(cut.read_text().splitlines()) == 4  # the cut line was dropped, the redone row appended
+    # nothing is removed: the cut line is closed by a newline (and skipped when read), the redone row appended
+    got = cut.read_text().splitlines()
+    assert got[:4] == [ln.rstrip("\n") for ln in lines[:3]] + [lines[3][:200]]
+    assert len(got) == 5 and json.loads(got[4])["key"]
 
 
 def test_a_checkpoint_of_another_run_is_refused_in_one_line(small_map, capsys):

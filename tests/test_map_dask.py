@@ -113,7 +113,8 @@ def test_scheduler_from_the_environment(cluster, monkeypatch):
 class LyingWorkers:
     """Real Dask execution whose records are altered on the way back, as a faulty worker's
     would be: every other cell is relabelled certified (with no certificate), and the first
-    genuinely certified cell is widened downwards (its certificate no longer covers it)."""
+    genuinely certified cell is widened over its left (or right) neighbour (its certificate no
+    longer covers it; the cells still partition the range, which the client checks first)."""
 
     kind = "dask"
 
@@ -126,7 +127,9 @@ class LyingWorkers:
             if not isinstance(out, JobFailure):
                 out = copy.deepcopy(out)
                 cells = out["result"]["cells"]
-                next(c for c in cells if c["status"] == "certified")["tau_q"][0] /= 2
+                k = next(i for i, c in enumerate(cells) if c["status"] == "certified")
+                a, b = (k - 1, k) if k else (0, 1)  # over the right neighbour when it is the first cell
+                cells[a:b + 1] = [dict(cells[k], tau_q=[cells[a]["tau_q"][0], cells[b]["tau_q"][1]])]
                 for c in cells:
                     c["status"] = "certified"
             yield i, out
@@ -137,8 +140,12 @@ def test_the_client_does_not_trust_a_worker_that_says_certified(cluster, serial)
         m = stability_map(dobcert.examples.paper(), executor=LyingWorkers(ex), **MAP)
     for got, ref in zip(m.rows, serial):
         honest = ref["status_counts"]["certified"]
-        assert got.n_rechecked == len(got.cells) == sum(ref["status_counts"].values())  # it claims every cell
-        assert got.n_demoted == len(got.cells) - honest + 1  # the unproven ones and the widened one
+        assert got.n_rechecked == len(got.cells) == sum(ref["status_counts"].values()) - 1  # it claims every cell
+        cells = [c["status"] for c in ref["cells"]]
+        k = cells.index("certified")
+        merged = cells[k - 1:k + 1] if k else cells[:2]  # the cells the widened one swallowed (as LyingWorkers does)
+        honest_left = honest - merged.count("certified")
+        assert got.n_demoted == len(got.cells) - honest_left  # the unproven ones and the widened one
         # what survives the client's check lies inside the honest certified set, never outside it
         (h_lo, h_hi), = ref["certified"]
         assert all(h_lo <= lo and hi <= h_hi for lo, hi in got.certified)

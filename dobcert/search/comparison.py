@@ -102,6 +102,11 @@ class _Refuter:
         ab = spectral_abscissae((M / e[:, None])[None], inverse=np.linalg.solve(M, np.diag(e))[None])
         return bool(ab.values[0] > 0 and ab.n_marginal == 0)
 
+    def confirms(self, w) -> bool:
+        """Is ``w`` (a :class:`~dobcert.references.sampled.Witness`) unstable when recomputed? The
+        check every witness passes before it refutes a cell, also used on a record's witnesses."""
+        return self._recheck(w)
+
     def _worst(self, tau_q: float):
         from dobcert.references.sampled import worst_abscissa
 

@@ -7,18 +7,22 @@ thread (so a worker compiles the program once, not once per job) and returns a p
 JSON-ready *record*: the bisection's ``to_dict()``, the certificates of its certified
 cells, and where it ran.
 
-A worker is not trusted. :func:`accept` turns a record into a :class:`JobRow` on the
-client: every cell the record calls certified is re-verified with
-:func:`dobcert.lmi.certificate.verify` against the client's own loop (the numpy check of
-every vertex condition, docs/design.md "Certificates"), must cover the cell at the job's
-τ̄_v with the job's method, and is otherwise demoted to ``inconclusive``. The certified
-intervals are re-merged from the cells that passed. A checkpointed record goes through
-the same check when a run resumes.
+A worker is not trusted, nor is a checkpoint file. :func:`accept` turns a record into a
+:class:`JobRow` on the client after :func:`dobcert.search.records.review`: the record
+must be bound to the job (key, version, options) and well formed (cells that partition
+the range, known labels, ordered intervals inside it); every cell it calls certified is
+re-verified with :func:`dobcert.lmi.certificate.verify` against the client's own loop
+(the numpy check of every vertex condition, docs/design.md "Certificates"), every
+refuted cell's witness is recomputed, and a cell that fails is demoted to
+``inconclusive``; Theorem 2's interval is recomputed. The certified intervals are
+re-merged from the cells that passed.
 
-:func:`run_jobs` ties an executor, the check and a :class:`Checkpoint` together: records
-are appended (flushed and fsynced) as each job finishes, a resumed run skips the jobs
-whose key is in the file, and a job without a record (dead worker, lost scheduler) is
-reported ``unresolved`` — never dropped, never certified.
+:func:`run_jobs` ties an executor, the review and a :class:`Checkpoint`
+(:mod:`dobcert.search.checkpoints`) together: what the client accepted is appended
+(written and fsynced) as each job finishes; a resumed run takes a job's record only if it
+passes the strict review (no demotion, the sampled set recomputed and equal) and runs
+the job again otherwise; a job without a record (dead worker, lost scheduler) is
+reported ``unresolved``: never dropped, never certified.
 
 Examples
 --------
@@ -40,28 +44,26 @@ import time
 from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
 from enum import Enum
-from pathlib import Path
 from typing import Callable, Sequence
 
-from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
+from dobcert.core.exceptions import ModelError
+from dobcert.core.log import get_logger, version
 from dobcert.core.serial import jsonable
-from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
+from dobcert.search.checkpoints import CHECKPOINT_FORMAT, Checkpoint, CheckpointError
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, check_range, check_rtol
 from dobcert.search.comparison import Comparison, conservatism
 from dobcert.search.executors import Executor, JobFailure
 from dobcert.search.intervals import merge
+from dobcert.search.records import CellRecord, RecordRejected, Reviewed, review
 
 __all__ = ["BisectJob", "JobRow", "JobStatus", "CellRecord", "run_job", "accept", "unresolved",
            "run_jobs", "execute", "RunStats", "Checkpoint", "CheckpointError", "CHECKPOINT_FORMAT"]
 
-CHECKPOINT_FORMAT = "dobcert-checkpoint/1"
 #: Certifiers kept per worker thread (a long-lived Dask worker may see many loops).
 CACHE_SIZE = 8
 
-
-class CheckpointError(DobcertError):
-    """A checkpoint file belongs to another run, or is unreadable."""
+_log = get_logger(__name__)
 
 
 class JobStatus(str, Enum):
@@ -104,30 +106,6 @@ class BisectJob:
         body = {"fingerprint": self.loop.fingerprint(), "method": self.method, "tau_q_range": list(self.tau_q_range),
                 "tau_v_max": repr(self.tv), "rtol": repr(self.rtol), "max_cells": self.max_cells}
         return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
-
-
-@dataclass(frozen=True)
-class CellRecord:
-    """One leaf cell as the client accepted it (``status`` is a CellStatus or NotSolved value)."""
-
-    lo: float
-    hi: float
-    status: str
-    witness_tau_q: float | None = None
-    witness_tau_v: float | None = None
-    note: str = ""
-
-    @property
-    def certified(self) -> bool:
-        return self.status == CellStatus.CERTIFIED.value
-
-    def to_dict(self) -> dict:
-        d: dict[str, object] = {"tau_q": [self.lo, self.hi], "status": self.status}
-        if self.witness_tau_q is not None:
-            d["witness"] = {"tau_q": self.witness_tau_q, "tau_v": self.witness_tau_v}
-        if self.note:
-            d["note"] = self.note
-        return d
 
 
 @dataclass(frozen=True)
@@ -213,36 +191,12 @@ def run_job(job: BisectJob) -> dict:
                  certifier=certifier, max_cells=job.max_cells)
     certs = [c.certificate.to_dict() for c in res.cells  # type: ignore[attr-defined]
              if c.certified and c.certificate is not None]
-    return jsonable({"key": job.key(), "result": res.to_dict(), "certificates": certs,
+    return jsonable({"key": job.key(), "version": version(), "result": res.to_dict(), "certificates": certs,
                      "worker": {"host": socket.gethostname(), "pid": os.getpid(), "built_certifier": built},
                      "elapsed": time.perf_counter() - t0, "cpu_time": time.process_time() - c0})
 
 
 # --------------------------------------------------------------------------- client side
-
-
-def _recheck(job: BisectJob, lo: float, hi: float, certs: list) -> str:
-    """'' if a certificate among ``certs`` covers [lo, hi] and passes verify(); else why not."""
-    from dobcert.lmi.verification import certificate_from_dict, verify
-
-    why = "no certificate returned for the cell"
-    for d in certs:
-        try:
-            a, b = (float(x) for x in d["tau_q"])
-            if not (a <= lo and hi <= b):
-                continue
-            cert = certificate_from_dict(d)  # a cell certificate or a box partition of one
-            if cert.method != job.method or cert.tau_v_max < job.tv:
-                why = f"certificate is for method {cert.method}, tau_v_max {cert.tau_v_max:g}"
-                continue
-            report = verify(cert, job.loop.with_tau_v_max(job.tv))  # the loop the job certified: covered or not
-        except (VerificationError, KeyError, TypeError, ValueError) as exc:
-            why = f"certificate rejected: {exc}"
-            continue
-        if report.ok and cert.status is CellStatus.CERTIFIED:
-            return ""
-        why = "client re-check failed: " + "; ".join(report.reasons)[:200]
-    return why
 
 
 def unresolved(job: BisectJob, note: str) -> JobRow:
@@ -251,162 +205,104 @@ def unresolved(job: BisectJob, note: str) -> JobRow:
                   cells=(CellRecord(*job.tau_q_range, "unresolved"),), note=note)
 
 
+def _row(job: BisectJob, r: Reviewed, *, resumed: bool, note: str = "") -> JobRow:
+    certified = merge(r.cells)  # type: ignore[arg-type]  # duck-typed Cell: the cells are sorted and contiguous
+    comp = Comparison(r.analytic_interval, r.analytic_reason, r.sampled_stable, 0, 0.0, 0.0)
+    return JobRow(key=job.key(), label=job.label, tau_v_max=job.tv, status=JobStatus.DONE, certified=certified,
+                  sampled_stable=r.sampled_stable, analytic_interval=r.analytic_interval,
+                  analytic_reason=r.analytic_reason, cells=r.cells, ratios=conservatism(certified, comp),
+                  n_solves=r.n_solves, elapsed=r.elapsed, cpu_time=r.cpu_time, worker=r.worker,
+                  n_rechecked=r.n_rechecked, n_demoted=r.n_demoted, resumed=resumed,
+                  note="; ".join(x for x in (r.stop_note, note) if x))
+
+
 def accept(job: BisectJob, record: dict, *, resumed: bool = False) -> JobRow:
-    """Check a worker's (or the checkpoint's) record against ``job`` and the client's loop."""
-    try:
-        if record.get("key") != job.key():
-            return unresolved(job, "record belongs to another job")
-        res = record["result"]
-        certs = list(record.get("certificates", []))
-        cells, n_checked, n_demoted = [], 0, 0
-        for c in res["cells"]:
-            lo, hi = (float(x) for x in c["tau_q"])
-            status, note = str(c["status"]), str(c.get("note", ""))
-            if status == CellStatus.CERTIFIED.value:
-                n_checked += 1
-                why = _recheck(job, lo, hi, certs)
-                if why:
-                    status, note, n_demoted = CellStatus.INCONCLUSIVE.value, why, n_demoted + 1
-            w = c.get("witness") or {}
-            cells.append(CellRecord(lo, hi, status, w.get("tau_q"), w.get("tau_v"), note))
-        sampled = tuple((float(a), float(b)) for a, b in (res.get("sampled_stable") or []))
-        an = res.get("analytic") or {}
-        iv = None if an.get("interval") is None else (float(an["interval"][0]), float(an["interval"][1]))
-        certified = merge(sorted(cells, key=lambda c: c.lo))  # type: ignore[arg-type]  # duck-typed Cell
-        comp = Comparison(iv, str(an.get("reason", "")), sampled, 0, 0.0, 0.0)
-        w = record.get("worker", {})
-        return JobRow(key=job.key(), label=job.label, tau_v_max=job.tv, status=JobStatus.DONE, certified=certified,
-                      sampled_stable=sampled, analytic_interval=iv, analytic_reason=str(an.get("reason", "")),
-                      cells=tuple(cells), ratios=conservatism(certified, comp), n_solves=int(res.get("n_solves", 0)),
-                      elapsed=float(record.get("elapsed", 0.0)), cpu_time=float(record.get("cpu_time", 0.0)),
-                      worker=f"{w.get('host', '?')}:{w.get('pid', '?')}",
-                      n_rechecked=n_checked, n_demoted=n_demoted, resumed=resumed,
-                      note="" if res.get("finished", True) else f"stopped on {res.get('stop_reason')}")
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
-        return unresolved(job, f"malformed record ({type(exc).__name__}: {exc})")
+    """Check a worker's (or the checkpoint's) record against ``job`` and the client's loop.
 
-
-# --------------------------------------------------------------------------- checkpoint
-
-
-class Checkpoint:
-    """JSON lines: a header naming the run, then one record per finished job.
-
-    The run is identified by the SHA-256 of its command and its job keys, so resuming with
-    other flags, another config or another τ_q range is refused (:class:`CheckpointError`).
-    A last line cut off by an interrupted write is dropped.
-
-    Examples
-    --------
-    >>> import tempfile, pathlib
-    >>> path = pathlib.Path(tempfile.mkdtemp()) / "run.jsonl"
-    >>> ck = Checkpoint(path, "map", ["k1", "k2"]); ck.load()
-    {}
-    >>> ck.append({"key": "k1", "x": 1}); sorted(Checkpoint(path, "map", ["k1", "k2"]).load())
-    ['k1']
-    >>> Checkpoint(path, "map", ["k1"]).load()
-    Traceback (most recent call last):
-    ...
-    dobcert.search.jobs.CheckpointError: ... was written for another run ...
+    The record is reviewed (:func:`dobcert.search.records.review`): cells the client cannot
+    confirm are demoted; a record that is not bound to the job or not well formed gives an
+    ``unresolved`` row naming why.
     """
+    try:
+        return _row(job, review(job, record), resumed=resumed)
+    except RecordRejected as exc:
+        return unresolved(job, f"record rejected: {exc}")
 
-    def __init__(self, path, command: str, keys: Sequence[str]):
-        self.path = Path(path)
-        self.command = command
-        self.run_id = hashlib.sha256(json.dumps([command, sorted(keys)]).encode()).hexdigest()
-        self._keys = set(keys)
 
-    def _header(self) -> dict:
-        return {"format": CHECKPOINT_FORMAT, "command": self.command, "run": self.run_id, "jobs": len(self._keys)}
-
-    def load(self) -> dict:
-        """Records by key (empty for a new file, which gets the header)."""
-        if not self.path.exists() or self.path.stat().st_size == 0:
-            self._write_line(self._header())
-            return {}
+def _resume(job: BisectJob, records: list[dict]) -> tuple[JobRow | None, str]:
+    """The row of the newest checkpoint record of ``job`` that passes the strict review, or why none did."""
+    why = ""
+    for rec in reversed(records):
         try:
-            raw = self.path.read_bytes()
-        except OSError as exc:
-            raise CheckpointError(f"{self.path}: cannot read the checkpoint ({exc})") from exc
-        complete = raw[: raw.rfind(b"\n") + 1]
-        if len(complete) != len(raw):  # an interrupted write: keep whole lines only
-            with open(self.path, "r+b") as fh:
-                fh.truncate(len(complete))
-        lines = complete.decode("utf-8", "replace").splitlines()
-        try:
-            header = json.loads(lines[0]) if lines else {}
-        except json.JSONDecodeError:
-            header = {}
-        if header.get("format") != CHECKPOINT_FORMAT:
-            raise CheckpointError(f"{self.path}: not a dobcert checkpoint; choose another --checkpoint file")
-        if header.get("run") != self.run_id:
-            raise CheckpointError(f"{self.path}: was written for another run ({header.get('command')}, "
-                                  f"{header.get('jobs')} jobs); use the same command to resume, or another file")
-        records = {}
-        for n, line in enumerate(lines[1:], start=2):
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise CheckpointError(f"{self.path}: line {n} is not JSON ({exc.msg})") from exc
-            if isinstance(rec, dict) and rec.get("key") in self._keys:
-                records[rec["key"]] = rec
-        return records
-
-    def _write_line(self, obj: dict) -> None:
-        with open(self.path, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps(jsonable(obj), separators=(",", ":")) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-
-    def append(self, record: dict) -> None:
-        """Append one record, flushed and fsynced before returning."""
-        self._write_line(record)
+            return _row(job, review(job, rec, strict=True), resumed=True), ""
+        except RecordRejected as exc:
+            why = str(exc)
+    return None, why
 
 
 @dataclass(frozen=True)
 class RunStats:
-    """How a run went: jobs run now, taken from the checkpoint, and left unresolved."""
+    """How a run went: jobs run now, taken from the checkpoint, and left unresolved.
+
+    ``rejected`` counts jobs whose checkpoint records all failed the client's strict review
+    (:func:`dobcert.search.records.review`); they were run again, not shown.
+    """
 
     ran: int
     resumed: int
     unresolved: int
     built_certifiers: int
+    rejected: int = 0
 
 
 def run_jobs(jobs: Sequence[BisectJob], executor: Executor, *, checkpoint: Checkpoint | None = None,
              progress: Callable[[JobRow], None] | None = None) -> tuple[tuple[JobRow, ...], RunStats]:
-    """Every job's row, in job order: from the checkpoint, or run on ``executor`` now."""
-    records = checkpoint.load() if checkpoint is not None else {}
+    """Every job's row, in job order: from the checkpoint, or run on ``executor`` now.
+
+    A checkpoint record is used only if it passes the strict review; otherwise its job is
+    run again (``RunStats.rejected``) and the new row says why. A fresh record is reviewed,
+    and what the client accepted (demoted cells relabelled) is appended to the checkpoint
+    before the next answer is taken; a rejected one is not appended, so a resumed run
+    retries its job.
+    """
+    records = {} if checkpoint is None else checkpoint.opened().records
     rows: dict[int, JobRow] = {}
-    todo = []
+    todo, why_rerun = [], {}
     for i, job in enumerate(jobs):
-        rec = records.get(job.key())
-        if rec is None:
+        row, why = _resume(job, records.get(job.key(), []))
+        if row is None:
             todo.append(i)
+            if why:
+                why_rerun[i] = f"re-run: the checkpoint record was rejected ({why})"[:300]
+                _log.warning("job %s: %s", job.label, why_rerun[i])
         else:
-            rows[i] = accept(job, rec, resumed=True)
+            rows[i] = row
             if progress is not None:
-                progress(rows[i])
+                progress(row)
     built, got = 0, 0
     if todo:
         for j, out in executor.run(run_job, [jobs[i] for i in todo]):
             i = todo[j]
             if isinstance(out, JobFailure):
                 rows[i] = unresolved(jobs[i], out.reason)
-            elif not isinstance(out, dict):
-                rows[i] = unresolved(jobs[i], f"the worker returned a {type(out).__name__}, not a record")
             else:
-                got += 1
-                if checkpoint is not None:
-                    checkpoint.append(out)
-                built += bool(out.get("worker", {}).get("built_certifier"))
-                rows[i] = accept(jobs[i], out)
+                try:
+                    reviewed = review(jobs[i], out)
+                except RecordRejected as exc:
+                    rows[i] = unresolved(jobs[i], f"the worker's record was rejected: {exc}")
+                else:
+                    got += 1
+                    if checkpoint is not None:
+                        checkpoint.append(reviewed.record)
+                    built += reviewed.record.get("worker", {}).get("built_certifier") is True
+                    rows[i] = _row(jobs[i], reviewed, resumed=False, note=why_rerun.get(i, ""))
             if progress is not None:
                 progress(rows[i])
     for i in todo:  # an executor that stopped early still leaves one row per job
         rows.setdefault(i, unresolved(jobs[i], "the executor returned no answer"))
     stats = RunStats(ran=got, resumed=len(jobs) - len(todo),
-                     unresolved=sum(r.status is JobStatus.UNRESOLVED for r in rows.values()), built_certifiers=built)
+                     unresolved=sum(r.status is JobStatus.UNRESOLVED for r in rows.values()), built_certifiers=built,
+                     rejected=len(why_rerun))
     return tuple(rows[i] for i in range(len(jobs))), stats
 
 
@@ -419,12 +315,14 @@ def execute(jobs: Sequence[BisectJob], command: str, executor: Executor | None =
     """
     from dobcert.search.executors import LocalExecutor
 
-    ck = None if checkpoint is None else Checkpoint(checkpoint, command, [j.key() for j in jobs])
-    own = executor is None
-    ex = LocalExecutor() if executor is None else executor
+    ck = None if checkpoint is None else Checkpoint(checkpoint, command, [j.key() for j in jobs]).open()
     try:
-        rows, stats = run_jobs(jobs, ex, checkpoint=ck, progress=progress)
-        return rows, stats, int(ex.workers), ex.kind
+        if executor is not None:
+            rows, stats = run_jobs(jobs, executor, checkpoint=ck, progress=progress)
+            return rows, stats, int(executor.workers), executor.kind
+        with LocalExecutor() as ex:  # an interruption terminates its processes
+            rows, stats = run_jobs(jobs, ex, checkpoint=ck, progress=progress)
+            return rows, stats, int(ex.workers), ex.kind
     finally:
-        if own:
-            ex.close()
+        if ck is not None:
+            ck.close()

@@ -133,9 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     _configure_logging(args.verbose)
     try:
         return int(args._run(args) or 0)
-    except DobcertError as exc:
+    except DobcertError as exc:  # bad input: 2; an error that carries its own status (a scheduler out of reach: 3)
         print(_safe(f"dobcert {args.command}: error: {exc}"), file=sys.stderr)
-        return 2
+        return int(getattr(exc, "exit_status", 2))
     except KeyboardInterrupt:
         print(f"dobcert {args.command}: interrupted", file=sys.stderr)
         return 130

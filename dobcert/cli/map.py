@@ -20,7 +20,10 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
+import threading
 
 from dobcert.cli.common import add_config_argument, load_loop, print_json
 from dobcert.core.exceptions import ModelError
@@ -54,6 +57,25 @@ def check_executor_arguments(args) -> None:
         raise ModelError("--max-cells", f"must be at least 1, got {args.max_cells}")
     if args.workers is not None and args.workers < 1:
         raise ModelError("--workers", f"must be at least 1, got {args.workers}")
+
+
+@contextlib.contextmanager
+def sigterm_interrupts():
+    """While the jobs run, SIGTERM interrupts like Ctrl-C: the executor's ``with`` block then
+    terminates its workers (none outlives the run) and the checkpoint keeps every record
+    already taken. Exit status 130 (interrupted)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def executor_from_args(args):
@@ -129,7 +151,7 @@ def run(args) -> int:
 
         require_matplotlib()  # fail now, with one line, rather than after the solves
     loop = load_loop(args)
-    with executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
+    with sigterm_interrupts(), executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
         result = stability_map(loop, tuple(args.tau_q_range), tuple(args.tau_v_range), args.rows, method=args.method,
                                rtol=args.rtol, max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint,
                                progress=bar)
@@ -142,6 +164,7 @@ def run(args) -> int:
         s = result.stats
         print(f"{len(result.rows)} rows in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
               f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved"
+              + (f", {s.rejected} checkpoint record(s) rejected and run again" if s.rejected else "")
               + (f"; plot written to {args.plot}" if args.plot else ""))
     return incomplete(result.stats)
 

@@ -25,6 +25,7 @@ from dobcert.cli.map import (
     executor_from_args,
     fmt_intervals,
     incomplete,
+    sigterm_interrupts,
 )
 from dobcert.core.serial import jsonable
 
@@ -47,7 +48,7 @@ def run(args) -> int:
 
     check_executor_arguments(args)
     loops = [load(path) for path in args.configs]  # a bad file is one line and exit 2, before any work
-    with executor_from_args(args) as ex, Progress(len(loops), "configs") as bar:
+    with sigterm_interrupts(), executor_from_args(args) as ex, Progress(len(loops), "configs") as bar:
         result = sweep(loops, tuple(args.tau_q_range), labels=list(args.configs), method=args.method, rtol=args.rtol,
                        max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint, progress=bar)
     if args.json:
@@ -65,5 +66,6 @@ def run(args) -> int:
     Console(width=160).print(t)
     s = result.stats
     print(f"{len(result.rows)} configs in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
-          f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved")
+          f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved"
+          + (f", {s.rejected} checkpoint record(s) rejected and run again" if s.rejected else ""))
     return incomplete(s)

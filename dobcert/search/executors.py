@@ -38,14 +38,21 @@ from dataclasses import dataclass
 from typing import Callable, Iterator, Protocol, Sequence, runtime_checkable
 
 from dobcert.core.exceptions import DobcertError, ModelError
+from dobcert.search.scheduler import SchedulerUnavailable, parse_address, probe
 
 __all__ = ["Executor", "JobFailure", "InlineExecutor", "LocalExecutor", "DaskExecutor", "make_executor", "MissingDistributed",
-           "SCHEDULER_ENV", "DEFAULT_RETRIES"]
+           "SchedulerUnavailable", "SCHEDULER_ENV", "DEFAULT_RETRIES", "CONNECT_TIMEOUT", "WORKERS_TIMEOUT"]
 
 #: Environment variable naming a Dask scheduler (used when ``--scheduler`` is not given).
 SCHEDULER_ENV = "DOBCERT_SCHEDULER"
 #: Retries of a job whose function raised on a Dask worker (a dead worker is rescheduled anyway).
 DEFAULT_RETRIES = 2
+#: Seconds a terminated local worker gets to exit before it is killed.
+KILL_AFTER = 5.0
+#: Seconds to reach the scheduler (TCP connection, its greeting, the client's handshake).
+CONNECT_TIMEOUT = 10.0
+#: Seconds to wait, once connected, for the first worker to join the scheduler.
+WORKERS_TIMEOUT = 30.0
 
 
 class MissingDistributed(DobcertError, ImportError):
@@ -84,16 +91,24 @@ def _why(exc: BaseException) -> str:
 
 
 class _Closing:
-    """``with executor:`` closes it on the way out (each executor defines ``close``)."""
+    """``with executor:`` closes it on the way out, and :meth:`terminate` s it on an exception
+    (an interruption, SIGTERM turned into one by the CLI): no worker outlives the run."""
 
     def close(self) -> None:
         pass
 
+    def terminate(self) -> None:
+        """Stop at once, abandoning running jobs (their records were never taken, nothing is lost)."""
+        self.close()
+
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        if exc_type is None:
+            self.close()
+        else:
+            self.terminate()
 
 
 class InlineExecutor(_Closing):
@@ -169,6 +184,21 @@ class LocalExecutor(_Closing):
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
+    def terminate(self) -> None:
+        """Terminate the worker processes (SIGTERM, then SIGKILL after ``KILL_AFTER`` s) and drop the pool."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        procs = list((getattr(pool, "_processes", None) or {}).values())  # the pool's own process handles
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(KILL_AFTER)
+            if p.is_alive():
+                p.kill()
+                p.join(KILL_AFTER)
+        pool.shutdown(wait=False, cancel_futures=True)
+
     def __repr__(self) -> str:
         return f"LocalExecutor(workers={self._workers})"
 
@@ -182,10 +212,23 @@ class DaskExecutor(_Closing):
         The scheduler's address (``dask scheduler`` prints it).
     retries : int
         ``Client.submit(..., retries=)``: how often a job that raised is re-run.
-    timeout : float
-        Seconds to wait for the scheduler when connecting.
+    timeout : float, optional
+        Seconds to reach the scheduler: the probe (:func:`dobcert.search.scheduler.probe`)
+        and the client's handshake each get this long (default :data:`CONNECT_TIMEOUT`).
     result_timeout : float
         Seconds to wait for a finished job's result to arrive (then it is a failure).
+    workers_timeout : float, optional
+        Seconds to wait, once connected, for a first worker (default :data:`WORKERS_TIMEOUT`).
+    where : str
+        Where the address came from, named in errors (``--scheduler``, ``$DOBCERT_SCHEDULER``).
+
+    Raises
+    ------
+    ModelError
+        ``address`` is not ``tcp://HOST:PORT`` (:func:`dobcert.search.scheduler.parse_address`).
+    SchedulerUnavailable
+        No Dask scheduler greets there within ``timeout``, its handshake fails, or no
+        worker joins within ``workers_timeout`` (the CLI's exit status 3).
 
     Start workers with one thread each (``dask worker ADDR --nthreads 1``): the solver is
     not thread-safe, and the job keeps one compiled program per worker thread.
@@ -193,20 +236,31 @@ class DaskExecutor(_Closing):
 
     kind = "dask"
 
-    def __init__(self, address: str, *, retries: int = DEFAULT_RETRIES, timeout: float = 10.0,
-                 result_timeout: float = 300.0):
+    def __init__(self, address: str, *, retries: int = DEFAULT_RETRIES, timeout: float | None = None,
+                 result_timeout: float = 300.0, workers_timeout: float | None = None, where: str = "--scheduler"):
+        self.address, self.where = parse_address(address, where), where  # bad text: one line, before any import
         try:
             from distributed import Client
         except ImportError as exc:
-            raise MissingDistributed("--scheduler needs dask.distributed, which is not installed; "
+            raise MissingDistributed(f"{where} needs dask.distributed, which is not installed; "
                                      "install the distributed extra: pip install 'dobcert[distributed]'") from exc
-        if not isinstance(address, str) or not address.strip():
-            raise ModelError("scheduler", f"must be an address such as tcp://127.0.0.1:8786, got {address!r}")
-        self.address, self.retries, self.result_timeout = address.strip(), int(retries), float(result_timeout)
+        timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
+        workers_timeout = WORKERS_TIMEOUT if workers_timeout is None else float(workers_timeout)
+        self.retries, self.result_timeout = int(retries), float(result_timeout)
+        probe(self.address, timeout)  # a Dask scheduler greets first; anything else is refused here
         try:
             self.client = Client(self.address, timeout=timeout, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
-            raise DobcertError(f"scheduler: cannot connect to {self.address} ({_why(exc)})") from exc
+        except Exception as exc:  # whatever the other end did to the handshake (bad frames, a reset, a timeout)
+            raise SchedulerUnavailable(f"scheduler {self.address}: the Dask handshake failed ({_why(exc)[:120]}); "
+                                       f"tried: TCP connect, greeting, handshake within {timeout:g} s") from None
+        try:
+            self.client.wait_for_workers(1, timeout=workers_timeout)
+        except Exception as exc:  # TimeoutError, or the scheduler went away while we waited
+            self.close()
+            raise SchedulerUnavailable(
+                f"scheduler {self.address}: connected, but no worker joined within {workers_timeout:g} s "
+                f"(tried: connect, handshake, then wait for one worker: {type(exc).__name__}); "
+                f"start workers with: dask worker {self.address} --nthreads 1") from None
 
     @property
     def workers(self) -> int:
@@ -259,16 +313,19 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
         When both ``workers`` and ``scheduler`` are given (a cluster has its own workers).
     MissingDistributed
         When a scheduler is given and ``dask.distributed`` is not installed.
+    SchedulerUnavailable
+        When the scheduler cannot be used (:class:`DaskExecutor`).
 
     Examples
     --------
     >>> make_executor(workers=2)
     LocalExecutor(workers=2)
     """
-    if scheduler and workers is not None:
+    where = "--scheduler"
+    if scheduler is not None and workers is not None:
         raise ModelError("--workers", "sets the local worker count; a Dask cluster (--scheduler) has its own workers")
     if scheduler is None and workers is None:
-        scheduler = os.environ.get(SCHEDULER_ENV, "")
-    if scheduler:
-        return DaskExecutor(scheduler)
+        scheduler, where = os.environ.get(SCHEDULER_ENV, ""), f"${SCHEDULER_ENV}"
+    if scheduler is not None and (scheduler.strip() or where == "--scheduler"):
+        return DaskExecutor(scheduler, where=where)
     return LocalExecutor(workers)

@@ -83,12 +83,13 @@ class MapResult:
         """Keys: ``loop``, ``method``, ``tau_q_range``, ``tau_v_range``, ``rtol``, ``rows`` (each
         {``tau_v_max``, ``certified``, ``sampled_stable``, ``analytic``: {``interval``,
         ``reason``}, ``status_counts``, ``status``, ...}), ``wall_time``, ``workers``,
-        ``executor``, ``ran``, ``resumed``, ``unresolved``."""
+        ``executor``, ``ran``, ``resumed``, ``unresolved``, ``rejected`` (checkpoint records
+        that failed the client's review, whose rows were run again)."""
         return {"loop": self.loop_name, "method": self.method, "tau_q_range": list(self.tau_q_range),
                 "tau_v_range": list(self.tau_v_range), "rtol": self.rtol, "rows": [r.to_dict() for r in self.rows],
                 "wall_time": self.wall_time, "workers": self.workers, "executor": self.executor,
                 "ran": self.stats.ran, "resumed": self.stats.resumed, "unresolved": self.stats.unresolved,
-                "built_certifiers": self.stats.built_certifiers}
+                "rejected": self.stats.rejected, "built_certifiers": self.stats.built_certifiers}
 
     def __repr__(self) -> str:
         counts = dict(Counter(r.status.value for r in self.rows))

@@ -65,7 +65,7 @@ class SweepResult:
         return {"method": self.method, "tau_q_range": list(self.tau_q_range), "rtol": self.rtol,
                 "rows": self.row_dicts(), "wall_time": self.wall_time, "workers": self.workers,
                 "executor": self.executor, "ran": self.stats.ran, "resumed": self.stats.resumed,
-                "unresolved": self.stats.unresolved}
+                "unresolved": self.stats.unresolved, "rejected": self.stats.rejected}
 
     def __repr__(self) -> str:
         counts = dict(Counter(r.status.value for r in self.rows))

@@ -127,6 +127,16 @@ MUTANTS = (
     Mutant("presplit-refuted-cells-late", "the coarse pass makes the first round's split for solved cells only",
            (Patch("dobcert/search/intervals.py", "if self._open(cell) and self._budget_left():",
                   "if cell.solved and self._open(cell) and self._budget_left():"),)),
+    Mutant("record-witness-trusted", "a job record's refuted cells are shown without recomputing their witness",
+           (Patch("dobcert/search/records.py",
+                  "self._seen[key] = bool(self.refuter.confirms(Witness(tq, tv, plant, math.nan)))",
+                  "self._seen[key] = True"),)),
+    Mutant("record-sampled-trusted", "a checkpoint record's sampled stable set is not compared with the recomputed one",
+           (Patch("dobcert/search/records.py",
+                  '            raise RecordRejected("the sampled stable set is not the one recomputed on the client")',
+                  "            pass"),)),
+    Mutant("record-partition-unchecked", "a job record's cells need not start where the last one ended",
+           (Patch("dobcert/search/records.py", "        if a != edge:\n", "        if False:\n"),)),
 )
 
 

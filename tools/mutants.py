@@ -162,6 +162,16 @@ MUTANTS = (
     Mutant("exact-check-from-floats", "the rational check starts from the rounded float loop data, not the exact family",
            (Patch(LMI + "rational.py", "    Mc, Mt = data.exact[0], list(data.exact[1:])",
                   "    Mc, Mt = _q(data.Mc), [_q(m) for m in data.Mt]"),)),
+    Mutant("record-witness-trusted", "a job record's refuted cells are shown without recomputing their witness",
+           (Patch("dobcert/search/records.py",
+                  "self._seen[key] = bool(self.refuter.confirms(Witness(tq, tv, plant, math.nan)))",
+                  "self._seen[key] = True"),)),
+    Mutant("record-sampled-trusted", "a checkpoint record's sampled stable set is not compared with the recomputed one",
+           (Patch("dobcert/search/records.py",
+                  '            raise RecordRejected("the sampled stable set is not the one recomputed on the client")',
+                  "            pass"),)),
+    Mutant("record-partition-unchecked", "a job record's cells need not start where the last one ended",
+           (Patch("dobcert/search/records.py", "        if a != edge:\n", "        if False:\n"),)),
 )
 
 

@@ -134,8 +134,14 @@ def test_a_split_forged_partition_on_the_hull_is_refused(cert, hull):
 
 
 def _forged_record(job, cert):
-    return {"key": job.key(), "certificates": [cert.to_dict()], "worker": {"host": "forger", "pid": 1},
-            "result": {"cells": [{"tau_q": list(CELL), "status": "certified"}], "sampled_stable": [list(CELL)],
+    """A worker record well formed for ``job`` (so the structural review passes and only the
+    certificate re-check can refuse it) that claims ``cert`` certifies the job's cell."""
+    from dobcert.core.log import version
+
+    return {"key": job.key(), "version": version(), "certificates": [cert.to_dict()],
+            "worker": {"host": "forger", "pid": 1},
+            "result": {"method": job.method, "tau_v_max": job.tv, "rtol": job.rtol, "tau_q_range": list(job.tau_q_range),
+                       "cells": [{"tau_q": list(CELL), "status": "certified"}], "sampled_stable": [list(CELL)],
                        "analytic": {}, "n_solves": 1, "finished": True}}
 
 

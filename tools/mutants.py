@@ -120,7 +120,7 @@ MUTANTS = (
            (Patch(LMI + "partition.py", "r = verify(c, narrowed_loop(loop, leaf.box), exact=exact)",
                   "r = verify(c, None, exact=exact)"),)),
     Mutant("client-recheck-unbound", "the map/sweep client re-checks a worker's certificate on its own loop, not the job's",
-           (Patch("dobcert/search/jobs.py", "report = verify(cert, job.loop.with_tau_v_max(job.tv))", "report = verify(cert)"),)),
+           (Patch("dobcert/search/records.py", "report = verify(cert, job.loop.with_tau_v_max(job.tv))", "report = verify(cert)"),)),
     Mutant("box-young-term-dropped", "the box check leaves out Σ d_k r_k r_kᵀ (the S-procedure's price for the channels)",
            (Patch(LMI + "box.py", "H = H + H.T + (R * d[None, :]) @ R.T", "H = H + H.T"),)),
     Mutant("box-residual-ignored", "the box check ignores what the rank-one channels leave of M̃_j",

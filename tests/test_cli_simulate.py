@@ -116,3 +116,19 @@ def test_plot_axes_stay_readable_when_runs_diverge(paper_loop):
     printed = [simulate(paper_loop, 0.01, tv, disturbance="0.5sin", t_final=20.0, dt=1e-2) for tv in (0.04, 0.03)]
     (ax,) = plot_simulation(printed, panels=("errors",)).axes
     assert ax.get_xlim()[1] < 2.0 and "diverged" in ax.get_legend().get_texts()[0].get_text()
+
+
+def test_the_simulation_column_follows_from_the_eigenvalues(capsys):
+    """Issue 24, item 2: a run of an unstable loop is never "bounded" (it was "within bound").
+    Fig. 6's settings at tau_q = 0.1: tau_v = 0.04, 0.035 unstable, 0.03 stable (docs/simulation.md)."""
+    assert main(["simulate", "--figure", "6", "--tau-q", "0.1", *FAST]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.strip().startswith("0.1 ")]
+    assert len(rows) == 3
+    for row in rows:
+        unstable, abscissa = row[2] == "UNSTABLE", float(row[3])
+        assert unstable == (abscissa >= 0)
+        label = " ".join(row[4:-2])
+        assert label in ("growing (unstable)", "bounded") or label.startswith("diverged at")
+        assert (label == "bounded") == (not unstable), row
+    out = run_json(capsys, ["--figure", "6", "--tau-q", "0.1", *FAST])
+    assert [r["outcome"] for r in out["runs"]] == ["growing", "growing", "bounded"]

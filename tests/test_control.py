@@ -351,3 +351,31 @@ def test_the_loop_method_is_the_function(paper_loop):
     for x, y in zip((a.A, a.B, a.C, a.D), (b.A, b.B, b.C, b.D)):
         np.testing.assert_array_equal(x, y)
     assert a.output_labels == b.output_labels == ["y", "e"]
+
+
+def test_a_plant_point_in_the_names_check_lists(paper_loop):
+    """Issue 24, item 7: `dobcert check` lists a from_control loop's parameters as num[0], den[1];
+    the same names give the same plant as g, F2 (num[0] = g, den[1] = -F2[1] on this family)."""
+    loop = paper_from_control()
+    assert [p.name for p in loop.plant.parameters] == ["num[0]", "den[1]"]
+    by_name = loop.point({"num[0]": 1.25, "den[1]": 0.04167})
+    by_field = loop.point({"g": 1.25, "F2": [0.0, -0.04167]})
+    assert by_name.g == by_field.g and by_name.F2.tolist() == by_field.F2.tolist()
+    a = loop.to_control({"num[0]": 1.25, "den[1]": 0.04167}, tau_q=0.01)
+    b = loop.to_control({"g": 1.25, "F2": [0.0, -0.04167]}, tau_q=0.01)
+    np.testing.assert_array_equal(a.A, b.A)
+    # a name left out keeps the default plant's value (the actual plant, else the centre)
+    assert loop.point({"num[0]": 4.0}).F2.tolist() == loop.point({"g": 4.0}).F2.tolist()
+    # the paper's own box names its entries F2[1]: that works too
+    assert paper_loop.point({"F2[1]": -2.5}).F2.tolist() == [0.0, -2.5]
+
+
+@pytest.mark.parametrize("values, match", [
+    ({"num[0]": 1.0, "g": 2.0}, "not both"),
+    ({"nm[0]": 1.0}, r"unknown key.*num\[0\], den\[1\]"),
+    ({"num[0]": "one"}, r"plant.num\[0\]: must be a number"),
+    ({"num[0]": float("nan")}, "finite"),
+])
+def test_a_plant_point_by_name_refuses_bad_input_naming_the_key(values, match):
+    with pytest.raises(ModelError, match=match):
+        paper_from_control().point(values)

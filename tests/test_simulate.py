@@ -292,3 +292,19 @@ def test_lsim_agrees_with_scipy_signal_lsim(hold):
     y_ref = np.asarray(y_ref).reshape(-1)
     assert not ours.diverged
     assert np.max(np.abs(ours.y - y_ref)) <= 1e-9 * np.max(np.abs(y_ref))
+
+
+@pytest.mark.parametrize("stable, diverged, outcome", [
+    (True, False, "bounded"), (False, False, "growing"), (False, True, "diverged"), (True, True, "diverged")])
+def test_run_outcome_is_never_bounded_for_an_unstable_or_diverged_run(stable, diverged, outcome):
+    from dobcert.systems.simulation import RunOutcome
+
+    assert RunOutcome.of(stable, diverged).value == outcome
+
+
+def test_outcome_of_real_runs(paper_loop):
+    """Fig. 4 (tau_v = 0.02): 0.05 unstable, grows over 20 s and leaves the bound by 60 s; 0.06 bounded."""
+    grow = simulate(paper_loop, 0.05, 0.02, disturbance="0.5sin", t_final=20.0, dt=1e-2)
+    assert not grow.stable and grow.outcome.value == "growing" and grow.to_dict()["outcome"] == "growing"
+    assert simulate(paper_loop, 0.05, 0.02, disturbance="0.5sin", t_final=60.0, dt=1e-2).outcome.value == "diverged"
+    assert simulate(paper_loop, 0.06, 0.02, disturbance="0.5sin", t_final=20.0, dt=1e-2).outcome.value == "bounded"

@@ -32,6 +32,7 @@ import importlib
 import os
 import sys
 
+from dobcert.cli.suggest import SuggestingParser, with_suggestion
 from dobcert.core.exceptions import DobcertError
 from dobcert.core.log import version
 from dobcert.core.text import safe as _safe
@@ -64,11 +65,12 @@ EXIT_CODES = {
 }
 
 
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr and exit status 2."""
+class _Parser(SuggestingParser):
+    """An ArgumentParser whose errors are one line on stderr and exit status 2 (a mistyped flag gets the
+    closest valid one, :mod:`dobcert.cli.suggest`)."""
 
     def error(self, message):  # noqa: D401 - argparse API
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+        self.exit(2, f"{self.prog}: error: {with_suggestion(self, message)} (see --help)\n")
 
 
 def _build() -> argparse.ArgumentParser:

@@ -31,11 +31,13 @@ import math
 
 from dobcert.cli.common import add_config_argument, load_loop, positive_float, positive_int, print_json
 from dobcert.core.exceptions import ModelError
+from dobcert.core.text import format_plant
 from dobcert.systems.simulation import (
     HOLDS,
     MAX_BYTES,
     MAX_STEPS,
     PAPER_EXPONENT,
+    RunOutcome,
     simulate,
     stable_tau_q_intervals,
     tail_error_sweep,
@@ -66,7 +68,8 @@ def add_arguments(parser) -> None:
                                                          "expression in t such as '1 - exp(-t)' (default tanh)")
     parser.add_argument("--disturbance", metavar="D", help="d: a preset or an expression in t (default 1+0.5sin)")
     parser.add_argument("--plant", action="append", default=[], metavar="KEY=V[,V...]",
-                        help="plant point, e.g. --plant g=1 --plant F2=0,-3 (default: the actual plant)")
+                        help="plant point, e.g. --plant g=1 --plant F2=0,-3, or in the loop's parameter names "
+                             "(--plant 'num[0]=1.25'; see dobcert check) (default: the actual plant)")
     parser.add_argument("--t-final", type=positive_float, default=20.0, metavar="S", help="horizon in seconds (default 20)")
     parser.add_argument("--dt", type=positive_float, default=1e-3, help="grid step (default 0.001)")
     parser.add_argument("--max-steps", type=positive_int, default=MAX_STEPS, metavar="N",
@@ -97,7 +100,8 @@ def _plant(items: list[str]) -> dict:
             nums = [float(v) for v in val.split(",") if v.strip()]
         except ValueError:
             raise ModelError("--plant", f"{key}: values must be numbers separated by commas, got {val!r}") from None
-        out[key] = nums[0] if key == "g" and len(nums) == 1 else nums
+        # F1, F2, G are vectors; g and a parameter name (num[0], F2[1], as `dobcert check` lists it) are numbers
+        out[key] = nums if key in ("F1", "F2", "G") or len(nums) != 1 else nums[0]
     return out
 
 
@@ -108,6 +112,19 @@ def _settings(args, loop) -> dict:
             "reference": pick("reference", DEFAULTS["reference"]),
             "disturbance": pick("disturbance", DEFAULTS["disturbance"]),
             "panels": fig.get("panels", DEFAULTS["panels"])}
+
+
+def run_label(outcome: RunOutcome, t_stop: float) -> str:
+    """The "simulation" column: what the run did, never "bounded" for an unstable loop (:class:`RunOutcome`).
+
+    Examples
+    --------
+    >>> run_label(RunOutcome.GROWING, 20.0), run_label(RunOutcome.DIVERGED, 4.21)
+    ('growing (unstable)', 'diverged at t = 4.21 s')
+    """
+    if outcome is RunOutcome.DIVERGED:
+        return f"diverged at t = {t_stop:.3g} s"
+    return "growing (unstable)" if outcome is RunOutcome.GROWING else "bounded"
 
 
 def _fmt(x) -> str:
@@ -140,10 +157,10 @@ def _run_sweep(args, loop, s, plant) -> int:
         print_json({"sweep": sw.to_dict()})
         return 0
     a, b = sw.stable_interval
-    print(f"tail-error sweep, tau_v = {sw.tau_v:g}, eigenvalue-stable tau_q in {_intervals_text([(a, b)])}")
-    print(f"{'tau_q':>10} {'max Re(eig)':>12} {'max|e| tail':>12}")
+    print(f"tail-error sweep, tau_v = {sw.tau_v:g} s, eigenvalue-stable tau_q in {_intervals_text([(a, b)])} s")
+    print(f"{'tau_q (s)':>10} {'max Re(eig) (1/s)':>18} {'max|e| tail':>12}")
     for tq, al, e in zip(sw.tau_q, sw.spectral_abscissa, sw.max_error_tail):
-        print(f"{tq:>10.4g} {al:>12.4g} {e:>12.4g}")
+        print(f"{tq:>10.4g} {al:>18.4g} {e:>12.4g}")
     print(f"fitted log-log slope: {sw.slope:.3f}  (tail error ~ tau_q^{sw.slope:.3f} over "
           f"[{sw.tau_q[0]:.4g}, {sw.tau_q[-1]:.4g}])")
     print(f"paper (Theorem 2): ultimate bound ~ sqrt(tau_q), slope {PAPER_EXPONENT:g} -- an upper bound, "
@@ -184,20 +201,20 @@ def run(args) -> int:
                     "without_dob_per_tau_v": list(wo.values()),
                     "stable_tau_q": [{"tau_v": tv, "intervals": [list(i) for i in iv]} for tv, iv in stable_iv.items()]})
         return 0
-    p = first.plant.to_dict()
-    print(f"DOB loop, y_r = {first.reference}, d = {first.disturbance}, plant g = {p['g']:g}, F2 = {p['F2']}, "
-          f"horizon {first.t[-1]:g} s, dt {args.dt:g} ({args.hold})")
-    print(f"{'tau_q':>8} {'tau_v':>8} {'eig':>9} {'max Re(eig)':>12} {'simulation':>20} {'max|e| tail':>12} {'rms e':>10}")
+    print(f"DOB loop, y_r = {first.reference}, d = {first.disturbance}, plant {format_plant(first.plant.to_dict())}, "
+          f"horizon {first.t[-1]:g} s, dt {args.dt:g} s ({args.hold})")
+    print(f"{'tau_q (s)':>9} {'tau_v (s)':>9} {'eig':>9} {'max Re(eig) (1/s)':>18} {'simulation':>22} "
+          f"{'max|e| tail':>12} {'rms e':>10}")
     for r in results:
-        sim = f"diverged at t={r.t_stop:.3g}" if r.diverged else "within bound"
-        print(f"{r.tau_q:>8.4g} {r.tau_v:>8.4g} {'stable' if r.stable else 'UNSTABLE':>9} {r.spectral_abscissa:>12.4g} "
-              f"{sim:>20} {_fmt(r.max_error_tail):>12} {_fmt(r.rms_error):>10}")
+        print(f"{r.tau_q:>9.4g} {r.tau_v:>9.4g} {'stable' if r.stable else 'UNSTABLE':>9} {r.spectral_abscissa:>18.4g} "
+              f"{run_label(r.outcome, r.t_stop):>22} {_fmt(r.max_error_tail):>12} {_fmt(r.rms_error):>10}")
     for tv, w in wo.items():
-        state = ("stable" if w["stable"] else "UNSTABLE") + (", diverged" if w["diverged"] else "")
-        print(f"without DOB (tau_v = {tv:g}): {state}, max|e| tail {_fmt(w['max_error_tail'])}, "
+        state = ("stable" if w["stable"] else "UNSTABLE") + ("" if w["stable"] and not w["diverged"] else
+                                                             f", {RunOutcome(w['outcome']).value}")
+        print(f"without DOB (tau_v = {tv:g} s): {state}, max|e| tail {_fmt(w['max_error_tail'])}, "
               f"rms e {_fmt(w['rms_error'])}")
     for tv, iv in stable_iv.items():
-        print(f"eigenvalue-stable tau_q at tau_v = {tv:g}: {_intervals_text(iv)}")
+        print(f"eigenvalue-stable tau_q at tau_v = {tv:g} s: {_intervals_text(iv)} s")
     if args.plot:
         print(f"figure written to {args.plot}")
     return 0

@@ -20,6 +20,8 @@ Examples
 '[0.0538, 10] ∪ [20, 30]'
 >>> format_intervals([])
 'none'
+>>> format_plant({"g": 4.0, "F1": [], "F2": [0.0, -0.041669999999999985], "G": []})
+'g = 4, F2 = [0, -0.04167]'
 """
 
 from __future__ import annotations
@@ -29,7 +31,10 @@ import stat
 
 from dobcert.core.exceptions import ConfigError
 
-__all__ = ["format_intervals", "safe", "read_text"]
+__all__ = ["format_intervals", "format_number", "format_plant", "safe", "read_text"]
+
+#: Significant digits of a number in text output (JSON keeps full precision).
+TEXT_DIGITS = 6
 
 #: Longest piece of untrusted text quoted in a message (it is cut with "..." after this).
 QUOTE_LIMIT = 200
@@ -102,3 +107,31 @@ def format_intervals(intervals, digits: int = 4) -> str:
     if not intervals:
         return "none"
     return " ∪ ".join(f"[{lo:.{digits}g}, {hi:.{digits}g}]" for lo, hi in intervals)
+
+
+def format_number(x, digits: int = TEXT_DIGITS) -> str:
+    """A number in text output: ``digits`` significant digits, no float noise.
+
+    Examples
+    --------
+    >>> format_number(-0.041669999999999985), format_number(0.0), format_number(1.25e-7)
+    ('-0.04167', '0', '1.25e-07')
+    """
+    return f"{float(x) + 0.0:.{digits}g}"  # + 0.0 turns -0.0 into 0.0
+
+
+def format_plant(plant, digits: int = TEXT_DIGITS) -> str:
+    """A plant point (a mapping of g, F1, F2, G, or of parameter names) as ``g = 4, F2 = [0, -2]``.
+
+    Empty vectors are left out; each number has ``digits`` significant digits.
+    """
+    parts = []
+    for key, value in dict(plant).items():
+        if isinstance(value, (list, tuple)) or bool(getattr(value, "ndim", False)):
+            values = [float(v) for v in value]
+            if not values:
+                continue
+            parts.append(f"{key} = [" + ", ".join(format_number(v, digits) for v in values) + "]")
+        else:
+            parts.append(f"{key} = {format_number(value, digits)}")
+    return ", ".join(parts)

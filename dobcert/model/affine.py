@@ -32,7 +32,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
-from dobcert.model.plant import PlantPoint, UncertainParameter
+from dobcert.model.plant import PlantPoint, UncertainParameter, split_by_parameter
 from dobcert.model.validate import _check_hurwitz, _finite_array, _fmt
 
 __all__ = ["AffinePlantBox", "KEYS"]
@@ -216,14 +216,32 @@ class AffinePlantBox:
         return self.names[bad[0]] if bad.size else None
 
     def make_point(self, values: Mapping[str, object] | PlantPoint | None, default: PlantPoint | None = None) -> PlantPoint:
-        """A plant point from a partial mapping of "g", "F1", "F2", "G" (as :meth:`PlantBox.make_point`)."""
+        """A plant point from a partial mapping of "g", "F1", "F2", "G", or of the parameter names.
+
+        With parameter names (:attr:`names`, e.g. ``num[0]``, ``den[1]`` of a transfer
+        function), the point is base + Σ θ_j direction_j with the given θ_j and the others
+        at ``default``'s (or the centre's).
+
+        Examples
+        --------
+        >>> box = AffinePlantBox(nu=2, base=[0.0, 0.0, 0.0], names=("k", "f"), lo=(1.0, 2.0), hi=(4.0, 3.0),
+        ...                      directions=[[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+        >>> p = box.make_point({"k": 4.0, "f": 2.0})
+        >>> p.g, p.F2.tolist()
+        (4.0, [0.0, -2.0])
+        """
         if isinstance(values, PlantPoint):
             return values
         base = default or self.center()
-        values = dict(values or {})
-        unknown = set(values) - set(KEYS)
-        if unknown:
-            raise ModelError("plant", f"unknown key(s) {sorted(unknown)}; a plant point has g, F1, F2, G")
+        by_name, values = split_by_parameter(values or {}, self.names)
+        if by_name:  # θ_j in the loop's own names (num[0], den[1], ...); the others stay at the default's
+            if values:
+                raise ModelError("plant", f"give a plant point either by the loop's parameters ({', '.join(self.names)}) "
+                                          f"or by g, F1, F2, G, not both: got {sorted(by_name)} and {sorted(values)}")
+            theta = self._solve(base)[0]
+            for j, name in enumerate(self.names):
+                theta[j] = by_name.get(name, theta[j])
+            return self.point_at(theta)
         kw: dict[str, Any] = {k: values.get(k, getattr(base, k)) for k in KEYS}
         pt = PlantPoint(**kw)
         for key, n in (("F1", self.nz), ("F2", self.nu), ("G", self.nz)):

@@ -22,9 +22,48 @@ from typing import Any, Mapping
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
-from dobcert.model.validate import _bounds, _bounds_vector, _check_hurwitz, _finite_array, _fmt
+from dobcert.model.validate import _bounds, _bounds_vector, _check_hurwitz, _finite_array, _fmt, _number
 
-__all__ = ["PlantPoint", "PlantBox", "UncertainParameter"]
+__all__ = ["PlantPoint", "PlantBox", "UncertainParameter", "split_by_parameter"]
+
+#: The normal-form fields of a plant point.
+FIELDS = ("g", "F1", "F2", "G")
+
+
+def split_by_parameter(values: Mapping[str, object], names) -> tuple[dict[str, float], dict[str, Any]]:
+    """Split a plant mapping into values of named parameters (θ_j) and normal-form fields.
+
+    A plant point may be given in the names the loop was built with (``num[0]``,
+    ``den[1]`` for a transfer function, ``F2[1]`` for a box entry; what ``dobcert check``
+    lists) or by g, F1, F2, G. Returns ``(by_name, fields)``; the named values are checked
+    finite numbers.
+
+    Raises
+    ------
+    ModelError
+        On a key that is neither, naming both kinds of key the loop accepts.
+
+    Examples
+    --------
+    >>> split_by_parameter({"num[0]": 1.25, "g": 2.0}, ("num[0]", "den[1]"))
+    ({'num[0]': 1.25}, {'g': 2.0})
+    """
+    names = tuple(names)
+    by_name, fields = {}, {}
+    for key, value in values.items():
+        if key in FIELDS:
+            fields[key] = value
+        elif key in names:
+            x = _number(f"plant.{key}", value)
+            if not math.isfinite(x):
+                raise ModelError(f"plant.{key}", f"must be a finite number, got {value!r}")
+            by_name[key] = x
+        else:
+            extra = [n for n in names if n not in FIELDS]
+            also = f", or the loop's parameters {', '.join(extra)}" if extra else ""
+            raise ModelError("plant", f"unknown key(s) {sorted(set(values) - set(FIELDS) - set(names))}; "
+                                      f"a plant point has g, F1, F2, G{also}")
+    return by_name, fields
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,17 +284,30 @@ class PlantBox:
         return None
 
     def make_point(self, values: Mapping[str, object] | PlantPoint | None, default: PlantPoint | None = None) -> PlantPoint:
-        """Build a plant point from a partial mapping of "g", "F1", "F2", "G".
+        """Build a plant point from a partial mapping of "g", "F1", "F2", "G", or of parameter names.
 
-        Missing keys take their value from ``default`` (or the box centre).
+        Missing keys take their value from ``default`` (or the box centre). A parameter
+        name (``F2[1]``, as :attr:`parameters` lists it) sets that one entry.
+
+        Examples
+        --------
+        >>> box = PlantBox(nu=2, g=(1.0, 4.0), F2=(0.0, (-3.0, -2.0)))
+        >>> box.make_point({"g": 4.0, "F2[1]": -2.0}).F2.tolist()
+        [0.0, -2.0]
         """
         if isinstance(values, PlantPoint):
             return values
         base = default or self.center()
-        values = dict[str, Any](values or {})  # unchecked entries: PlantPoint validates each one
-        unknown = set(values) - {"g", "F1", "F2", "G"}
-        if unknown:
-            raise ModelError("plant", f"unknown key(s) {sorted(unknown)}; a plant point has g, F1, F2, G")
+        # unchecked field entries: PlantPoint validates each one; entries such as F2[1] set one element
+        by_name, values = split_by_parameter(values or {}, [p.name for p in self.parameters])
+        named: dict[str, np.ndarray] = {}
+        for p in self.parameters:
+            if p.name in by_name:
+                if p.field in values:
+                    raise ModelError("plant", f"both {p.field} and {p.name} given; give one of them")
+                arr = named.setdefault(p.field, np.array(getattr(base, p.field), dtype=float).reshape(-1))
+                arr[p.index] = by_name[p.name]
+        values.update(named)
         pt = PlantPoint(g=values.get("g", base.g), F1=values.get("F1", base.F1),
                         F2=values.get("F2", base.F2), G=values.get("G", base.G))
         for key, n in (("F1", self.nz), ("F2", self.nu), ("G", self.nz)):

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import Enum
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
@@ -60,7 +61,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["simulate", "SimulationResult", "lsim", "Trajectory", "tail_error_sweep", "TailSweep",
+__all__ = ["simulate", "SimulationResult", "RunOutcome", "lsim", "Trajectory", "tail_error_sweep", "TailSweep",
            "stable_tau_q_intervals", "HOLDS", "TAIL_FRACTION", "PAPER_EXPONENT"]
 
 #: Input interpolation between grid points: first-order hold (default) or zero-order hold.
@@ -69,6 +70,25 @@ HOLDS = ("foh", "zoh")
 TAIL_FRACTION = 0.2
 #: Theorem 2 (Joo 2024): ultimate error bound ∝ √τ_q, i.e. log-log slope 1/2.
 PAPER_EXPONENT = 0.5
+
+
+
+class RunOutcome(str, Enum):
+    """What one simulated run did, read off its numbers (:attr:`SimulationResult.outcome`).
+
+    A run of a loop with an eigenvalue in the open right half-plane is never ``BOUNDED``:
+    it either left the state bound (``DIVERGED``) or has not yet (``GROWING``: its
+    response grows like exp(abscissa · t), the bound is only a matter of horizon).
+    """
+
+    DIVERGED = "diverged"  #: the state left ``|x| <= bound`` and the run stopped
+    GROWING = "growing"    #: unstable eigenvalues, bound not reached within the horizon
+    BOUNDED = "bounded"    #: eigenvalue-stable and within the bound over the horizon
+
+    @classmethod
+    def of(cls, stable: bool, diverged: bool) -> "RunOutcome":
+        """The outcome of a run from its two facts (diverged wins over everything)."""
+        return cls.DIVERGED if diverged else cls.BOUNDED if stable else cls.GROWING
 
 
 # --------------------------------------------------------------------------- integrator
@@ -237,6 +257,15 @@ class SimulationResult:
         return self.spectral_abscissa_without_dob < 0
 
     @property
+    def outcome(self) -> RunOutcome:
+        """Diverged, growing (unstable, bound not yet reached) or bounded: see :class:`RunOutcome`."""
+        return RunOutcome.of(self.stable, self.diverged)
+
+    @property
+    def outcome_without_dob(self) -> RunOutcome:
+        return RunOutcome.of(self.stable_without_dob, self.diverged_without_dob)
+
+    @property
     def max_error_tail(self) -> float:
         """max |y − y_nominal| over the last 20 % of the horizon (inf if diverged)."""
         return _tail_max(self.t, self.error)
@@ -258,15 +287,17 @@ class SimulationResult:
         """The run's numbers, JSON-ready (inf is written "inf"); the loop without DOB under ``without_dob``."""
         return jsonable({"tau_q": self.tau_q, "tau_v": self.tau_v, "stable": self.stable,
                          "spectral_abscissa": self.spectral_abscissa, "diverged": self.diverged,
+                         "outcome": self.outcome.value,
                          "t_stop": self.t_stop, "max_error_tail": self.max_error_tail, "rms_error": self.rms_error,
                          "without_dob": {"tau_v": self.tau_v, "stable": self.stable_without_dob,
                                          "spectral_abscissa": self.spectral_abscissa_without_dob,
                                          "diverged": self.diverged_without_dob,
+                                         "outcome": self.outcome_without_dob.value,
                                          "max_error_tail": self.max_error_tail_without_dob,
                                          "rms_error": self.rms_error_without_dob}})
 
     def __repr__(self) -> str:
-        state = "diverged" if self.diverged else "stable" if self.stable else "unstable"
+        state = self.outcome.value
         return (f"SimulationResult(tau_q={self.tau_q:g}, tau_v={self.tau_v:g}, {state}, "
                 f"max_error_tail={self.max_error_tail:.4g}, t=[0, {self.t[-1]:g}] in {self.t.size} steps)")
 

@@ -157,3 +157,32 @@ def test_main_job_on_the_paper_example():
     assert d["analytic"]["interval"] is None and d["analytic"]["reason"]
     print(f"\ncertified [{lo:.5g}, {hi:g}], sampled [{slo:.5g}, {shi:g}], lower ratio {lo / slo:.4f}, "
           f"{d['n_solves']} solves, wall time {d['wall_time']:.2f} s; analytic: {d['analytic']['reason']}")
+
+
+def test_nothing_certified_names_the_witness_and_the_next_questions(capsys, paper_loop):
+    """Issue 24, item 1: at tau_v_max = 2 every cell of [0.01, 10] holds an unstable sampled plant.
+    The empty sets get no ratio ("–", never 1); the text names a witness, whose instability the
+    implementable realization (6)-(9) confirms independently of the descriptor form that found it,
+    and the next questions (--over tau-v, margin); a narrower range cannot help (no stable sample)."""
+    code, out, _ = run_cli(capsys, "--tau-v-max", "2")
+    assert code == 0
+    rows = {line.split("│")[1].strip(): [c.strip() for c in line.split("│")[2:-1]]
+            for line in out.splitlines() if line.startswith("│")}
+    assert rows["certified (pdlf)"][:3] == ["none", "–", "–"]
+    assert rows["sampled exact (necessary)"][:3] == ["none", "–", "–"]
+    assert "1" not in rows["sampled exact (necessary)"][1:3]
+    assert "nothing certified in [0.01, 10] s" in out and "a narrower range will not help" in out
+    assert "dobcert bisect --over tau-v --tau-q" in out and "dobcert margin --tau-q" in out
+    code, js, _ = run_cli(capsys, "--tau-v-max", "2", "--json")
+    d = json.loads(js)
+    assert d["certified"] == [] and d["interval_ratios"] == [] and d["ratios"]["certified_lower"] is None
+    w = min((c["witness"] for c in d["cells"]), key=lambda w: w["abscissa"])
+    assert f"tau_q = {w['tau_q']:.4g} s" in out and "g = 4" in out  # the least unstable witness is printed
+    loop = paper_loop.with_tau_v_max(2.0)
+    exact = dobcert.model.loop.spectral_abscissa(dobcert.closed_loop(loop, w["tau_q"], w["tau_v"], w["plant"]))
+    assert exact > 0 and exact == pytest.approx(w["abscissa"], rel=1e-6)
+
+
+def test_a_certified_answer_gets_no_hints(capsys):
+    code, out, _ = run_cli(capsys, "--tau-min", "0.1", "--tau-max", "0.12")
+    assert code == 0 and "nothing certified" not in out and "next questions" not in out

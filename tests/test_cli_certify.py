@@ -57,3 +57,34 @@ def test_bad_input_exit_2(tmp_path, capsys):
     # a certificate made for the paper loop, checked against another loop: it does not cover it
     assert main(["verify", str(out), "--config", str(config_path("triple"))]) == 1
     assert "does not cover this loop" in capsys.readouterr().out
+
+
+def test_a_cell_with_an_unstable_sample_is_refuted_without_solving(tmp_path, capsys, paper_loop):
+    """Issue 24, item 1: [0.04, 0.05] lies below the sampled boundary 0.05356; certify answers
+    refuted (exit 1, README: a negative answer), names the witness, writes no file. The witness is
+    confirmed unstable by the implementable realization, independently of the descriptor form."""
+    import dobcert
+
+    out = tmp_path / "c.json"
+    assert main(["certify", "--tau-q", "0.04", "0.05", "--out", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert text.startswith("status          refuted") and "witness         g = 4" in text and "nothing was solved" in text
+    assert "dobcert bisect --over tau-v --tau-q 0.04 0.05" in text and not out.exists()
+    assert main(["certify", "--tau-q", "0.04", "0.05", "--json"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert d["status"] == "refuted" and d["n_solves"] == 0 and d["method"] == "pdlf" and d["source"] == "builtin:paper"
+    w = d["witness"]
+    assert 0.04 <= w["tau_q"] <= 0.05 and 0 < w["tau_v"] <= 0.02 and w["abscissa"] > 0
+    assert f"tau_q = {w['tau_q']:.4g} s" in text
+    exact = dobcert.model.loop.spectral_abscissa(dobcert.closed_loop(paper_loop, w["tau_q"], w["tau_v"], w["plant"]))
+    assert exact > 0
+
+
+def test_plain_words_by_default_and_the_detail_under_verbose(capsys):
+    assert main(["certify", "--tau-q", "0.1", "0.12"]) == 0
+    text = capsys.readouterr().out
+    assert "curvature" not in text and "balanced" not in text and "margin pe" not in text
+    assert "is positive definite: yes" in text and "tau_q in [0.1, 0.12] s" in text
+    assert main(["certify", "--tau-q", "0.1", "0.12", "-v"]) == 0
+    text = capsys.readouterr().out
+    assert "margin curvature" in text and "margin pe" in text and "curvature strict" in text

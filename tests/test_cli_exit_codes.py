@@ -39,6 +39,7 @@ GOOD = [
     (["bisect", "--tau-min", "0.1", "--tau-max", "0.12"], 0),
     (["certify", "--tau-q", "0.1", "0.12"], 0),
     (["certify", "--tau-q", "0.1", "0.12", "--method", "common", "--max-boxes", "1"], 1),  # one P: not certified
+    (["certify", "--tau-q", "0.04", "0.05"], 1),  # refuted: a sampled plant in the cell is unstable (issue 24)
     (["simulate", "--tau-q", "0.1", "--t-final", "5", "--dt", "0.01"], 0),
     (["verify", "FILE"], 0),
     (["map", "--tau-q-range", "0.1", "0.2", "--tau-v-range", "0.005", "0.01", "--rows", "2", "--rtol", "0.5",

@@ -137,6 +137,7 @@ def _methods(args) -> list[str]:
 
 
 def _run_tau_q(args, loop) -> int:
+    from dobcert.report import answers
     from dobcert.report import tables as reports
     from dobcert.search.intervals import bisect
 
@@ -164,6 +165,9 @@ def _run_tau_q(args, loop) -> int:
                 print(f"{r.method}: {len(r.stranded)} cells with stable samples left inconclusive: "
                       + ", ".join(f"[{c.lo:.4g}, {c.hi:.4g}]" for c in r.stranded[:6])
                       + (" ..." if len(r.stranded) > 6 else "") + " (raise --max-boxes or --max-cells)")
+        for r in results:  # what an empty answer found, and what to ask next
+            for line in answers.bisect_next(r, args.config, args.tau_v_max):
+                print(line)
         print(f"wall time {wall:.2f} s" + (f"; plot written to {args.plot}" if args.plot else ""))
     return 0
 

@@ -53,12 +53,13 @@ def run(args) -> int:
         print_json(r.to_dict())
     else:
         a, b = r.tau_q
-        print(f"cell            tau_q in [{a:g}, {b:g}], tau_v in (0, {r.tau_v_max:g}], method {r.method}")
+        print(f"cell            tau_q in [{a:g}, {b:g}] s, tau_v in (0, {r.tau_v_max:g}] s, method {r.method}")
         print(f"certified       box scale k = {r.certified_scale:.6g} (every scale up to it holds a verified certificate)"
               if r.status is not MarginStatus.NOTHING_CERTIFIED else "certified       no scale was certified")
         if r.refuted_scale is not None and (w := r.witness) is not None:
-            print(f"sampled         unstable at k = {r.refuted_scale:.6g} (ratio {r.ratio:.4f}): tau_q = {w.tau_q:.6g}, "
-                  f"tau_v = {w.tau_v:.6g}, plant {_point(w.plant)}, abscissa {w.abscissa:+.4g}")
+            ratio = "" if r.ratio is None else f" (ratio {r.ratio:.4f})"  # no ratio when nothing is certified
+            print(f"sampled         unstable at k = {r.refuted_scale:.6g}{ratio}: tau_q = {w.tau_q:.6g} s, "
+                  f"tau_v = {w.tau_v:.6g} s, plant {_point(w.plant)}, abscissa {w.abscissa:+.4g} 1/s")
         if r.limit is not None:
             print(f"limit           k = {r.limit.scale:.6g}: {r.limit.kind.value} ({r.limit.reason})")
         print(f"status          {r.status.value}; {r.n_solves} LMI solves, {r.wall_time:.1f} s")

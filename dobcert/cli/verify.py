@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import sys
 
-from dobcert.cli.certify import _margin_line
 from dobcert.cli.common import print_json
 from dobcert.core.exceptions import DobcertError, VerificationError
 from dobcert.core.text import safe
@@ -78,14 +77,16 @@ def run(args) -> int:
         print_json(_result(args, cert, report))
     else:
         print(f"verified        {'yes' if report.ok else 'no'}")
-        print(safe(f"cell            tau_q in [{cert.tau_q[0]:g}, {cert.tau_q[1]:g}], tau_v_max {cert.tau_v_max:g}, "
+        print(safe(f"cell            tau_q in [{cert.tau_q[0]:g}, {cert.tau_q[1]:g}] s, tau_v_max {cert.tau_v_max:g} s, "
                    f"method {cert.method}, loop {cert.fingerprint[:16]}"))
         if hasattr(report, "n_boxes"):
             print(f"sub-boxes       {report.n_boxes} (exact cover of the box checked; worst leaf margins below)")
         if isinstance(cert, RecoveryCertificate):
             print("gains           " + ", ".join(f"{k} {g:.6g}" for k, g in cert.gains.items()) + f" ({cert.norm})")
-        for c in report.conditions:
-            print(_margin_line(c))
+        from dobcert.report.answers import condition_lines
+
+        for line in condition_lines(report.conditions, args.verbose):
+            print(line)
         if report.exact is not None:
             print(f"exact           {'passed' if report.exact else 'FAILED'}")
         for r in report.reasons:

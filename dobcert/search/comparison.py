@@ -25,7 +25,7 @@ from dobcert.model.loop import DOBLoop
 if TYPE_CHECKING:
     from dobcert.systems.realizations import Descriptor
 
-__all__ = ["Comparison", "reference_answers", "conservatism"]
+__all__ = ["Comparison", "reference_answers", "conservatism", "interval_ratios", "refute_cell"]
 
 
 @dataclass(frozen=True)
@@ -144,6 +144,59 @@ def reference_answers(loop: DOBLoop, tau_q_range, options):
                       int(seeded.n_spectra), t1 - t0, t2 - t1, worst_case=moves,
                       sampled_seeded=tuple((float(a), float(b)) for a, b in seeded.stable_intervals))
     return comp, ss
+
+
+def interval_ratios(intervals, comparison: Comparison | None) -> tuple[tuple[float | None, float | None], ...]:
+    """(lower, upper) end over the sampled ends, one pair per interval of a union.
+
+    Each interval is compared with the sampled stable interval that contains its
+    geometric centre (as :func:`conservatism` does for the widest one); ``(None, None)``
+    when there is none, and an empty tuple for an empty set: an empty set has no ratio.
+
+    Examples
+    --------
+    >>> c = Comparison(None, "", ((0.01, 0.02), (0.05, 10.0)), 0, 0.0, 0.0)
+    >>> [(round(a, 3), round(b, 3)) for a, b in interval_ratios(((0.011, 0.02), (0.06, 10.0)), c)]
+    [(1.1, 1.0), (1.2, 1.0)]
+    >>> interval_ratios((), c)
+    ()
+    """
+    out = []
+    for lo, hi in intervals:
+        mid = math.sqrt(lo * hi)
+        ref = next(((a, b) for a, b in (comparison.sampled_stable if comparison else ()) if a <= mid <= b), None)
+        out.append((None, None) if ref is None else (lo / ref[0], hi / ref[1]))
+    return tuple(out)
+
+
+def refute_cell(loop: DOBLoop, cell: tuple[float, float], tau_v_max: float | None = None, *, seed: int = 0):
+    """A re-checked unstable sampled plant in one τ_q cell, or ``None`` when sampling finds none.
+
+    The driver's refuter (:class:`_Refuter`, as :func:`dobcert.search.intervals.bisect`
+    uses it) on the sampled exact set over the cell itself: box vertices, seeded random
+    points and the actual plant, τ_v up to τ̄_v. A returned witness is re-checked from
+    the descriptor form (27) beyond eigenvalue rounding, so no certificate can exist for
+    the cell; ``None`` proves nothing (sampling is a necessary condition).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> w = refute_cell(dobcert.examples.paper(), (0.04, 0.05))     # below the sampled boundary 0.05356
+    >>> 0.04 <= w.tau_q <= 0.05 and w.abscissa > 0
+    True
+    >>> refute_cell(dobcert.examples.paper(), (0.1, 0.12)) is None
+    True
+    """
+    from dobcert.references.sampled import sampled_stability
+
+    if tau_v_max is not None:
+        loop = loop.with_tau_v_max(tau_v_max)
+    a, b = (float(cell[0]), float(cell[1]))
+    if a == b:   # a point cell: its worst sample is the only candidate
+        w = _Refuter(loop, loop.tau_v_max, ()).find(a)
+        return w if _Refuter(loop, loop.tau_v_max, (), witnesses=[w]).known else None
+    ss = sampled_stability(loop, (a, b), tau_v_max=loop.tau_v_max, seed=seed)
+    return _Refuter(loop, loop.tau_v_max, ss.stable_intervals, ss.witnesses).witness(a, b)
 
 
 def conservatism(intervals, comparison: Comparison | None) -> dict:

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Sequence
 
 from dobcert.core.text import format_intervals
 from dobcert.lmi.status import CellStatus
-from dobcert.search.comparison import Comparison
+from dobcert.search.comparison import Comparison, interval_ratios
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -131,7 +131,9 @@ class BisectionResult:
         (list of [lo, hi]), ``sampled_stable`` (list of [lo, hi], or null without comparison:
         the seeded samples' set after the worst-case search; ``sampled_seeded`` before it, and
         ``worst_case`` one entry per moved end with its witness, all necessary conditions),
-        ``analytic`` ({``interval``: [lo, hi] or null, ``reason``}, or null), ``ratios``,
+        ``analytic`` ({``interval``: [lo, hi] or null, ``reason``}, or null), ``ratios`` (of the
+        widest certified interval), ``interval_ratios`` (one {``interval``, ``lower``, ``upper``}
+        per certified interval, empty for an empty set),
         ``cells`` (the leaf partition, {``tau_q``, ``status``} with ``witness`` for refuted
         cells), ``status_counts``, ``unfinished``, ``stop_reason``, ``finished``, ``n_solves``,
         ``n_spectra`` and ``wall_time`` / ``timing`` (seconds).
@@ -152,6 +154,8 @@ class BisectionResult:
                 "interval": None if comp.analytic_interval is None else list(comp.analytic_interval),
                 "reason": comp.analytic_reason},
             "ratios": dict(result.ratios),
+            "interval_ratios": [{"interval": list(iv), "lower": lo, "upper": hi}
+                                for iv, (lo, hi) in zip(result.intervals, interval_ratios(result.intervals, comp))],
             "cells": [_cell_dict(c) for c in result.cells],
             "status_counts": dict(Counter(c.status.value for c in result.cells)),
             "unfinished": [_cell_dict(c) for c in result.unfinished],

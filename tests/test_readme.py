@@ -55,3 +55,32 @@ def test_python_control_section_is_a_passing_doctest(tmp_path):
         os.chdir(cwd)
     result = runner.summarize(verbose=False)
     assert result.attempted >= 10 and result.failed == 0
+
+
+def _block_after(text: str, prompt: str) -> list[str]:
+    block = re.search(r"```\n\$ " + re.escape(prompt) + r"\n(.*?)```", text, re.S)
+    assert block, f"README has no block for `{prompt}`"
+    return [line for line in block.group(1).splitlines() if line.strip() and line != "..."]
+
+
+def test_the_empty_answer_block_is_the_real_output(capsys):
+    """README's `dobcert bisect --tau-v-max 2` lines (after the elided table) are printed as written:
+    seeded sampling, no solve, so they reproduce digit for digit."""
+    from dobcert.cli import main
+
+    lines = _block_after(README.read_text(encoding="utf-8"), "dobcert bisect --tau-v-max 2")
+    assert main(["bisect", "--tau-v-max", "2"]) == 0
+    out = [line.rstrip() for line in capsys.readouterr().out.splitlines()]
+    start = out.index(lines[0])
+    assert out[start:start + len(lines)] == lines
+
+
+def test_the_refuted_cell_sentence_is_the_real_output(capsys):
+    from dobcert.cli import main
+
+    assert main(["certify", "--tau-q", "0.04", "0.05"]) == 1
+    out = capsys.readouterr().out
+    assert "witness         g = 4, F2 = [0, -2] at tau_q = 0.04 s, tau_v = 0.02 s: closed-loop spectral abscissa " \
+           "+1.442 1/s (unstable)" in out
+    text = " ".join(README.read_text(encoding="utf-8").split())
+    assert "g = 4, F2 = [0, -2] at τ_q = 0.04 s, τ_v = 0.02 s has abscissa +1.442 1/s" in text

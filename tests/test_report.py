@@ -56,8 +56,8 @@ def test_hints_only_when_nothing_is_certified():
     refuted = _result([], [(0.0536, 10.0)], [Cell(0.04, 0.06, NotSolved.REFUTED, witness=w),
                                              Cell(0.06, 10.0, CellStatus.INCONCLUSIVE)])
     lines = bisect_next(refuted, "loop.toml")
-    assert "1 of 2 cells hold an unstable sampled plant" in lines[1] and format_witness(w) in lines[1]
-    assert "narrower range inside it" in lines[2]      # a sampled stable set exists: a narrower range may help
+    assert "1 of 2 cells hold an unstable sampled plant" in lines[1] and format_witness(w) in lines[2]
+    assert "narrower range inside it" in lines[3]      # a sampled stable set exists: a narrower range may help
     assert any("dobcert bisect loop.toml --over tau-v --tau-q 0.04 0.06" in x for x in lines)
     assert bisect_next(_result([(0.06, 10.0)], [(0.0536, 10.0)])) == []
 

@@ -22,6 +22,7 @@ import math
 
 from dobcert.cli.common import add_config_argument, load_loop, print_json
 from dobcert.core.exceptions import ModelError
+from dobcert.core.text import format_plant
 
 HELP = "certify H-infinity bounds on the recovery error y - y_n per unit rate of d and y_r"
 
@@ -45,12 +46,12 @@ def add_arguments(parser) -> None:
 
 def _cell_lines(r) -> list[str]:
     lines = [f"status          {r.status.value}",
-             f"cell            tau_q in [{r.tau_q[0]:g}, {r.tau_q[1]:g}], tau_v in (0, {r.tau_v_max:g}], norm {r.norm}"]
+             f"cell            tau_q in [{r.tau_q[0]:g}, {r.tau_q[1]:g}] s, tau_v in (0, {r.tau_v_max:g}] s, norm {r.norm}"]
     for k, g in r.gains.items():
         s = r.sampled[k]
         lines.append(f"gain {k:<10} certified {g:.6g}, sampled {s.value:.6g}, ratio {r.ratios()[k]:.4f} "
-                     f"(argmax tau_q {s.tau_q:.4g}, tau_v {s.tau_v:.3g}, omega {s.omega:.4g}, plant g {s.plant.get('g', 0):g}, "
-                     f"F2 {s.plant.get('F2')})")
+                     f"(argmax tau_q {s.tau_q:.4g} s, tau_v {s.tau_v:.3g} s, omega {s.omega:.4g} rad/s, "
+                     f"plant {format_plant(s.plant)})")
     lines += [f"reason          {x}" for x in r.reasons]
     return lines
 
@@ -81,7 +82,7 @@ def run(args) -> int:
         if args.json:
             print_json(sw.to_dict())
             return 0 if ok else 1
-        print(f"{'tau_q cell':<22}{'status':<14}{'gamma_d':>10}{'sampled':>10}{'ratio':>8}"
+        print(f"{'tau_q cell (s)':<22}{'status':<14}{'gamma_d':>10}{'sampled':>10}{'ratio':>8}"
               f"{'gamma_r':>10}{'sampled':>10}{'ratio':>8}{'sim/0.5':>10}")
         for r, sim in zip(sw.results, sw.simulated):
             q = r.ratios()

@@ -107,8 +107,8 @@ def bisect_next(result, config: str | None = None, tau_v_max: float | None = Non
     sampled = () if result.comparison is None else result.comparison.sampled_stable
     if refuted:
         best = min(refuted, key=lambda c: c.witness.abscissa)
-        lines.append(f"  {len(refuted)} of {len(result.cells)} cells hold an unstable sampled plant; "
-                     f"the least unstable: {format_witness(best.witness)}")
+        lines.append(f"  {len(refuted)} of {len(result.cells)} cells hold an unstable sampled plant; the least unstable:")
+        lines.append(f"    {format_witness(best.witness)}")
         cell = best.tau_q
     else:
         cell = max(result.cells, key=lambda c: c.hi / c.lo).tau_q if result.cells else (lo, hi)

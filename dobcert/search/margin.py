@@ -178,7 +178,7 @@ class MarginResult:
         ax.set_yticks([0, 1], ["sampled", "certify"])
         ax.set_ylim(-0.6, 1.6)
         ax.set_xlabel("box scale k")
-        ax.set_title(f"{self.loop_name}: margin on tau_q in [{self.tau_q[0]:g}, {self.tau_q[1]:g}]", fontsize=9)
+        ax.set_title(f"{self.loop_name}: margin on tau_q in [{self.tau_q[0]:g}, {self.tau_q[1]:g}] s", fontsize=9)
         ax.legend(fontsize=7, loc="lower right")
         return fig
 

@@ -103,7 +103,7 @@ class RecoveryResult:
             ax.plot([max(s.omega, w[0])], [s.value], "o", color=color)
         ax.set_xlabel("ω (rad/s)")
         ax.set_ylabel("|T(jω)|")
-        ax.set_title(f"recovery gains, τ_q ∈ [{self.tau_q[0]:g}, {self.tau_q[1]:g}], τ_v ≤ {self.tau_v_max:g}",
+        ax.set_title(f"recovery gains, τ_q ∈ [{self.tau_q[0]:g}, {self.tau_q[1]:g}] s, τ_v ≤ {self.tau_v_max:g} s",
                      fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
@@ -188,9 +188,9 @@ class RecoverySweep:
         if np.any(ok):
             i = int(np.argmax(ok))
             ax.loglog(tq, ref[i] * np.sqrt(tq / tq[i]), ":", color="gray", label="∝ √τ_q (the paper's bound)")
-        ax.set_xlabel("τ_q")
+        ax.set_xlabel("τ_q (s)")
         ax.set_ylabel("gain")
-        ax.set_title(f"certified recovery gains (H∞), τ_v ≤ {self.results[0].tau_v_max:g}", fontsize=10)
+        ax.set_title(f"certified recovery gains (H∞), τ_v ≤ {self.results[0].tau_v_max:g} s", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
         return fig

@@ -52,15 +52,15 @@ _RUN_STYLES = [("tab:blue", "--"), ("tab:red", "-."), ("black", "-"), ("tab:purp
 
 def _label(r, vary: str) -> str:
     if vary == "tau_v":
-        text = f"w/ τ_v = {r.tau_v:g}"
+        text = f"w/ τ_v = {r.tau_v:g} s"
     elif vary == "both":
-        text = f"w/ τ_q = {r.tau_q:g}, τ_v = {r.tau_v:g}"
+        text = f"w/ τ_q = {r.tau_q:g} s, τ_v = {r.tau_v:g} s"
     else:
-        text = f"w/ τ_q = {r.tau_q:g}"
+        text = f"w/ τ_q = {r.tau_q:g} s"
     if r.diverged:
-        text += f" (unstable, diverged at t = {r.t_stop:.3g})"
+        text += f" (unstable, diverged at t = {r.t_stop:.3g} s)"
     elif not r.stable:
-        text += " (unstable)"
+        text += " (unstable, growing)"
     return text
 
 
@@ -176,7 +176,7 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
         t_end = min(t_end, 1.15 * max(r.t_stop for r in results))
     axes[-1].set_xlim(first.t[0], t_end)
     if title is None:
-        fixed = f"τ_v = {first.tau_v:g}" if vary == "tau_q" else f"τ_q = {first.tau_q:g}" if vary == "tau_v" else ""
+        fixed = f"τ_v = {first.tau_v:g} s" if vary == "tau_q" else f"τ_q = {first.tau_q:g} s" if vary == "tau_v" else ""
         title = f"y_r = {first.reference}, d = {first.disturbance}" + (f", {fixed}" if fixed else "")
     if ax is None:
         fig.suptitle(title, fontsize=10)
@@ -212,9 +212,9 @@ def plot_sweep(sweep, path=None, *, dpi: int = 100, ax=None):
               label=f"fit: slope {sweep.slope:.3f}")
     ax.loglog(tq, e[0] * (tq / tq[0]) ** sweep.paper_exponent, "--", color="gray",
               label=f"∝ τ_q^{sweep.paper_exponent:g} (Theorem 2 bound scaling)")
-    ax.set_xlabel("τ_q")
+    ax.set_xlabel("τ_q (s)")
     ax.set_ylabel("tail error")
-    ax.set_title(f"tail error vs τ_q (τ_v = {sweep.tau_v:g})", fontsize=10)
+    ax.set_title(f"tail error vs τ_q (τ_v = {sweep.tau_v:g} s)", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     return save(fig, path, dpi)

@@ -131,3 +131,14 @@ def test_a_scaled_transfer_function_box_keeps_its_config_form():
         for f in ("base", "directions", "lo", "hi"):
             np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-15)
         assert a.origin is not None and a.origin.to_config() == b.origin.to_config()
+
+
+@pytest.mark.slow
+def test_cli_nothing_certified_prints_the_witness_without_a_ratio(capsys):
+    """The cell's centre plant is unstable at tau_q = 0.01 (k = 0): no scale is certified, so there is no
+    certified/refuted ratio; the text used to crash formatting it (issue 24)."""
+    from dobcert.cli import main
+
+    assert main(["margin", "--tau-q", "0.01", "0.012", "--max-solves", "1"]) == 1
+    out = capsys.readouterr().out
+    assert "no scale was certified" in out and "sampled         unstable at k = 0:" in out and "ratio" not in out

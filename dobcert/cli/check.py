@@ -33,7 +33,7 @@ def run(args) -> int:
           f"m={d['m']}  ({d['states']} closed-loop states)")
     unc = ", ".join(f"{p['name']} in [{p['lo']:g}, {p['hi']:g}]" for p in s["uncertain"]) or "none"
     print(f"uncertain       {unc}  ({s['vertices']} vertices)")
-    print(f"tau_v_max       {s['tau_v_max']:g}")
+    print(f"tau_v_max       {s['tau_v_max']:g} s")
     poles = ", ".join(f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}" for re, im in s["nominal_poles"])
     print(f"nominal poles   {poles}")
     print("status          valid: Assumptions 1-3 hold, l - k >= nu")

@@ -85,6 +85,14 @@ def test_plain_words_by_default_and_the_detail_under_verbose(capsys):
     text = capsys.readouterr().out
     assert "curvature" not in text and "balanced" not in text and "margin pe" not in text
     assert "is positive definite: yes" in text and "tau_q in [0.1, 0.12] s" in text
-    assert main(["certify", "--tau-q", "0.1", "0.12", "-v"]) == 0
+    import logging
+
+    try:
+        assert main(["certify", "--tau-q", "0.1", "0.12", "-v"]) == 0
+    finally:  # -v attaches a stderr handler to the dobcert logger; leave the logger as it was
+        log = logging.getLogger("dobcert")
+        for h in [h for h in log.handlers if not isinstance(h, logging.NullHandler)]:
+            log.removeHandler(h)
+        log.setLevel(logging.NOTSET)
     text = capsys.readouterr().out
     assert "margin curvature" in text and "margin pe" in text and "curvature strict" in text

@@ -40,6 +40,7 @@ import sys
 from dataclasses import dataclass
 from types import ModuleType
 
+from dobcert.cli.suggest import SuggestingParser, with_suggestion
 from dobcert.core.exceptions import DobcertError
 from dobcert.core.text import safe as _safe
 
@@ -108,11 +109,12 @@ EXIT_CODES = {
 }
 
 
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr and exit status 2."""
+class _Parser(SuggestingParser):
+    """An ArgumentParser whose errors are one line on stderr and exit status 2 (a mistyped flag gets the
+    closest valid one, :mod:`dobcert.cli.suggest`)."""
 
     def error(self, message):  # noqa: D401 - argparse API
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+        self.exit(2, f"{self.prog}: error: {with_suggestion(self, message)} (see --help)\n")
 
 
 class _Version(argparse.Action):

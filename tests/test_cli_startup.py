@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("sympy", "scipy.signal", "cvxpy", "matplotlib", "rich", "dask", "clarabel", "cvxopt")
 #: Command modules that import another command's module (issue 27 moves what they share to
 #: cli/common.py or report/; until then they are listed here, so that no new one appears).
-SHARED = {"sweep": {"dobcert.cli.map"}, "verify": {"dobcert.cli.certify"}}
+SHARED = {"sweep": {"dobcert.cli.map"}}
 
 
 def _modules(code: str) -> tuple[set[str], str]:
@@ -60,7 +60,7 @@ def test_import_dobcert_loads_no_numerical_library():
 @pytest.mark.parametrize("argv", [("--help",), ("--version",)])
 def test_top_level_help_and_version_load_no_command(argv):
     mods, out = _modules(_cli(*argv))
-    assert not [m for m in mods if m.startswith("dobcert.cli.")]
+    assert not [m for m in mods if m in set(COMMANDS.values())]  # helpers (common, suggest) are not commands
     assert not mods & set(HEAVY) and "numpy" not in mods
     if argv == ("--help",):  # still every command, with its one-line help
         flat = " ".join(out.split())
@@ -71,7 +71,7 @@ def test_top_level_help_and_version_load_no_command(argv):
 @pytest.mark.parametrize("name", list(COMMANDS))
 def test_command_help_loads_that_command_only(name):
     mods, out = _modules(_cli(name, "--help"))
-    commands = {m for m in mods if m.startswith("dobcert.cli.")} - {"dobcert.cli.common"}
+    commands = {m for m in mods if m in set(COMMANDS.values())}
     assert commands == {COMMANDS[name]} | SHARED.get(name, set())
     assert not mods & set(HEAVY), sorted(mods & set(HEAVY))
     assert REGISTRY[name].help in " ".join(out.split())

@@ -11,9 +11,9 @@ What it measures:
 
 1. ``speedup`` — the same map (the paper example, τ_q ∈ [0.01, 10], τ̄_v geometric over
    [0.001, 0.05], rtol 0.01, pdlf) with 1 and with 2 workers, on each executor: local
-   processes (:class:`~dobcert.search.executors.LocalExecutor`) and a Dask
+   processes (:class:`~dobcert.batch.executors.LocalExecutor`) and a Dask
    ``LocalCluster`` on 127.0.0.1 reached through its scheduler address
-   (:class:`~dobcert.search.executors.DaskExecutor`, as ``--scheduler`` does). The wall
+   (:class:`~dobcert.batch.executors.DaskExecutor`, as ``--scheduler`` does). The wall
    time is the whole ``stability_map`` call with a fresh executor: worker start-up, one
    program compilation per worker, the rows and the client's re-verification of every
    certificate. Runs go 1, 2, 2, 1 workers (so a machine load that drifts during the run
@@ -41,10 +41,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import dobcert  # noqa: E402
+from dobcert.batch.executors import DaskExecutor, LocalExecutor  # noqa: E402
+from dobcert.batch.jobs import BisectJob, run_job  # noqa: E402
+from dobcert.batch.maps import stability_map  # noqa: E402
 from dobcert.core.serial import jsonable  # noqa: E402
-from dobcert.search.executors import DaskExecutor, LocalExecutor  # noqa: E402
-from dobcert.search.jobs import BisectJob, run_job  # noqa: E402
-from dobcert.search.maps import stability_map  # noqa: E402
 
 MAP = dict(tau_q_range=(0.01, 10.0), tau_v_range=(0.001, 0.05), rtol=0.01)
 SAME = ("tau_v_max", "certified", "sampled_stable", "analytic", "status_counts", "status", "key")

@@ -36,6 +36,10 @@ from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, Solve
 
 if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each is imported on first use;
     # "X as X" marks a re-export)
+    from dobcert.batch.maps import MapResult as MapResult
+    from dobcert.batch.maps import stability_map as stability_map
+    from dobcert.batch.sweeps import SweepResult as SweepResult
+    from dobcert.batch.sweeps import sweep as sweep
     from dobcert.lmi.af import AfCertificate as AfCertificate
     from dobcert.lmi.af import certify_af as certify_af
     from dobcert.lmi.certificate import Certificate as Certificate
@@ -66,16 +70,12 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.references.theorem2 import analytic_bounds as analytic_bounds
     from dobcert.search.intervals import BisectionResult as BisectionResult
     from dobcert.search.intervals import bisect as bisect
-    from dobcert.search.maps import MapResult as MapResult
-    from dobcert.search.maps import stability_map as stability_map
     from dobcert.search.margin import MarginResult as MarginResult
     from dobcert.search.margin import stability_margin as stability_margin
     from dobcert.search.recovery import RecoveryResult as RecoveryResult
     from dobcert.search.recovery import RecoverySweep as RecoverySweep
     from dobcert.search.recovery import recovery_gains as recovery_gains
     from dobcert.search.recovery import recovery_sweep as recovery_sweep
-    from dobcert.search.sweeps import SweepResult as SweepResult
-    from dobcert.search.sweeps import sweep as sweep
     from dobcert.search.tau_v import TauVResult as TauVResult
     from dobcert.search.tau_v import bisect_tau_v as bisect_tau_v
     from dobcert.systems.control import from_control as from_control
@@ -106,8 +106,8 @@ _LAZY = {
     "certify_af": "dobcert.lmi.af", "AfCertificate": "dobcert.lmi.af",
     "bisect": "dobcert.search.intervals", "BisectionResult": "dobcert.search.intervals",
     "bisect_tau_v": "dobcert.search.tau_v", "TauVResult": "dobcert.search.tau_v",
-    "stability_map": "dobcert.search.maps", "MapResult": "dobcert.search.maps",
-    "sweep": "dobcert.search.sweeps", "SweepResult": "dobcert.search.sweeps",
+    "stability_map": "dobcert.batch.maps", "MapResult": "dobcert.batch.maps",
+    "sweep": "dobcert.batch.sweeps", "SweepResult": "dobcert.batch.sweeps",
     "simulate": "dobcert.systems.simulation", "SimulationResult": "dobcert.systems.simulation",
     "from_control": "dobcert.systems.control", "to_control": "dobcert.systems.control",
     "UncertainTF": "dobcert.model.transfer", "AffinePlantBox": "dobcert.model.affine",

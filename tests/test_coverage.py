@@ -16,6 +16,7 @@ import dataclasses
 import pytest
 
 import dobcert
+from dobcert.batch.jobs import BisectJob, accept
 from dobcert.cli import main
 from dobcert.core.spectra import spectral_abscissa
 from dobcert.lmi.certfile import coverage, plant_coverage
@@ -25,7 +26,6 @@ from dobcert.lmi.record import _embedded, verify
 from dobcert.lmi.status import CellStatus
 from dobcert.model.config import loads
 from dobcert.model.plant import PlantBox
-from dobcert.search.jobs import BisectJob, accept
 
 CELL = (0.1, 0.11)
 

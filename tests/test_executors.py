@@ -1,4 +1,4 @@
-"""The executors and the client-side check of worker records (dobcert.search.executors, .jobs).
+"""The executors and the client-side check of worker records (dobcert.batch.executors, .jobs).
 
 Real processes throughout (concurrent.futures with spawn); the Dask cluster tests are in
 test_map_dask.py. The record-tampering tests start from a record a real job produced and
@@ -13,9 +13,9 @@ import os
 import pytest
 
 import dobcert
+from dobcert.batch.executors import InlineExecutor, JobFailure, LocalExecutor, make_executor
+from dobcert.batch.jobs import BisectJob, JobStatus, accept, run_job, run_jobs
 from dobcert.core.exceptions import ModelError
-from dobcert.search.executors import InlineExecutor, JobFailure, LocalExecutor, make_executor
-from dobcert.search.jobs import BisectJob, JobStatus, accept, run_job, run_jobs
 
 
 def _boom(x):

@@ -30,11 +30,11 @@ from pathlib import Path
 import pytest
 
 import dobcert
-from dobcert.search import executors
-from dobcert.search.checkpoints import Checkpoint
-from dobcert.search.executors import InlineExecutor
-from dobcert.search.jobs import BisectJob, JobStatus, run_jobs
-from dobcert.search.maps import map_jobs
+from dobcert.batch import executors
+from dobcert.batch.checkpoints import Checkpoint
+from dobcert.batch.executors import InlineExecutor
+from dobcert.batch.jobs import BisectJob, JobStatus, run_jobs
+from dobcert.batch.maps import map_jobs
 
 from hostile import PAPER, assert_one_line_error, base_certificate, edit, run_cli
 
@@ -119,7 +119,7 @@ def test_class1_an_unusable_checkpoint_path_is_refused_before_any_work(name, tmp
 def _open_as_nobody(path, keys) -> tuple[int, str]:
     """(status, message) of ``Checkpoint(path).open()`` in a forked child that is user 65534 (nobody)
     when the tests run as root, since root may write any file; 2 means CheckpointError."""
-    from dobcert.search.checkpoints import CheckpointError
+    from dobcert.batch.checkpoints import CheckpointError
 
     r, w = os.pipe()
     pid = os.fork()

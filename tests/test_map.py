@@ -21,9 +21,9 @@ from pathlib import Path
 import pytest
 
 import dobcert
+from dobcert.batch.jobs import CellRecord, JobRow, JobStatus, RunStats
+from dobcert.batch.maps import MapResult
 from dobcert.cli import main
-from dobcert.search.jobs import CellRecord, JobRow, JobStatus, RunStats
-from dobcert.search.maps import MapResult
 
 ARGS = ["--tau-q-range", "0.04", "0.4", "--tau-v-range", "0.005", "0.03", "--rows", "3", "--rtol", "0.1"]
 SAME = ("tau_v_max", "certified", "sampled_stable", "analytic", "status_counts", "status", "key")

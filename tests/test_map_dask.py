@@ -7,7 +7,7 @@ mocked: jobs are pickled to the workers, run there, and come back over TCP.
 What is shown here:
 
 * the rows of a map run through ``--scheduler`` equal those of the serial executor
-  (:class:`~dobcert.search.executors.InlineExecutor`, this process): the same
+  (:class:`~dobcert.batch.executors.InlineExecutor`, this process): the same
   deterministic job (Clarabel, seeded sampler) in another process;
 * every cell a worker calls certified is verified again on the client, and a worker
   that lies about a cell does not get it counted;
@@ -36,10 +36,10 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 import dobcert  # noqa: E402
+from dobcert.batch.executors import DaskExecutor, InlineExecutor, make_executor  # noqa: E402
+from dobcert.batch.jobs import JobFailure, JobStatus  # noqa: E402
+from dobcert.batch.maps import stability_map  # noqa: E402
 from dobcert.cli import main  # noqa: E402
-from dobcert.search.executors import DaskExecutor, InlineExecutor, make_executor  # noqa: E402
-from dobcert.search.jobs import JobFailure, JobStatus  # noqa: E402
-from dobcert.search.maps import stability_map  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # tau_v_max = 0.03 puts the sampled boundary (0.0898) inside the tau_q range, so the rows

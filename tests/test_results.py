@@ -10,7 +10,7 @@ import json
 import pytest
 
 import dobcert
-from dobcert.search.executors import InlineExecutor
+from dobcert.batch.executors import InlineExecutor
 from dobcert.systems.simulation import tail_error_sweep
 
 

@@ -19,7 +19,7 @@ The exit status is 0 when every mutant was killed, 1 when one survived or its te
 past ``--timeout`` (reported as timed out: neither killed nor survived), 2 when the
 unmutated copy fails its own tests or times out, or a mutant could not be applied. At most two
 mutants run at a time (the machine has two cores). Run it before resolving any issue
-that touches the certificate path (dobcert/lmi, dobcert/search).
+that touches the certificate path (dobcert/lmi, dobcert/search, dobcert/batch).
 """
 
 from __future__ import annotations
@@ -57,6 +57,7 @@ class Mutant:
 
 
 LMI = "dobcert/lmi/"
+BATCH = "dobcert/batch/"
 
 #: The mutants: name (what it breaks), a sentence, and the text patches. Keep patterns short
 #: and semantic (a formula, a condition), so that reformatting elsewhere does not break them.
@@ -120,7 +121,7 @@ MUTANTS = (
            (Patch(LMI + "partition.py", "r = verify(c, narrowed_loop(loop, leaf.box), exact=exact)",
                   "r = verify(c, None, exact=exact)"),)),
     Mutant("client-recheck-unbound", "the map/sweep client re-checks a worker's certificate on its own loop, not the job's",
-           (Patch("dobcert/search/records.py", "report = verify(cert, job.loop.with_tau_v_max(job.tv))", "report = verify(cert)"),)),
+           (Patch(BATCH + "records.py", "report = verify(cert, job.loop.with_tau_v_max(job.tv))", "report = verify(cert)"),)),
     Mutant("box-young-term-dropped", "the box check leaves out Σ d_k r_k r_kᵀ (the S-procedure's price for the channels)",
            (Patch(LMI + "box.py", "H = H + H.T + (R * d[None, :]) @ R.T", "H = H + H.T"),)),
     Mutant("box-residual-ignored", "the box check ignores what the rank-one channels leave of M̃_j",
@@ -163,15 +164,15 @@ MUTANTS = (
            (Patch(LMI + "rational.py", "    Mc, Mt = data.exact[0], list(data.exact[1:])",
                   "    Mc, Mt = _q(data.Mc), [_q(m) for m in data.Mt]"),)),
     Mutant("record-witness-trusted", "a job record's refuted cells are shown without recomputing their witness",
-           (Patch("dobcert/search/records.py",
+           (Patch(BATCH + "records.py",
                   "self._seen[key] = bool(self.refuter.confirms(Witness(tq, tv, plant, math.nan)))",
                   "self._seen[key] = True"),)),
     Mutant("record-sampled-trusted", "a checkpoint record's sampled stable set is not compared with the recomputed one",
-           (Patch("dobcert/search/records.py",
+           (Patch(BATCH + "records.py",
                   '            raise RecordRejected("the sampled stable set is not the one recomputed on the client")',
                   "            pass"),)),
     Mutant("record-partition-unchecked", "a job record's cells need not start where the last one ended",
-           (Patch("dobcert/search/records.py", "        if a != edge:\n", "        if False:\n"),)),
+           (Patch(BATCH + "records.py", "        if a != edge:\n", "        if False:\n"),)),
 )
 
 

@@ -79,7 +79,7 @@ def sigterm_interrupts():
 
 
 def executor_from_args(args):
-    from dobcert.search.executors import make_executor
+    from dobcert.batch.executors import make_executor
 
     return make_executor(workers=args.workers, scheduler=args.scheduler)
 
@@ -141,7 +141,7 @@ def _table(result):
 def run(args) -> int:
     from rich.console import Console
 
-    from dobcert.search.maps import stability_map
+    from dobcert.batch.maps import stability_map
 
     if args.rows < 1:
         raise ModelError("--rows", f"must be at least 1, got {args.rows}")

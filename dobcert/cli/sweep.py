@@ -43,8 +43,8 @@ def run(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
+    from dobcert.batch.sweeps import coverage, sweep
     from dobcert.model.config import load
-    from dobcert.search.sweeps import coverage, sweep
 
     check_executor_arguments(args)
     loops = [load(path) for path in args.configs]  # a bad file is one line and exit 2, before any work

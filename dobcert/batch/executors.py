@@ -1,6 +1,6 @@
 """Where independent jobs run: local processes by default, a Dask cluster when given one.
 
-The map and the sweep (:mod:`dobcert.search.maps`, :mod:`dobcert.search.sweeps`) hand a
+The map and the sweep (:mod:`dobcert.batch.maps`, :mod:`dobcert.batch.sweeps`) hand a
 list of independent jobs to an :class:`Executor` and take the results as they finish.
 Two implementations, both thin wrappers over a well-kept engine (no home-made pool or
 wire protocol), and :class:`InlineExecutor` (in this process, for doctests):
@@ -20,7 +20,7 @@ scheduler, a broken pool, an exception). A failure is never a result; the caller
 the job ``unresolved``.
 
 Per-worker state (one compiled program per loop and method, not one per job) is kept by
-the job function itself in its process (:func:`dobcert.search.jobs.run_job`); this works
+the job function itself in its process (:func:`dobcert.batch.jobs.run_job`); this works
 unchanged in pool processes and in Dask worker processes.
 
 Examples
@@ -37,8 +37,8 @@ import uuid
 from dataclasses import dataclass
 from typing import Callable, Iterator, Protocol, Sequence, runtime_checkable
 
+from dobcert.batch.scheduler import SchedulerUnavailable, parse_address, probe
 from dobcert.core.exceptions import DobcertError, ModelError
-from dobcert.search.scheduler import SchedulerUnavailable, parse_address, probe
 
 __all__ = ["Executor", "JobFailure", "InlineExecutor", "LocalExecutor", "DaskExecutor", "make_executor", "MissingDistributed",
            "SchedulerUnavailable", "SCHEDULER_ENV", "DEFAULT_RETRIES", "CONNECT_TIMEOUT", "WORKERS_TIMEOUT"]
@@ -213,7 +213,7 @@ class DaskExecutor(_Closing):
     retries : int
         ``Client.submit(..., retries=)``: how often a job that raised is re-run.
     timeout : float, optional
-        Seconds to reach the scheduler: the probe (:func:`dobcert.search.scheduler.probe`)
+        Seconds to reach the scheduler: the probe (:func:`dobcert.batch.scheduler.probe`)
         and the client's handshake each get this long (default :data:`CONNECT_TIMEOUT`).
     result_timeout : float
         Seconds to wait for a finished job's result to arrive (then it is a failure).
@@ -225,7 +225,7 @@ class DaskExecutor(_Closing):
     Raises
     ------
     ModelError
-        ``address`` is not ``tcp://HOST:PORT`` (:func:`dobcert.search.scheduler.parse_address`).
+        ``address`` is not ``tcp://HOST:PORT`` (:func:`dobcert.batch.scheduler.parse_address`).
     SchedulerUnavailable
         No Dask scheduler greets there within ``timeout``, its handshake fails, or no
         worker joins within ``workers_timeout`` (the CLI's exit status 3).

@@ -8,7 +8,7 @@ JSON-ready *record*: the bisection's ``to_dict()``, the certificates of its cert
 cells, and where it ran.
 
 A worker is not trusted, nor is a checkpoint file. :func:`accept` turns a record into a
-:class:`JobRow` on the client after :func:`dobcert.search.records.review`: the record
+:class:`JobRow` on the client after :func:`dobcert.batch.records.review`: the record
 must be bound to the job (key, version, options) and well formed (cells that partition
 the range, known labels, ordered intervals inside it); every cell it calls certified is
 re-verified with :func:`dobcert.lmi.certificate.verify` against the client's own loop
@@ -18,7 +18,7 @@ refuted cell's witness is recomputed, and a cell that fails is demoted to
 re-merged from the cells that passed.
 
 :func:`run_jobs` ties an executor, the review and a :class:`Checkpoint`
-(:mod:`dobcert.search.checkpoints`) together: what the client accepted is appended
+(:mod:`dobcert.batch.checkpoints`) together: what the client accepted is appended
 (written and fsynced) as each job finishes; a resumed run takes a job's record only if it
 passes the strict review (no demotion, the sampled set recomputed and equal) and runs
 the job again otherwise; a job without a record (dead worker, lost scheduler) is
@@ -46,16 +46,16 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Callable, Sequence
 
+from dobcert.batch.checkpoints import CHECKPOINT_FORMAT, Checkpoint, CheckpointError
+from dobcert.batch.executors import Executor, JobFailure
+from dobcert.batch.records import CellRecord, RecordRejected, Reviewed, review
 from dobcert.core.exceptions import ModelError
 from dobcert.core.log import get_logger, version
 from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop
-from dobcert.search.checkpoints import CHECKPOINT_FORMAT, Checkpoint, CheckpointError
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, check_range, check_rtol
 from dobcert.search.comparison import Comparison, conservatism
-from dobcert.search.executors import Executor, JobFailure
 from dobcert.search.intervals import merge
-from dobcert.search.records import CellRecord, RecordRejected, Reviewed, review
 
 __all__ = ["BisectJob", "JobRow", "JobStatus", "CellRecord", "run_job", "accept", "unresolved",
            "run_jobs", "execute", "RunStats", "Checkpoint", "CheckpointError", "CHECKPOINT_FORMAT"]
@@ -219,7 +219,7 @@ def _row(job: BisectJob, r: Reviewed, *, resumed: bool, note: str = "") -> JobRo
 def accept(job: BisectJob, record: dict, *, resumed: bool = False) -> JobRow:
     """Check a worker's (or the checkpoint's) record against ``job`` and the client's loop.
 
-    The record is reviewed (:func:`dobcert.search.records.review`): cells the client cannot
+    The record is reviewed (:func:`dobcert.batch.records.review`): cells the client cannot
     confirm are demoted; a record that is not bound to the job or not well formed gives an
     ``unresolved`` row naming why.
     """
@@ -245,7 +245,7 @@ class RunStats:
     """How a run went: jobs run now, taken from the checkpoint, and left unresolved.
 
     ``rejected`` counts jobs whose checkpoint records all failed the client's strict review
-    (:func:`dobcert.search.records.review`); they were run again, not shown.
+    (:func:`dobcert.batch.records.review`); they were run again, not shown.
     """
 
     ran: int
@@ -310,10 +310,10 @@ def execute(jobs: Sequence[BisectJob], command: str, executor: Executor | None =
             progress: Callable[[JobRow], None] | None = None):
     """:func:`run_jobs` with the checkpoint file named by path and a default executor.
 
-    ``executor=None`` runs a :class:`~dobcert.search.executors.LocalExecutor` with one process
+    ``executor=None`` runs a :class:`~dobcert.batch.executors.LocalExecutor` with one process
     per core and closes it on return. Returns ``(rows, stats, workers, executor_kind)``.
     """
-    from dobcert.search.executors import LocalExecutor
+    from dobcert.batch.executors import LocalExecutor
 
     ck = None if checkpoint is None else Checkpoint(checkpoint, command, [j.key() for j in jobs]).open()
     try:

@@ -18,7 +18,7 @@ timeout (an HTTP server waits for a request), and a server whose first 8 bytes a
 more than :data:`GREETING_LIMIT` (garbage bytes or a "huge frame", which Dask would try
 to allocate: exabytes). Each is :class:`SchedulerUnavailable`, exit status 3, with the
 address and what was tried. A server that passes the probe but then fails the real
-handshake is refused the same way by the caller (:class:`~dobcert.search.executors.DaskExecutor`).
+handshake is refused the same way by the caller (:class:`~dobcert.batch.executors.DaskExecutor`).
 
 Examples
 --------

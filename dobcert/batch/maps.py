@@ -1,9 +1,9 @@
 """The stability map: certified τ_q sets over a geometric grid of τ̄_v (the picture behind Fig. 6).
 
 Each row is the main job (:func:`dobcert.search.intervals.bisect`) at one τ̄_v, run as an
-independent :class:`~dobcert.search.jobs.BisectJob` on an executor
-(:mod:`dobcert.search.executors`: local processes, or a Dask cluster), re-checked on the
-client (:func:`dobcert.search.jobs.accept`) and, with a checkpoint, streamed to disk as it
+independent :class:`~dobcert.batch.jobs.BisectJob` on an executor
+(:mod:`dobcert.batch.executors`: local processes, or a Dask cluster), re-checked on the
+client (:func:`dobcert.batch.jobs.accept`) and, with a checkpoint, streamed to disk as it
 finishes. Beside each certified set stand the sampled exact stable set (a necessary
 condition) and Theorem 2's interval, as in the main job.
 
@@ -14,7 +14,7 @@ to 0.655 at 0.05, next to the sampled boundary (README, "Fig. 6").
 Examples
 --------
 >>> import dobcert
->>> from dobcert.search.executors import InlineExecutor
+>>> from dobcert.batch.executors import InlineExecutor
 >>> m = stability_map(dobcert.examples.paper(), (0.1, 0.2), (0.005, 0.01), rows=2, rtol=0.5, executor=InlineExecutor())
 >>> [r.certified for r in m.rows]
 [((0.1, 0.2),), ((0.1, 0.2),)]
@@ -31,13 +31,13 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
+from dobcert.batch.executors import Executor
+from dobcert.batch.jobs import BisectJob, JobRow, JobStatus, RunStats, execute
 from dobcert.core.exceptions import ModelError
 from dobcert.core.figures import new_axes
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, check_range
-from dobcert.search.executors import Executor
-from dobcert.search.jobs import BisectJob, JobRow, JobStatus, RunStats, execute
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -63,7 +63,7 @@ def map_jobs(loop: DOBLoop, tau_q_range: tuple[float, float], tau_v_range: tuple
 class MapResult:
     """Rows of certified τ_q sets over τ̄_v; :meth:`to_dict` is ``dobcert map --json``.
 
-    ``rows`` are :class:`~dobcert.search.jobs.JobRow` objects in increasing τ̄_v, one per
+    ``rows`` are :class:`~dobcert.batch.jobs.JobRow` objects in increasing τ̄_v, one per
     requested τ̄_v whatever happened to its job (an ``unresolved`` row certifies nothing).
     ``workers`` is the executor's worker count, ``executor`` its kind.
     """
@@ -182,7 +182,7 @@ def stability_map(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0)
         (closed on return).
     checkpoint : str or Path, optional
         JSON-lines file: finished rows are appended as they come back, and a run with the
-        same arguments resumes from it (:class:`~dobcert.search.jobs.Checkpoint`).
+        same arguments resumes from it (:class:`~dobcert.batch.jobs.Checkpoint`).
     progress : callable, optional
         ``progress(row)`` as each row is accepted.
 

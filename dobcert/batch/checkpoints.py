@@ -1,7 +1,7 @@
 """The checkpoint of a map or sweep run: JSON lines, refused before anything is written.
 
 A checkpoint is a header naming the run, then one record per finished job
-(:mod:`dobcert.search.jobs`). :meth:`Checkpoint.open` decides, before any work starts
+(:mod:`dobcert.batch.jobs`). :meth:`Checkpoint.open` decides, before any work starts
 and before a single byte is written, whether the file may be used:
 
 * a path that does not exist is created (exclusively) with the header, which also proves
@@ -15,7 +15,7 @@ and before a single byte is written, whether the file may be used:
 Nothing is ever truncated or rewritten: a last line cut off by an interrupted write is
 ignored when reading and closed by a newline before the next record is appended; a line
 that is not JSON is skipped. Which records are trusted is the job module's business
-(:func:`dobcert.search.records.review`); this module only reads and appends lines.
+(:func:`dobcert.batch.records.review`); this module only reads and appends lines.
 
 Examples
 --------
@@ -32,7 +32,7 @@ Examples
 >>> Checkpoint(path.with_name("notes.txt"), "map", ["k1"]).open()
 Traceback (most recent call last):
 ...
-dobcert.search.checkpoints.CheckpointError: ...notes.txt: not a dobcert checkpoint (left untouched); ...
+dobcert.batch.checkpoints.CheckpointError: ...notes.txt: not a dobcert checkpoint (left untouched); ...
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """The design sweep: the main job over many candidate loops (a folder of configs), one row each.
 
-Every loop is an independent :class:`~dobcert.search.jobs.BisectJob` at its own τ̄_v, run
+Every loop is an independent :class:`~dobcert.batch.jobs.BisectJob` at its own τ̄_v, run
 on an executor and re-checked on the client exactly like a map row
-(:mod:`dobcert.search.jobs`). A row reports the certified set, its *coverage* of the
+(:mod:`dobcert.batch.jobs`). A row reports the certified set, its *coverage* of the
 sampled exact set (the fraction of the sampled stable set's log-length that is
 certified; at most 1 when the answers are consistent, since sampling is a necessary
 condition) and the time the job took.
@@ -10,7 +10,7 @@ condition) and the time the job took.
 Examples
 --------
 >>> import dobcert
->>> from dobcert.search.executors import InlineExecutor
+>>> from dobcert.batch.executors import InlineExecutor
 >>> s = sweep([dobcert.examples.paper()], (0.1, 0.2), rtol=0.5, executor=InlineExecutor())
 >>> s.rows[0].certified, round(coverage(s.rows[0]), 3)
 (((0.1, 0.2),), 1.0)
@@ -25,11 +25,11 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
+from dobcert.batch.executors import Executor
+from dobcert.batch.jobs import BisectJob, JobRow, RunStats, execute
 from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, check_range
-from dobcert.search.executors import Executor
-from dobcert.search.jobs import BisectJob, JobRow, RunStats, execute
 
 __all__ = ["sweep", "SweepResult", "coverage"]
 
@@ -88,7 +88,7 @@ def sweep(loops: Sequence[DOBLoop], tau_q_range: tuple[float, float] = (0.01, 10
     labels : sequence of str, optional
         Row names (default: ``loop.source``).
     method, rtol, max_cells, executor, checkpoint, progress
-        As in :func:`dobcert.search.maps.stability_map`.
+        As in :func:`dobcert.batch.maps.stability_map`.
 
     Returns
     -------

@@ -1,8 +1,8 @@
 """The client's review of a job record: bound to its job, read strictly, re-derived where cheap.
 
-A record (:func:`dobcert.search.jobs.run_job`) comes from a worker, which is not
+A record (:func:`dobcert.batch.jobs.run_job`) comes from a worker, which is not
 trusted, or from a checkpoint file, which anyone can edit. :func:`review` reads it
-against the :class:`~dobcert.search.jobs.BisectJob` it claims to answer and raises
+against the :class:`~dobcert.batch.jobs.BisectJob` it claims to answer and raises
 :class:`RecordRejected` (one line: what is wrong) unless:
 
 * it is **bound to the job**: its key is the job's (loop fingerprint, method, τ_q range,
@@ -49,7 +49,7 @@ from dobcert.search.results import NotSolved
 
 
 class Job(Protocol):
-    """What a review needs of a :class:`dobcert.search.jobs.BisectJob` (whose module imports this one)."""
+    """What a review needs of a :class:`dobcert.batch.jobs.BisectJob` (whose module imports this one)."""
 
     @property
     def loop(self) -> DOBLoop: ...

@@ -30,7 +30,8 @@ Examples
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+import sys
+from typing import TYPE_CHECKING, Any, cast
 
 from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, SolverFailure, VerificationError
 
@@ -144,3 +145,42 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(__all__)
+
+
+#: Modules that moved up a layer (issue 27: the batch runner left ``search/``), by old dotted
+#: path. The old paths keep working, on first use, as the very same module object, so that
+#: ``from dobcert.search.maps import stability_map`` and a monkeypatch of either path agree.
+#: The alias lives here, in the facade that sits above every layer (Python imports it before
+#: any ``dobcert.search.*``), and not in ``search/``: the search layer imports nothing of the
+#: batch layer, not even lazily (tests/test_layers.py). New code uses the new paths.
+_MOVED = {f"dobcert.search.{name}": f"dobcert.batch.{name}"
+          for name in ("checkpoints", "executors", "jobs", "maps", "records", "scheduler", "sweeps")}
+
+
+class _MovedModules:
+    """Import hook (finder and loader) that resolves an old path of :data:`_MOVED` to its module.
+
+    Consulted only after the ordinary finders found no file under the old path. The loader
+    hands the import system the module under the new path (importing it if need be); the
+    import system then sets ``__spec__`` to the alias's spec, which :meth:`exec_module` puts
+    back.
+    """
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> Any:
+        if name not in _MOVED:
+            return None
+        from importlib.machinery import ModuleSpec
+
+        return ModuleSpec(name, cast(Any, self))  # a Loader by duck typing (importlib.abc costs start-up)
+
+    def create_module(self, spec: Any) -> Any:
+        module = importlib.import_module(_MOVED[spec.name])
+        spec.loader_state = module.__spec__
+        return module
+
+    def exec_module(self, module: Any) -> None:
+        module.__spec__ = module.__spec__.loader_state  # the module's own spec, not the alias's
+
+
+if not any(isinstance(finder, _MovedModules) for finder in sys.meta_path):
+    sys.meta_path.append(_MovedModules())

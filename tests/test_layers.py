@@ -15,6 +15,10 @@ listed in :data:`FORWARDS`, and the test fails if such an import moves to module
 from __future__ import annotations
 
 import ast
+import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -169,3 +173,41 @@ def test_facade_types_the_lazy_names():
                     typed.update({a.asname or a.name: imp.module for a in imp.names})
     modules = {name: path.rpartition(".")[0] for name, path in dobcert._LAZY_MODULES.items()}  # from pkg import mod
     assert typed == {**dobcert._LAZY, **modules}
+
+
+def test_moved_modules_keep_their_old_paths():
+    """``dobcert.search.{maps, ...}`` moved to ``dobcert.batch`` (issue 27); the old paths are the
+    same module objects (the facade's import hook), importing ``dobcert.search`` alone loads no
+    batch module, and the alias table names exactly the batch layer's modules. A fresh
+    interpreter, so that no earlier import has already placed the modules."""
+    import dobcert
+
+    batch = {f"dobcert.batch.{p.stem}" for p in (PACKAGE / "batch").glob("*.py") if p.stem != "__init__"}
+    assert set(dobcert._MOVED.values()) == batch
+    assert not [old for old in dobcert._MOVED if (PACKAGE.parent / (old.replace(".", "/") + ".py")).exists()]
+    code = (
+        "import importlib, sys, json\n"
+        "import dobcert.search\n"
+        "assert not [m for m in sys.modules if m.startswith('dobcert.batch')], 'search loaded batch'\n"
+        "from dobcert.search.maps import stability_map\n"
+        "from dobcert.search import executors\n"
+        "import dobcert.batch.maps\n"
+        "assert stability_map is dobcert.batch.maps.stability_map\n"
+        "assert executors is importlib.import_module('dobcert.batch.executors')\n"
+        "out = {}\n"
+        "for old, new in json.loads(sys.argv[1]).items():\n"
+        "    m = importlib.import_module(old)\n"
+        "    out[old] = [m is importlib.import_module(new), m.__name__, m.__spec__.name]\n"
+        "try:\n"
+        "    import dobcert.search.no_such_module\n"
+        "except ModuleNotFoundError:\n"
+        "    out['missing'] = 'refused'\n"
+        "print(json.dumps(out))\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code, json.dumps(dobcert._MOVED)], cwd=PACKAGE.parent,
+                       capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "PYTHONPATH": str(PACKAGE.parent)})
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads(p.stdout)
+    assert out.pop("missing") == "refused"
+    assert out == {old: [True, new, new] for old, new in dobcert._MOVED.items()}

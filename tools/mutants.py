@@ -162,6 +162,9 @@ MUTANTS = (
     Mutant("exact-check-from-floats", "the rational check starts from the rounded float loop data, not the exact family",
            (Patch(LMI + "rational.py", "    Mc, Mt = data.exact[0], list(data.exact[1:])",
                   "    Mc, Mt = _q(data.Mc), [_q(m) for m in data.Mt]"),)),
+    Mutant("scalar-search-inconclusive-holds", "the scalar search (τ̄_v, margin) bisects past an inconclusive answer",
+           (Patch("dobcert/search/scalar.py", "            if answer is Answer.HOLDS:\n                good = m",
+                  "            if answer is not Answer.FAILS:\n                good = m"),)),
 )
 
 
@@ -226,7 +229,7 @@ def run_tests(tree: Path, tests: list[str], stop_first: bool, timeout: float) ->
 #: The certificate path's own quick tests: a mutant runs these first, and the whole
 #: selection only if it survives them. A check that refuses everything makes the earlier
 #: tests (in collection order) spend their cell budgets before these would catch it.
-FIRST = ("tests/test_verification.py", "tests/test_driver.py", "tests/test_box.py")
+FIRST = ("tests/test_verification.py", "tests/test_driver.py", "tests/test_box.py", "tests/test_scalar_search.py")
 
 
 def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: Path, timeout: float,

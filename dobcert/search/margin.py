@@ -52,6 +52,7 @@ from dobcert.model.validate import check_count, check_positive
 from dobcert.references.sampled import Witness, plant_samples, worst_abscissa
 from dobcert.search.common import CellCertifier, check_range, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
+from dobcert.search.scalar import Answer, ScalarSearch, SearchStop, Step
 
 __all__ = ["stability_margin", "MarginResult", "MarginStep", "MarginStatus", "LimitKind", "MarginLimit", "scaled_loop"]
 
@@ -280,32 +281,25 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     # sampling stops a fixed relative LIMIT_GAP short of the limit (not rtol short, which
     # could hide an instability between the last sample and the limit).
     cap = limit.scale * (1 - LIMIT_GAP) if limit.kind is LimitKind.G_POSITIVE else limit.scale
-    good_s, bad_s, witness = 0.0, None, None
-    k = min(1.0, cap)
-    while True:   # bracket: double k from 1 until a sample is unstable or the limit is reached
+    witnesses: dict[float, Witness] = {}
+
+    def stable(k: float) -> Answer | bool:   # an invalid scaled loop is a limit: the search stops there
         if scaled(k) is None:
-            break
+            return Answer.INCONCLUSIVE
         w = sample(k)
         if w is not None:
-            bad_s, witness = k, w
-            break
-        good_s = k
-        if k >= cap:
-            break
-        k = min(2 * k, cap)
+            witnesses[k] = w
+        return w is None
+
+    # Bracket: double k from 1 until a sample is unstable or the limit is reached, then halve (k = 0 not asked).
+    sampled = ScalarSearch(lo=0.0, hi=cap, rtol=rtol, step=Step.ARITHMETIC, factor=2.0, assume_holds=True,
+                           narrow_inconclusive=False).run(stable, start=min(1.0, cap))
+    bad_s = sampled.fails if sampled.fails_answer is Answer.FAILS else None
+    witness = None if bad_s is None else witnesses[bad_s]
     hi_bound = bad_s if bad_s is not None else min(limit.scale, cap)
-    if bad_s is not None:
-        while bad_s - good_s > rtol * bad_s:
-            m = (good_s + bad_s) / 2
-            w = sample(m)
-            if w is not None:
-                bad_s, witness = m, w
-            else:
-                good_s = m
-        hi_bound = bad_s
 
     # ---- certified lower bound: bisection on k below the sampled/structural bound
-    lo_c, hi_c, cert, n_solves, budget_hit = 0.0, hi_bound, None, 0, False
+    cert, n_solves = None, 0
 
     def certify(k: float) -> bool:
         nonlocal cert, n_solves
@@ -320,16 +314,10 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
             return True
         return False
 
-    probes = [1.0] if 1.0 < hi_c else []
-    while hi_c - lo_c > rtol * hi_c:
-        if n_solves >= max_solves:
-            budget_hit = True
-            break
-        m = probes.pop() if probes else (lo_c + hi_c) / 2
-        if certify(m):
-            lo_c = m
-        else:
-            hi_c = m
+    # Both ends are known (0 trivially, hi_bound refuted or a limit): probe k = 1, then halve.
+    certified = ScalarSearch(lo=0.0, hi=hi_bound, rtol=rtol, step=Step.ARITHMETIC, assume_holds=True,
+                             assume_fails=True, max_calls=max_solves).run(certify, start=1.0 if 1.0 < hi_bound else None)
+    lo_c, budget_hit = certified.holds or 0.0, certified.stop is SearchStop.BUDGET   # 0 is assumed: never None
     if lo_c == 0.0:
         status = MarginStatus.NOTHING_CERTIFIED
     elif budget_hit:

@@ -25,7 +25,6 @@ Examples
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable
@@ -37,6 +36,7 @@ from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_RTOL, CellCertifier, check_range, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
+from dobcert.search.scalar import ScalarSearch, SearchStop, Step
 
 if TYPE_CHECKING:
     from dobcert.references.sampled import Witness
@@ -105,40 +105,9 @@ class TauVResult:
         }
 
 
-class _OutOfBudget(Exception):
-    pass
-
-
-def _bracket_tau_v(ask: Callable[[float], bool], lo: float, hi: float, start: float,
-                   factor: float = 4.0) -> tuple[float | None, float | None]:
-    """Bracket search: from ``start``, step geometrically up while certified, down while not.
-    Returns (largest certified or None, smallest failed above it or None)."""
-    if ask(start):
-        good = start
-        while good < hi:
-            x = min(good * factor, hi)
-            if not ask(x):
-                return good, x
-            good = x
-        return good, None
-    bad = start
-    while bad > lo:
-        x = max(bad / factor, lo)
-        if ask(x):
-            return x, bad
-        bad = x
-    return None, bad
-
-
-def _bisect_geometric(ask: Callable[[float], bool], good: float, bad: float, rtol: float) -> tuple[float, float]:
-    """Bisection on a bracket (certified at ``good``, not at ``bad``) until bad/good − 1 ≤ rtol."""
-    while bad / good - 1.0 > rtol:
-        m = math.sqrt(good * bad)
-        if ask(m):
-            good = m
-        else:
-            bad = m
-    return good, bad
+def _tau_v_search(lo: float, hi: float, rtol: float, max_calls: int | None = None) -> ScalarSearch:
+    """Both τ̄_v searches: geometric steps of 4 from the loop's τ̄_v, then a geometric bisection."""
+    return ScalarSearch(lo=lo, hi=hi, rtol=rtol, step=Step.GEOMETRIC, factor=4.0, max_calls=max_calls)
 
 
 def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf", rtol: float = DEFAULT_RTOL, *,
@@ -209,8 +178,6 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
     certs: dict[float, object] = {}
 
     def ask(x: float) -> bool:
-        if len(evaluations) >= max_solves:
-            raise _OutOfBudget
         nonlocal compile_time
         status, cert, note = ask_certifier(certifier, cell, x)
         compile_time += float(getattr(cert, "compile_time", 0.0) or 0.0)
@@ -221,17 +188,12 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
             certs[x] = cert
         return status is CellStatus.CERTIFIED
 
-    stop = "complete"
-    try:
-        good, bad = _bracket_tau_v(ask, lo, hi, min(max(tv0, lo), hi))
-        if good is not None and bad is not None:
-            good, bad = _bisect_geometric(ask, good, bad, rtol)
-    except _OutOfBudget:
-        stop = "max_solves"
+    # Only a verified certificate holds; infeasible and inconclusive both end the bracket.
+    found = _tau_v_search(lo, hi, rtol, max_solves).run(ask, start=min(max(tv0, lo), hi))
+    stop = "max_solves" if found.stop is SearchStop.BUDGET else "complete"
     # Report only what was verified: the largest certified τ̄_v, and the smallest failure above it.
-    good = max(certs, default=None)
-    above = [e for e in evaluations if e.status is not CellStatus.CERTIFIED and (good is None or e.tau_v_max > good)]
-    first = min(above, key=lambda e: e.tau_v_max, default=None)
+    good = found.holds
+    first = None if found.fails is None else next(e for e in evaluations if e.tau_v_max == found.fails)
     limit, witness = _sampled_tau_v_limit(loop, cell, lo, hi, rtol) if compare else (None, None)
     return TauVResult(
         loop_name=loop.name, method=str(getattr(certifier, "method", method)), tau_q=cell, tau_v_range=(lo, hi),
@@ -254,7 +216,5 @@ def _sampled_tau_v_limit(loop: DOBLoop, cell: tuple[float, float], lo: float, hi
             witnesses[x] = s.witnesses[0]
         return list(s.stable_intervals) == [tuple(cell)]
 
-    good, bad = _bracket_tau_v(stable, lo, hi, min(max(loop.tau_v_max, lo), hi))
-    if good is not None and bad is not None:
-        good, bad = _bisect_geometric(stable, good, bad, rtol)
+    bad = _tau_v_search(lo, hi, rtol).run(stable, start=min(max(loop.tau_v_max, lo), hi)).fails
     return bad, None if bad is None else witnesses.get(bad)

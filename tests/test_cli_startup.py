@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("sympy", "scipy.signal", "cvxpy", "matplotlib", "rich", "dask", "clarabel", "cvxopt")
 #: Command modules that import another command's module (issue 27 moves what they share to
 #: cli/common.py or report/; until then they are listed here, so that no new one appears).
-SHARED = {"sweep": {"dobcert.cli.map"}, "verify": {"dobcert.cli.certify"}}
+SHARED = {"verify": {"dobcert.cli.certify"}}
 
 
 def _modules(code: str) -> tuple[set[str], str]:

@@ -20,73 +20,20 @@ Examples
 
 from __future__ import annotations
 
-import sys
-
-from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.common import (
+    Progress,
+    add_config_argument,
+    add_executor_arguments,
+    check_executor_arguments,
+    executor_from_args,
+    fmt_intervals,
+    incomplete,
+    load_loop,
+    print_json,
+)
 from dobcert.core.exceptions import ModelError
-from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
 
 HELP = "certified tau_q sets over a grid of tau_v_max (the stability map), on local processes or Dask"
-
-
-def add_executor_arguments(parser) -> None:
-    """``--workers``, ``--scheduler``, ``--checkpoint``, ``--method``, ``--rtol``, ``--max-cells``."""
-    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf", help="Lyapunov structure (default pdlf)")
-    parser.add_argument("--rtol", type=float, default=DEFAULT_RTOL, metavar="R",
-                        help=f"relative tolerance of the certified edges (default {DEFAULT_RTOL:g})")
-    parser.add_argument("--max-cells", type=int, default=DEFAULT_MAX_CELLS, metavar="N",
-                        help=f"budget of solved cells per job (default {DEFAULT_MAX_CELLS})")
-    ex = parser.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=int, default=None, metavar="N",
-                    help="local worker processes (default: the number of cores)")
-    ex.add_argument("--scheduler", default=None, metavar="ADDR",
-                    help="a running Dask scheduler, tcp://HOST:PORT (default: $DOBCERT_SCHEDULER); "
-                         "needs the distributed extra")
-    parser.add_argument("--checkpoint", default=None, metavar="FILE",
-                        help="append each finished job to FILE (JSON lines); the same command resumes from it")
-    parser.add_argument("--json", action="store_true", help="print JSON")
-
-
-def check_executor_arguments(args) -> None:
-    if not (args.rtol > 0 and args.rtol != float("inf")):
-        raise ModelError("--rtol", f"must be a positive number, got {args.rtol:g}")
-    if args.max_cells < 1:
-        raise ModelError("--max-cells", f"must be at least 1, got {args.max_cells}")
-    if args.workers is not None and args.workers < 1:
-        raise ModelError("--workers", f"must be at least 1, got {args.workers}")
-
-
-def executor_from_args(args):
-    from dobcert.search.executors import make_executor
-
-    return make_executor(workers=args.workers, scheduler=args.scheduler)
-
-
-class Progress:
-    """A rich progress bar on stderr over the jobs (shown only on a terminal)."""
-
-    def __init__(self, total: int, what: str):
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        console = Console(stderr=True)
-        self.bar = Progress(TextColumn(what), BarColumn(bar_width=20), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-                            TimeElapsedColumn(), console=console, transient=True, disable=not console.is_terminal)
-        self.task = self.bar.add_task(what, total=total, info="")
-
-    def __enter__(self):
-        self.bar.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        return self.bar.__exit__(*exc)
-
-    def __call__(self, row) -> None:
-        self.bar.update(self.task, advance=1, info=f"last {row.label} {row.status.value}")
-
-
-def fmt_intervals(intervals) -> str:
-    return " ∪ ".join(f"[{a:.4g}, {b:.4g}]" for a, b in intervals) or "empty"
 
 
 def add_arguments(parser) -> None:
@@ -144,12 +91,3 @@ def run(args) -> int:
               f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved"
               + (f"; plot written to {args.plot}" if args.plot else ""))
     return incomplete(result.stats)
-
-
-def incomplete(stats) -> int:
-    """Exit status 3, with one line on stderr, when some jobs are unresolved; else 0."""
-    if not stats.unresolved:
-        return 0
-    print(f"dobcert: {stats.unresolved} job(s) unresolved (no record came back); they certify nothing. "
-          "Run the same command with --checkpoint FILE to resume", file=sys.stderr)
-    return 3

@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import sys
 
-from dobcert.cli.map import (
+from dobcert.cli.common import (
     Progress,
     add_executor_arguments,
     check_executor_arguments,

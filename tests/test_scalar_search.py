@@ -153,7 +153,8 @@ def test_bad_options_name_the_field():
     for kw, field in [(dict(lo=1.0, hi=1.0), "search range"), (dict(lo=0.0, hi=1.0), "search range"),
                       (dict(lo=1.0, hi=math.inf), "search range"), (dict(lo=1.0, hi=2.0, factor=1.0), "factor"),
                       (dict(lo=1.0, hi=2.0, rtol=0.0), "rtol"), (dict(lo=1.0, hi=2.0, max_calls=0), "max_calls"),
-                      (dict(lo=1.0, hi=2.0, deadline=-1.0), "deadline")]:
+                      (dict(lo=1.0, hi=2.0, deadline=-1.0), "deadline"), (dict(lo="a", hi=2.0), "search range"),
+                      (dict(lo=1.0, hi=2.0, step="geometric"), "search step")]:
         with pytest.raises(ModelError, match=field):
             ScalarSearch(**kw)
     s = ScalarSearch(lo=1.0, hi=2.0)

@@ -159,14 +159,17 @@ class ScalarSearch:
     deadline: float | None = None
 
     def __post_init__(self) -> None:
-        lo, hi = float(self.lo), float(self.hi)
+        try:
+            lo, hi = float(self.lo), float(self.hi)
+        except (TypeError, ValueError) as exc:
+            raise ModelError("search range", f"must be two numbers, got ({self.lo!r}, {self.hi!r})") from exc
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ModelError("search range", f"must satisfy lo < hi, both finite, got ({self.lo!r}, {self.hi!r})")
-        if self.step is Step.GEOMETRIC and not lo > 0:
-            raise ModelError("search range", f"a geometric search needs lo > 0, got {lo:g}")
         if not isinstance(self.step, Step) or not isinstance(self.direction, Direction):
             raise ModelError("search step", f"step must be a Step and direction a Direction, got "
                                             f"{self.step!r}, {self.direction!r}")
+        if self.step is Step.GEOMETRIC and not lo > 0:
+            raise ModelError("search range", f"a geometric search needs lo > 0, got {lo:g}")
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
         object.__setattr__(self, "rtol", check_rtol(self.rtol))

@@ -16,16 +16,19 @@ Examples
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import signal
 import sys
+import threading
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.text import safe
 
 __all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json", "positive_float",
            "positive_int", "add_executor_arguments", "check_executor_arguments", "executor_from_args", "Progress",
-           "fmt_intervals", "incomplete"]
+           "fmt_intervals", "incomplete", "sigterm_interrupts"]
 
 
 def positive_float(text: str) -> float:
@@ -123,6 +126,25 @@ def check_executor_arguments(args) -> None:
         raise ModelError("--max-cells", f"must be at least 1, got {args.max_cells}")
     if args.workers is not None and args.workers < 1:
         raise ModelError("--workers", f"must be at least 1, got {args.workers}")
+
+
+@contextlib.contextmanager
+def sigterm_interrupts():
+    """While the jobs run, SIGTERM interrupts like Ctrl-C: the executor's ``with`` block then
+    terminates its workers (none outlives the run) and the checkpoint keeps every record
+    already taken. Exit status 130 (interrupted)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def executor_from_args(args):

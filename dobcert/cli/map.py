@@ -30,6 +30,7 @@ from dobcert.cli.common import (
     incomplete,
     load_loop,
     print_json,
+    sigterm_interrupts,
 )
 from dobcert.core.exceptions import ModelError
 
@@ -76,7 +77,7 @@ def run(args) -> int:
 
         require_matplotlib()  # fail now, with one line, rather than after the solves
     loop = load_loop(args)
-    with executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
+    with sigterm_interrupts(), executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
         result = stability_map(loop, tuple(args.tau_q_range), tuple(args.tau_v_range), args.rows, method=args.method,
                                rtol=args.rtol, max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint,
                                progress=bar)
@@ -89,5 +90,6 @@ def run(args) -> int:
         s = result.stats
         print(f"{len(result.rows)} rows in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
               f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved"
+              + (f", {s.rejected} checkpoint record(s) rejected and run again" if s.rejected else "")
               + (f"; plot written to {args.plot}" if args.plot else ""))
     return incomplete(result.stats)

@@ -281,21 +281,24 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     # sampling stops a fixed relative LIMIT_GAP short of the limit (not rtol short, which
     # could hide an instability between the last sample and the limit).
     cap = limit.scale * (1 - LIMIT_GAP) if limit.kind is LimitKind.G_POSITIVE else limit.scale
+    good_s, bad_s, witness = 0.0, None, None
+    k = min(1.0, cap)
     witnesses: dict[float, Witness] = {}
 
-    def stable(k: float) -> Answer | bool:   # an invalid scaled loop is a limit: the search stops there
-        if scaled(k) is None:
+    def stable(scale: float) -> Answer | bool:   # an invalid scaled loop is a limit: the search stops there
+        if scaled(scale) is None:
             return Answer.INCONCLUSIVE
-        w = sample(k)
+        w = sample(scale)
         if w is not None:
-            witnesses[k] = w
+            witnesses[scale] = w
         return w is None
 
-    # Bracket: double k from 1 until a sample is unstable or the limit is reached, then halve (k = 0 not asked).
-    sampled = ScalarSearch(lo=0.0, hi=cap, rtol=rtol, step=Step.ARITHMETIC, factor=2.0, assume_holds=True,
-                           narrow_inconclusive=False).run(stable, start=min(1.0, cap))
-    bad_s = sampled.fails if sampled.fails_answer is Answer.FAILS else None
-    witness = None if bad_s is None else witnesses[bad_s]
+    # Bracket: double k from 1 until a sample is unstable or the limit is reached, then halve
+    # down to good_s = 0, the stable end (never asked).
+    sampled = ScalarSearch(lo=good_s, hi=cap, rtol=rtol, step=Step.ARITHMETIC, factor=2.0, assume_holds=True,
+                           narrow_inconclusive=False).run(stable, start=k)
+    if sampled.fails is not None and sampled.fails_answer is Answer.FAILS:
+        bad_s, witness = sampled.fails, witnesses[sampled.fails]
     hi_bound = bad_s if bad_s is not None else min(limit.scale, cap)
 
     # ---- certified lower bound: bisection on k below the sampled/structural bound

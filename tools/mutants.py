@@ -173,6 +173,9 @@ MUTANTS = (
                   "            pass"),)),
     Mutant("record-partition-unchecked", "a job record's cells need not start where the last one ended",
            (Patch(BATCH + "records.py", "        if a != edge:\n", "        if False:\n"),)),
+    Mutant("scalar-search-inconclusive-holds", "the scalar search (τ̄_v, margin) bisects past an inconclusive answer",
+           (Patch("dobcert/search/scalar.py", "            if answer is Answer.HOLDS:\n                good = m",
+                  "            if answer is not Answer.FAILS:\n                good = m"),)),
 )
 
 
@@ -237,7 +240,7 @@ def run_tests(tree: Path, tests: list[str], stop_first: bool, timeout: float) ->
 #: The certificate path's own quick tests: a mutant runs these first, and the whole
 #: selection only if it survives them. A check that refuses everything makes the earlier
 #: tests (in collection order) spend their cell budgets before these would catch it.
-FIRST = ("tests/test_verification.py", "tests/test_driver.py", "tests/test_box.py")
+FIRST = ("tests/test_verification.py", "tests/test_driver.py", "tests/test_box.py", "tests/test_scalar_search.py")
 
 
 def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: Path, timeout: float,

@@ -38,6 +38,7 @@ from dobcert.lmi.check import fp_bound
 from dobcert.lmi.rational import is_positive_definite
 from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
+from dobcert.lmi.structures import Structure, get_structure
 from dobcert.systems.realizations import reduced
 
 if TYPE_CHECKING:
@@ -100,19 +101,21 @@ def _lemma1(loop: DOBLoop, g_range: tuple[float, float]
     return inside, tuple(ex.g_intervals)
 
 
-def _check(Ac: np.ndarray, Ar: np.ndarray, P: Sequence[np.ndarray], method: str
+def _check(Ac: np.ndarray, Ar: np.ndarray, P: Sequence[np.ndarray], structure: Structure
            ) -> tuple[bool, bool, dict[str, float]]:
-    """Numeric then exact check; returns (ok, exact_ok, margins)."""
+    """Numeric then exact check of the ``structure``'s terms ``P`` over u ∈ [−1, 1]; returns (ok, exact_ok, margins)."""
     n = Ac.shape[0]
     us = (-1.0, 1.0)
-    Ps = [P[0] + (u * P[1] if method == "pdlf" else 0) for u in us]
-    absP = np.abs(P[0]) + (np.abs(P[1]) if method == "pdlf" else 0)
+    curv = structure.curvature_terms(1)
+    at = lambda terms, u: sum(c * Pk for c, Pk in zip(structure.coefficients((u,)), terms))
+    Ps = [at(P, u) for u in us]
+    absP = sum(np.abs(Pk) for Pk in P)
     absA = np.abs(Ac) + np.abs(Ar)
     deficit = 0.0
-    if method == "pdlf":
-        H = P[1] @ Ar
+    for k, _ in curv:  # multiconvexity along u: He(P_k A_r) ⪰ 0, its deficit charged to the ends
+        H = P[k] @ Ar
         H = H + H.T
-        deficit = max(0.0, -float(np.linalg.eigvalsh(H)[0]) + fp_bound(n, 2, 2 * np.abs(P[1]) @ np.abs(Ar), H))
+        deficit += max(0.0, -float(np.linalg.eigvalsh(H)[0]) + fp_bound(n, 2, 2 * np.abs(P[k]) @ np.abs(Ar), H))
     dec, pe = np.inf, np.inf
     ok = True
     for u, Pu in zip(us, Ps):
@@ -128,18 +131,18 @@ def _check(Ac: np.ndarray, Ar: np.ndarray, P: Sequence[np.ndarray], method: str
         return False, False, margins
     # exact: Fractions of the float data; δ = 2·deficit + tiny, charged to the end conditions
     fq = lambda a: [[Fraction(float(x)) for x in row] for row in np.atleast_2d(a)]
-    A_c, A_r, P0 = np.array(fq(Ac), dtype=object), np.array(fq(Ar), dtype=object), np.array(fq(P[0]), dtype=object)
-    P1 = np.array(fq(P[1]), dtype=object) if method == "pdlf" else np.zeros((n, n), dtype=object) + Fraction(0)
+    A_c, A_r = np.array(fq(Ac), dtype=object), np.array(fq(Ar), dtype=object)
+    Pq = [np.array(fq(Pk), dtype=object) for Pk in P]
     eye = np.array([[Fraction(int(i == k)) for k in range(n)] for i in range(n)], dtype=object)
-    delta = Fraction(2 * deficit + 1e-12 * max(1.0, float(np.linalg.norm(P[1] if method == "pdlf" else P[0]))))
+    delta = Fraction(0)
+    if curv:
+        delta = Fraction(2 * deficit + 1e-12 * max(1.0, max(float(np.linalg.norm(P[k])) for k, _ in curv)))
     exact = True
-    if method == "pdlf":
-        H = P1 @ A_r
+    for k, _ in curv:
+        H = Pq[k] @ A_r
         exact &= is_positive_definite((H + H.T + delta * eye).tolist())
-    else:
-        delta = Fraction(0)
     for uq in (Fraction(-1), Fraction(1)):  # the vertices again, as exact rationals
-        Pu = P0 + uq * P1
+        Pu = at(Pq, uq)
         H = Pu @ (A_c + uq * A_r)
         exact &= is_positive_definite((-(H + H.T) - delta * eye).tolist())
         exact &= is_positive_definite(((Pu + Pu.T) / 2).tolist())
@@ -153,7 +156,9 @@ def certify_af(loop: DOBLoop, method: str = "common", *, g_range: tuple[float, f
     Parameters
     ----------
     loop : DOBLoop
-    method : {"common", "pdlf"}
+    method : str
+        A registered Lyapunov structure (:mod:`dobcert.lmi.structures`), read with one
+        parameter (g): ``"common"`` or ``"pdlf"``.
     g_range : (g_lo, g_hi), optional
     decay_margin : float
         He(P A_f) ⪯ −μ I with μ = decay_margin × (‖A_c‖ + ‖A_r‖); P ⪰ I fixes the scale.
@@ -170,21 +175,19 @@ def certify_af(loop: DOBLoop, method: str = "common", *, g_range: tuple[float, f
     """
     import cvxpy as cp
 
-    if method not in ("common", "pdlf"):
-        raise ValueError(f"method must be 'common' or 'pdlf', got {method!r}")
+    structure = get_structure(method)
     Ac, Ar, grange = af_matrices(loop, g_range)
     n = Ac.shape[0]
-    P0 = cp.Variable((n, n), symmetric=True)
-    P1 = cp.Variable((n, n), symmetric=True) if method == "pdlf" else None
+    Pv = [cp.Variable((n, n), symmetric=True) for _ in range(structure.n_terms(1))]
     t = cp.Variable()
     mu = decay_margin * (np.linalg.norm(Ac, 2) + np.linalg.norm(Ar, 2))
     sym = lambda A: (A + A.T) / 2
     cons = []
     for u in (-1.0, 1.0):
-        Pu = P0 + u * P1 if P1 is not None else P0
+        Pu = sum(c * Pk for c, Pk in zip(structure.coefficients((u,)), Pv))
         cons += [sym(Pu @ (Ac + u * Ar) + (Pu @ (Ac + u * Ar)).T) << -mu * np.eye(n), Pu >> np.eye(n), Pu << t * np.eye(n)]
-    if P1 is not None:
-        cons.append(sym(P1 @ Ar + (P1 @ Ar).T) >> 0)
+    for k, _ in structure.curvature_terms(1):
+        cons.append(sym(Pv[k] @ Ar + (Pv[k] @ Ar).T) >> 0)
     prob = cp.Problem(cp.Minimize(t), cons)
     lemma_inside, lemma_int = _lemma1(loop, grange)
     attempts, last = [], SolverStatus.UNKNOWN
@@ -200,13 +203,13 @@ def certify_af(loop: DOBLoop, method: str = "common", *, g_range: tuple[float, f
         if out.status.proves_infeasible:
             return AfCertificate(CellStatus.INFEASIBLE, method, grange, (), out.status, attempts=tuple(attempts),
                                  lemma1_box_inside=lemma_inside, lemma1_intervals=lemma_int)
-        vals = [P0.value] + ([P1.value] if P1 is not None else [])
+        vals = [Pk.value for Pk in Pv]
         if any(v is None or not np.all(np.isfinite(v)) for v in vals):
             continue
-        P = tuple(np.asarray(v, dtype=float) for v in vals) + ((np.zeros((n, n)),) if P1 is None else ())
-        ok, exact, margins = _check(Ac, Ar, P, method)
+        P = tuple(np.asarray(v, dtype=float) for v in vals)
+        ok, exact, margins = _check(Ac, Ar, P, structure)
         if ok:
-            return AfCertificate(CellStatus.CERTIFIED, method, grange, P[:len(vals)], out.status, margins, exact,
+            return AfCertificate(CellStatus.CERTIFIED, method, grange, P, out.status, margins, exact,
                                  lemma_inside, lemma_int, tuple(attempts))
     return AfCertificate(CellStatus.INCONCLUSIVE, method, grange, (), last, attempts=tuple(attempts),
                          lemma1_box_inside=lemma_inside, lemma1_intervals=lemma_int)

@@ -48,6 +48,7 @@ from dobcert.lmi.conic_solvers import ConicProblem
 from dobcert.lmi.programs import unbalance
 from dobcert.lmi.solvers import SolveOutcome
 from dobcert.lmi.structure import LoopData, LyapunovSolution, tau_vertices
+from dobcert.lmi.structures import COMMON
 
 __all__ = ["BoxProgram"]
 
@@ -67,7 +68,7 @@ class BoxProgram:
     def __init__(self, data: LoopData, formulation: str = "balanced", base: ConicProgram | None = None):
         t0 = time.perf_counter()
         self.data, self.formulation = data, formulation
-        if base is not None and (base.method != "common" or base.formulation != formulation or base.data is not data):
+        if base is not None and (base.method != COMMON.name or base.formulation != formulation or base.data is not data):
             raise ValueError("base must be the common ConicProgram of the same data and formulation")
         # the layout, the Q blocks and the balancing; the certifier passes the one it already has
         self.base = base if base is not None else ConicProgram(data, "common", formulation)

@@ -40,10 +40,11 @@ from dobcert.core.log import get_logger
 from dobcert.lmi.check import VerificationReport, check_solution
 from dobcert.lmi.conic_solvers import ClarabelSolver, CvxoptSolver, cvxopt_available
 from dobcert.lmi.record import FORMAT, Certificate, _embedded, embedded_loop, verify, write_json
-from dobcert.lmi.shortcuts import Shortcuts, as_pdlf, screen_passes
+from dobcert.lmi.shortcuts import Shortcuts, screen_passes
 from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
-from dobcert.lmi.structure import METHODS, LoopData, LyapunovSolution
+from dobcert.lmi.structure import LoopData, LyapunovSolution
+from dobcert.lmi.structures import COMMON, get_structure, structure_names
 from dobcert.model.validate import check_cell, check_positive
 
 if TYPE_CHECKING:
@@ -172,10 +173,11 @@ class Certifier:
 
     def __init__(self, loop: DOBLoop, method: str = "pdlf", *, options: CertifyOptions | None = None,
                  solver: Solver | list[Solver] | tuple[Solver, ...] | None = None):
-        if method not in METHODS:
-            raise ModelError("method", f"must be one of {METHODS}, got {method!r}")
+        if method not in structure_names():
+            raise ModelError("method", f"must be one of {structure_names()}, got {method!r}")
         self.loop = loop
         self.method = method
+        self.structure = get_structure(method)
         self.options = options or CertifyOptions()
         self.solvers: tuple[Solver, ...]
         native = self.options.backend == "clarabel" and self.options.curvature == "strict"
@@ -216,17 +218,18 @@ class Certifier:
             self._programs[key] = build_program(self.data, method, self.options.curvature, formulation)
         return self._programs[key]
 
-    def _program_for(self, solver: Any, formulation: str, method: str) -> Any:
-        """The conic program (:mod:`dobcert.lmi.conic`) for a conic solver, else the cvxpy one."""
+    def _program_for(self, solver: Any, formulation: str, method: str, box: bool = False) -> Any:
+        """The conic program (:mod:`dobcert.lmi.conic`) for a conic solver, else the cvxpy one;
+        with ``box``, the box program (one P, S-procedure multipliers) for a conic solver."""
         if getattr(solver, "backend", "cvxpy") != "conic":
             return self.program(formulation, getattr(solver, "name", type(solver).__name__), method)
         from dobcert.lmi.box_program import BoxProgram
         from dobcert.lmi.conic import ConicProgram
 
-        key = ("conic", formulation, method)
+        key = ("conic", formulation, method) + (("box",) if box else ())
         if key not in self._programs:
-            self._programs[key] = (BoxProgram(self.data, formulation, base=self._program_for(solver, formulation, "common"))
-                                   if method == "box" else ConicProgram(self.data, method, formulation))
+            self._programs[key] = (BoxProgram(self.data, formulation, base=self._program_for(solver, formulation, COMMON.name))
+                                   if box else ConicProgram(self.data, method, formulation))
         return self._programs[key]
 
     def _plan(self) -> list:
@@ -247,12 +250,12 @@ class Certifier:
         return ([(self._dense, f) for f in forms] + first[:1] + [(self._dense_fallback, forms[0])]
                 + first[1:] + rest)
 
-    def _runs(self, solver: Any, formulation: str, method: str) -> bool:
+    def _runs(self, solver: Any, formulation: str, method: str, box: bool = False) -> bool:
         """Whether a pair of the plan runs on the ``method`` program (see :meth:`_plan`): CVXOPT
         first only where it suits, as the fallback only where it did not run first."""
         if solver is not self._dense and solver is not self._dense_fallback:
             return True
-        suits = dense_suits(self._program_for(solver, formulation, method).size_hint(), self.options.dense_from)
+        suits = dense_suits(self._program_for(solver, formulation, method, box).size_hint(), self.options.dense_from)
         return suits if solver is self._dense else not suits
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
@@ -267,7 +270,7 @@ class Certifier:
 
         In order, cheapest first (each only with the certifier's own solvers and when
         :class:`CertifyOptions` enables it): the P of the nearest certified cells, re-checked
-        here; for pdlf, a common P; the full plan. Whatever produced P, the cell is
+        here; for a parameter-dependent structure (pdlf), a common P; the full plan. Whatever produced P, the cell is
         certified only by :func:`~dobcert.lmi.check.check_solution` at every vertex.
 
         Returns
@@ -289,29 +292,31 @@ class Certifier:
             if cert is not None:
                 return cert
         if self._strategies and 0 < self.data.p and self.data.p >= self.options.box_from:
-            cert = self._cheap(a, b, tv, "box", earlier)
+            cert = self._cheap(a, b, tv, earlier, box=True)
             if cert.status is CellStatus.CERTIFIED:
                 return self._remember(cert)
             earlier = list(cert.attempts)
-        if self._strategies and self.options.cheap_first and self.method == "pdlf" and self._shortcuts.common_due():
-            cert = self._cheap(a, b, tv, "common", earlier)
+        if (self._strategies and self.options.cheap_first and self.structure.parameter_dependent
+                and self._shortcuts.common_due()):
+            cert = self._cheap(a, b, tv, earlier)
             self._shortcuts.common_result(cert.status is CellStatus.CERTIFIED)
             if cert.status is CellStatus.CERTIFIED:
                 return self._remember(cert)
             earlier = list(cert.attempts)  # then the pdlf plan, never less than without the common try
         return self._remember(self._solve(a, b, tv, self.method, self._plan(), earlier))
 
-    def _cheap(self, a: float, b: float, tv: float, kind: str, earlier: list) -> Certificate:
-        """One P for the box, by the box program (``kind="box"``, first conic solver) or the
-        common vertex program (first solver); as the certifier's method (a pdlf P with
-        P_j = 0). Only CERTIFIED counts: the cheap program failing proves nothing."""
-        plan = [(s, f) for s, f in self._plan() if kind != "box" or getattr(s, "backend", "cvxpy") == "conic"]
-        plan = [(s, f) for s, f in plan if self._runs(s, f, kind)]
-        cert = self._solve(a, b, tv, kind, plan[:1], earlier)
+    def _cheap(self, a: float, b: float, tv: float, earlier: list, box: bool = False) -> Certificate:
+        """One P for the box, by the box program (``box``, first conic solver) or the common
+        vertex program (first solver); as the certifier's structure (for pdlf, P_j = 0).
+        Only CERTIFIED counts: the cheap program failing proves nothing."""
+        kind = "box" if box else COMMON.name
+        plan = [(s, f) for s, f in self._plan() if not box or getattr(s, "backend", "cvxpy") == "conic"]
+        plan = [(s, f) for s, f in plan if self._runs(s, f, COMMON.name, box)]
+        cert = self._solve(a, b, tv, COMMON.name, plan[:1], earlier, box)
         ours = [replace(x, formulation=f"{x.formulation}/{kind}") for x in cert.attempts[len(earlier):]]
         cert = replace(cert, attempts=tuple(earlier) + tuple(ours))
-        if cert.status is CellStatus.CERTIFIED and self.method == "pdlf":
-            cert = self._as_pdlf(cert, kind)
+        if cert.status is CellStatus.CERTIFIED and cert.method != self.method:
+            cert = self._embed(cert, kind)
         elif cert.status is CellStatus.CERTIFIED:
             cert = replace(cert, formulation=f"{cert.formulation}/{kind}")
         return cert
@@ -321,17 +326,18 @@ class Certifier:
             self._shortcuts.remember(cert.tau_q, cert.tau_v_max, cert.lyapunov)
         return cert
 
-    def _as_pdlf(self, cert: Certificate, kind: str = "common") -> Certificate:
-        """A certified common P as the pdlf P (P_0, 0, ..., 0), checked again as such."""
+    def _embed(self, cert: Certificate, kind: str = "common") -> Certificate:
+        """A certified common P as the certifier's structure's P (pdlf: (P_0, 0, ..., 0)), checked again as such."""
         if cert.lyapunov is None:  # a certified cell always has its P
             return replace(cert, status=CellStatus.INCONCLUSIVE)
-        sol = as_pdlf(cert.lyapunov, self.data.p)
+        sol = self.structure.embed(cert.lyapunov, self.data.p)
         t0 = time.perf_counter()
         report = self._check(sol, cert.tau_q, cert.tau_v_max)
         if not report.ok:  # cannot happen for a passing common P (zero curvature terms); never certify on it
             return replace(cert, status=CellStatus.INCONCLUSIVE, verification=report)
-        return replace(cert, method="pdlf", lyapunov=sol, verification=report, margins=report.margins(),
-                       verify_time=cert.verify_time + time.perf_counter() - t0, curvature=self.options.curvature,
+        return replace(cert, method=self.method, lyapunov=sol, verification=report, margins=report.margins(),
+                       verify_time=cert.verify_time + time.perf_counter() - t0,
+                       curvature=self.structure.curvature(self.options.curvature),
                        formulation=f"{cert.formulation}/{kind}")
 
     def _reuse(self, a: float, b: float, tv: float, attempts: list) -> Certificate | None:
@@ -348,7 +354,7 @@ class Certifier:
                 return Certificate(status=CellStatus.CERTIFIED, tau_q=(a, b), tau_v_max=tv, method=self.method,
                                    fingerprint=self._fingerprint, source=self.loop.source, loop=self._loop_dict,
                                    lyapunov=sol, solver="reuse", solver_status=SolverStatus.REUSED, formulation=label,
-                                   curvature=self.options.curvature if self.method == "pdlf" else "none",
+                                   curvature=self.structure.curvature(self.options.curvature),
                                    attempts=tuple(attempts), verify_time=vt, verification=report,
                                    margins=report.margins())
         return None
@@ -365,15 +371,16 @@ class Certifier:
                 report = replace(report, ok=False, reasons=("exact rational check failed",))
         return report
 
-    def _solve(self, a: float, b: float, tv: float, method: str, plan: list, earlier: list) -> Certificate:
-        """Run ``plan`` on the ``method`` program until a point passes the check."""
+    def _solve(self, a: float, b: float, tv: float, method: str, plan: list, earlier: list,
+               box: bool = False) -> Certificate:
+        """Run ``plan`` on the ``method`` program (``box``: the box program) until a point passes the check."""
         attempts, decided = list(earlier), None
         infeasible = None
         plan = list(plan)
         while plan:
             solver, formulation = plan.pop(0)
-            prog = self._program_for(solver, formulation, method)
-            if not self._runs(solver, formulation, method):
+            prog = self._program_for(solver, formulation, method, box)
+            if not self._runs(solver, formulation, method, box):
                 continue  # CVXOPT where it does not suit, or a second time
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()
@@ -413,10 +420,10 @@ class Certifier:
                 decided = (name, formulation, out, prog.compile_time, sol, report, vt)
             if report is not None and report.ok:
                 break
-        common: dict[str, Any] = dict(tau_q=(a, b), tau_v_max=tv, method="common" if method == "box" else method,
+        common: dict[str, Any] = dict(tau_q=(a, b), tau_v_max=tv, method=method,
                                       fingerprint=self._fingerprint,
                                       source=self.loop.source, attempts=tuple(attempts), loop=self._loop_dict,
-                                      curvature=self.options.curvature if method == "pdlf" else "none")
+                                      curvature=get_structure(method).curvature(self.options.curvature))
         if decided is not None and decided[5].ok:
             name, formulation, out, ct, sol, report, vt = decided
             return Certificate(status=CellStatus.CERTIFIED, lyapunov=sol, solver=name, solver_status=out.status,

@@ -4,7 +4,7 @@
 
 1. ``decay``: λ_max(He(P(u, τ) M(u)) + Σ_j Λ'_j) < 0 for all u ∈ U, τ ∈ T;
 2. ``pe``: λ_min(Q(u, s)) > 0 for all u ∈ U, s ∈ S;
-3. ``curvature`` (pdlf): Λ'_j = Λ_j + δ_j I with Λ'_j ⪰ 0 and He(P_j(τ) M̃_j) + Λ'_j ⪰ 0
+3. ``curvature`` (a structure with parameter terms, pdlf): Λ'_j = Λ_j + δ_j I with Λ'_j ⪰ 0 and He(P_j(τ) M̃_j) + Λ'_j ⪰ 0
    for τ ∈ T; δ_j ≥ 0 is the *curvature deficit* this module computes from the stored
    Λ_j (δ_j = 0 when Λ_j and the multiconvexity terms pass with the floating-point bound).
 
@@ -99,7 +99,6 @@ from dobcert.lmi.box import box_matrices
 from dobcert.lmi.structure import (
     BLOCKS,
     EPS,
-    METHODS,
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
@@ -110,6 +109,7 @@ from dobcert.lmi.structure import (
     sym,
     tau_vertices,
 )
+from dobcert.lmi.structures import COMMON, get_structure, structure_names
 
 __all__ = ["Condition", "VerificationReport", "fp_bound", "check_solution", "normalise", "TINY"]
 
@@ -299,14 +299,16 @@ def normalise(sol: LyapunovSolution) -> tuple[LyapunovSolution, int, tuple]:
 
 def _shape_problems(data: LoopData, sol: LyapunovSolution) -> list[str]:
     out = []
-    if sol.method not in METHODS:
-        out.append(f"unknown method {sol.method!r}; expected one of {METHODS}")
+    if sol.method not in structure_names():
+        out.append(f"unknown method {sol.method!r}; expected one of {structure_names()}")
         return out
-    want = 1 if sol.method == "common" else 1 + data.p
+    structure = get_structure(sol.method)
+    want = structure.n_terms(data.p)
     if len(sol.terms) != want:
         out.append(f"{sol.method} needs {want} term(s) of P, the certificate has {len(sol.terms)}")
-    if sol.method == "pdlf" and len(sol.curvature) not in (0, data.p):
-        out.append(f"pdlf needs {data.p} curvature matrices, the certificate has {len(sol.curvature)}")
+    ncurv = len(structure.curvature_terms(data.p))
+    if len(sol.curvature) not in (0, ncurv):
+        out.append(f"{sol.method} needs {ncurv} curvature matrices, the certificate has {len(sol.curvature)}")
     shapes = data.block_shapes()
     for i, t in enumerate(sol.terms):
         for k, shp in shapes.items():
@@ -388,25 +390,26 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
     n, p = data.n, data.p
     box = bool(sol.multipliers)
     if box:  # one P for the box (shape-checked): zero P_j terms add nothing, so check it as common
-        sol = LyapunovSolution("common", sol.terms[:1], (), sol.multipliers)
+        sol = LyapunovSolution(COMMON.name, sol.terms[:1], (), sol.multipliers)
+    structure = get_structure(sol.method)  # known: _shape_problems refused any other name
     K = len(sol.terms)
-    pdlf = sol.method == "pdlf"
     absM = np.abs(data.Mc) + sum((np.abs(m) for m in data.Mt), np.zeros_like(data.Mc))
     abs_terms = lambda tq, tvv: sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.terms)
     conds = []
     deficits = []
     lam_abs = np.zeros((n, n))
     lam_sum = np.zeros((n, n))
-    # (3) curvature: δ_j so that Λ_j + δ_j I ⪰ 0 and He(P_j M̃_j) + Λ_j + δ_j I ⪰ 0 provably
-    if pdlf:
+    # (3) curvature: δ_j so that Λ_j + δ_j I ⪰ 0 and He(P_k M̃_j) + Λ_j + δ_j I ⪰ 0 provably
+    curv = structure.curvature_terms(p)
+    if curv:
         worst, worst_at, count = np.inf, "", 0
-        for j in range(p):
-            Lj = sym(sol.curvature[j]) if sol.curvature else np.zeros((n, n))
+        for i, (k, j) in enumerate(curv):
+            Lj = sym(sol.curvature[i]) if sol.curvature else np.zeros((n, n))
             lam_sum = lam_sum + Lj
             lam_abs = lam_abs + np.abs(Lj)
             need = -float(np.linalg.eigvalsh(Lj)[0]) + 2 * n * EPS * float(np.linalg.norm(Lj))
             for tq, tvv in tau_vertices(a, b, tv):
-                Pj = p_matrix(sol.terms[j + 1], tq, tvv)
+                Pj = p_matrix(sol.terms[k], tq, tvv)
                 H = Pj @ data.Mt[j]
                 H = H + H.T + Lj
                 lam = float(np.linalg.eigvalsh(H)[0])
@@ -437,7 +440,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
         fp0 = fp_bound(n, K + p + 1, 2 * aP @ absM + lam_abs, np.zeros((n, n))) + data_bound(aP, absM)
         for U in _vertex_batches(p):
             M = data.Mc[None] + np.einsum("vj,jab->vab", U, Mts)
-            P = np.einsum("vk,kab->vab", np.hstack([np.ones((len(U), 1)), U])[:, :K], Pk)
+            P = np.einsum("vk,kab->vab", structure.coefficient_matrix(U), Pk)
             H = P @ M
             H = H + H.transpose(0, 2, 1) + lam_sum
             margin = -np.linalg.eigvalsh(H)[:, -1]
@@ -453,7 +456,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
         Qk = np.array([pe_scaled(t, *s) for t in sol.terms])
         fp0 = fp_bound(n, K + 2, sum(np.abs(pe_scaled(t, *s)) for t in sol.terms), np.zeros((n, n)))
         for U in (_vertex_batches(p) if K > 1 else [np.full((1, p), -1.0)]):
-            Q = np.einsum("vk,kab->vab", np.hstack([np.ones((len(U), 1)), U])[:, :K], Qk)
+            Q = np.einsum("vk,kab->vab", structure.coefficient_matrix(U), Qk)
             Q = (Q + Q.transpose(0, 2, 1)) / 2
             low = np.linalg.eigvalsh(Q)[:, 0]
             floor = fp0 + 2 * n * EPS * np.linalg.norm(Q, axis=(1, 2))

@@ -53,13 +53,13 @@ from dobcert.lmi.programs import balancing, unbalance
 from dobcert.lmi.solvers import SolveOutcome
 from dobcert.lmi.structure import (
     BLOCKS,
-    METHODS,
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
     s_vertices,
     tau_vertices,
 )
+from dobcert.lmi.structures import Structure, get_structure
 
 __all__ = ["ConicProgram", "screen", "CG_MIN_P", "OBJECTIVES", "svec_op"]
 
@@ -148,17 +148,17 @@ class _Layout:
         return out
 
 
-def screen(terms, Mc, Mt, tau_q, tau_v_max, chunk: int = 4096):
+def screen(terms, Mc, Mt, tau_q, tau_v_max, structure: Structure, chunk: int = 4096):
     """λ_max(He(P(u, τ) M(u))) and λ_min(Q(u, s)) at every box vertex, batched (numpy eigvalsh).
 
-    ``terms`` are the blocks of P_0 (and P_j for pdlf) in the coordinates of ``Mc``/``Mt``.
+    ``terms`` are the blocks of the ``structure``'s terms of P in the coordinates of ``Mc``/``Mt``.
     Returns (vertices V × p, decay V × 4, pe V × 4), vertices in the order of
     :func:`~dobcert.lmi.structure.u_vertices`. A screen, not a check: it has no
     floating-point bound and certifies nothing (:func:`dobcert.lmi.check.check_solution` does).
     """
     from dobcert.lmi.structure import p_matrix, pe_scaled
 
-    p, K = len(Mt), len(terms)
+    p = len(Mt)
     a, b = tau_q
     V = ((np.arange(2 ** p)[:, None] >> np.arange(p - 1, -1, -1)[None, :]) & 1) * 2.0 - 1.0
     Mts = np.array(Mt).reshape(p, *Mc.shape) if p else np.zeros((0, *Mc.shape))
@@ -169,7 +169,7 @@ def screen(terms, Mc, Mt, tau_q, tau_v_max, chunk: int = 4096):
     decay, pe = np.empty((len(V), 4)), np.empty((len(V), 4))
     for lo in range(0, len(V), chunk):
         U = V[lo:lo + chunk]
-        C = np.hstack([np.ones((len(U), 1)), U])[:, :K]
+        C = structure.coefficient_matrix(U)
         Mu = Mc[None] + np.einsum("vj,jab->vab", U, Mts)
         for i in range(4):
             H = np.einsum("vk,kab->vab", C, Pt[i]) @ Mu
@@ -196,18 +196,18 @@ class ConicProgram:
                  objective: str = "feasibility"):
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        self.structure = get_structure(method)
         if formulation not in ("plain", "balanced"):
             raise ValueError(f"formulation must be 'plain' or 'balanced', got {formulation!r}")
         t0 = time.perf_counter()
         self.data, self.method, self.formulation = data, method, formulation
-        self.curvature = "strict" if method == "pdlf" else "none"
+        self.curvature = self.structure.curvature("strict")
         self.d = balancing(data) if formulation == "balanced" else np.ones(data.n)
         d = self.d
         self.Mc = data.Mc / d[:, None] * d[None, :]
         self.Mt = [m / d[:, None] * d[None, :] for m in data.Mt]
-        self.K = 1 + (data.p if method == "pdlf" else 0)
+        self.K = self.structure.n_terms(data.p)
+        self.curv = self.structure.curvature_terms(data.p)
         self.scale = data.scale
         lay = self.lay = _Layout(data)
         n, (ns, nf, _) = data.n, data.sizes
@@ -259,11 +259,11 @@ class ConicProgram:
         m = self.data.sizes[2]
         nq = 4 + (1 if m else 0)
         V = 2 ** p
-        return self.data.n, (V * (4 + nq) + 4 * p if K > 1 else 4 * V + nq)
+        return self.data.n, (V * (4 + nq) + 4 * len(self.curv) if K > 1 else 4 * V + nq)
 
     def q_lmis(self, coef) -> list:
         """(A, b) of Q(u, s) − I ⪰ 0 at the s vertices of the current cell, for the term
-        coefficients ``coef`` = (1, u) (common: (1,)). At s_v = 0, Q = diag(top, P33): the
+        coefficients ``coef`` = c(u) of the structure (common: (1,)). At s_v = 0, Q = diag(top, P33): the
         top block per s_q, and P33 once."""
         a, b, tv, _ = self._current()
         EQ, out = self.EQ, []
@@ -281,7 +281,7 @@ class ConicProgram:
     def assemble(self, vertices) -> ConicProblem:
         """The conic data (s = b − A x ∈ PSD cones) for the current cell on these box vertices."""
         a, b, tv, mu = self._current()
-        p, K = self.data.p, self.K
+        K = self.K
         rows, rhs, cones = [], [], []
 
         def lmi(A, b0):
@@ -291,7 +291,7 @@ class ConicProgram:
 
         taus = tau_vertices(a, b, tv)  # the vertex sets the checks use (lmi.structure)
         for u in vertices:
-            coef = (1.0, *u)[:K]
+            coef = self.structure.coefficients(u)
             Dk = {key: self.G[0][key] + sum((uj * self.G[j + 1][key] for j, uj in enumerate(u)),
                                             sp.csr_matrix(self.G[0][key].shape)) for key in ("0", "q", "v")}
             for tq, tvv in taus:  # −He(P M) − μ I ⪰ 0
@@ -299,10 +299,10 @@ class ConicProgram:
             if K > 1 or u is vertices[0]:  # Q − I ⪰ 0 (common: Q does not depend on u)
                 for A, b0 in self.q_lmis(coef):
                     lmi(A, b0)
-        if K > 1:  # multiconvexity He(P_j(τ) M̃_j) ⪰ 0
-            for j in range(p):
+        if self.curv:  # multiconvexity He(P_k(τ) M̃_j) ⪰ 0
+            for k, j in self.curv:
                 e = np.zeros(K)
-                e[j + 1] = 1.0
+                e[k] = 1.0
                 G = self.G[j + 1]
                 for tq, tvv in taus:
                     lmi(self._row(e, -(G["0"] + tq * G["q"] + tvv * G["v"])), np.zeros(G["0"].shape[0]))
@@ -357,7 +357,7 @@ class ConicProgram:
         if self.x is None:
             raise SolverFailure("no point to screen")
         terms = [self.lay.blocks(self.x[k * self.lay.nv:(k + 1) * self.lay.nv]) for k in range(self.K)]
-        V, decay, pe = screen(terms, self.Mc, self.Mt, (a, b), tv)
+        V, decay, pe = screen(terms, self.Mc, self.Mt, (a, b), tv, self.structure)
         bad_d = decay.max(axis=1) + mu / 2  # > 0: misses half the decay margin
         bad_q = 0.5 - pe.min(axis=1)  # > 0: Q ⪰ I/2 fails
         out: list[tuple[float, ...]] = []

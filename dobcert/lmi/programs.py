@@ -42,7 +42,6 @@ import numpy as np
 from dobcert.core.exceptions import SolverFailure
 from dobcert.lmi.structure import (
     BLOCKS,
-    METHODS,
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
@@ -51,6 +50,7 @@ from dobcert.lmi.structure import (
     tau_vertices,
     u_vertices,
 )
+from dobcert.lmi.structures import get_structure
 
 __all__ = ["CURVATURES", "FORMULATIONS", "Program", "build_program", "balancing", "unbalance"]
 
@@ -166,14 +166,15 @@ class Program:
 
 def build_program(data: LoopData, method: str = "pdlf", curvature: str = "strict",
                   formulation: str = "plain") -> Program:
-    """Build the cvxpy program for ``method`` ("common" or "pdlf") once.
+    """Build the cvxpy program for the Lyapunov structure ``method`` once.
 
     Parameters
     ----------
     data : LoopData
-    method : {"common", "pdlf"}
+    method : str
+        A registered structure (:func:`dobcert.lmi.structures.get_structure`): "common", "pdlf", ...
     curvature : {"strict", "relaxed"}
-        Only for pdlf (see the module docstring).
+        Only for a structure with curvature conditions (see the module docstring).
     formulation : {"plain", "balanced"}
 
     Returns
@@ -187,8 +188,7 @@ def build_program(data: LoopData, method: str = "pdlf", curvature: str = "strict
     """
     import cvxpy as cp
 
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    structure = get_structure(method)
     if curvature not in CURVATURES:
         raise ValueError(f"curvature must be one of {CURVATURES}, got {curvature!r}")
     if formulation not in FORMULATIONS:
@@ -202,10 +202,11 @@ def build_program(data: LoopData, method: str = "pdlf", curvature: str = "strict
     def new_term():
         return {k: cp.Variable(s, symmetric=(k in ("P11", "P22", "P33"))) for k, s in shapes.items()}
 
-    K = 1 + (p if method == "pdlf" else 0)
+    K = structure.n_terms(p)
     terms = [new_term() for _ in range(K)]
-    relaxed = method == "pdlf" and curvature == "relaxed" and p > 0
-    lams = [cp.Variable((n, n), symmetric=True) for _ in range(p)] if relaxed else []
+    curv = structure.curvature_terms(p)
+    relaxed = curvature == "relaxed" and bool(curv)
+    lams = [cp.Variable((n, n), symmetric=True) for _ in curv] if relaxed else []
     par = {k: cp.Parameter(nonneg=True, value=1.0) for k in ("a", "b", "tv", "sa", "sb", "sv", "sav", "sbv", "mu")}
     t = cp.Variable()
     eye = np.eye(n)
@@ -215,7 +216,7 @@ def build_program(data: LoopData, method: str = "pdlf", curvature: str = "strict
     ss = [(par["sa"], 0.0, 0.0), (par["sa"], par["sv"], par["sav"]), (par["sb"], 0.0, 0.0), (par["sb"], par["sv"], par["sbv"])]
     cons = []
     for u in u_vertices(p):
-        coef = (1.0, *u)[:K]
+        coef = structure.coefficients(u)
         M = Mc + sum((uj * m for uj, m in zip(u, Mt)), np.zeros_like(Mc))
         for tq, tv in taus:
             P = sum(c * p_matrix(tm, tq, tv, cp.bmat) for c, tm in zip(coef, terms))
@@ -223,13 +224,12 @@ def build_program(data: LoopData, method: str = "pdlf", curvature: str = "strict
         for s in ss:
             Q = sym(sum(c * pe_scaled(tm, *s, bmat=cp.bmat) for c, tm in zip(coef, terms)))
             cons += [Q >> eye, Q << t * eye]
-    if method == "pdlf":
-        for j in range(p):
-            for tq, tv in taus:
-                H = p_matrix(terms[j + 1], tq, tv, cp.bmat) @ Mt[j]
-                cons.append(sym(H + H.T + (lams[j] if lams else 0)) >> 0)
-            if lams:
-                cons.append(lams[j] >> 0)
+    for i, (k, j) in enumerate(curv):  # multiconvexity along u_j of the term P_k
+        for tq, tv in taus:
+            H = p_matrix(terms[k], tq, tv, cp.bmat) @ Mt[j]
+            cons.append(sym(H + H.T + (lams[i] if lams else 0)) >> 0)
+        if lams:
+            cons.append(lams[i] >> 0)
     problem = cp.Problem(cp.Minimize(t), cons)
-    return Program(problem=problem, method=method, curvature=curvature if method == "pdlf" else "none",
+    return Program(problem=problem, method=method, curvature=structure.curvature(curvature),
                    formulation=formulation, params=par, terms=terms, lams=lams, d=d, scale=data.scale)

@@ -13,7 +13,7 @@ rounding happens anywhere.
 
 What is checked (u ∈ {±1}^p, θ_j = c_j + r_j u_j exactly):
 
-* curvature (pdlf): Λ'_j = Λ_j + δ_j I ≻ 0 and He(P_j(τ) r_j M_j) + Λ'_j ≻ 0 at the
+* curvature (each (term, parameter) pair of the structure, pdlf): Λ'_j = Λ_j + δ_j I ≻ 0 and He(P_j(τ) r_j M_j) + Λ'_j ≻ 0 at the
   four τ vertices. The curvature deficit δ_j ≥ 0 is found in exact arithmetic
   (:func:`curvature_deficit`): the smallest dyadic rational, to a relative 2⁻⁴⁰ of the
   matrices' size, for which those five matrices pass Sylvester's test, found by
@@ -52,6 +52,7 @@ import numpy as np
 
 from dobcert.lmi.check import normalise
 from dobcert.lmi.structure import SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
+from dobcert.lmi.structures import get_structure, structure_names
 from dobcert.systems.realizations import rational
 
 __all__ = ["ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds", "curvature_deficit"]
@@ -198,11 +199,14 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
     asym = [f"P term {i} block {k} is not exactly symmetric" for i, t in enumerate(sol.terms)
             for k in SYMMETRIC if not np.array_equal(np.asarray(t[k]), np.asarray(t[k]).T)]
     asym += list(normalise(sol)[2])  # non-finite or subnormal entries: refused as by the numeric check
-    if sol.method == "pdlf" and (len(sol.terms) != p + 1 or len(sol.curvature) not in (0, p)):
-        asym.append(f"pdlf needs {p + 1} terms and 0 or {p} curvature matrices")
+    if sol.method not in structure_names():
+        return ExactReport(ok=False, checked=0, failures=(*asym, f"unknown method {sol.method!r}"))
+    structure = get_structure(sol.method)
+    curv_terms = structure.curvature_terms(p)
+    if curv_terms and (len(sol.terms) != structure.n_terms(p) or len(sol.curvature) not in (0, len(curv_terms))):
+        asym.append(f"{sol.method} needs {structure.n_terms(p)} terms and 0 or {len(curv_terms)} curvature matrices")
     if asym:
         return ExactReport(ok=False, checked=0, failures=tuple(asym))
-    K = len(sol.terms)
     terms = [{k: _q(v) for k, v in t.items()} for t in sol.terms]
     Mc, Mt = data.exact[0], list(data.exact[1:])  # the exact family, never the rounded floats
     eye = _eye(n)
@@ -216,29 +220,27 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
             failures.append(label)
 
     lam_total = np.zeros((n, n), dtype=object) + Fraction(0)
-    if sol.method == "pdlf":
-        for j in range(p):
-            L = _q(sol.curvature[j]) if sol.curvature else np.zeros((n, n), dtype=object) + Fraction(0)
-            L = (L + L.T) / 2
-            curv = [_he(p_matrix(terms[j + 1], tq, tvv, _obmat) @ Mt[j]) + L for tq, tvv in taus]
-            delta = curvature_deficit([L, *curv]) * eye
-            L = L + delta
-            need_pd(L, f"curvature Lambda'_{j} not positive definite")
-            for (tq, tvv), C in zip(taus, curv):
-                need_pd(C + delta, f"curvature {data.names[j]} at tau=({float(tq):g}, {float(tvv):g})")
-            lam_total = lam_total + L
+    for i, (k, j) in enumerate(curv_terms):  # one curvature condition per (term, parameter) of the structure
+        L = _q(sol.curvature[i]) if sol.curvature else np.zeros((n, n), dtype=object) + Fraction(0)
+        L = (L + L.T) / 2
+        curv = [_he(p_matrix(terms[k], tq, tvv, _obmat) @ Mt[j]) + L for tq, tvv in taus]
+        delta = curvature_deficit([L, *curv]) * eye
+        L = L + delta
+        need_pd(L, f"curvature Lambda'_{j} not positive definite")
+        for (tq, tvv), C in zip(taus, curv):
+            need_pd(C + delta, f"curvature {data.names[j]} at tau=({float(tq):g}, {float(tvv):g})")
+        lam_total = lam_total + L
     for u in u_vertices(p):
         qu = [Fraction(int(x)) for x in u]
-        coef = [Fraction(1), *qu][:K]
         M = Mc + sum((uj * m for uj, m in zip(qu, Mt)), np.zeros((n, n), dtype=object))
         for tq, tvv in taus:
-            P = sum(cf * p_matrix(t, tq, tvv, _obmat) for cf, t in zip(coef, terms))
+            P = structure.P(terms, qu, tq, tvv, _obmat)
             need_pd(-(_he(P @ M) + lam_total), f"decay at u={u}, tau=({float(tq):g}, {float(tvv):g})")
     s_lo, _ = sqrt_bounds(a)
     _, s_hi = sqrt_bounds(b)
     _, s_v = sqrt_bounds(tv)
     for u in u_vertices(p):
-        coef = [Fraction(1), *(Fraction(int(x)) for x in u)][:K]
+        coef = structure.coefficients([Fraction(int(x)) for x in u])
         for s in s_vertices(s_lo, s_hi, s_v):
             Q = sum(cf * pe_scaled(t, *s, bmat=_obmat) for cf, t in zip(coef, terms))
             need_pd((Q + Q.T) / 2, f"pe at u={u}, s=({float(s[0]):.6g}, {float(s[1]):.6g})")

@@ -46,7 +46,6 @@ from dobcert.lmi.check import Condition, VerificationReport, check_solution, fp_
 from dobcert.lmi.solvers import CvxpySolver
 from dobcert.lmi.structure import (
     BLOCKS,
-    METHODS,
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
@@ -58,6 +57,7 @@ from dobcert.lmi.structure import (
     tau_vertices,
     u_vertices,
 )
+from dobcert.lmi.structures import get_structure
 
 __all__ = ["FORMS", "GainSolution", "NoGainSolution", "solve_channel", "check_channel", "certified_solution",
            "brl_matrix", "loop_data"]
@@ -158,15 +158,14 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
     """
     import cvxpy as cp
 
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    structure = get_structure(method)
     ch = es.channel(channel)
     data = loop_data(es)
     a, b = (float(x) for x in tau_q)
     tv = float(tau_v_max)
     n, p = data.n, data.p
     shapes = data.block_shapes()
-    K = 1 + (p if method == "pdlf" else 0)
+    K = structure.n_terms(p)
     terms = [{k: cp.Variable(s, symmetric=(k in SYMMETRIC)) for k, s in shapes.items()} for _ in range(K)]
     lifted = not ch.theta_free
     R1 = cp.Variable((n, n)) if lifted else None
@@ -177,22 +176,21 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
     sym = lambda A: (A + A.T) / 2
     cons = []
     for u in u_vertices(p):
-        coef = (1.0, *u)[:K]
+        coef = structure.coefficients(u)
         M = data.M(u)
         nk = _n_u(es, data, ch.column, u)
         for tq, tvv in tau_vertices(a, b, tv):
-            P = sum(c * p_matrix(t, tq, tvv, cp.bmat) for c, t in zip(coef, terms))
+            P = structure.P(terms, u, tq, tvv, cp.bmat)
             E = np.diag(es.descriptor.e_diag(tq, tvv))
             F = brl_matrix(P, M, E, C, ch.z_ss, nk, g2, R1, R2, bmat=cp.bmat)
             cons.append(sym(F) << -mu * np.eye(F.shape[0]))
         for s in s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv)):
             Q = sym(sum(c * pe_scaled(t, s[0], s[1], s[2], bmat=cp.bmat) for c, t in zip(coef, terms)))
             cons.append(Q >> PE_MARGIN * np.eye(n))
-    if method == "pdlf":
-        for j in range(p):
-            for tq, tvv in tau_vertices(a, b, tv):
-                H = p_matrix(terms[j + 1], tq, tvv, cp.bmat) @ data.Mt[j]
-                cons.append(sym(H + H.T) >> 0)
+    for k, j in structure.curvature_terms(p):  # multiconvexity along u_j of the term P_k
+        for tq, tvv in tau_vertices(a, b, tv):
+            H = p_matrix(terms[k], tq, tvv, cp.bmat) @ data.Mt[j]
+            cons.append(sym(H + H.T) >> 0)
     problem = cp.Problem(cp.Minimize(g2), cons)
     out = (solver or CvxpySolver("CLARABEL")).solve(problem)
     if not out.status.has_solution:

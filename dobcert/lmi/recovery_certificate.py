@@ -51,7 +51,7 @@ from dobcert.lmi.recovery import (
 )
 from dobcert.lmi.solvers import Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
-from dobcert.lmi.structure import METHODS
+from dobcert.lmi.structures import structure_names
 from dobcert.model.validate import check_cell, check_positive
 
 if TYPE_CHECKING:
@@ -245,8 +245,8 @@ def certify_recovery(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf"
 
     a, b = check_cell("tau_q", tau_q)
     tv = check_positive("tau_v_max", loop.tau_v_max if tau_v_max is None else tau_v_max)
-    if method not in METHODS:
-        raise ModelError("method", f"must be one of {METHODS}, got {method!r}")
+    if method not in structure_names():
+        raise ModelError("method", f"must be one of {structure_names()}, got {method!r}")
     if not channels or any(c not in CHANNEL_NAMES for c in channels):
         raise ModelError("channels", f"must be a non-empty subset of {CHANNEL_NAMES}, got {tuple(channels)!r}")
     es = error_system(loop)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from dobcert.lmi.structure import LyapunovSolution
+from dobcert.lmi.structures import PDLF, get_structure
 
 __all__ = ["Shortcuts", "REUSE_TRIES", "CHEAP_PATIENCE", "CHEAP_MAX_SKIP", "as_pdlf", "screen_passes"]
 
@@ -68,9 +69,9 @@ class Shortcuts:
 
 
 def as_pdlf(sol: LyapunovSolution, p: int) -> LyapunovSolution:
-    """A common P as the pdlf P (P_0, 0, ..., 0): the same matrix at every θ."""
-    zero = {k: np.zeros_like(v) for k, v in sol.terms[0].items()}
-    return LyapunovSolution("pdlf", (sol.terms[0],) + (zero,) * p, multipliers=sol.multipliers)
+    """A common P as the pdlf P (P_0, 0, ..., 0): the same matrix at every θ (:meth:`PDLF.embed
+    <dobcert.lmi.structures.AffineStructure.embed>`)."""
+    return PDLF.embed(sol, p)
 
 
 def screen_passes(data, sol: LyapunovSolution, tau_q, tau_v_max: float) -> bool:
@@ -78,5 +79,5 @@ def screen_passes(data, sol: LyapunovSolution, tau_q, tau_v_max: float) -> bool:
     check of a reused P on many vertices; a screen only rules out, never certifies."""
     from dobcert.lmi.conic import screen
 
-    _, decay, pe = screen(sol.terms, data.Mc, list(data.Mt), tau_q, tau_v_max)
+    _, decay, pe = screen(sol.terms, data.Mc, list(data.Mt), tau_q, tau_v_max, get_structure(sol.method))
     return bool(decay.max() < 0 and pe.min() > 0)

@@ -41,10 +41,10 @@ class CellCertifier(Protocol):
 
 def default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
     from dobcert.lmi.certificate import Certifier
-    from dobcert.lmi.structure import METHODS
+    from dobcert.lmi.structures import structure_names
 
-    if method not in METHODS:
-        raise ModelError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    if method not in structure_names():
+        raise ModelError("method", f"must be one of {', '.join(structure_names())}, got {method!r}")
     return Certifier(loop, method)
 
 

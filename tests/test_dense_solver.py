@@ -18,7 +18,7 @@ import scipy.sparse as sp
 from test_conic import no_unstable_sample, unsvec
 
 import dobcert
-from dobcert.lmi import certificate as certificate_module
+from dobcert.lmi import plan as plan_module
 from dobcert.lmi.certificate import Certifier, CertifyOptions, verify
 from dobcert.lmi.check import check_solution, normalise
 from dobcert.lmi.conic import ConicProgram
@@ -88,7 +88,7 @@ def test_cvxopt_and_clarabel_certify_the_same_cells(name, method, cells):
 def test_a_big_loop_is_solved_by_cvxopt_first_and_certified():
     loop = synthetic(**BIG)
     c = Certifier(loop, "pdlf", options=CertifyOptions(reuse=False))
-    plan = [(type(s).__name__, f) for s, f in c._plan()]
+    plan = [(type(st.solver).__name__, st.formulation) for st in c._plan()]
     assert c.data.n == 16 and plan[:2] == [("CvxoptSolver", "balanced"), ("CvxoptSolver", "plain")]
     # without CVXOPT's pairs, the plan of a certifier without CVXOPT, in the same order
     assert [x for x in plan if x[0] != "CvxoptSolver"] == [("ClarabelSolver", "balanced"),
@@ -101,9 +101,9 @@ def test_a_big_loop_is_solved_by_cvxopt_first_and_certified():
 
 
 def test_without_cvxopt_the_certifier_uses_clarabel(monkeypatch):
-    monkeypatch.setattr(certificate_module, "cvxopt_available", lambda: False)
+    monkeypatch.setattr(plan_module, "cvxopt_available", lambda: False)
     c = Certifier(synthetic(**BIG), "pdlf")
-    assert type(c._plan()[0][0]) is ClarabelSolver
+    assert type(c._plan()[0].solver) is ClarabelSolver
     with pytest.raises(ValueError, match="dense_from"):
         CertifyOptions(dense_from=-1)
 

@@ -38,10 +38,10 @@ import numpy as np
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.log import get_logger
 from dobcert.lmi.check import VerificationReport, check_solution
-from dobcert.lmi.conic_solvers import ClarabelSolver, CvxoptSolver, cvxopt_available
+from dobcert.lmi.plan import PlanStep, build_plan, dense_solvers, dense_suits, make_solvers
 from dobcert.lmi.record import FORMAT, Certificate, _embedded, embedded_loop, verify, write_json
 from dobcert.lmi.shortcuts import Shortcuts, screen_passes
-from dobcert.lmi.solvers import Attempt, CvxpySolver, Solver, SolverStatus
+from dobcert.lmi.solvers import Attempt, Solver, SolverStatus, as_solver
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, LyapunovSolution
 from dobcert.lmi.structures import COMMON, get_structure, structure_names
@@ -51,7 +51,8 @@ if TYPE_CHECKING:
     from dobcert.lmi.programs import Program
     from dobcert.model.loop import DOBLoop
 
-__all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "FORMAT", "embedded_loop", "write_json"]
+__all__ = ["CertifyOptions", "Certifier", "Certificate", "certify", "verify", "FORMAT", "embedded_loop", "write_json",
+           "dense_suits"]
 
 _log = get_logger(__name__)
 
@@ -94,7 +95,7 @@ class CertifyOptions:
         (:class:`~dobcert.lmi.conic_solvers.CvxoptSolver`, a dense Schur-complement
         interior-point method) before Clarabel on the same conic program, when the first
         solver is "CLARABEL", CVXOPT is installed, and the program has its largest block
-        of at least this many rows and at most three blocks per row (:func:`dense_suits`:
+        of at least this many rows and at most three blocks per row (:func:`~dobcert.lmi.plan.dense_suits`:
         few large blocks, where Clarabel's factorisation fills in). A huge number: never.
     box_from : int
         From this many uncertain parameters on (default 6), each cell first tries the box program
@@ -128,30 +129,6 @@ class CertifyOptions:
             raise ValueError("solvers and formulations must each name at least one entry")
 
 
-def dense_suits(hint: tuple[int, int], dense_from: int) -> bool:
-    """CVXOPT before Clarabel for a program whose largest PSD block has ``hint[0]`` rows and
-    which has ``hint[1]`` blocks: big blocks, and not many more blocks than rows.
-
-    Measured (benchmarks/README.md, section 5; Clarabel time / CVXOPT time on the same
-    program): 24 rows, 21 blocks: 9.5; 16 rows, 44 blocks: 2.4; 12 rows, 21 blocks: 1.8;
-    8 rows, 21 blocks: 0.4; 14 rows, 69 blocks: 0.6; 14 rows, 261 blocks: 0.4; 14 rows,
-    600 blocks: 0.2. CVXOPT's dense Schur complement costs per block; Clarabel's sparse
-    factorisation fills in when the blocks are few and large.
-
-    Examples
-    --------
-    >>> dense_suits((24, 21), 12), dense_suits((14, 261), 12), dense_suits((8, 21), 12)
-    (True, False, False)
-    """
-    rows, blocks = hint
-    return rows >= dense_from and blocks <= 3 * rows
-
-
-def _label(solver: object) -> str:
-    """What an attempt records for a solver: its label, else its name, else its class name."""
-    return str(getattr(solver, "label", None) or getattr(solver, "name", type(solver).__name__))
-
-
 class Certifier:
     """Certify τ_q cells of one loop with one Lyapunov structure; the program is built once.
 
@@ -182,22 +159,15 @@ class Certifier:
         self.solvers: tuple[Solver, ...]
         native = self.options.backend == "clarabel" and self.options.curvature == "strict"
         if solver is None:
-            conic = {"CLARABEL": ClarabelSolver, "CVXOPT": CvxoptSolver} if native else {}
-            self.solvers = tuple(conic.get(name.upper(), lambda n=name: CvxpySolver(n))()
-                                 for name in self.options.solvers)
+            self.solvers = make_solvers(self.options.solvers, native)
         else:
-            self.solvers = tuple(solver) if isinstance(solver, (list, tuple)) else (solver,)
-        # the strategies (reuse, common first) only with the certifier's own solvers, so that an
-        # injected solver sees exactly the plan it is given
+            self.solvers = tuple(as_solver(s) for s in (solver if isinstance(solver, (list, tuple)) else (solver,)))
+        # the strategies (reuse, common first, dense solvers) only with the certifier's own
+        # solvers, so that an injected solver sees exactly the plan it is given
         self._strategies = solver is None
         self.data = LoopData.from_loop(loop)
-        # CVXOPT twice in the plan (see _plan): first where it suits the program, else as the
-        # fallback right after Clarabel's first formulation; two instances, told apart by identity
-        self._dense: Solver | None = None
-        self._dense_fallback: Solver | None = None
-        if (self._strategies and native and self.options.solvers[0].upper() == "CLARABEL"
-                and cvxopt_available()):
-            self._dense, self._dense_fallback = CvxoptSolver(), CvxoptSolver()
+        dense = dense_solvers(self.options.solvers, native) if self._strategies else ()
+        self._steps = build_plan(self.solvers, self.options.formulations, dense)
         self._programs: dict[tuple, Any] = {}
         self._fingerprint = loop.fingerprint()
         self._shortcuts = Shortcuts()
@@ -221,8 +191,8 @@ class Certifier:
     def _program_for(self, solver: Any, formulation: str, method: str, box: bool = False) -> Any:
         """The conic program (:mod:`dobcert.lmi.conic`) for a conic solver, else the cvxpy one;
         with ``box``, the box program (one P, S-procedure multipliers) for a conic solver."""
-        if getattr(solver, "backend", "cvxpy") != "conic":
-            return self.program(formulation, getattr(solver, "name", type(solver).__name__), method)
+        if solver.backend != "conic":
+            return self.program(formulation, solver.name, method)
         from dobcert.lmi.box_program import BoxProgram
         from dobcert.lmi.conic import ConicProgram
 
@@ -232,31 +202,17 @@ class Certifier:
                                    if box else ConicProgram(self.data, method, formulation))
         return self._programs[key]
 
-    def _plan(self) -> list:
-        """(solver, formulation) pairs in order; a solver_error inserts the solver's retries.
+    def _plan(self) -> list[PlanStep]:
+        """The steps of the plan, in order (:func:`dobcert.lmi.plan.build_plan`); a
+        solver_error inserts the solver's retries."""
+        return list(self._steps)
 
-        With the default solvers, CVXOPT's pairs come first and run only on a program they
-        suit (:func:`dense_suits`: big loops, few blocks); otherwise CVXOPT runs once, right
-        after Clarabel's first formulation fails. On the gap example's too-wide cells Clarabel
-        ends in solver errors and inaccurate infeasibility (2–3 s through the whole chain);
-        CVXOPT proves the program infeasible in 0.3 s. Either way the plan has every pair it
-        had without CVXOPT, in the same order.
-        """
-        forms = self.options.formulations
-        first = [(self.solvers[0], f) for f in forms]
-        rest = [(s, forms[0]) for s in self.solvers[1:]]
-        if self._dense is None or self._dense_fallback is None:
-            return first + rest
-        return ([(self._dense, f) for f in forms] + first[:1] + [(self._dense_fallback, forms[0])]
-                + first[1:] + rest)
-
-    def _runs(self, solver: Any, formulation: str, method: str, box: bool = False) -> bool:
-        """Whether a pair of the plan runs on the ``method`` program (see :meth:`_plan`): CVXOPT
-        first only where it suits, as the fallback only where it did not run first."""
-        if solver is not self._dense and solver is not self._dense_fallback:
-            return True
-        suits = dense_suits(self._program_for(solver, formulation, method, box).size_hint(), self.options.dense_from)
-        return suits if solver is self._dense else not suits
+    def _runs(self, step: PlanStep, method: str, box: bool = False) -> bool:
+        """Whether a step of the plan runs on the ``method`` program (:meth:`PlanStep.runs
+        <dobcert.lmi.plan.PlanStep.runs>`: a dense solver first only where it suits, as the
+        fallback only where it did not run first)."""
+        return step.runs(lambda: self._program_for(step.solver, step.formulation, method, box).size_hint(),
+                         self.options.dense_from)
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
         """Certify the cell ``tau_q = (a, b)``; the certificate embeds the loop and is sealed (digest).
@@ -310,8 +266,8 @@ class Certifier:
         vertex program (first solver); as the certifier's structure (for pdlf, P_j = 0).
         Only CERTIFIED counts: the cheap program failing proves nothing."""
         kind = "box" if box else COMMON.name
-        plan = [(s, f) for s, f in self._plan() if not box or getattr(s, "backend", "cvxpy") == "conic"]
-        plan = [(s, f) for s, f in plan if self._runs(s, f, COMMON.name, box)]
+        plan = [st for st in self._plan() if not box or st.solver.backend == "conic"]
+        plan = [st for st in plan if self._runs(st, COMMON.name, box)]
         cert = self._solve(a, b, tv, COMMON.name, plan[:1], earlier, box)
         ours = [replace(x, formulation=f"{x.formulation}/{kind}") for x in cert.attempts[len(earlier):]]
         cert = replace(cert, attempts=tuple(earlier) + tuple(ours))
@@ -378,24 +334,25 @@ class Certifier:
         infeasible = None
         plan = list(plan)
         while plan:
-            solver, formulation = plan.pop(0)
+            step = plan.pop(0)
+            solver, formulation = step.solver, step.formulation
             prog = self._program_for(solver, formulation, method, box)
-            if not self._runs(solver, formulation, method, box):
-                continue  # CVXOPT where it does not suit, or a second time
+            if not self._runs(step, method, box):
+                continue  # a dense solver where it does not suit, or a second time
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()
             try:
                 out = prog.solve(solver)
             except Exception as exc:  # an injected or broken solver: never certified
-                attempts.append(Attempt(_label(solver), formulation, SolverStatus.RAISED, time.perf_counter() - t0,
+                attempts.append(Attempt(solver.label, formulation, SolverStatus.RAISED, time.perf_counter() - t0,
                                         message=f"{type(exc).__name__}: {exc}"))
                 _log.warning("cell (%g, %g): %s (%s) raised %s; trying the next solver", a, b,
                              attempts[-1].solver, formulation, attempts[-1].message)
                 continue
-            name = _label(solver)
-            if out.status is SolverStatus.SOLVER_ERROR and hasattr(solver, "retries"):
-                # same program, other settings (solvers.SOLVER_RETRIES), before the next formulation
-                plan[:0] = [(r, formulation) for r in solver.retries()]
+            name = solver.label
+            if out.status is SolverStatus.SOLVER_ERROR:
+                # same program, other settings (the solver's RETRIES), before the next formulation
+                plan[:0] = [PlanStep(as_solver(r), formulation) for r in solver.retries()]
             if out.status.proves_infeasible:
                 attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time, None, out.message,
                                         out.output))

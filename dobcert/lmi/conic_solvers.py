@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 from dobcert.lmi.solvers import (
     CLARABEL_STATUS_MAP,
@@ -67,7 +68,13 @@ class ClarabelSolver:
     name: str = "CLARABEL"
     options: tuple = ()
     variant: str = ""
-    backend = "conic"  # what the Certifier hands it: a ConicProblem, not a cvxpy problem
+    backend: ClassVar[str] = "conic"  # what the Certifier hands it: a ConicProblem, not a cvxpy problem
+    #: Clarabel's own statuses (clarabel.SolverStatus names).
+    STATUS_MAP: ClassVar[dict] = CLARABEL_STATUS_MAP
+    #: Settings on top of clarabel.DefaultSettings (verbose off is always set).
+    DEFAULTS: ClassVar[tuple] = ()
+    #: (variant, settings) tried on the same program after a solver_error; the same as through cvxpy.
+    RETRIES: ClassVar[tuple] = SOLVER_RETRIES["CLARABEL"]
 
     @property
     def label(self) -> str:
@@ -77,7 +84,7 @@ class ClarabelSolver:
         if self.variant:
             return ()
         return tuple(ClarabelSolver(self.name, tuple(self.options) + tuple(extra), variant)
-                     for variant, extra in SOLVER_RETRIES.get("CLARABEL", ()))
+                     for variant, extra in self.RETRIES)
 
     def solve(self, problem: ConicProblem) -> SolveOutcome:
         import clarabel
@@ -89,7 +96,7 @@ class ClarabelSolver:
         try:
             settings = clarabel.DefaultSettings()
             settings.verbose = False
-            for key, value in self.options:
+            for key, value in (*self.DEFAULTS, *self.options):
                 setattr(settings, key, value)
             cones = [kinds[k](int(n)) for k, n in problem.cones]
             with captured_output() as out:  # Clarabel prints from Rust when verbose: never on our stdout
@@ -98,7 +105,7 @@ class ClarabelSolver:
                                              settings).solve()
         except (ArithmeticError, ValueError, RuntimeError, TypeError, AttributeError, KeyError) as exc:
             return SolveOutcome(SolverStatus.RAISED, None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
-        status = CLARABEL_STATUS_MAP.get(str(sol.status), SolverStatus.UNKNOWN)
+        status = self.STATUS_MAP.get(str(sol.status), SolverStatus.UNKNOWN)
         x = np.asarray(sol.x, dtype=float) if status.has_solution else None
         return SolveOutcome(status, float(sol.solve_time), time.perf_counter() - t0, str(sol.status), "".join(out),
                             iterations=int(sol.iterations), x=x)
@@ -145,7 +152,11 @@ class CvxoptSolver:
 
     name: str = "CVXOPT"
     options: tuple = ()
-    backend = "conic"
+    backend: ClassVar[str] = "conic"
+    #: CVXOPT's conelp statuses.
+    STATUS_MAP: ClassVar[dict] = CVXOPT_STATUS_MAP
+    #: cvxopt.solvers.options under ``options``.
+    DEFAULTS: ClassVar[tuple] = (("show_progress", False), ("maxiters", CVXOPT_MAXITERS))
 
     @property
     def label(self) -> str:
@@ -168,7 +179,7 @@ class CvxoptSolver:
                 raise ValueError("CVXOPT's conelp takes a linear objective only (P must be zero)")
             G, h, A, b, dims = _cvxopt_form(problem)
             spm = lambda M: cvxopt.spmatrix(M.data.tolist(), M.row.tolist(), M.col.tolist(), size=M.shape)
-            opts = {"show_progress": False, "maxiters": CVXOPT_MAXITERS, **dict(self.options)}
+            opts = {**dict(self.DEFAULTS), **dict(self.options)}
             extra = {} if A is None else {"A": spm(A), "b": cvxopt.matrix(b)}
             with captured_output() as out:
                 sol = solvers.conelp(cvxopt.matrix(np.asarray(problem.q, float)), spm(G), cvxopt.matrix(h), dims,
@@ -177,7 +188,7 @@ class CvxoptSolver:
             return SolveOutcome(SolverStatus.RAISED, None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}",
                                 "".join(out))
         wall = time.perf_counter() - t0
-        status = CVXOPT_STATUS_MAP.get(str(sol["status"]), SolverStatus.UNKNOWN)
+        status = self.STATUS_MAP.get(str(sol["status"]), SolverStatus.UNKNOWN)
         x = np.asarray(sol["x"], dtype=float).ravel() if status.has_solution and sol["x"] is not None else None
         return SolveOutcome(status, wall, wall, str(sol["status"]), "".join(out),
                             iterations=int(sol.get("iterations") or 0), x=x)

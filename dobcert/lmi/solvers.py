@@ -32,12 +32,12 @@ import time
 import warnings
 from dataclasses import dataclass
 from enum import Enum
-from typing import Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from dobcert.core.exceptions import SolverFailure
 
 __all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver",
-           "CvxpySolver", "CVXOPT_STATUS_MAP", "SOLVER_DEFAULTS", "SOLVER_RETRIES", "captured_output"]
+           "CvxpySolver", "CVXOPT_STATUS_MAP", "SOLVER_DEFAULTS", "SOLVER_RETRIES", "captured_output", "as_solver"]
 
 
 class SolverStatus(str, Enum):
@@ -243,12 +243,79 @@ SOLVER_RETRIES = {"CLARABEL": (("no-equilibration", (("equilibrate_enable", Fals
 
 @runtime_checkable
 class Solver(Protocol):
-    """Solves a cvxpy problem in place; returns the mapped status."""
+    """What the :class:`~dobcert.lmi.certificate.Certifier` reads of a solver, all of it.
+
+    ``backend`` is ``"cvxpy"`` (``solve`` takes a cvxpy problem and writes the solution
+    into its variables) or ``"conic"`` (``solve`` takes a
+    :class:`~dobcert.lmi.conic_solvers.ConicProblem` and returns the point in
+    ``SolveOutcome.x``). ``label`` is what attempts record; ``retries()`` are the same
+    solver with other settings, tried on the same program after a ``solver_error``.
+    Each class maps its own statuses (its ``STATUS_MAP``) and has its default options.
+    """
 
     @property
     def name(self) -> str: ...  # read-only, so that frozen dataclasses (CvxpySolver) satisfy it
 
+    @property
+    def label(self) -> str: ...
+
+    @property
+    def backend(self) -> str: ...
+
+    def retries(self) -> tuple: ...
+
     def solve(self, problem) -> SolveOutcome: ...
+
+
+@dataclass(frozen=True, eq=False)
+class _Completed:
+    """A solver with only ``name`` and ``solve`` (an injected test double), given the rest of
+    :class:`Solver`: label = name, the cvxpy backend unless it says otherwise, no retries."""
+
+    inner: Any
+
+    @property
+    def name(self) -> str:
+        return str(getattr(self.inner, "name", type(self.inner).__name__))
+
+    @property
+    def label(self) -> str:
+        return str(getattr(self.inner, "label", None) or self.name)
+
+    @property
+    def backend(self) -> str:
+        return str(getattr(self.inner, "backend", "cvxpy"))
+
+    def retries(self) -> tuple:
+        more = getattr(self.inner, "retries", None)
+        return tuple(as_solver(r) for r in more()) if more is not None else ()
+
+    def solve(self, problem) -> SolveOutcome:
+        return self.inner.solve(problem)
+
+
+def as_solver(solver: Any) -> Solver:
+    """``solver`` itself if it has all of :class:`Solver`, else it with the defaults filled in.
+
+    Raises
+    ------
+    TypeError
+        If it has no ``solve`` method.
+
+    Examples
+    --------
+    >>> class Minimal:
+    ...     name = "minimal"
+    ...     def solve(self, problem): ...
+    >>> s = as_solver(Minimal())
+    >>> s.label, s.backend, s.retries()
+    ('minimal', 'cvxpy', ())
+    >>> as_solver(CvxpySolver("SCS")) == CvxpySolver("SCS")
+    True
+    """
+    if not callable(getattr(solver, "solve", None)):
+        raise TypeError(f"a solver needs a solve(problem) method, got {type(solver).__name__}")
+    return solver if isinstance(solver, Solver) else _Completed(solver)
 
 
 @dataclass(frozen=True)
@@ -264,10 +331,16 @@ class CvxpySolver:
     name: str = "CLARABEL"
     options: tuple | None = None  # (key, value) pairs for problem.solve; None: SOLVER_DEFAULTS
     variant: str = ""  # names a retry of SOLVER_RETRIES; "" for the default settings
+    backend: ClassVar[str] = "cvxpy"
+    #: cvxpy's status strings (every solver through cvxpy reports them).
+    STATUS_MAP: ClassVar[dict] = STATUS_MAP
+    #: Default options and retries per cvxpy solver name (one class wraps them all).
+    DEFAULTS: ClassVar[dict] = SOLVER_DEFAULTS
+    RETRIES: ClassVar[dict] = SOLVER_RETRIES
 
     def __post_init__(self):
         if self.options is None:
-            object.__setattr__(self, "options", SOLVER_DEFAULTS.get(self.name.upper(), ()))
+            object.__setattr__(self, "options", self.DEFAULTS.get(self.name.upper(), ()))
 
     @property
     def label(self) -> str:
@@ -287,7 +360,7 @@ class CvxpySolver:
         if self.variant:
             return ()
         return tuple(CvxpySolver(self.name, tuple(self.options or ()) + tuple(extra), variant)
-                     for variant, extra in SOLVER_RETRIES.get(self.name.upper(), ()))
+                     for variant, extra in self.RETRIES.get(self.name.upper(), ()))
 
     def solve(self, problem) -> SolveOutcome:
         import cvxpy as cp
@@ -308,5 +381,7 @@ class CvxpySolver:
         stats = getattr(problem, "solver_stats", None)
         st = getattr(stats, "solve_time", None) if stats is not None else None
         it = getattr(stats, "num_iters", None) if stats is not None else None
-        return SolveOutcome(map_status(problem.status), None if st is None else float(st), wall, str(problem.status),
+        status = SolverStatus.UNKNOWN if problem.status is None else self.STATUS_MAP.get(
+            str(problem.status).lower(), SolverStatus.UNKNOWN)
+        return SolveOutcome(status, None if st is None else float(st), wall, str(problem.status),
                             "".join(out), iterations=None if it is None else int(it))

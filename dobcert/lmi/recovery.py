@@ -253,6 +253,7 @@ def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> Verificatio
     e = normalise(sol.lyapunov)[1]  # check_solution's deficits are for P·2^-e: back to P's units (exact)
     deficit = float(np.ldexp(float(sum(base.curvature_deficit)), e))
     lam, lam_abs = _curvature_charge(sol.lyapunov, data.n)
+    structure = get_structure(sol.lyapunov.method)  # known: check_solution refused any other name
     K = len(sol.lyapunov.terms) + len(sol.lyapunov.curvature)
     worst = (np.inf, 0.0, "")
     count = 0
@@ -262,7 +263,7 @@ def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> Verificatio
             absM = np.abs(data.Mc) + sum((np.abs(m) for m in data.Mt), np.zeros_like(M))
             nk = _n_u(es, data, ch.column, u)
             for tq, tvv in tau_vertices(a, b, tv):
-                P = sol.lyapunov.P(u, tq, tvv)
+                P = structure.P(sol.lyapunov.terms, u, tq, tvv)
                 absP = sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.lyapunov.terms)
                 E = np.diag(es.descriptor.e_diag(tq, tvv))
                 F = brl_matrix(P, M, E, es.C, ch.z_ss, nk, sol.gamma2, sol.R1, sol.R2)

@@ -401,7 +401,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
     lam_sum = np.zeros((n, n))
     # (3) curvature: δ_j so that Λ_j + δ_j I ⪰ 0 and He(P_k M̃_j) + Λ_j + δ_j I ⪰ 0 provably
     curv = structure.curvature_terms(p)
-    if curv:
+    if structure.parameter_dependent:  # recorded even when p = 0 (no term: margin +inf), as files always had it
         worst, worst_at, count = np.inf, "", 0
         for i, (k, j) in enumerate(curv):
             Lj = sym(sol.curvature[i]) if sol.curvature else np.zeros((n, n))

@@ -47,7 +47,12 @@ def new_axes(ax: Any = None, *, figsize: tuple[float, float] = (7.0, 4.0)) -> tu
 
 
 def save(fig: Any, path: Any, dpi: int = 100) -> Any:
-    """Save ``fig`` to ``path`` (format from the suffix) when ``path`` is given; return ``fig``."""
+    """Save ``fig`` to ``path`` (format from the suffix) when ``path`` is given; return ``fig``.
+
+    Written whole or not at all (:func:`dobcert.core.files.write_atomic`).
+    """
     if path is not None:
-        fig.savefig(path, dpi=dpi)
+        from dobcert.core.files import write_atomic
+
+        write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=dpi))
     return fig

@@ -76,6 +76,17 @@ def _finite_float(s: str) -> float:
     return x
 
 
+def _unique_keys(pairs: list) -> dict:
+    """``object_pairs_hook``: an object with a repeated key is refused (readers disagree on which
+    value wins, so the file does not say one thing)."""
+    d: dict = {}
+    for k, v in pairs:
+        if k in d:
+            raise ValueError(f"duplicate key {safe(repr(k), 60)} in one object; a certificate states each field once")
+        d[k] = v
+    return d
+
+
 def _no_constant(s: str):
     raise ValueError(f"{s} is not a JSON number (write non-finite values as the strings \"inf\"/\"-inf\")")
 
@@ -87,8 +98,8 @@ def read_json(path) -> dict:
     ------
     VerificationError
         Naming the file: unreadable, not a regular file, too large, not UTF-8, not JSON
-        (truncated, empty), NaN/Infinity or out-of-range numbers, nested deeper than
-        :data:`MAX_DEPTH`, or not an object.
+        (truncated, empty), NaN/Infinity or out-of-range numbers, a key repeated in one
+        object, nested deeper than :data:`MAX_DEPTH`, or not an object.
     """
     name = safe(str(path), QUOTE_LIMIT)
     try:
@@ -98,7 +109,7 @@ def read_json(path) -> dict:
     if _depth(text) > MAX_DEPTH:
         raise VerificationError(f"{name}: file: JSON nested deeper than {MAX_DEPTH} levels; not a certificate")
     try:
-        d = json.loads(text, parse_float=_finite_float, parse_constant=_no_constant)
+        d = json.loads(text, parse_float=_finite_float, parse_constant=_no_constant, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise VerificationError(f"{name}: file: not valid JSON ({safe(exc.msg, 80)} at line {exc.lineno} "
                                 f"column {exc.colno}); truncated or not a certificate") from exc

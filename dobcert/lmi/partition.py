@@ -43,11 +43,22 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError, VerificationError
-from dobcert.lmi.certfile import read_json
+from dobcert.lmi.certfile import Fields, read_json
 from dobcert.lmi.certificate import FORMAT as CELL_FORMAT
 from dobcert.lmi.certificate import Certifier, CertifyOptions
 from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import Certificate, _digest, _embedded, binding, header, verify, write_json
+from dobcert.lmi.record import (
+    Certificate,
+    _count,
+    _digest,
+    _embedded,
+    binding,
+    format_fields,
+    header,
+    strict_keys,
+    verify,
+    write_json,
+)
 from dobcert.lmi.status import CellStatus
 
 __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",
@@ -55,6 +66,9 @@ __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "Pa
 
 #: File format tag of saved partition certificates.
 FORMAT = "dobcert-partition/2"
+#: Every top-level key of the format (anything else is refused when read).
+_KEYS = ("format", "loop", "status", "tau_q", "tau_v_max", "method", "fingerprint", "source", "n_boxes", "n_solves",
+         "compile_time", "solve_time", "tree", "digest")
 #: Default budget of sub-boxes per τ_q cell (``--max-boxes``).
 DEFAULT_MAX_BOXES = 8
 
@@ -118,12 +132,33 @@ class BoxNode:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "BoxNode":
-        box = tuple((str(n), float(lo), float(hi)) for n, lo, hi in d["box"])
+    def from_dict(cls, d: dict, f: Fields | None = None, at: str = "tree") -> "BoxNode":
+        """Read a node strictly (:class:`~dobcert.lmi.certfile.Fields`): a box of [name, lo, hi]
+        entries with JSON numbers, and either ``split``, ``at`` and two children, or a leaf
+        ``certificate`` (an object or null). Errors name the node's path (``tree.children[1].at``)."""
+        f = f or Fields("partition")
+        if not isinstance(d, dict):
+            raise f.fail(at, "must be an object")
+        box = []
+        for i, e in enumerate(f.array(d, "box", f"{at}.box")):
+            ei = f"{at}.box[{i}]"
+            if not isinstance(e, list) or len(e) != 3:
+                raise f.fail(ei, "must be [name, lo, hi]")
+            lo, hi = f.to_number(e[1], f"{ei}[1]"), f.to_number(e[2], f"{ei}[2]")
+            if not lo <= hi:
+                raise f.fail(ei, f"lower end {lo!r} exceeds upper end {hi!r}")
+            box.append((f.text({"n": e[0]}, "n", f"{ei}[0]"), lo, hi))
         if "children" in d:
-            return cls(box, str(d["split"]), float(d["at"]), tuple(cls.from_dict(c) for c in d["children"]))
-        cert = d.get("certificate")
-        return cls(box, certificate=None if cert is None else Certificate.from_dict(cert))
+            strict_keys(f, d, ("box", "split", "at", "children"), at)
+            kids = f.array(d, "children", f"{at}.children")
+            return cls(tuple(box), f.text(d, "split", f"{at}.split"), f.number(d, "at", f"{at}.at"),
+                       tuple(cls.from_dict(c, f, f"{at}.children[{k}]") for k, c in enumerate(kids)))
+        strict_keys(f, d, ("box", "certificate"), at)
+        cert = f.get(d, "certificate", f"{at}.certificate")
+        if cert is not None and not isinstance(cert, dict):
+            raise f.fail(f"{at}.certificate", "must be an object or null")
+        return cls(tuple(box), certificate=None if cert is None else
+                   Certificate.from_dict(cert, where=f"{f.where}: {at}.certificate"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,6 +181,8 @@ class PartitionCertificate:
     solve_time: float = 0.0
     digest: str = ""
     loop: dict = field(default_factory=dict)  # the loop as data, embedded once (as in format-2 cell certificates)
+    #: What the file recorded that disagrees with what it is derived from (reported by verify; not written)
+    inconsistent: tuple = field(default=(), repr=False)
 
     @property
     def leaves(self) -> list[BoxNode]:
@@ -183,17 +220,26 @@ class PartitionCertificate:
         return write_json(path, self.to_dict())
 
     @classmethod
-    def from_dict(cls, d: dict) -> "PartitionCertificate":
-        try:
-            if d.get("format") != FORMAT:
-                raise VerificationError(f"partition.format: expected {FORMAT!r}, got {d.get('format')!r}")
-            return cls(**header(d, "partition"), root=BoxNode.from_dict(d["tree"]), n_solves=int(d.get("n_solves", 0)),
-                       compile_time=float(d.get("compile_time") or 0.0), solve_time=float(d.get("solve_time") or 0.0))
-        except VerificationError:
-            raise
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            raise VerificationError(f"partition: malformed field ({type(exc).__name__}: {exc}); "
-                                    "regenerate it with `dobcert certify --max-boxes N`") from exc
+    def from_dict(cls, d: dict, where: str = "partition") -> "PartitionCertificate":
+        """Rebuild from :meth:`to_dict` output, reading every field as untrusted input: the
+        shared header (:func:`~dobcert.lmi.record.header`), the tree (:meth:`BoxNode.from_dict`),
+        counts as JSON integers, times as numbers; no unknown field. A recorded ``n_boxes``
+        that is not the tree's number of leaves is kept in ``inconsistent``, and
+        :func:`verify_partition` answers not verified.
+
+        Raises
+        ------
+        VerificationError
+            Naming ``where`` and the field.
+        """
+        f = format_fields(d, where, FORMAT, _KEYS)
+        root = BoxNode.from_dict(f.obj(d, "tree"), f)
+        cert = cls(**header(d, where), root=root, n_solves=_count(f, d, "n_solves", "n_solves", default=0),
+                   compile_time=_time(f, d, "compile_time"), solve_time=_time(f, d, "solve_time"))
+        n_boxes = _count(f, d, "n_boxes", "n_boxes", default=cert.n_boxes)
+        if n_boxes != cert.n_boxes:  # derived from the tree; the digest is recomputed from the tree, so verify reports it
+            return replace(cert, inconsistent=(f"n_boxes: recorded {n_boxes}, but the tree has {cert.n_boxes} leaves",))
+        return cert
 
     @classmethod
     def from_json(cls, path) -> "PartitionCertificate":
@@ -333,6 +379,14 @@ class PartitionReport:
                          "reasons": list(self.reasons), "leaves": [r.to_dict() for r in self.leaves]})
 
 
+def _time(f: Fields, d: dict, key: str) -> float:
+    """A recorded duration: a number >= 0 (0 when absent)."""
+    t = f.number(d, key, default=0.0)
+    if t < 0:
+        raise f.fail(key, f"must be >= 0, got {t:g}")
+    return t
+
+
 def _cover_problems(node: BoxNode, path: str = "tree") -> list[str]:
     """Exact (rational) check that every split node's children are its two halves."""
     if not node.children:
@@ -370,6 +424,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = Fal
         If the certificate embeds no loop or an invalid one.
     """
     own, problems = binding(cert, loop, _digest(cert._payload()))  # the loop the file carries
+    problems = [*cert.inconsistent, *problems]
     loop = own
     box = _box_of(loop)
     rb = cert.root.box
@@ -408,7 +463,9 @@ def read_certificate(path) -> Certificate | PartitionCertificate:
     """Read a certificate file of either format (dispatch on its ``format`` key), with the
     bounded, strict reader of :func:`dobcert.lmi.certfile.read_json`."""
     d = read_json(path)
-    return PartitionCertificate.from_dict(d) if d.get("format") == FORMAT else Certificate.from_dict(d, where=str(path))
+    if d.get("format") == FORMAT:
+        return PartitionCertificate.from_dict(d, where=str(path))
+    return Certificate.from_dict(d, where=str(path))
 
 
 def verify_any(cert, loop=None, *, exact: bool = False) -> VerificationReport | PartitionReport:

@@ -38,7 +38,9 @@ from dobcert.lmi.structure import LoopData, LyapunovSolution
 if TYPE_CHECKING:
     from dobcert.model.loop import DOBLoop
 
-__all__ = ["Certificate", "verify", "binding", "header", "embedded_loop", "write_json", "FORMAT", "MARGIN_RTOL"]
+__all__ = ["Certificate", "verify", "binding", "header", "embedded_loop", "write_json", "read_report", "strict_keys",
+           "format_fields",
+           "FORMAT", "MARGIN_RTOL"]
 
 #: File format tag of saved certificates.
 FORMAT = "dobcert-certificate/2"
@@ -167,32 +169,7 @@ class Certificate:
                 if isinstance(fmt, str) and fmt.startswith("dobcert-certificate/") else ""
             raise f.fail("format", f"expected {FORMAT!r}, got {safe(repr(fmt), 60)}{old}")
         ver = f.get(d, "verification", default=None)
-        report = None
-        if ver is not None:
-            f.obj(d, "verification")
-            conds = []
-            for i, c in enumerate(f.array(ver, "conditions", "verification.conditions")):
-                at = f"verification.conditions[{i}]"
-                if not isinstance(c, dict):
-                    raise f.fail(at, "must be an object")
-                cond = Condition(f.text(c, "name", f"{at}.name"),
-                                 f.nan_number(c, "margin", f"{at}.margin"),
-                                 f.nan_number(c, "required", f"{at}.required"),
-                                 f.nan_number(c, "relative", f"{at}.relative"),
-                                 int(f.number(c, "vertices", f"{at}.vertices")),
-                                 f.text(c, "worst_vertex", f"{at}.worst_vertex"))
-                # "ok" is derived from margin and required; a recorded one must agree (every field is read)
-                if f.flag(c, "ok", f"{at}.ok", none=True, default=None) not in (None, cond.ok):
-                    raise f.fail(f"{at}.ok", f"recorded {c['ok']}, but its margin and required give {cond.ok}")
-                conds.append(cond)
-            deficit = tuple(f.to_number(x, f"verification.curvature_deficit[{i}]", inf=True)
-                            for i, x in enumerate(f.array(ver, "curvature_deficit", "verification.curvature_deficit")))
-            reasons = tuple(f.text({"r": r}, "r", f"verification.reasons[{i}]")
-                            for i, r in enumerate(f.array(ver, "reasons", "verification.reasons")))
-            report = VerificationReport(ok=f.flag(ver, "ok", "verification.ok"), conditions=tuple(conds),
-                                        curvature_deficit=deficit, bound=f.text(ver, "bound", "verification.bound"),
-                                        exact=f.flag(ver, "exact", "verification.exact", none=True, default=None),
-                                        reasons=reasons, scale=f.number(ver, "scale", "verification.scale"))
+        report = None if ver is None else read_report(f, f.obj(d, "verification"))
         lyap = f.get(d, "lyapunov", default=None)
         lyap = None if lyap is None else f.lyapunov(f.obj(d, "lyapunov"))
         cell = f.array(d, "tau_q")
@@ -240,11 +217,75 @@ class Certificate:
         return cls.from_dict(read_json(path), where=str(path))
 
 
+def read_report(f: Fields, ver: dict, at: str = "verification") -> VerificationReport:
+    """A stored :class:`~dobcert.lmi.check.VerificationReport`, read strictly with ``f``
+    (every field typed, a recorded ``ok`` of a condition must agree with its margins).
+
+    Raises
+    ------
+    VerificationError
+        Naming the field.
+    """
+    conds = []
+    for i, c in enumerate(f.array(ver, "conditions", f"{at}.conditions")):
+        ci = f"{at}.conditions[{i}]"
+        if not isinstance(c, dict):
+            raise f.fail(ci, "must be an object")
+        cond = Condition(f.text(c, "name", f"{ci}.name"),
+                         f.nan_number(c, "margin", f"{ci}.margin"),
+                         f.nan_number(c, "required", f"{ci}.required"),
+                         f.nan_number(c, "relative", f"{ci}.relative"),
+                         _count(f, c, "vertices", f"{ci}.vertices"),
+                         f.text(c, "worst_vertex", f"{ci}.worst_vertex"))
+        # "ok" is derived from margin and required; a recorded one must agree (every field is read)
+        if f.flag(c, "ok", f"{ci}.ok", none=True, default=None) not in (None, cond.ok):
+            raise f.fail(f"{ci}.ok", f"recorded {c['ok']}, but its margin and required give {cond.ok}")
+        conds.append(cond)
+    deficit = tuple(f.to_number(x, f"{at}.curvature_deficit[{i}]", inf=True)
+                    for i, x in enumerate(f.array(ver, "curvature_deficit", f"{at}.curvature_deficit")))
+    reasons = tuple(f.text({"r": r}, "r", f"{at}.reasons[{i}]")
+                    for i, r in enumerate(f.array(ver, "reasons", f"{at}.reasons")))
+    return VerificationReport(ok=f.flag(ver, "ok", f"{at}.ok"), conditions=tuple(conds),
+                              curvature_deficit=deficit, bound=f.text(ver, "bound", f"{at}.bound"),
+                              exact=f.flag(ver, "exact", f"{at}.exact", none=True, default=None),
+                              reasons=reasons, scale=f.number(ver, "scale", f"{at}.scale"))
+
+
+def _count(f: Fields, d: dict, key: str, field: str, default: Any = KeyError) -> int:
+    """A JSON integer >= 0 (not a float, a string or a boolean)."""
+    v = f.get(d, key, field, default)
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise f.fail(field, f"must be a non-negative integer, got {safe(repr(v), 40)}")
+    return v
+
+
+def format_fields(d: Any, where: str, fmt: str, known) -> Fields:
+    """The :class:`~dobcert.lmi.certfile.Fields` reader of a certificate dict of format ``fmt``,
+    after checking that it is an object of that format with no key outside ``known``."""
+    f = Fields(where)
+    if not isinstance(d, dict):
+        raise f.fail("file", f"a certificate is a JSON object, got {type(d).__name__}")
+    if d.get("format") != fmt:
+        raise f.fail("format", f"expected {fmt!r}, got {safe(repr(d.get('format')), 60)}")
+    strict_keys(f, d, known)
+    return f
+
+
+def strict_keys(f: Fields, d: dict, known, at: str = "") -> None:
+    """Refuse keys of ``d`` outside ``known`` (a field nobody reads would escape every check)."""
+    extra = sorted(set(d) - set(known))
+    if extra:
+        where = f"{at}." if at else ""
+        raise f.fail(where + safe(extra[0], 60), f"unknown field; expected only {sorted(known)}")
+
+
 def write_json(path: str | os.PathLike[str], d: dict) -> Path:
-    """Write a certificate's dict to ``path`` (indented JSON); returns the path."""
-    path = Path(path)
-    path.write_text(json.dumps(d, indent=1) + "\n", encoding="utf-8")
-    return path
+    """Write a certificate's dict to ``path`` (indented JSON), whole or not at all
+    (:func:`dobcert.core.files.write_atomic`); returns the path."""
+    from dobcert.core.files import write_atomic
+
+    text = json.dumps(d, indent=1) + "\n"
+    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def _enum(f: Fields, enum: Any, value: str, field: str) -> Any:
@@ -302,9 +343,14 @@ def header(d: dict, where: str = "certificate") -> dict:
     cell = f.array(d, "tau_q")
     if len(cell) != 2:
         raise f.fail("tau_q", f"must be [a, b], got a list of {len(cell)}")
-    return dict(status=_enum(f, CellStatus, f.text(d, "status"), "status"),
-                tau_q=(f.to_number(cell[0], "tau_q[0]"), f.to_number(cell[1], "tau_q[1]")),
-                tau_v_max=f.number(d, "tau_v_max"), method=f.text(d, "method"), fingerprint=f.text(d, "fingerprint"),
+    a, b = f.to_number(cell[0], "tau_q[0]"), f.to_number(cell[1], "tau_q[1]")
+    if not 0 < a <= b:
+        raise f.fail("tau_q", f"must be a cell [a, b] with 0 < a <= b, got [{a:g}, {b:g}]")
+    tau_v_max = f.number(d, "tau_v_max")
+    if not tau_v_max > 0:
+        raise f.fail("tau_v_max", f"must be positive, got {tau_v_max:g}")
+    return dict(status=_enum(f, CellStatus, f.text(d, "status"), "status"), tau_q=(a, b), tau_v_max=tau_v_max,
+                method=f.text(d, "method"), fingerprint=f.text(d, "fingerprint"),
                 source=f.text(d, "source"), digest=f.text(d, "digest", default=""), loop=f.obj(d, "loop"))
 
 

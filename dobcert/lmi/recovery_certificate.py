@@ -33,14 +33,15 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
 import numpy as np
 
-from dobcert.core.exceptions import DobcertError, ModelError, VerificationError
+from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.serial import jsonable
+from dobcert.lmi.certfile import Fields, read_json
 from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import _digest, _embedded, binding, header, write_json
+from dobcert.lmi.record import _digest, _embedded, _enum, binding, format_fields, header, read_report, strict_keys, write_json
 from dobcert.lmi.recovery import (
     GainSolution,
     NoGainSolution,
@@ -65,13 +66,9 @@ __all__ = ["FORMAT", "NORM", "ChannelCertificate", "RecoveryCertificate", "certi
 FORMAT = "dobcert-recovery/2"
 
 
-def _num(x: str | float | None) -> float:
-    """A stored number: the strings "inf"/"-inf" (what jsonable writes for infinities), None as NaN."""
-    if x == "inf":
-        return float("inf")
-    if x == "-inf":
-        return float("-inf")
-    return float("nan") if x is None else float(x)
+#: Every top-level key of the format (anything else is refused when read).
+_KEYS = ("format", "loop", "status", "tau_q", "tau_v_max", "method", "fingerprint", "source", "norm", "gains",
+         "channels", "digest")
 #: The norm certified (the JSON key ``norm``).
 NORM = "hinf"
 #: Channels in the order they are certified.
@@ -105,14 +102,48 @@ class ChannelCertificate:
                          "solution": None if self.solution is None else self.solution.to_dict()})
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ChannelCertificate":
-        ver = d.get("verification")
-        report = None if ver is None else VerificationReport.from_dict(ver)
-        sol = None if d.get("solution") is None else GainSolution.from_dict(d["solution"])
-        return cls(channel=str(d["channel"]), status=CellStatus(d["status"]), gamma=_num(d["gamma"]), solution=sol,
-                   solver_status=SolverStatus(d["solver_status"]), verification=report,
-                   solve_time=float(d.get("solve_time") or 0.0), verify_time=float(d.get("verify_time") or 0.0),
-                   message=str(d.get("message", "")))
+    def from_dict(cls, d: dict, f: Fields | None = None, at: str = "channels[0]") -> "ChannelCertificate":
+        """Read one channel strictly (:class:`~dobcert.lmi.certfile.Fields`): γ a number ≥ 0 or
+        ``"inf"``, the BRL solution's P by :meth:`~dobcert.lmi.certfile.Fields.lyapunov`, the
+        stored check by :func:`~dobcert.lmi.record.read_report`; no unknown field."""
+        f = f or Fields("certificate")
+        if not isinstance(d, dict):
+            raise f.fail(at, "must be an object")
+        strict_keys(f, d, ("channel", "status", "gamma", "solver_status", "solve_time", "verify_time", "message",
+                           "verification", "solution"), at)
+        ver = f.get(d, "verification", f"{at}.verification", default=None)
+        report = None if ver is None else read_report(f, f.obj(d, "verification", f"{at}.verification"),
+                                                      f"{at}.verification")
+        sol = f.get(d, "solution", f"{at}.solution", default=None)
+        gamma = f.number(d, "gamma", f"{at}.gamma", inf=True)
+        if not gamma >= 0:
+            raise f.fail(f"{at}.gamma", f"a gain must be >= 0 (or \"inf\"), got {gamma:g}")
+        return cls(channel=f.text(d, "channel", f"{at}.channel"),
+                   status=_enum(f, CellStatus, f.text(d, "status", f"{at}.status"), f"{at}.status"),
+                   gamma=gamma, solution=None if sol is None else _solution(f, sol, f"{at}.solution"),
+                   solver_status=_enum(f, SolverStatus, f.text(d, "solver_status", f"{at}.solver_status"),
+                                       f"{at}.solver_status"),
+                   verification=report, solve_time=f.number(d, "solve_time", f"{at}.solve_time", default=0.0),
+                   verify_time=f.number(d, "verify_time", f"{at}.verify_time", default=0.0),
+                   message=f.text(d, "message", f"{at}.message", default=""))
+
+
+def _solution(f: Fields, d: Any, at: str) -> GainSolution:
+    """A stored BRL solution, read strictly (γ² a finite number ≥ 0, R1/R2 matrices or null)."""
+    if not isinstance(d, dict):
+        raise f.fail(at, "must be an object or null")
+    strict_keys(f, d, ("channel", "form", "gamma2", "lyapunov", "R1", "R2"), at)
+    gamma2 = f.number(d, "gamma2", f"{at}.gamma2")
+    if not gamma2 >= 0:
+        raise f.fail(f"{at}.gamma2", f"must be >= 0, got {gamma2:g}")
+
+    def mat(key: str) -> np.ndarray | None:
+        v = f.get(d, key, f"{at}.{key}", default=None)
+        return None if v is None else f.matrix(v, f"{at}.{key}")
+
+    return GainSolution(channel=f.text(d, "channel", f"{at}.channel"), form=f.text(d, "form", f"{at}.form"),
+                        gamma2=gamma2, lyapunov=f.lyapunov(f.obj(d, "lyapunov", f"{at}.lyapunov"), f"{at}.lyapunov"),
+                        R1=mat("R1"), R2=mat("R2"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,6 +160,8 @@ class RecoveryCertificate:
     norm: str = NORM
     digest: str = ""
     loop: dict = field(default_factory=dict)  # the loop as data, embedded (as in format-2 cell certificates)
+    #: What the file recorded that disagrees with what it is derived from (reported by verify; not written)
+    inconsistent: tuple = field(default=(), repr=False)
 
     def __repr__(self) -> str:
         g = ", ".join(f"{c.channel} {c.gamma:.4g}" for c in self.channels)
@@ -166,18 +199,33 @@ class RecoveryCertificate:
         return write_json(path, self.to_dict())
 
     @classmethod
-    def from_dict(cls, d: dict) -> "RecoveryCertificate":
-        """Rebuild from :meth:`to_dict` output (the stored checks are kept as recorded)."""
-        try:
-            if d.get("format") != FORMAT:
-                raise VerificationError(f"certificate.format: expected {FORMAT!r}, got {d.get('format')!r}")
-            return cls(**header(d, "certificate"), norm=str(d.get("norm", NORM)),
-                       channels=tuple(ChannelCertificate.from_dict(c) for c in d["channels"]))
-        except VerificationError:
-            raise
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            raise VerificationError(f"certificate: malformed field ({type(exc).__name__}: {exc}); "
-                                    "regenerate it with `dobcert recovery --out`") from exc
+    def from_dict(cls, d: dict, where: str = "certificate") -> "RecoveryCertificate":
+        """Rebuild from :meth:`to_dict` output, reading every field as untrusted input (the
+        shared :func:`~dobcert.lmi.record.header`, each channel by
+        :meth:`ChannelCertificate.from_dict`); no unknown field. Recorded ``gains`` that are
+        not the channels' γ are kept in ``inconsistent`` and :func:`verify_recovery` answers
+        not verified (the stored checks are kept as recorded).
+
+        Raises
+        ------
+        VerificationError
+            Naming ``where`` and the field.
+        """
+        f = format_fields(d, where, FORMAT, _KEYS)
+        chans = tuple(ChannelCertificate.from_dict(c, f, f"channels[{i}]")
+                      for i, c in enumerate(f.array(d, "channels")))
+        cert = cls(**header(d, where), norm=f.text(d, "norm", default=NORM), channels=chans)
+        # derived from the channels: a recorded copy that disagrees is an edit the payload's digest
+        # would not see (it is recomputed from the channels), so it is reported by verify
+        gains = {str(k): f.to_number(g, f"gains.{k}", inf=True) for k, g in f.obj(d, "gains", default={}).items()}
+        if "gains" in d and gains != cert.gains:
+            return replace(cert, inconsistent=(f"gains: recorded {gains}, but the channels give {cert.gains}",))
+        return cert
+
+    @classmethod
+    def from_json(cls, path: str | os.PathLike[str]) -> "RecoveryCertificate":
+        """Read a file written by :meth:`to_json` (bounded, strict; duplicate keys refused)."""
+        return cls.from_dict(read_json(path), where=str(path))
 
 
 def _overall(statuses: Iterable[CellStatus]) -> CellStatus:
@@ -274,6 +322,7 @@ def verify_recovery(certificate: RecoveryCertificate, loop: DOBLoop | None = Non
     from dobcert.systems.error import error_system
 
     own, problems = binding(certificate, loop, _digest(jsonable(certificate._payload())))  # the loop the file carries
+    problems = [*certificate.inconsistent, *problems]
     loop = own
     if certificate.norm != NORM:
         problems.append(f"norm: {certificate.norm!r} is not checked by this version (only {NORM!r})")

@@ -49,9 +49,9 @@ def certificate_from_dict(d: dict, where: str = "") -> AnyCertificate:
     """The certificate a ``to_dict()`` output describes, by its ``format`` key (VerificationError if malformed)."""
     fmt = d.get("format")
     if fmt == recovery.FORMAT:
-        return recovery.RecoveryCertificate.from_dict(d)
+        return recovery.RecoveryCertificate.from_dict(d, where=where or "certificate")
     if fmt == partition.FORMAT:
-        return partition.PartitionCertificate.from_dict(d)
+        return partition.PartitionCertificate.from_dict(d, where=where or "partition")
     return stability.Certificate.from_dict(d, where=where)  # names the format it expects when it is neither
 
 

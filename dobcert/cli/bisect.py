@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 
-from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.common import add_config_argument, check_output, load_loop, output_errors, print_json
 from dobcert.core.exceptions import ModelError
 from dobcert.lmi.partition import DEFAULT_MAX_BOXES
 from dobcert.search.intervals import DEFAULT_MAX_CELLS, DEFAULT_RTOL
@@ -89,10 +89,7 @@ def _validate(args) -> None:
             raise ModelError("--plot", "draws tau_q intervals; it does not apply to --over tau-v")
     elif args.tau_q is not None:
         raise ModelError("--tau-q", "applies only to --over tau-v")
-    if args.plot:
-        from dobcert.core.figures import require_matplotlib
-
-        require_matplotlib()  # fail now, with one line, rather than after the solves
+    check_output("--plot", args.plot, figure=True)  # fail now, with one line, rather than after the solves
 
 
 class _Bar:
@@ -151,7 +148,8 @@ def _run_tau_q(args, loop) -> int:
     if args.plot:
         from dobcert.search.plots import plot_intervals
 
-        plot_intervals(results, args.plot)
+        with output_errors("--plot", args.plot):
+            plot_intervals(results, args.plot)
     if args.json:
         print_json(results[0].to_dict() if len(results) == 1 else reports.both_dict(results, wall))
     else:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from dobcert.cli.common import add_cell_arguments, add_config_argument, load_loop, print_json
+from dobcert.cli.common import add_cell_arguments, add_config_argument, check_output, load_loop, output_errors, print_json
 from dobcert.core.exceptions import ModelError
 from dobcert.lmi.partition import DEFAULT_MAX_BOXES
 
@@ -50,15 +50,14 @@ def run(args) -> int:
         raise ModelError("--tau-q", f"need 0 < A <= B, got {a:g} {b:g}")
     if args.max_boxes < 1:
         raise ModelError("--max-boxes", f"must be at least 1, got {args.max_boxes}")
+    check_output("--out", args.out)  # before the solve
     loop = load_loop(args)
     cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, exact=args.exact)
     if cert.status.value != "certified" and args.max_boxes > 1:
         cert = _partition(loop, (a, b), args, cert)
     if args.out:
-        try:
+        with output_errors("--out", args.out):
             cert.to_json(args.out)
-        except OSError as exc:
-            raise ModelError("--out", f"cannot write {args.out}: {exc.strerror or exc}") from exc
     if args.json:
         print_json(cert.to_dict())
     elif hasattr(cert, "n_boxes"):

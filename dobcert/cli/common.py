@@ -15,17 +15,33 @@ Examples
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import sys
 
+from dobcert.core.exceptions import ModelError
+from dobcert.core.files import output_problem
 from dobcert.core.serial import jsonable
 from dobcert.core.text import safe
 from dobcert.model import examples
 from dobcert.model.config import load
+from dobcert.model.validate import MAX_TIME_CONSTANT, MIN_RTOL, MIN_TIME_CONSTANT
 
 __all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json", "positive_float",
-           "positive_int"]
+           "positive_int", "time_constant", "relative_tolerance", "count", "check_output", "output_errors",
+           "MAX_ROWS", "MAX_WORKERS", "MAX_SAMPLES", "MAX_CELLS"]
+
+#: Caps of the size flags: each unit is a solve or a process, so a larger value is a typo
+#: (``--rows 1000000000`` would queue a billion jobs), refused before any allocation.
+MAX_ROWS = 10_000
+#: ``--workers``: local processes.
+MAX_WORKERS = 256
+#: ``recovery --samples``: random box points of the sampled lower bound.
+MAX_SAMPLES = 100_000
+#: ``recovery --sweep --cells``: one BRL solve pair each.
+MAX_CELLS = 10_000
 
 
 def positive_float(text: str) -> float:
@@ -60,6 +76,83 @@ def positive_int(text: str) -> int:
     return n
 
 
+def time_constant(text: str) -> float:
+    """argparse ``type``: a time constant within the model's limits (:data:`MIN_TIME_CONSTANT`,
+    :data:`MAX_TIME_CONSTANT` of :mod:`dobcert.model.validate`).
+
+    >>> time_constant("1e300")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: must lie in [1e-12, 1e+06] (the time constants the model can mean), got '1e300'
+    """
+    x = positive_float(text)
+    if not MIN_TIME_CONSTANT <= x <= MAX_TIME_CONSTANT:
+        raise argparse.ArgumentTypeError(f"must lie in [{MIN_TIME_CONSTANT:g}, {MAX_TIME_CONSTANT:g}] "
+                                         f"(the time constants the model can mean), got {safe(text, 40)!r}")
+    return x
+
+
+def relative_tolerance(text: str) -> float:
+    """argparse ``type``: a relative tolerance of at least :data:`~dobcert.model.validate.MIN_RTOL`."""
+    x = positive_float(text)
+    if x < MIN_RTOL:
+        raise argparse.ArgumentTypeError(f"must be at least {MIN_RTOL:g} (finer than the float grid can bisect), "
+                                         f"got {safe(text, 40)!r}")
+    return x
+
+
+def count(low: int, high: int):
+    """argparse ``type`` factory: an integer in [low, high] (the flag's cap in the message).
+
+    >>> count(1, 10_000)("1000000000")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: must be an integer from 1 to 10000, got '1000000000'
+    """
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer from {low} to {high}, got {safe(text, 40)!r}") from None
+        if not low <= n <= high:
+            raise argparse.ArgumentTypeError(f"must be an integer from {low} to {high}, got {safe(text, 40)!r}")
+        return n
+    parse.__name__ = "integer"  # argparse names the type in its own messages
+    return parse
+
+
+def check_output(flag: str, path, *, figure: bool = False) -> None:
+    """Refuse, before the work starts, an output path that cannot receive a file
+    (:func:`dobcert.core.files.output_problem`), naming the flag; with ``figure``, also
+    check that matplotlib is installed and knows the file's format."""
+    if path is None:
+        return
+    if figure:
+        from dobcert.core.figures import require_matplotlib
+
+        require_matplotlib()
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        ext = os.path.splitext(os.fspath(path))[1][1:].lower()
+        known = FigureCanvasBase.get_supported_filetypes()
+        if ext and ext not in known:
+            raise ModelError(flag, f"cannot write {safe(path, 200)}: unknown figure format {safe(ext, 20)!r}; "
+                                   f"use one of {', '.join(sorted(known))}")
+    why = output_problem(path)
+    if why is not None:
+        raise ModelError(flag, f"cannot write {safe(path, 200)}: {why}")
+
+
+@contextlib.contextmanager
+def output_errors(flag: str, path):
+    """Turn an OSError while writing ``path`` into one line naming the flag (the file is
+    written whole or not at all, :func:`dobcert.core.files.write_atomic`)."""
+    try:
+        yield
+    except OSError as exc:
+        raise ModelError(flag, f"cannot write {safe(path, 200)}: {exc.strerror or exc}") from exc
+
+
 def add_config_argument(parser) -> None:
     """Add the optional positional CONFIG (default: the built-in paper example)."""
     parser.add_argument("config", nargs="?", metavar="CONFIG",
@@ -68,11 +161,11 @@ def add_config_argument(parser) -> None:
 
 def add_cell_arguments(parser) -> None:
     """Add ``--tau-q A B`` (required), ``--method`` and ``--tau-v-max``: one cell of one loop."""
-    parser.add_argument("--tau-q", nargs=2, type=positive_float, required=True, metavar=("A", "B"),
-                        help="the cell [A, B] of Q-filter time constants, 0 < A <= B")
+    parser.add_argument("--tau-q", nargs=2, type=time_constant, required=True, metavar=("A", "B"),
+                        help="the cell [A, B] of Q-filter time constants, 0 < A <= B (A = B: a point)")
     parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
                         help="Lyapunov structure: P affine in the box parameters (default) or one P")
-    parser.add_argument("--tau-v-max", type=positive_float, default=None, metavar="T",
+    parser.add_argument("--tau-v-max", type=time_constant, default=None, metavar="T",
                         help="bound on tau_v (default: the loop's unmodeled.tau_max)")
 
 

@@ -22,7 +22,18 @@ from __future__ import annotations
 
 import sys
 
-from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.common import (
+    MAX_ROWS,
+    MAX_WORKERS,
+    add_config_argument,
+    check_output,
+    count,
+    load_loop,
+    output_errors,
+    print_json,
+    relative_tolerance,
+    time_constant,
+)
 from dobcert.core.exceptions import ModelError
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
 
@@ -32,13 +43,13 @@ HELP = "certified tau_q sets over a grid of tau_v_max (the stability map), on lo
 def add_executor_arguments(parser) -> None:
     """``--workers``, ``--scheduler``, ``--checkpoint``, ``--method``, ``--rtol``, ``--max-cells``."""
     parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf", help="Lyapunov structure (default pdlf)")
-    parser.add_argument("--rtol", type=float, default=DEFAULT_RTOL, metavar="R",
+    parser.add_argument("--rtol", type=relative_tolerance, default=DEFAULT_RTOL, metavar="R",
                         help=f"relative tolerance of the certified edges (default {DEFAULT_RTOL:g})")
     parser.add_argument("--max-cells", type=int, default=DEFAULT_MAX_CELLS, metavar="N",
                         help=f"budget of solved cells per job (default {DEFAULT_MAX_CELLS})")
     ex = parser.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=int, default=None, metavar="N",
-                    help="local worker processes (default: the number of cores)")
+    ex.add_argument("--workers", type=count(1, MAX_WORKERS), default=None, metavar="N",
+                    help=f"local worker processes, at most {MAX_WORKERS} (default: the number of cores)")
     ex.add_argument("--scheduler", default=None, metavar="ADDR",
                     help="a running Dask scheduler, tcp://HOST:PORT (default: $DOBCERT_SCHEDULER); "
                          "needs the distributed extra")
@@ -91,11 +102,12 @@ def fmt_intervals(intervals) -> str:
 
 def add_arguments(parser) -> None:
     add_config_argument(parser)
-    parser.add_argument("--tau-q-range", type=float, nargs=2, default=(0.01, 10.0), metavar=("A", "B"),
+    parser.add_argument("--tau-q-range", type=time_constant, nargs=2, default=(0.01, 10.0), metavar=("A", "B"),
                         help="tau_q range of every row (default 0.01 10)")
-    parser.add_argument("--tau-v-range", type=float, nargs=2, default=(0.001, 0.05), metavar=("C", "D"),
+    parser.add_argument("--tau-v-range", type=time_constant, nargs=2, default=(0.001, 0.05), metavar=("C", "D"),
                         help="tau_v_max range, geometric (default 0.001 0.05)")
-    parser.add_argument("--rows", type=int, default=6, metavar="N", help="number of tau_v_max values (default 6)")
+    parser.add_argument("--rows", type=count(1, MAX_ROWS), default=6, metavar="N",
+                        help=f"number of tau_v_max values, at most {MAX_ROWS} (default 6)")
     add_executor_arguments(parser)
     parser.add_argument("--plot", default=None, metavar="FILE",
                         help="draw the tau_q x tau_v_max plane (needs matplotlib: the plot extra)")
@@ -121,20 +133,18 @@ def run(args) -> int:
 
     from dobcert.search.maps import stability_map
 
-    if args.rows < 1:
-        raise ModelError("--rows", f"must be at least 1, got {args.rows}")
     check_executor_arguments(args)
-    if args.plot:
-        from dobcert.core.figures import require_matplotlib
-
-        require_matplotlib()  # fail now, with one line, rather than after the solves
+    check_output("--plot", args.plot, figure=True)  # fail now, with one line, rather than after the solves
     loop = load_loop(args)
     with executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
         result = stability_map(loop, tuple(args.tau_q_range), tuple(args.tau_v_range), args.rows, method=args.method,
                                rtol=args.rtol, max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint,
                                progress=bar)
     if args.plot:
-        result.plot().savefig(args.plot, dpi=120)
+        from dobcert.core.figures import save
+
+        with output_errors("--plot", args.plot):
+            save(result.plot(), args.plot, dpi=120)
     if args.json:
         print_json(result.to_dict())
     else:

@@ -16,8 +16,15 @@ Examples
 
 from __future__ import annotations
 
-from dobcert.cli.common import add_cell_arguments, add_config_argument, load_loop, print_json
-from dobcert.core.exceptions import ModelError
+from dobcert.cli.common import (
+    add_cell_arguments,
+    add_config_argument,
+    check_output,
+    load_loop,
+    output_errors,
+    print_json,
+    relative_tolerance,
+)
 
 HELP = "robust stability margin: how far the plant box may grow with the cell still certified"
 
@@ -25,7 +32,8 @@ HELP = "robust stability margin: how far the plant box may grow with the cell st
 def add_arguments(parser) -> None:
     add_config_argument(parser)
     add_cell_arguments(parser)
-    parser.add_argument("--rtol", type=float, default=0.01, help="relative tolerance on both scale bounds (default 0.01)")
+    parser.add_argument("--rtol", type=relative_tolerance, default=0.01,
+                        help="relative tolerance on both scale bounds (default 0.01)")
     parser.add_argument("--max-solves", type=int, default=30, help="budget of LMI solves (default 30)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
     parser.add_argument("--plot", metavar="FILE", help="draw the evaluated scales to FILE (needs the plot extra)")
@@ -41,14 +49,15 @@ def _point(plant: dict) -> str:
 def run(args) -> int:
     from dobcert.search.margin import MarginStatus, stability_margin
 
+    check_output("--plot", args.plot, figure=True)  # before the solves
     loop = load_loop(args)
     r = stability_margin(loop, tuple(args.tau_q), method=args.method, rtol=args.rtol, tau_v_max=args.tau_v_max,
                          max_solves=args.max_solves)
     if args.plot:
-        try:
-            r.plot().savefig(args.plot)
-        except OSError as exc:
-            raise ModelError("--plot", f"cannot write {args.plot}: {exc.strerror or exc}") from exc
+        from dobcert.core.figures import save
+
+        with output_errors("--plot", args.plot):
+            save(r.plot(), args.plot)
     if args.json:
         print_json(r.to_dict())
     else:
@@ -57,7 +66,8 @@ def run(args) -> int:
         print(f"certified       box scale k = {r.certified_scale:.6g} (every scale up to it holds a verified certificate)"
               if r.status is not MarginStatus.NOTHING_CERTIFIED else "certified       no scale was certified")
         if r.refuted_scale is not None and (w := r.witness) is not None:
-            print(f"sampled         unstable at k = {r.refuted_scale:.6g} (ratio {r.ratio:.4f}): tau_q = {w.tau_q:.6g}, "
+            ratio = "ratio undefined: the box centre itself" if r.ratio is None else f"ratio {r.ratio:.4f}"
+            print(f"sampled         unstable at k = {r.refuted_scale:.6g} ({ratio}): tau_q = {w.tau_q:.6g}, "
                   f"tau_v = {w.tau_v:.6g}, plant {_point(w.plant)}, abscissa {w.abscissa:+.4g}")
         if r.limit is not None:
             print(f"limit           k = {r.limit.scale:.6g}: {r.limit.kind.value} ({r.limit.reason})")

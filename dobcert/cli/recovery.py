@@ -20,7 +20,17 @@ from __future__ import annotations
 
 import math
 
-from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.common import (
+    MAX_CELLS,
+    MAX_SAMPLES,
+    add_config_argument,
+    check_output,
+    count,
+    load_loop,
+    output_errors,
+    print_json,
+    time_constant,
+)
 from dobcert.core.exceptions import ModelError
 
 HELP = "certify H-infinity bounds on the recovery error y - y_n per unit rate of d and y_r"
@@ -28,16 +38,18 @@ HELP = "certify H-infinity bounds on the recovery error y - y_n per unit rate of
 
 def add_arguments(parser) -> None:
     add_config_argument(parser)
-    parser.add_argument("--tau-q", nargs=2, type=float, required=True, metavar=("A", "B"),
+    parser.add_argument("--tau-q", nargs=2, type=time_constant, required=True, metavar=("A", "B"),
                         help="the cell [A, B] (with --sweep: the range swept), 0 < A <= B")
     parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
                         help="Lyapunov structure: P affine in the box parameters (default) or one P")
-    parser.add_argument("--tau-v-max", type=float, default=None, metavar="T",
+    parser.add_argument("--tau-v-max", type=time_constant, default=None, metavar="T",
                         help="bound on tau_v (default: the loop's unmodeled.tau_max)")
     parser.add_argument("--sweep", action="store_true", help="certify geometric cells across [A, B] and fit slopes")
-    parser.add_argument("--cells", type=int, default=6, metavar="N", help="cells of the sweep (default 6)")
-    parser.add_argument("--samples", type=int, default=4, metavar="N",
-                        help="random box points of the sampled lower bound, besides the vertices (default 4)")
+    parser.add_argument("--cells", type=count(2, MAX_CELLS), default=6, metavar="N",
+                        help=f"cells of the sweep, 2 to {MAX_CELLS} (default 6)")
+    parser.add_argument("--samples", type=count(0, MAX_SAMPLES), default=4, metavar="N",
+                        help=f"random box points of the sampled lower bound, besides the vertices, at most {MAX_SAMPLES} "
+                             "(default 4)")
     parser.add_argument("--out", metavar="FILE", help="write the recovery certificate (JSON) to FILE (one cell)")
     parser.add_argument("--plot", metavar="FILE", help="save a figure (needs the 'plot' extra: matplotlib)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -56,28 +68,26 @@ def _cell_lines(r) -> list[str]:
 
 
 def run(args) -> int:
+    from dobcert.core.figures import save
     from dobcert.search.recovery import recovery_gains, recovery_sweep
 
     a, b = args.tau_q
     if not (math.isfinite(a) and math.isfinite(b) and 0 < a <= b):
         raise ModelError("--tau-q", f"need 0 < A <= B, got {a:g} {b:g}")
-    if args.samples < 0:
-        raise ModelError("--samples", f"must be >= 0, got {args.samples}")
-    if args.sweep and (a == b or args.cells < 2):
-        raise ModelError("--sweep", "needs a range A < B and --cells >= 2")
+    if args.sweep and a == b:
+        raise ModelError("--sweep", "needs a range A < B")
     if args.sweep and args.out:
         raise ModelError("--out", "writes one cell's certificate; drop --sweep or --out")
-    if args.plot:
-        from dobcert.core.figures import require_matplotlib
-
-        require_matplotlib()  # fail before solving, with one line
+    check_output("--plot", args.plot, figure=True)  # fail before solving, with one line
+    check_output("--out", args.out)
     loop = load_loop(args)
     if args.sweep:
         sw = recovery_sweep(loop, (a, b), n=args.cells, method=args.method, tau_v_max=args.tau_v_max,
                             n_random=args.samples)
         ok = all(r.status.value == "certified" for r in sw.results)
         if args.plot:
-            sw.plot().savefig(args.plot, dpi=100)
+            with output_errors("--plot", args.plot):
+                save(sw.plot(), args.plot, dpi=100)
         if args.json:
             print_json(sw.to_dict())
             return 0 if ok else 1
@@ -94,12 +104,11 @@ def run(args) -> int:
         return 0 if ok else 1
     r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples)
     if args.out:
-        try:
+        with output_errors("--out", args.out):
             r.certificate.to_json(args.out)
-        except OSError as exc:
-            raise ModelError("--out", f"cannot write {args.out}: {exc.strerror or exc}") from exc
     if args.plot:
-        r.plot(loop=loop).savefig(args.plot, dpi=100)
+        with output_errors("--plot", args.plot):
+            save(r.plot(loop=loop), args.plot, dpi=100)
     if args.json:
         print_json(r.to_dict())
     else:

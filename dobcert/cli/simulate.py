@@ -29,7 +29,15 @@ from __future__ import annotations
 
 import math
 
-from dobcert.cli.common import add_config_argument, load_loop, positive_float, positive_int, print_json
+from dobcert.cli.common import (
+    add_config_argument,
+    check_output,
+    load_loop,
+    output_errors,
+    positive_float,
+    positive_int,
+    print_json,
+)
 from dobcert.core.exceptions import ModelError
 from dobcert.systems.simulation import (
     HOLDS,
@@ -126,16 +134,15 @@ def _run_sweep(args, loop, s, plant) -> int:
         raise ModelError("--tau-v", "a sweep takes one tau_v")
     if s["tau_q"] is not None and len(s["tau_q"]) != 2:
         raise ModelError("--tau-q", "with --sweep give the two ends of the sweep, e.g. --tau-q 0.08 0.3")
-    if args.plot:
-        from dobcert.core.figures import require_matplotlib
-        require_matplotlib()
+    check_output("--plot", args.plot, figure=True)
     sw = tail_error_sweep(loop, s["tau_v"][0], tau_q_range=s["tau_q"], n=args.sweep_points,
                           reference=s["reference"], disturbance=s["disturbance"], plant=plant,
                           t_final=args.t_final, dt=args.dt, hold=args.hold, max_steps=args.max_steps,
                           max_bytes=args.max_memory * 2**30)
     if args.plot:
         from dobcert.systems.plots import plot_sweep
-        plot_sweep(sw, args.plot)
+        with output_errors("--plot", args.plot):
+            plot_sweep(sw, args.plot)
     if args.json:
         print_json({"sweep": sw.to_dict()})
         return 0
@@ -159,9 +166,7 @@ def run(args) -> int:
         return _run_sweep(args, loop, s, plant)
     if not s["tau_q"]:
         raise ModelError("--tau-q", "give at least one tau_q (or --figure 2|4|6, or --sweep)")
-    if args.plot:
-        from dobcert.core.figures import require_matplotlib
-        require_matplotlib()  # fail before simulating, with one line
+    check_output("--plot", args.plot, figure=True)  # fail before simulating, with one line
     try:
         results = [simulate(loop, tq, tv, reference=s["reference"], disturbance=s["disturbance"], plant=plant,
                             t_final=args.t_final, dt=args.dt, hold=args.hold, max_steps=args.max_steps,
@@ -172,7 +177,8 @@ def run(args) -> int:
     stable_iv = {tv: stable_tau_q_intervals(loop, tv, plant) for tv in s["tau_v"]}
     if args.plot:
         from dobcert.systems.plots import plot_simulation
-        plot_simulation(results, args.plot, panels=s["panels"])
+        with output_errors("--plot", args.plot):
+            plot_simulation(results, args.plot, panels=s["panels"])
     first = results[0]
     wo = {tv: next(r for r in results if r.tau_v == tv).to_dict()["without_dob"] for tv in s["tau_v"]}
     if args.json:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import sys
 
+from dobcert.cli.common import time_constant
 from dobcert.cli.map import (
     Progress,
     add_executor_arguments,
@@ -33,7 +34,7 @@ HELP = "the main job over many configs (one row per config), on local processes 
 
 def add_arguments(parser) -> None:
     parser.add_argument("configs", nargs="+", metavar="CONFIG", help="TOML loop descriptions")
-    parser.add_argument("--tau-q-range", type=float, nargs=2, default=(0.01, 10.0), metavar=("A", "B"),
+    parser.add_argument("--tau-q-range", type=time_constant, nargs=2, default=(0.01, 10.0), metavar=("A", "B"),
                         help="tau_q range (default 0.01 10)")
     add_executor_arguments(parser)
 

@@ -17,6 +17,7 @@ __all__ = [
     "DobcertError",
     "ModelError",
     "ConfigError",
+    "ArgumentTypeError",
     "SolverFailure",
     "VerificationError",
 ]
@@ -53,6 +54,20 @@ class ConfigError(ModelError):
         self.reason = message
         self.field = key
         ValueError.__init__(self, f"{self.path}: {key}: {message}")
+
+
+class ArgumentTypeError(DobcertError, TypeError):
+    """A Python API argument has the wrong type (a string where a loop belongs, a bool as a
+    number); names the argument, like :class:`ModelError`.
+
+    >>> str(ArgumentTypeError("loop", "must be a DOBLoop, got str"))
+    'loop: must be a DOBLoop, got str'
+    """
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        self.reason = message
+        super().__init__(f"{field}: {message}")
 
 
 class SolverFailure(DobcertError, RuntimeError):

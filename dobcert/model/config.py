@@ -41,16 +41,18 @@ from dobcert.model.affine import AffinePlantBox
 from dobcert.model.dump import dumps, loop_to_dict
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 from dobcert.model.transfer import UncertainTF
+from dobcert.model.validate import MAX_MAGNITUDE, MAX_NAME, MIN_TIME_CONSTANT
 
 __all__ = ["load", "loads", "loop_from_dict", "loop_to_dict", "dumps", "MAX_CONFIG_BYTES", "MAX_MAGNITUDE",
            "MIN_TAU_MAX"]
 
 #: Largest config file read (bytes); a larger one is refused before it is read.
 MAX_CONFIG_BYTES = 1 << 20
-#: Largest magnitude of any number in a config (loop data beyond this is refused at load).
-MAX_MAGNITUDE = 1e6
-#: Smallest accepted unmodeled.tau_max (below it every time scale of the loop underflows).
-MIN_TAU_MAX = 1e-12
+# MAX_MAGNITUDE, the largest magnitude of any number in a config (loop data beyond it is refused
+# at load), lives in dobcert.model.validate with the other limits and is re-exported here.
+#: Smallest accepted unmodeled.tau_max (below it every time scale of the loop underflows): the
+#: model's :data:`~dobcert.model.validate.MIN_TIME_CONSTANT`, which also bounds it above.
+MIN_TAU_MAX = MIN_TIME_CONSTANT
 
 _T = TypeVar("_T")
 
@@ -252,7 +254,7 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     name = data.get("name", "unnamed loop")
     if not isinstance(name, str):
         raise ModelError("name", f"must be a string, got {_type_name(name)}")
-    name = safe(name, QUOTE_LIMIT)  # printed in titles: one line, no terminal escapes
+    name = safe(name, MAX_NAME)  # printed in titles: one line, no terminal escapes (what DOBLoop accepts)
     return DOBLoop(plant=plant, nominal=nominal, controller=controller, qfilter=qfilter,
                    unmodeled=unmodeled, actual=actual, name=name, source=source)
 

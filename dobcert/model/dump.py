@@ -14,9 +14,12 @@ g = [1.0, 4.0]
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.model.validate import MAX_MAGNITUDE
 
 __all__ = ["loop_to_dict", "dumps"]
 
@@ -65,9 +68,30 @@ def _toml_value(v) -> str:
     return "[" + ", ".join(_toml_value(x) for x in v) + "]"
 
 
+def _check_magnitudes(key: str, v: Any) -> None:
+    """Refuse a number the config reader would refuse (|x| > MAX_MAGNITUDE), naming the key."""
+    if isinstance(v, dict):
+        for k, x in v.items():
+            _check_magnitudes(f"{key}.{k}" if key else k, x)
+    elif isinstance(v, (list, tuple)):
+        for x in v:
+            _check_magnitudes(key, x)
+    elif isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and abs(float(v)) > MAX_MAGNITUDE:
+        raise ModelError(key, f"magnitude {abs(float(v)):.3g} exceeds {MAX_MAGNITUDE:g}, the limit of a config file; "
+                              "this loop has no TOML form (rescale its units)")
+
+
 def dumps(loop) -> str:
-    """TOML text for ``loop`` in the config layout (round-trips through :func:`~dobcert.model.config.loads`)."""
+    """TOML text for ``loop`` in the config layout (round-trips through :func:`~dobcert.model.config.loads`).
+
+    Raises
+    ------
+    ModelError
+        Naming the key, if a number exceeds the config's magnitude limit (the text would not
+        load back), or if the plant family has no config form.
+    """
     d = loop_to_dict(loop)
+    _check_magnitudes("", d)
     lines = [f"name = {_toml_value(d['name'])}"]
     for section in ("plant", "nominal", "controller", "qfilter", "unmodeled"):
         lines.append(f"\n[{section}]")

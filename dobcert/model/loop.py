@@ -41,7 +41,16 @@ from dobcert.core.serial import jsonable
 from dobcert.model.affine import AffinePlantBox
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
-from dobcert.model.validate import DC_GAIN_RTOL, _check_hurwitz, _companion, _finite_array, _fmt, spectral_abscissa  # noqa: F401
+from dobcert.model.validate import (  # noqa: F401
+    DC_GAIN_RTOL,
+    _check_hurwitz,
+    _companion,
+    _finite_array,
+    _fmt,
+    check_name,
+    check_time_constant,
+    spectral_abscissa,
+)
 
 __all__ = [
     "PlantPoint",
@@ -243,13 +252,8 @@ class Unmodeled:
         if not math.isclose(dc, 1.0, rel_tol=DC_GAIN_RTOL, abs_tol=DC_GAIN_RTOL):
             raise ModelError("unmodeled", f"DC gain -C A^-1 B must be 1 (Assumption 2), got {dc:.6g}; "
                                           "fold the gain into the plant's g and rescale C")
-        try:
-            t = float(self.tau_max)
-        except (TypeError, ValueError) as exc:
-            raise ModelError("unmodeled.tau_max", f"must be a number, got {self.tau_max!r}") from exc
-        if not math.isfinite(t) or t <= 0:
-            raise ModelError("unmodeled.tau_max", f"the bound tau_v_bar must be a finite positive number, got {self.tau_max!r}")
-        object.__setattr__(self, "tau_max", t)
+        # the bound tau_v_bar: a number (not a bool or a string) within the model's time-constant limits
+        object.__setattr__(self, "tau_max", check_time_constant("unmodeled.tau_max", self.tau_max))
 
     @property
     def m(self) -> int:
@@ -302,6 +306,7 @@ class DOBLoop:
     source: str = "python"
 
     def __post_init__(self):
+        check_name("name", self.name)  # one printable line, so it prints safely and to_toml loads back
         nu = self.plant.nu
         if self.nominal.nu != nu:
             raise ModelError("nominal.F2", f"must have length nu = {nu} (the plant's relative degree), got {self.nominal.nu}")
@@ -437,12 +442,6 @@ def as_points(loop: DOBLoop, plants: Sequence | None) -> list[PlantPoint]:
 
 
 def resolve_tau_v_max(loop: DOBLoop, tau_v_max: float | None) -> float:
-    """``tau_v_max`` as a float, or the loop's τ̄_v when None; ModelError unless finite and > 0."""
-    t = loop.tau_v_max if tau_v_max is None else tau_v_max
-    try:
-        t = float(t)
-    except (TypeError, ValueError) as exc:
-        raise ModelError("tau_v_max", f"must be a number, got {tau_v_max!r}") from exc
-    if not (math.isfinite(t) and t > 0):
-        raise ModelError("tau_v_max", f"must be a finite positive number, got {tau_v_max!r}")
-    return t
+    """``tau_v_max`` as a float, or the loop's τ̄_v when None; ModelError unless a time constant
+    within [MIN_TIME_CONSTANT, MAX_TIME_CONSTANT] (:mod:`dobcert.model.validate`)."""
+    return check_time_constant("tau_v_max", loop.tau_v_max if tau_v_max is None else tau_v_max)

@@ -34,11 +34,35 @@ import numpy as np
 from dobcert.core.exceptions import ModelError
 from dobcert.core.spectra import spectral_abscissa
 
-__all__ = ["DC_GAIN_RTOL", "spectral_abscissa", "check_positive", "check_range", "check_cell", "check_rtol",
-           "check_fraction", "check_count"]
+__all__ = ["DC_GAIN_RTOL", "MAX_MAGNITUDE", "MAX_NAME", "check_name", "MIN_TIME_CONSTANT", "MAX_TIME_CONSTANT",
+           "MIN_RTOL", "spectral_abscissa", "check_positive",
+           "check_time_constant", "check_range", "check_cell", "check_rtol", "check_fraction", "check_count"]
 
 #: Relative tolerance on the DC gain −C_v A_v⁻¹ B_v = 1 (Assumption 2).
 DC_GAIN_RTOL = 1e-9
+
+#: Largest magnitude of any number of loop data (a config refuses larger ones at load, and a
+#: loop's TOML form must load back, so :func:`dobcert.model.dump.dumps` refuses them too).
+MAX_MAGNITUDE = 1e6
+#: Longest loop name (printed in titles and tables; a config's longer name is cut to it).
+MAX_NAME = 200
+
+#: The time constants the model can mean: every τ_q, τ_v and τ̄_v lies in
+#: [MIN_TIME_CONSTANT, MAX_TIME_CONSTANT]. The realization (7) divides the Q-filter
+#: coefficients by τ_q^(l−i) and multiplies them again through A_q^ν, and the actuator
+#: rows by τ_v (docs/theory.md, the descriptor pencil), so its entries scale like
+#: τ^(−2l): at τ = 1e-300 they overflow, at 1e300 every fast state underflows to 0 and
+#: the pencil is singular. Within these limits and the loop data's own magnitude limit
+#: (config.MAX_MAGNITUDE = 1e6) every entry stays far inside the float range for
+#: filter orders up to 10 (1e-12 ** -20 = 1e240). The upper end is the slowest time
+#: scale loop data of magnitude 1e6 can describe; the lower end is config.MIN_TAU_MAX.
+MIN_TIME_CONSTANT = 1e-12
+#: See :data:`MIN_TIME_CONSTANT`.
+MAX_TIME_CONSTANT = 1e6
+#: Smallest relative tolerance of a search: 1e-12 is about 4500 ulps, so every bisection
+#: step still halves a gap between distinct doubles (at 1e-300 the midpoint of two
+#: neighbouring doubles is one of them, and a bisection loops for ever).
+MIN_RTOL = 1e-12
 
 
 # --------------------------------------------------------------------------- numbers
@@ -61,31 +85,87 @@ def check_positive(name: str, value, allow_inf: bool = False) -> float:
     return v
 
 
-def check_range(name: str, rng) -> tuple[float, float]:
-    """A search range ``(lo, hi)`` with 0 < lo < hi < inf."""
+def check_name(name: str, value) -> str:
+    """A loop name: a string of at most :data:`MAX_NAME` printable characters (no newline,
+    quote-safe in TOML, no terminal escape), so it prints on one line and loads back.
+
+    >>> check_name("name", "a\\nb")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    dobcert.core.exceptions.ModelError: name: must be printable text on one line (...), got 'a\\nb'
+    """
+    if not isinstance(value, str):
+        raise ModelError(name, f"must be a string, got {type(value).__name__}")
+    if not value.isprintable():
+        raise ModelError(name, f"must be printable text on one line (no newline, tab or control character), "
+                               f"got {value[:60]!r}")
+    if len(value) > MAX_NAME:
+        raise ModelError(name, f"must be at most {MAX_NAME} characters, got {len(value)}")
+    return value
+
+
+def check_time_constant(name: str, value) -> float:
+    """A time constant (τ_q, τ_v, τ̄_v) in [MIN_TIME_CONSTANT, MAX_TIME_CONSTANT], as a float.
+
+    >>> check_time_constant("tau_v_max", 1e300)
+    Traceback (most recent call last):
+    ...
+    dobcert.core.exceptions.ModelError: tau_v_max: must lie in [1e-12, 1e+06] (the time constants the model can mean), got 1e+300
+    """
+    v = check_positive(name, value)
+    _time_constants(name, v, v)
+    return v
+
+
+def _time_constants(name: str, lo: float, hi: float) -> None:
+    if lo < MIN_TIME_CONSTANT or hi > MAX_TIME_CONSTANT:
+        got = f"{lo:g}" if lo == hi else f"({lo:g}, {hi:g})"
+        raise ModelError(name, f"must lie in [{MIN_TIME_CONSTANT:g}, {MAX_TIME_CONSTANT:g}] "
+                               f"(the time constants the model can mean), got {got}")
+
+
+def _pair(name: str, rng, what: str) -> tuple[float, float]:
+    if isinstance(rng, (str, bytes)) or any(isinstance(x, (bool, str, bytes)) for x in _items(rng)):
+        raise ModelError(name, f"must be two numbers {what}, got {rng!r}")
     try:
         lo, hi = (float(x) for x in rng)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(name, f"must be two numbers (lo, hi), got {rng!r}") from exc
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ModelError(name, f"must be two numbers {what}, got {rng!r}") from exc
+    return lo, hi
+
+
+def _items(rng) -> tuple:
+    try:
+        return tuple(rng)
+    except TypeError:
+        return ()
+
+
+def check_range(name: str, rng) -> tuple[float, float]:
+    """A search range of time constants ``(lo, hi)`` with 0 < lo < hi, inside the model's limits."""
+    lo, hi = _pair(name, rng, "(lo, hi)")
     if not (0 < lo < hi and math.isfinite(hi)):
         raise ModelError(name, f"must satisfy 0 < lo < hi < inf, got ({lo:g}, {hi:g})")
+    _time_constants(name, lo, hi)
     return lo, hi
 
 
 def check_cell(name: str, cell) -> tuple[float, float]:
-    """A certification cell ``(a, b)`` with 0 < a <= b < inf (a single point is a cell)."""
-    try:
-        a, b = (float(x) for x in cell)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(name, f"must be two numbers (a, b), got {cell!r}") from exc
+    """A certification cell of time constants ``(a, b)`` with 0 < a <= b (a single point is a cell),
+    inside [MIN_TIME_CONSTANT, MAX_TIME_CONSTANT]."""
+    a, b = _pair(name, cell, "(a, b)")
     if not (0 < a <= b and math.isfinite(b)):
         raise ModelError(name, f"need a cell (a, b) with 0 < a <= b < inf, got ({a:g}, {b:g})")
+    _time_constants(name, a, b)
     return a, b
 
 
 def check_rtol(rtol, name: str = "rtol") -> float:
-    """A relative tolerance: a finite positive number."""
-    return check_positive(name, rtol)
+    """A relative tolerance: a finite number of at least :data:`MIN_RTOL`."""
+    r = check_positive(name, rtol)
+    if r < MIN_RTOL:
+        raise ModelError(name, f"must be at least {MIN_RTOL:g} (finer than the float grid can bisect), got {r:g}")
+    return r
 
 
 def check_fraction(name: str, value) -> float:
@@ -161,6 +241,11 @@ def _finite_array(name: str, value, ndim: int, shape: tuple | None = None) -> np
     return arr
 
 
+#: What an interval or a coefficient list may be given as (anything else is refused by type,
+#: never iterated: iterating a python-control system raises OSError).
+_SEQUENCES = (list, tuple, np.ndarray)
+
+
 def _bounds(name: str, value) -> tuple[float, float]:
     """Parse a number or an interval ``[lo, hi]`` into ``(lo, hi)``."""
     if isinstance(value, (bool, np.bool_, str, bytes)):
@@ -171,10 +256,9 @@ def _bounds(name: str, value) -> tuple[float, float]:
         except OverflowError as exc:
             raise ModelError(name, "integer too large for a float") from exc
     else:
-        try:
-            seq = list(value)
-        except TypeError as exc:
-            raise ModelError(name, f"must be a number or an interval [lo, hi], got {value!r}") from exc
+        if not isinstance(value, _SEQUENCES):  # e.g. a python-control system, whose iteration raises OSError
+            raise ModelError(name, f"must be a number or an interval [lo, hi], got a {type(value).__name__}")
+        seq = list(value)
         if len(seq) != 2:
             raise ModelError(name, f"an interval must be [lo, hi] with two numbers, got {value!r}")
         if any(_not_a_number(x, 2) for x in seq):
@@ -197,10 +281,9 @@ def _bounds_vector(name: str, value) -> np.ndarray:
     if isinstance(value, np.ndarray) and value.ndim == 2 and value.shape[1:] == (2,):
         rows = [_bounds(f"{name}[{i}]", tuple(r)) for i, r in enumerate(value)]
     else:
-        try:
-            seq = list(value)
-        except TypeError as exc:
-            raise ModelError(name, f"must be a list whose entries are numbers or [lo, hi], got {value!r}") from exc
+        if not isinstance(value, _SEQUENCES):
+            raise ModelError(name, f"must be a list whose entries are numbers or [lo, hi], got a {type(value).__name__}")
+        seq = list(value)
         rows = [_bounds(f"{name}[{i}]", v) for i, v in enumerate(seq)]
     arr = np.array(rows, dtype=float).reshape(len(rows), 2)
     arr.setflags(write=False)

@@ -48,9 +48,9 @@ from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
-from dobcert.model.validate import check_count, check_positive
+from dobcert.model.validate import check_cell, check_count, check_positive
 from dobcert.references.sampled import Witness, plant_samples, worst_abscissa
-from dobcert.search.common import CellCertifier, check_range, check_rtol, default_certifier
+from dobcert.search.common import CellCertifier, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
 
 __all__ = ["stability_margin", "MarginResult", "MarginStep", "MarginStatus", "LimitKind", "MarginLimit", "scaled_loop"]
@@ -109,7 +109,8 @@ class MarginResult:
         none did; ``status`` is then NOTHING_CERTIFIED).
     refuted_scale : float or None
         The smallest k at which a sampled box point was unstable (None if none was found
-        below ``limit``).
+        below ``limit``); 0 when the box centre itself is unstable on the cell (then no
+        scale can be certified and no solve is made).
     witness : Witness or None
         That unstable sample (τ_q, τ_v, plant point, spectral abscissa).
     limit : MarginLimit or None
@@ -234,7 +235,7 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
         On a bad cell, rtol, budget or sample size (naming it), or a box without uncertain parameters.
     """
     t0 = time.perf_counter()
-    a, b = check_range("tau_q", tau_q)
+    a, b = check_cell("tau_q", tau_q)  # a point cell (a = b) is a cell
     rtol = check_rtol(rtol)
     k_max = check_positive("k_max", k_max)
     max_solves = check_count("max_solves", max_solves, 1)
@@ -281,6 +282,17 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     # could hide an instability between the last sample and the limit).
     cap = limit.scale * (1 - LIMIT_GAP) if limit.kind is LimitKind.G_POSITIVE else limit.scale
     good_s, bad_s, witness = 0.0, None, None
+    # k = 0 first: the box centre belongs to every scaled box, so if it is unstable no scale
+    # can be certified, and the bisection below (which keeps 0 as its stable end) would
+    # otherwise halve k towards 0 for ever
+    centre = max((worst_abscissa(loop, t, tau_v_max=tv, plants=[loop.plant.center()], n_tau_v=n_tau_v) for t in tau_qs),
+                 key=lambda w: w.abscissa)
+    steps.append(MarginStep("sample", 0.0, "unstable" if centre.abscissa >= 0 else "stable", centre.abscissa))
+    if centre.abscissa >= 0:
+        return MarginResult(loop_name=loop.name, method=method, tau_q=(a, b), tau_v_max=tv, rtol=rtol,
+                            certified_scale=0.0, refuted_scale=0.0, witness=centre, limit=None,
+                            status=MarginStatus.NOTHING_CERTIFIED, steps=tuple(steps), certificate=None, n_solves=0,
+                            wall_time=time.perf_counter() - t0)
     k = min(1.0, cap)
     while True:   # bracket: double k from 1 until a sample is unstable or the limit is reached
         if scaled(k) is None:

@@ -35,6 +35,7 @@ import numpy as np
 from dobcert.core.exceptions import ModelError
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
+from dobcert.model.validate import MAX_TIME_CONSTANT, MIN_TIME_CONSTANT
 from dobcert.search.common import DEFAULT_RTOL, CellCertifier, check_range, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
 
@@ -200,7 +201,8 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
     cell = check_range("tau_q", tau_q)
     rtol = check_rtol(rtol)
     tv0 = loop.tau_v_max
-    lo, hi = check_range("tau_v_range", (tv0 / 1000.0, tv0 * 100.0) if tau_v_range is None else tau_v_range)
+    default = (max(tv0 / 1000.0, MIN_TIME_CONSTANT), min(tv0 * 100.0, MAX_TIME_CONSTANT))  # within the model's limits
+    lo, hi = check_range("tau_v_range", default if tau_v_range is None else tau_v_range)
     if isinstance(max_solves, bool) or not isinstance(max_solves, (int, np.integer)) or max_solves < 1:
         raise ModelError("max_solves", f"must be an integer >= 1, got {max_solves!r}")
     certifier = default_certifier(loop, method) if certifier is None else certifier

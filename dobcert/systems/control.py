@@ -33,11 +33,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from dobcert.core.exceptions import ModelError
+from dobcert.core.exceptions import ArgumentTypeError, ModelError
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantPoint, QFilter, Unmodeled
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.transfer import UncertainTF, normal_form
-from dobcert.model.validate import DC_GAIN_RTOL
+from dobcert.model.validate import DC_GAIN_RTOL, check_time_constant
 from dobcert.systems.realizations import closed_loop_system
 
 __all__ = ["from_control", "to_control", "simulation_to_control", "siso_coefficients", "companion_realization"]
@@ -219,7 +219,15 @@ def to_control(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *
         plant, else the box centre.
     tau_q : float
     tau_v : float, optional
-        Default τ̄_v.
+        Default τ̄_v. Both within the model's time-constant limits
+        (:data:`~dobcert.model.validate.MIN_TIME_CONSTANT`, :data:`~dobcert.model.validate.MAX_TIME_CONSTANT`).
+
+    Raises
+    ------
+    ArgumentTypeError
+        If ``loop`` is not a DOBLoop (a string, None, a python-control system).
+    ModelError
+        Naming ``tau_q`` or ``tau_v`` outside the limits, or a bad plant point.
 
     Examples
     --------
@@ -229,8 +237,15 @@ def to_control(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *
     (10, ['y_r', 'd'], ['x[0]', 'x[1]', 'q[0]'])
     """
     control = _control()
-    tau_v = loop.tau_v_max if tau_v is None else tau_v
+    if not isinstance(loop, DOBLoop):
+        raise ArgumentTypeError("loop", f"must be a DOBLoop (dobcert.load, dobcert.examples or from_control), "
+                                        f"got {type(loop).__name__}")
+    tau_q = check_time_constant("tau_q", tau_q)
+    tau_v = check_time_constant("tau_v", loop.tau_v_max if tau_v is None else tau_v)
     A, B, C = closed_loop_system(loop, tau_q, tau_v, plant_point)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):  # a high filter order at an extreme tau
+        raise ModelError("tau_q", f"the realization at tau_q = {tau_q:g}, tau_v = {tau_v:g} overflows the float range; "
+                                  "choose time constants nearer the loop's own time scales")
     An, Bn, Cn = nominal_closed_loop(loop)
     N, Nn = A.shape[0], An.shape[0]
     Ab = np.block([[A, np.zeros((N, Nn))], [np.zeros((Nn, N)), An]])

@@ -1,4 +1,4 @@
-"""Hostile inputs of issue 11, one case per class, runnable against any checkout of dobcert.
+"""Hostile inputs of issues 11 and 28, one case per class, runnable against any checkout of dobcert.
 
 Each :class:`Case` builds its files in a fresh directory with the ``dobcert`` that is
 imported (so a certificate is made and tampered in that checkout's own format) and
@@ -129,6 +129,91 @@ class Work:
 
     def cert(self, name: str, d: dict) -> str:
         return self.write(name, json.dumps(d))
+
+
+# ----------------------------------------------------------------------------- issue 28 files
+
+
+def base_partition() -> dict:
+    """A two-box partition certificate of :data:`CELL` (one common P fails; each half certifies)."""
+    if "partition" not in _BASE:
+        from dobcert.lmi.partition import PartitionCertifier
+
+        pc = PartitionCertifier(dobcert.examples.paper(), "common", max_boxes=4).partition(CELL)
+        _BASE["partition"] = pc.to_dict()
+    return json.loads(json.dumps(_BASE["partition"]))
+
+
+#: The recovery certificate's cell (README's example); certifying it takes about 20 s.
+RECOVERY_CELL = (0.1, 0.105)
+
+
+def base_recovery() -> dict:
+    """The recovery certificate of :data:`RECOVERY_CELL` on the paper loop as a dict (cached)."""
+    if "recovery" not in _BASE:
+        from dobcert.lmi.recovery_certificate import certify_recovery
+
+        _BASE["recovery"] = certify_recovery(dobcert.examples.paper(), RECOVERY_CELL).to_dict()
+    return json.loads(json.dumps(_BASE["recovery"]))
+
+
+def _file(base, mutate, *, reseal=True):
+    """``dobcert verify`` on ``base()`` edited by ``mutate`` (and resealed: a hostile user can)."""
+    def build(w):
+        d = mutate(base())
+        return ["verify", w.cert("c.json", seal(d) if reseal else d)]
+    return build
+
+
+def _raw_file(base, edit_text):
+    """``dobcert verify`` on the JSON text of ``base()`` edited as text (duplicate keys, huge integers)."""
+    def build(w):
+        return ["verify", w.write("c.json", edit_text(json.dumps(base())))]
+    return build
+
+
+def _leaf(d: dict) -> dict:
+    return d["tree"]["children"][0]
+
+
+def _chan(d: dict) -> dict:
+    return d["channels"][0]
+
+
+def _out_fifo(w):
+    path = w.root / "out.json"
+    os.mkfifo(path)
+    return str(path)
+
+
+def _out_dangling(w):
+    path = w.root / "out.json"
+    path.symlink_to(w.root / "nowhere" / "target.json")
+    return str(path)
+
+
+def _out_loop(w):
+    a, b = w.root / "a.json", w.root / "b.json"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    return str(a)
+
+
+def _out_dir(w):
+    (w.root / "sub").mkdir()
+    return str(w.root / "sub")
+
+
+def _certify_out(where):
+    return lambda w: ["certify", "--tau-q", *CELL, "--out", where(w)]
+
+
+def _plot_out(where):
+    return lambda w: ["simulate", "--tau-q", "0.1", "--t-final", "1", "--dt", "0.01", "--plot", where(w)]
+
+
+def _api(code: str):
+    return lambda w: ("python", code)
 
 
 # ----------------------------------------------------------------------------- running
@@ -333,6 +418,89 @@ CASES = [
 ]
 
 
+# issue 28: the surfaces added since (map, sweep, recovery, margin, partition and recovery files, the API)
+CASES_28 = [
+    # 3. sizes: capped, naming the flag and the limit
+    Case("28.3 sizes", "map --rows 10^9", lambda w: ["map", "--rows", "1000000000"], 2),
+    Case("28.3 sizes", "map --workers 10^20", lambda w: ["map", "--workers", "1" + "0" * 20], 2),
+    Case("28.3 sizes", "recovery --samples 10^9", lambda w: ["recovery", "--tau-q", "0.1", "0.12", "--samples",
+                                                             "1000000000"], 2),
+    Case("28.3 sizes", "recovery --sweep --cells 10^9", lambda w: ["recovery", "--tau-q", "0.1", "0.12", "--sweep",
+                                                                   "--cells", "1000000000"], 2),
+    # 3. output paths: refused before the work, one line
+    Case("28.3 outputs", "--out into a missing directory", _certify_out(lambda w: str(w.root / "no" / "c.json")), 2),
+    Case("28.3 outputs", "--out onto a directory", _certify_out(_out_dir), 2),
+    Case("28.3 outputs", "--out onto a FIFO (must not hang)", _certify_out(_out_fifo), 2),
+    Case("28.3 outputs", "--out onto a dangling symlink", _certify_out(_out_dangling), 2),
+    Case("28.3 outputs", "--out onto a symlink loop", _certify_out(_out_loop), 2),
+    Case("28.3 outputs", "--out /dev/full", _certify_out(lambda w: "/dev/full"), 2),
+    Case("28.3 outputs", "--plot /dev/full", _plot_out(lambda w: "/dev/full"), 2),
+    Case("28.3 outputs", "--plot with an unknown format", _plot_out(lambda w: str(w.root / "p.xyz")), 2),
+    Case("28.3 outputs", "--plot /dev/null (discarding is legitimate)", _plot_out(lambda w: "/dev/null"), 0, "clean"),
+    # 3. margin
+    Case("28.3 margin", "margin on a cell unstable at the box centre", lambda w: ["margin", "--tau-q", "0.01", "0.012"],
+         1, "clean"),
+    # 3. extreme values: refused by the model's limits, at once
+    Case("28.3 extremes", "margin --tau-q 1e300 1e300", lambda w: ["margin", "--tau-q", "1e300", "1e300"], 2),
+    Case("28.3 extremes", "margin --tau-q 1e-300 1e-300", lambda w: ["margin", "--tau-q", "1e-300", "1e-300"], 2),
+    Case("28.3 extremes", "margin --rtol 1e-300", lambda w: ["margin", "--tau-q", "0.1", "0.12", "--rtol", "1e-300"], 2),
+    Case("28.3 extremes", "margin --tau-v-max 1e300", lambda w: ["margin", "--tau-q", "0.1", "0.12", "--tau-v-max",
+                                                                 "1e300"], 2),
+    Case("28.3 extremes", "recovery --tau-q 1e300 1e300", lambda w: ["recovery", "--tau-q", "1e300", "1e300"], 2),
+    Case("28.3 extremes", "recovery --tau-v-max 1e-300", lambda w: ["recovery", "--tau-q", "0.1", "0.12",
+                                                                    "--tau-v-max", "1e-300"], 2),
+    Case("28.3 extremes", "map --tau-v-range 1e299 1e300", lambda w: ["map", "--tau-v-range", "1e299", "1e300"], 2),
+    Case("28.3 extremes", "map --tau-q-range 1e-300 1e-299", lambda w: ["map", "--tau-q-range", "1e-300", "1e-299"], 2),
+    Case("28.3 extremes", "map --rtol 1e-300", lambda w: ["map", "--rtol", "1e-300"], 2),
+    Case("28.3 extremes", "certify --tau-q 1e300 1e300", lambda w: ["certify", "--tau-q", "1e300", "1e300"], 2),
+    # 4. partition files: strict types, duplicate keys, derived fields
+    Case("28.4 partition", "a box end as a string", _file(base_partition, lambda d: d | {"tree": d["tree"] | {
+        "box": [[n, str(lo), hi] for n, lo, hi in d["tree"]["box"]]}}), 2),
+    Case("28.4 partition", "the split point as a string", _file(base_partition, lambda d: d | {"tree": d["tree"] | {
+        "at": str(d["tree"]["at"])}}), 2),
+    Case("28.4 partition", "tau_q as strings", _file(base_partition, lambda d: d | {"tau_q": [str(x) for x in d["tau_q"]]}),
+         2),
+    Case("28.4 partition", "n_boxes edited (digest kept)", _file(base_partition, lambda d: d | {"n_boxes": 7},
+                                                                 reseal=False), 1, "verdict"),
+    Case("28.4 partition", "n_boxes edited and resealed", _file(base_partition, lambda d: d | {"n_boxes": 7}), 1,
+         "verdict"),
+    Case("28.4 partition", "duplicate key tau_q", _raw_file(base_partition, lambda t: t.replace(
+        '"tau_q": [', '"tau_q": [0.04, 0.12], "tau_q": [', 1)), 2),
+    Case("28.4 partition", "n_solves a 400-digit integer", _raw_file(base_partition, lambda t: re.sub(
+        r'"n_solves": \d+', '"n_solves": 1' + "0" * 400, t)), 2),
+    Case("28.4 partition", "an unknown top-level field", _file(base_partition, lambda d: d | {"verified": True}), 2),
+    Case("28.4 partition", "a leaf certificate as a list", _file(base_partition, lambda d: d | {"tree": d["tree"] | {
+        "children": [_leaf(d) | {"certificate": [1, 2]}, d["tree"]["children"][1]]}}), 2),
+    Case("28.4 partition", "unedited partition still verifies", _file(base_partition, lambda d: d, reseal=False), 0,
+         "verdict"),
+]
+
+#: Recovery-file cases: their base certificate takes about 20 s to make (tests/test_hostile.py marks them slow).
+RECOVERY_CASES = [
+    Case("28.4 recovery", "gains edited, digest kept", _file(base_recovery, lambda d: d | {"gains": {
+        k: v / 2 for k, v in d["gains"].items()}}, reseal=False), 1, "verdict"),
+    Case("28.4 recovery", "gains edited and resealed", _file(base_recovery, lambda d: d | {"gains": {
+        k: v / 2 for k, v in d["gains"].items()}}), 1, "verdict"),
+    Case("28.4 recovery", "a channel's gamma as a string", _file(base_recovery, lambda d: d | {"channels": [
+        _chan(d) | {"gamma": str(_chan(d)["gamma"])}, *d["channels"][1:]]}), 2),
+    Case("28.4 recovery", "a channel's gamma = true", _file(base_recovery, lambda d: d | {"channels": [
+        _chan(d) | {"gamma": True}, *d["channels"][1:]]}), 2),
+    Case("28.4 recovery", 'a channel\'s gamma = "nan"', _file(base_recovery, lambda d: d | {"channels": [
+        _chan(d) | {"gamma": "nan"}, *d["channels"][1:]]}), 2),
+    Case("28.4 recovery", "a negative gamma", _file(base_recovery, lambda d: d | {"channels": [
+        _chan(d) | {"gamma": -1.0}, *d["channels"][1:]]}), 2),
+    Case("28.4 recovery", "gamma^2 = 1e300", _file(base_recovery, lambda d: d | {"channels": [
+        _chan(d) | {"gamma": 1e150, "solution": _chan(d)["solution"] | {"gamma2": 1e300}}, *d["channels"][1:]]}), 2),
+    Case("28.4 recovery", "gamma2 a 400-digit integer", _raw_file(base_recovery, lambda t: re.sub(
+        r'"gamma2": [0-9.e+-]+', '"gamma2": 1' + "0" * 400, t, count=1)), 2),
+    Case("28.4 recovery", "channels an object", _file(base_recovery, lambda d: d | {"channels": {"d_dot": 1}}), 2),
+    Case("28.4 recovery", "duplicate key gains", _raw_file(base_recovery, lambda t: t.replace(
+        '"gains": {', '"gains": {"d_dot": 1e-9, "yr_dot": 1e-9}, "gains": {', 1)), 2),
+    Case("28.4 recovery", "unedited recovery certificate still verifies", _file(base_recovery, lambda d: d,
+                                                                                  reseal=False), 0, "verdict"),
+]
+
+
 # ----------------------------------------------------------------------------- the table
 
 
@@ -391,7 +559,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     print(f"dobcert from {Path(dobcert.__file__).parent.parent}\n")
     print("| class | input | outcome |\n|---|---|---|")
-    for case in CASES:
+    for case in CASES + CASES_28 + RECOVERY_CASES:
         if args.only and not any(w in f"{case.bullet} {case.name}" for w in args.only.split(",")):
             continue
         outcome = run_case(case, timeout=args.timeout).replace("|", "\\|")

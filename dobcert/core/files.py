@@ -24,6 +24,7 @@ Examples
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 import tempfile
@@ -82,12 +83,14 @@ def write_atomic(path, write: Callable[[str], object]) -> Path:
 
     The temporary file keeps ``path``'s suffix (a figure's format is read from it). On any
     error the temporary file is removed and the error propagates; ``path`` is untouched.
-    ``/dev/null`` is written to directly.
+    ``/dev/null`` is written to directly; any other existing target that is not a regular
+    file is refused (a rename would replace the device node or FIFO itself).
 
     Raises
     ------
     OSError
-        If the file cannot be written (a full disk, permissions, a missing directory).
+        If the file cannot be written (a full disk, permissions, a missing directory, a
+        target that is not a regular file).
     """
     p = os.fspath(path)
     if _is_devnull(p):
@@ -96,7 +99,10 @@ def write_atomic(path, write: Callable[[str], object]) -> Path:
     real = os.path.realpath(p)
     folder, base = os.path.split(real)
     try:
-        mode = stat.S_IMODE(os.stat(real).st_mode)
+        st = os.stat(real)
+        if not stat.S_ISREG(st.st_mode):  # never rename over a directory, FIFO or device node
+            raise OSError(errno.EINVAL, "not a regular file (a directory, FIFO or device)", p)
+        mode = stat.S_IMODE(st.st_mode)
     except FileNotFoundError:
         umask = os.umask(0)
         os.umask(umask)

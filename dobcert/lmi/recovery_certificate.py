@@ -66,6 +66,10 @@ __all__ = ["FORMAT", "NORM", "ChannelCertificate", "RecoveryCertificate", "certi
 FORMAT = "dobcert-recovery/2"
 
 
+#: Largest γ² a file may state. The check forms γ² I beside P M and C^T C (lmi/recovery.py),
+#: so a γ² of 1e300 overflows it; within 1e150 (γ ≤ 1e75, far above any bound of use) the
+#: products with the loop data's entries (≤ 1e6) stay inside the float range.
+MAX_GAMMA2 = 1e150
 #: Every top-level key of the format (anything else is refused when read).
 _KEYS = ("format", "loop", "status", "tau_q", "tau_v_max", "method", "fingerprint", "source", "norm", "gains",
          "channels", "digest")
@@ -116,8 +120,8 @@ class ChannelCertificate:
                                                       f"{at}.verification")
         sol = f.get(d, "solution", f"{at}.solution", default=None)
         gamma = f.number(d, "gamma", f"{at}.gamma", inf=True)
-        if not gamma >= 0:
-            raise f.fail(f"{at}.gamma", f"a gain must be >= 0 (or \"inf\"), got {gamma:g}")
+        if not (0 <= gamma <= math.sqrt(MAX_GAMMA2) or gamma == math.inf):
+            raise f.fail(f"{at}.gamma", f"a gain must lie in [0, {math.sqrt(MAX_GAMMA2):g}] (or be \"inf\"), got {gamma:g}")
         return cls(channel=f.text(d, "channel", f"{at}.channel"),
                    status=_enum(f, CellStatus, f.text(d, "status", f"{at}.status"), f"{at}.status"),
                    gamma=gamma, solution=None if sol is None else _solution(f, sol, f"{at}.solution"),
@@ -134,8 +138,9 @@ def _solution(f: Fields, d: Any, at: str) -> GainSolution:
         raise f.fail(at, "must be an object or null")
     strict_keys(f, d, ("channel", "form", "gamma2", "lyapunov", "R1", "R2"), at)
     gamma2 = f.number(d, "gamma2", f"{at}.gamma2")
-    if not gamma2 >= 0:
-        raise f.fail(f"{at}.gamma2", f"must be >= 0, got {gamma2:g}")
+    if not 0 <= gamma2 <= MAX_GAMMA2:
+        raise f.fail(f"{at}.gamma2", f"must lie in [0, {MAX_GAMMA2:g}] (beyond it the check's matrices overflow), "
+                                     f"got {gamma2:g}")
 
     def mat(key: str) -> np.ndarray | None:
         v = f.get(d, key, f"{at}.{key}", default=None)
@@ -340,7 +345,11 @@ def verify_recovery(certificate: RecoveryCertificate, loop: DOBLoop | None = Non
             continue
         if not c.gamma >= claimed_gamma(c.solution.gamma2):
             problems.append(f"{c.channel}: gamma {c.gamma:.6g} is below sqrt of the checked gamma^2 {c.solution.gamma2:.6g}")
-        rep = check_channel(es, c.solution, certificate.tau_q, certificate.tau_v_max)
+        try:
+            rep = check_channel(es, c.solution, certificate.tau_q, certificate.tau_v_max)
+        except FloatingPointError as exc:  # entries of P too large to check: nothing is confirmed
+            problems.append(f"{c.channel}: the check overflows at the stored solution's magnitudes ({exc}); not verified")
+            continue
         conds += [replace(k, name=f"{c.channel}.{k.name}") for k in rep.conditions]
         reasons += [f"{c.channel}: {r}" for r in rep.reasons]
         if rep.ok and c.status is not CellStatus.CERTIFIED:

@@ -252,10 +252,10 @@ def read_report(f: Fields, ver: dict, at: str = "verification") -> VerificationR
 
 
 def _count(f: Fields, d: dict, key: str, field: str, default: Any = KeyError) -> int:
-    """A JSON integer >= 0 (not a float, a string or a boolean)."""
+    """A JSON integer in [0, 2^53] (not a float, a string or a boolean; a 400-digit one is refused)."""
     v = f.get(d, key, field, default)
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise f.fail(field, f"must be a non-negative integer, got {safe(repr(v), 40)}")
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**53:
+        raise f.fail(field, f"must be an integer from 0 to 2^53, got {safe(repr(v), 40)}")
     return v
 
 

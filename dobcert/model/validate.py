@@ -49,13 +49,13 @@ MAX_NAME = 200
 
 #: The time constants the model can mean: every τ_q, τ_v and τ̄_v lies in
 #: [MIN_TIME_CONSTANT, MAX_TIME_CONSTANT]. The realization (7) divides the Q-filter
-#: coefficients by τ_q^(l−i) and multiplies them again through A_q^ν, and the actuator
-#: rows by τ_v (docs/theory.md, the descriptor pencil), so its entries scale like
-#: τ^(−2l): at τ = 1e-300 they overflow, at 1e300 every fast state underflows to 0 and
-#: the pencil is singular. Within these limits and the loop data's own magnitude limit
-#: (config.MAX_MAGNITUDE = 1e6) every entry stays far inside the float range for
-#: filter orders up to 10 (1e-12 ** -20 = 1e240). The upper end is the slowest time
-#: scale loop data of magnitude 1e6 can describe; the lower end is config.MIN_TAU_MAX.
+#: coefficients by τ_q^(l−i) and takes A_q^ν, so its entries are of order 1/τ_q^(l+ν)
+#: (README, "Known limits"): the paper loop (l = 2, ν = 2) already has entries of 1e302
+#: at τ_q = 1e-100 and overflows at 1e-300; at 1e300 the fast states' entries underflow
+#: to 0 and the pencil is singular (certify ran for minutes). Within these limits and
+#: the loop data's own limit (MAX_MAGNITUDE) every entry stays inside the float range
+#: for l + ν up to 20 (1e-12 ** -20 = 1e240). The upper end is the slowest time scale
+#: loop data of magnitude 1e6 describes; the lower end is config.MIN_TAU_MAX.
 MIN_TIME_CONSTANT = 1e-12
 #: See :data:`MIN_TIME_CONSTANT`.
 MAX_TIME_CONSTANT = 1e6

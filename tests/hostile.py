@@ -535,7 +535,8 @@ def run_case(case: Case, timeout: float = 60.0, memory: int = 6 << 30) -> str:
     """What ``case`` does in a subprocess of the current interpreter and PYTHONPATH."""
     with tempfile.TemporaryDirectory() as tmp:
         argv = case.build(Work(Path(tmp)))
-        cmd = [sys.executable, "-c", argv[1]] if argv[0] == "python" else [sys.executable, "-m", "dobcert", *argv]
+        cmd = [sys.executable, "-c", argv[1]] if argv[0] == "python" else [sys.executable, "-m", "dobcert",
+                                                                          *map(str, argv)]
 
         def limit():
             import resource

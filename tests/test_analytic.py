@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 import dobcert
 from dobcert.core.exceptions import ModelError
+from dobcert.model.validate import MIN_TIME_CONSTANT
 from dobcert.references.sampled import sampled_stability
 from dobcert.references.theorem2 import analytic_bounds, analytic_points, gammas_at, tau_v_threshold
 
@@ -167,6 +168,10 @@ def test_delta_choice_beats_a_fine_grid(loop, frac):
     if t == 0.0:  # A_f not Hurwitz somewhere in the box: Theorem 2 does not apply
         return
     tv = frac * t
+    if tv < MIN_TIME_CONSTANT:  # below the time constants the model can mean: refused, naming the argument
+        with pytest.raises(ModelError, match="tau_v_max"):
+            analytic_bounds(loop, tau_v_max=tv, n_grid=3)
+        return
     b = analytic_bounds(loop, tau_v_max=tv, n_grid=3)
     assert b.interval is not None
     pts = [p.gammas for p in b.points]

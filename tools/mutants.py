@@ -127,6 +127,13 @@ MUTANTS = (
     Mutant("presplit-refuted-cells-late", "the coarse pass makes the first round's split for solved cells only",
            (Patch("dobcert/search/intervals.py", "if self._open(cell) and self._budget_left():",
                   "if cell.solved and self._open(cell) and self._budget_left():"),)),
+    Mutant("derived-fields-unchecked", "verify ignores a partition's n_boxes or a recovery file's gains that disagree "
+                                       "with the tree or channels (the digest is recomputed from those)",
+           (Patch(LMI + "partition.py", "    problems = [*cert.inconsistent, *problems]", "    problems = list(problems)"),
+            Patch(LMI + "recovery_certificate.py", "    problems = [*certificate.inconsistent, *problems]",
+                  "    problems = list(problems)"))),
+    Mutant("duplicate-keys-accepted", "the certificate reader lets the last of two equal JSON keys win",
+           (Patch(LMI + "certfile.py", ", object_pairs_hook=_unique_keys)", ")"),)),
 )
 
 

@@ -179,6 +179,13 @@ MUTANTS = (
     Mutant("scalar-search-inconclusive-holds", "the scalar search (τ̄_v, margin) bisects past an inconclusive answer",
            (Patch("dobcert/search/scalar.py", "            if answer is Answer.HOLDS:\n                good = m",
                   "            if answer is not Answer.FAILS:\n                good = m"),)),
+    Mutant("derived-fields-unchecked", "verify ignores a partition's n_boxes or a recovery file's gains that disagree "
+                                       "with the tree or channels (the digest is recomputed from those)",
+           (Patch(LMI + "partition.py", "    problems = [*cert.inconsistent, *problems]", "    problems = list(problems)"),
+            Patch(LMI + "recovery_certificate.py", "    problems = [*certificate.inconsistent, *problems]",
+                  "    problems = list(problems)"))),
+    Mutant("duplicate-keys-accepted", "the certificate reader lets the last of two equal JSON keys win",
+           (Patch(LMI + "certfile.py", ", object_pairs_hook=_unique_keys)", ")"),)),
 )
 
 

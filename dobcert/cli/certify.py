@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from dobcert.cli.common import add_cell_arguments, add_config_argument, load_loop, print_json
+from dobcert.cli.common import add_cell_arguments, add_config_argument, check_output, load_loop, output_errors, print_json
 from dobcert.core.exceptions import ModelError
 from dobcert.core.text import format_number
 from dobcert.lmi.partition import DEFAULT_MAX_BOXES
@@ -70,6 +70,7 @@ def run(args) -> int:
         raise ModelError("--tau-q", f"need 0 < A <= B, got {a:g} {b:g}")
     if args.max_boxes < 1:
         raise ModelError("--max-boxes", f"must be at least 1, got {args.max_boxes}")
+    check_output("--out", args.out)  # before the solve
     loop = load_loop(args)
     if not args.no_refute:
         from dobcert.search.comparison import refute_cell
@@ -81,10 +82,8 @@ def run(args) -> int:
     if cert.status.value != "certified" and args.max_boxes > 1:
         cert = _partition(loop, (a, b), args, cert)
     if args.out:
-        try:
+        with output_errors("--out", args.out):
             cert.to_json(args.out)
-        except OSError as exc:
-            raise ModelError("--out", f"cannot write {args.out}: {exc.strerror or exc}") from exc
     if args.json:
         print_json(cert.to_dict())
     elif hasattr(cert, "n_boxes"):

@@ -21,29 +21,34 @@ Examples
 from __future__ import annotations
 
 from dobcert.cli.common import (
+    MAX_ROWS,
     Progress,
     add_config_argument,
     add_executor_arguments,
     check_executor_arguments,
+    check_output,
+    count,
     executor_from_args,
     fmt_intervals,
     incomplete,
     load_loop,
+    output_errors,
     print_json,
     sigterm_interrupts,
+    time_constant,
 )
-from dobcert.core.exceptions import ModelError
 
 HELP = "certified tau_q sets over a grid of tau_v_max (the stability map), on local processes or Dask"
 
 
 def add_arguments(parser) -> None:
     add_config_argument(parser)
-    parser.add_argument("--tau-q-range", type=float, nargs=2, default=(0.01, 10.0), metavar=("A", "B"),
+    parser.add_argument("--tau-q-range", type=time_constant, nargs=2, default=(0.01, 10.0), metavar=("A", "B"),
                         help="tau_q range of every row (default 0.01 10)")
-    parser.add_argument("--tau-v-range", type=float, nargs=2, default=(0.001, 0.05), metavar=("C", "D"),
+    parser.add_argument("--tau-v-range", type=time_constant, nargs=2, default=(0.001, 0.05), metavar=("C", "D"),
                         help="tau_v_max range, geometric (default 0.001 0.05)")
-    parser.add_argument("--rows", type=int, default=6, metavar="N", help="number of tau_v_max values (default 6)")
+    parser.add_argument("--rows", type=count(1, MAX_ROWS), default=6, metavar="N",
+                        help=f"number of tau_v_max values, at most {MAX_ROWS} (default 6)")
     add_executor_arguments(parser)
     parser.add_argument("--plot", default=None, metavar="FILE",
                         help="draw the tau_q x tau_v_max plane (needs matplotlib: the plot extra)")
@@ -69,20 +74,18 @@ def run(args) -> int:
 
     from dobcert.batch.maps import stability_map
 
-    if args.rows < 1:
-        raise ModelError("--rows", f"must be at least 1, got {args.rows}")
     check_executor_arguments(args)
-    if args.plot:
-        from dobcert.core.figures import require_matplotlib
-
-        require_matplotlib()  # fail now, with one line, rather than after the solves
+    check_output("--plot", args.plot, figure=True)  # fail now, with one line, rather than after the solves
     loop = load_loop(args)
     with sigterm_interrupts(), executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
         result = stability_map(loop, tuple(args.tau_q_range), tuple(args.tau_v_range), args.rows, method=args.method,
                                rtol=args.rtol, max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint,
                                progress=bar)
     if args.plot:
-        result.plot().savefig(args.plot, dpi=120)
+        from dobcert.core.figures import save
+
+        with output_errors("--plot", args.plot):
+            save(result.plot(), args.plot, dpi=120)
     if args.json:
         print_json(result.to_dict())
     else:

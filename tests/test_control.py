@@ -198,7 +198,7 @@ def test_from_control_errors_name_the_argument():
     ok = dict(nominal=1 / (s**2 + 3 * s), controller=3, qfilter=1 / (s + 1) ** 2, unmodeled=1 / (s + 1) ** 2)
     cases = [
         (dict(qfilter=2 / (s + 1) ** 2), "qfilter", "Q\\(0\\) must be 1"),
-        (dict(qfilter=1 / (s + 1)), "qfilter", "relative degree l - k = 1 must be at least nu = 2"),
+        (dict(qfilter=1 / (s + 1)), "qfilter", "l - k = 1 - 0 = 1 is below nu = 2"),
         (dict(unmodeled=2 / (s + 1) ** 2), "unmodeled", "DC gain must be 1"),
         (dict(unmodeled=(s + 2) / (s + 2)), "unmodeled", "strictly proper"),
         (dict(nominal=control.tf([[[1]], [[1]]], [[[1, 0]], [[1, 1]]])), "nominal", "SISO"),

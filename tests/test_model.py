@@ -59,7 +59,7 @@ CASES = [
     ("A_v not Hurwitz", _set("unmodeled.A", [[0.0, 1.0], [1.0, -2.0]]), "unmodeled.A", "Hurwitz"),
     ("Q not Hurwitz", lambda d: d["qfilter"].update(a=[1.0, -2.0]), "qfilter.a", "Hurwitz"),
     ("DC gain", _set("unmodeled.C", [2.0, 0.0]), "unmodeled", "got 2"),
-    ("l - k < nu", lambda d: d["qfilter"].update(c=[1.0, 0.5]), "qfilter", "l - k = 1 must be at least nu = 2"),
+    ("l - k < nu", lambda d: d["qfilter"].update(c=[1.0, 0.5]), "qfilter", "l - k = 2 - 1 = 1 is below nu = 2"),
     ("c0 != a0", _set("qfilter.c", [2.0]), "qfilter.c", "c[0] must equal a[0]"),
     ("actual outside", _set("plant.actual.g", 5.0), "plant.actual.g", "outside the plant box"),
     ("actual entry outside", _set("plant.actual.F2", [0.0, -1.0]), "plant.actual.F2[1]", "outside"),

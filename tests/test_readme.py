@@ -96,3 +96,46 @@ def test_the_refuted_cell_sentence_is_the_real_output(capsys):
            "+1.442 1/s (unstable)" in out
     text = " ".join(README.read_text(encoding="utf-8").split())
     assert "g = 4, F2 = [0, -2] at τ_q = 0.04 s, τ_v = 0.02 s has abscissa +1.442 1/s" in text
+
+
+def _own_loop(tmp_path, monkeypatch) -> str:
+    """Write the walkthrough's TOML block to my_motor.toml in a temporary directory and go there."""
+    section = re.search(r"## Your own loop\n(.*?)\n## ", README.read_text(encoding="utf-8"), re.S).group(1)
+    (tmp_path / "my_motor.toml").write_text(re.search(r"```toml\n(.*?)```", section, re.S).group(1), encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    return section
+
+
+def _shown_lines_match(section: str, prompt: str, out: list[str]) -> None:
+    """Every line README shows for ``prompt`` is printed: whole lines in order, or, ending in ' ...', a line's start."""
+    lines = [line for line in _block_after(section, prompt) if not line.endswith(" ...")]
+    start = out.index(lines[0])
+    assert out[start:start + len(lines)] == lines
+    for line in _block_after(section, prompt):
+        if line.endswith(" ..."):
+            assert any(o.startswith(line[:-4]) for o in out), line
+
+
+def test_own_loop_walkthrough_check_and_certify_print_what_readme_shows(tmp_path, monkeypatch, capsys):
+    """Issue 24, item 6: a transfer-function plant and a PID, from TOML to a certified cell."""
+    from dobcert.cli import main
+
+    section = _own_loop(tmp_path, monkeypatch)
+    for argv, code in ((["check", "my_motor.toml"], 0), (["certify", "my_motor.toml", "--tau-q", "0.1", "0.12"], 0)):
+        assert main(argv) == code
+        out = [line.rstrip() for line in capsys.readouterr().out.splitlines()]
+        _shown_lines_match(section, "dobcert " + " ".join(argv), out)
+
+
+@pytest.mark.slow
+def test_own_loop_walkthrough_bisect_prints_the_interval_readme_states(tmp_path, monkeypatch, capsys):
+    from dobcert.cli import main
+
+    section = _own_loop(tmp_path, monkeypatch)
+    argv = ["bisect", "my_motor.toml", "--tau-min", "0.05", "--tau-max", "0.2"]
+    assert main(argv) == 0
+    out = [line.rstrip() for line in capsys.readouterr().out.splitlines()]
+    for line in _block_after(section, "dobcert " + " ".join(argv)):
+        assert any(o.startswith(line[:-4]) for o in out), line
+    text = " ".join(section.split())
+    assert "Every τ_q in [0.05663, 0.2] s is certified" in text and "boundary is 0.05647 s" in text

@@ -1,8 +1,9 @@
 """TOML configuration files for a DOB loop.
 
 The layout (a public contract; see README.md) mirrors the model: ``[plant]`` with
-``nu, g, F1, F2, G, S``, optional ``[plant.actual]``, ``[nominal]``, ``[controller]``
-(``A, B, C, E, D, H``), ``[qfilter]`` (``a, c``) and ``[unmodeled]`` (``A, B, C, tau_max``).
+``nu, g, F1, F2, G, S`` (or a transfer function ``num, den``), optional ``[plant.actual]``,
+``[nominal]``, ``[controller]`` (``A, B, C, E, D, H``, or C(s) as ``num, den``, or the PID
+``kp, ki, kd, tf``: :mod:`dobcert.model.controller_tf`), ``[qfilter]`` (``a, c``) and ``[unmodeled]`` (``A, B, C, tau_max``).
 Every error names the file and the key, e.g. ``loop.toml: plant.g: must be positive``.
 
 **What is accepted** (checked before any model class is built, so nothing is coerced):
@@ -38,6 +39,7 @@ import numpy as np
 from dobcert.core.exceptions import ConfigError, ModelError
 from dobcert.core.text import QUOTE_LIMIT, read_text, safe
 from dobcert.model.affine import AffinePlantBox
+from dobcert.model.controller_tf import PID_KEYS, TF_KEYS, controller_from_table
 from dobcert.model.dump import dumps, loop_to_dict
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 from dobcert.model.transfer import UncertainTF
@@ -59,7 +61,7 @@ _SECTIONS = {
     "plant": {"nu", "g", "F1", "F2", "G", "S", "actual"},
     "plant.actual": {"g", "F1", "F2", "G"},
     "nominal": {"g", "F1", "F2", "G", "S"},
-    "controller": {"A", "B", "C", "D", "E", "H"},
+    "controller": {"A", "B", "C", "D", "E", "H", "num", "den", "kp", "ki", "kd", "tf"},
     "qfilter": {"a", "c"},
     "unmodeled": {"A", "B", "C", "tau_max"},
 }
@@ -80,7 +82,8 @@ _KINDS = {
               "S": "matrix"},
     "plant.actual": {"g": "number", "F1": "vector", "F2": "vector", "G": "vector"},
     "nominal": {"g": "number", "F1": "vector", "F2": "vector", "G": "vector", "S": "matrix"},
-    "controller": {"A": "matrix", "B": "vector", "C": "vector", "E": "vector", "D": "number", "H": "number"},
+    "controller": {"A": "matrix", "B": "vector", "C": "vector", "E": "vector", "D": "number", "H": "number",
+                   "num": "vector", "den": "vector", "kp": "number", "ki": "number", "kd": "number", "tf": "number"},
     "qfilter": {"a": "vector", "c": "vector"},
     "unmodeled": {"A": "matrix", "B": "vector", "C": "vector", "tau_max": "number"},
 }
@@ -166,7 +169,7 @@ def _strict(section: str, table: Mapping) -> dict:
     return out
 
 
-def _check_keys(section: str, table: Any) -> Mapping:
+def _check_keys(section: str, table: Any, required: bool = True) -> Mapping:
     label = section or "top level"
     if not isinstance(table, Mapping):
         raise ModelError(section or "config", f"must be a table, got {_type_name(table)}")
@@ -175,7 +178,7 @@ def _check_keys(section: str, table: Any) -> Mapping:
         key = safe(sorted(str(k) for k in unknown)[0], QUOTE_LIMIT)
         full = f"{section}.{key}" if section else key
         raise ModelError(full, f"unknown key in {label}; allowed keys are {sorted(_SECTIONS[section])}")
-    missing = _REQUIRED.get(section, set()) - set(table)
+    missing = _REQUIRED.get(section, set()) - set(table) if required else set()
     if missing:
         key = sorted(missing)[0]
         full = f"{section}.{key}" if section else key
@@ -184,6 +187,20 @@ def _check_keys(section: str, table: Any) -> Mapping:
 
 
 _TF_PLANT = {"num", "den"}
+_SS_CONTROLLER = {"A", "B", "C", "D", "E", "H"}
+
+
+def _controller(table: Any) -> Controller:
+    """``[controller]`` in state space (5), or as C(s) = num/den or a PID (:mod:`dobcert.model.controller_tf`)."""
+    short = set(table) & (TF_KEYS | PID_KEYS) if isinstance(table, Mapping) else set()
+    if not short:
+        c = _check_keys("controller", table)
+        return Controller(D=c["D"], H=c["H"], A=c.get("A", []), B=c.get("B", []), C=c.get("C", []), E=c.get("E", []))
+    mixed = set(table) & _SS_CONTROLLER
+    if mixed:
+        raise ModelError(f"controller.{sorted(mixed)[0]}", f"the state-space keys A, B, C, E, D, H cannot be mixed with "
+                                                            f"{', '.join(sorted(short))}; give the controller one way")
+    return controller_from_table(_check_keys("controller", table, required=False))
 
 
 def _is_tf_plant(table: Any) -> bool:
@@ -223,7 +240,7 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     _check_keys("", data)
     p = _check_tf_plant(data["plant"]) if _is_tf_plant(data["plant"]) else _check_keys("plant", data["plant"])
     n = _check_keys("nominal", data["nominal"])
-    c = _check_keys("controller", data["controller"])
+    controller = _controller(data["controller"])
     q = _check_keys("qfilter", data["qfilter"])
     u = _check_keys("unmodeled", data["unmodeled"])
     plant: PlantBox | AffinePlantBox
@@ -243,8 +260,6 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     nominal = NominalModel(g=_fixed("nominal", "g", n["g"]), F1=_fixed("nominal", "F1", n.get("F1", [])),
                            F2=_fixed("nominal", "F2", n["F2"]), G=_fixed("nominal", "G", n.get("G", [])),
                            S=n.get("S", []))
-    controller = Controller(D=c["D"], H=c["H"], A=c.get("A", []), B=c.get("B", []),
-                            C=c.get("C", []), E=c.get("E", []))
     qfilter = QFilter(a=q["a"], c=q["c"])
     if u["tau_max"] < MIN_TAU_MAX:
         raise ModelError("unmodeled.tau_max", f"must be a positive number of at least {MIN_TAU_MAX:g}, got {u['tau_max']:g}")

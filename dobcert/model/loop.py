@@ -147,6 +147,17 @@ class Controller:
         return self.A.shape[0]
 
 
+def _q_order_hint(q: "QFilter", nu: int) -> str:
+    """Why Q is refused and what to write: relative degree l − k ≥ ν, so l ≥ k + ν, with a template."""
+    need = q.k + nu
+    binom = [float(math.comb(nu, i)) for i in range(nu)]   # (s + 1)^nu, ascending, leading 1 dropped
+    tmpl = f"a = {binom}, c = [1.0] (Q = 1/(tau_q s + 1)^{nu})"
+    keep = "" if q.k == 0 else f" (or keep your c, k = {q.k}, and give a {need} coefficients)"
+    return (f"Q's relative degree l - k = {q.order} - {q.k} = {q.relative_degree} is below nu = {nu} (the plant's "
+            f"relative degree); the loop needs a Q of order l >= k + nu = {need}, i.e. a with at least {need} "
+            f"coefficients for c = {q.c.tolist()}: e.g. {tmpl}{keep}")
+
+
 @dataclass(frozen=True, eq=False)
 class QFilter:
     """Q-filter shape of (7)–(8): Q(s) = (c_k (τs)^k + … + c_0) / ((τs)^l + a_{l-1}(τs)^{l-1} + … + a_0).
@@ -306,8 +317,7 @@ class DOBLoop:
         if self.nominal.nu != nu:
             raise ModelError("nominal.F2", f"must have length nu = {nu} (the plant's relative degree), got {self.nominal.nu}")
         if self.qfilter.relative_degree < nu:
-            raise ModelError("qfilter", f"relative degree l - k = {self.qfilter.relative_degree} must be at least nu = {nu}; "
-                                        "lengthen a or shorten c")
+            raise ModelError("qfilter", _q_order_hint(self.qfilter, nu))
         if self.actual is not None:
             for key, n in (("F1", self.plant.nz), ("F2", nu), ("G", self.plant.nz)):
                 if getattr(self.actual, key).size != n:

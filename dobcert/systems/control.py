@@ -34,6 +34,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.model.controller_tf import companion_realization
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantPoint, QFilter, Unmodeled
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.transfer import UncertainTF, normal_form
@@ -75,34 +76,6 @@ def siso_coefficients(field: str, sys: Any) -> tuple[np.ndarray, np.ndarray]:
     if num.size == 0:
         num = np.zeros(1)
     return num, den
-
-
-def companion_realization(field: str, num: Any, den: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Controllable canonical form (A, B, C, D) of a proper num/den (highest power first).
-
-    A is the companion matrix of the monic denominator (last row −a_0 … −a_{m−1}),
-    B = e_m, C = (b_0 − D a_0, …), D the direct feedthrough.
-
-    Examples
-    --------
-    >>> A, B, C, D = companion_realization("x", [1.0], [1.0, 2.0, 1.0])   # 1/(s+1)^2
-    >>> A.tolist(), B.tolist(), C.tolist(), D
-    ([[0.0, 1.0], [-1.0, -2.0]], [0.0, 1.0], [1.0, 0.0], 0.0)
-    """
-    num, den = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
-    if num.size > den.size:
-        raise ModelError(field, f"must be proper: numerator degree {num.size - 1} exceeds denominator degree {den.size - 1}")
-    num, den = num / den[0], den / den[0]
-    m = den.size - 1
-    b = np.concatenate([np.zeros(m + 1 - num.size), num])[::-1]   # ascending, length m + 1
-    a = den[::-1]
-    D = float(b[m])
-    A = np.zeros((m, m))
-    if m:
-        A[:-1, 1:] = np.eye(m - 1)
-        A[-1, :] = -a[:m]
-    B = np.zeros(m); B[-1:] = 1.0
-    return A, B, b[:m] - D * a[:m], D
 
 
 def _controller(sys: Any) -> Controller:

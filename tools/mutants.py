@@ -173,6 +173,12 @@ MUTANTS = (
                   "            pass"),)),
     Mutant("record-partition-unchecked", "a job record's cells need not start where the last one ended",
            (Patch(BATCH + "records.py", "        if a != edge:\n", "        if False:\n"),)),
+    Mutant("pid-filter-dropped", "a TOML PID's derivative is realised as kd/tf, without its filter pole (another loop "
+                                 "is certified)",
+           (Patch("dobcert/model/controller_tf.py", "        den = np.polymul(den, [tf, 1.0])\n",
+                  "        den = np.polymul(den, [0.0, 1.0])\n"),)),
+    Mutant("progress-under-json", "the progress line is drawn on a terminal under --json",
+           (Patch("dobcert/cli/progress.py", ' and not getattr(args, "json", False))', ")"),)),
 )
 
 

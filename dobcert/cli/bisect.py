@@ -8,7 +8,8 @@ the less conservative; ``both`` also runs ``common``). Without CONFIG it runs th
 paper example. ``dobcert bisect --over tau-v --tau-q A B [CONFIG]`` answers the dual
 question: the largest τ̄_v for which the cell [A, B] is certified.
 
-A progress bar goes to stderr while cells are solved (only on a terminal). Bad input is
+A progress line goes to stderr while cells are solved (only on a terminal, never with
+``--json``): cells solved of ``--max-cells``, certified so far, elapsed time. Bad input is
 one line on stderr and exit status 2.
 
 Examples
@@ -23,6 +24,7 @@ from __future__ import annotations
 import time
 
 from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.progress import ProgressLine, ProgressStep
 from dobcert.core.exceptions import ModelError
 from dobcert.lmi.partition import DEFAULT_MAX_BOXES
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
@@ -95,41 +97,28 @@ def _validate(args) -> None:
         require_matplotlib()  # fail now, with one line, rather than after the solves
 
 
-class _Bar:
-    """A rich progress bar on stderr (shown only on a terminal; removed when done)."""
+def _cells(line, method: str, max_cells: int):
+    """bisect's ``progress(cell, n)`` drawn on ``line``: cells solved of the budget, certified so far."""
+    line.stage(f"{method}: sampling spectra")
+    counts = {"certified": 0}
 
-    def __init__(self):
-        from rich.console import Console
-        from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+    def update(cell, n):
+        counts["certified"] += cell.certified
+        line(ProgressStep(f"{method} cells solved", n, budget=max_cells,
+                          info=f"{counts['certified']} certified, last [{cell.lo:.4g}, {cell.hi:.4g}] s "
+                               f"{cell.status.value}"))
+    return update
 
-        console = Console(stderr=True)
-        self.progress = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(bar_width=12),
-                                 TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                                 console=console, transient=True, disable=not console.is_terminal)
 
-    def __enter__(self):
-        self.progress.__enter__()
-        return self
+def _tau_v(line, method: str):
+    from dobcert.search.tau_v import DEFAULT_MAX_SOLVES
 
-    def __exit__(self, *exc):
-        return self.progress.__exit__(*exc)
+    line.stage(f"{method}: tau_v_max search")
 
-    def cells(self, method: str):
-        task = self.progress.add_task(f"{method} cells", total=None, info="sampling spectra")
-        counts = {"certified": 0}
-
-        def update(cell, n):
-            counts["certified"] += cell.certified
-            self.progress.update(task, info=f"{n} solved, {counts['certified']} certified, "
-                                            f"last [{cell.lo:.4g}, {cell.hi:.4g}] {cell.status.value}")
-        return update
-
-    def tau_v(self, method: str):
-        task = self.progress.add_task(f"{method} tau_v_max", total=None, info="")
-
-        def update(ev, n):
-            self.progress.update(task, info=f"{n} solved, last {ev.tau_v_max:.4g} {ev.status.value}")
-        return update
+    def update(ev, n):
+        line(ProgressStep(f"{method} tau_v_max solves", n, budget=DEFAULT_MAX_SOLVES,
+                          info=f"last {ev.tau_v_max:.4g} s {ev.status.value}"))
+    return update
 
 
 def _methods(args) -> list[str]:
@@ -143,11 +132,11 @@ def _run_tau_q(args, loop) -> int:
 
     t0 = time.perf_counter()
     results = []
-    with _Bar() as bar:
+    with ProgressLine(args) as bar:
         for m in _methods(args):
             results.append(bisect(loop, (args.tau_min, args.tau_max), method=m, rtol=args.rtol,
                                   tau_v_max=args.tau_v_max, max_cells=args.max_cells, deadline=args.deadline,
-                                  progress=bar.cells(m), max_boxes=args.max_boxes))
+                                  progress=_cells(bar, m, args.max_cells), max_boxes=args.max_boxes))
     wall = time.perf_counter() - t0
     if args.plot:
         from dobcert.search.plots import plot_intervals
@@ -179,9 +168,9 @@ def _run_tau_v(args, loop) -> int:
     if args.tau_v_max is not None:
         loop = loop.with_tau_v_max(args.tau_v_max)
     results = []
-    with _Bar() as bar:
+    with ProgressLine(args) as bar:
         for m in _methods(args):
-            results.append(bisect_tau_v(loop, tuple(args.tau_q), method=m, rtol=args.rtol, progress=bar.tau_v(m)))
+            results.append(bisect_tau_v(loop, tuple(args.tau_q), method=m, rtol=args.rtol, progress=_tau_v(bar, m)))
     if args.json:
         print_json(results[0].to_dict() if len(results) == 1 else
                    {"method": "both", "runs": {r.method: r.to_dict() for r in results}})

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 
 from dobcert.cli.common import add_cell_arguments, add_config_argument, load_loop, print_json
+from dobcert.cli.progress import ProgressLine
 from dobcert.core.exceptions import ModelError
 from dobcert.core.text import format_number
 from dobcert.lmi.partition import DEFAULT_MAX_BOXES
@@ -71,15 +72,18 @@ def run(args) -> int:
     if args.max_boxes < 1:
         raise ModelError("--max-boxes", f"must be at least 1, got {args.max_boxes}")
     loop = load_loop(args)
-    if not args.no_refute:
-        from dobcert.search.comparison import refute_cell
+    with ProgressLine(args) as line:
+        if not args.no_refute:
+            from dobcert.search.comparison import refute_cell
 
-        witness = refute_cell(loop, (a, b), args.tau_v_max)
-        if witness is not None:
-            return _refuted(loop, (a, b), args, witness)
-    cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, exact=args.exact)
-    if cert.status.value != "certified" and args.max_boxes > 1:
-        cert = _partition(loop, (a, b), args, cert)
+            line.stage("sampling the cell for an unstable plant")
+            witness = refute_cell(loop, (a, b), args.tau_v_max)
+            if witness is not None:
+                return _refuted(loop, (a, b), args, witness)
+        line.stage("solving the LMI for the whole box")
+        cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, exact=args.exact)
+        if cert.status.value != "certified" and args.max_boxes > 1:
+            cert = _partition(loop, (a, b), args, cert, line)
     if args.out:
         try:
             cert.to_json(args.out)
@@ -104,13 +108,13 @@ def run(args) -> int:
     return 0 if cert.status.value == "certified" else 1
 
 
-def _partition(loop, cell, args, first):
+def _partition(loop, cell, args, first, progress):
     """Branch and bound over the plant box (:mod:`dobcert.lmi.partition`) after ``first`` failed."""
     from dobcert.lmi.certificate import CertifyOptions
     from dobcert.lmi.partition import PartitionCertifier
 
     pc = PartitionCertifier(loop, args.method, max_boxes=args.max_boxes, options=CertifyOptions(exact=args.exact))
-    return pc.partition(cell, args.tau_v_max, first=first)
+    return pc.partition(cell, args.tau_v_max, first=first, progress=progress)
 
 
 def _print_partition(cert, args) -> None:

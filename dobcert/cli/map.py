@@ -26,6 +26,7 @@ import sys
 import threading
 
 from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.progress import ProgressLine, ProgressStep
 from dobcert.core.exceptions import ModelError
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
 
@@ -84,27 +85,15 @@ def executor_from_args(args):
     return make_executor(workers=args.workers, scheduler=args.scheduler)
 
 
-class Progress:
-    """A rich progress bar on stderr over the jobs (shown only on a terminal)."""
+def jobs_progress(line: ProgressLine, total: int, what: str):
+    """The job runner's ``progress(row)`` drawn on ``line``: rows done of ``total``, with the time left."""
+    done = [0]
+    line(ProgressStep(what, 0, total=total))
 
-    def __init__(self, total: int, what: str):
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        console = Console(stderr=True)
-        self.bar = Progress(TextColumn(what), BarColumn(bar_width=20), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-                            TimeElapsedColumn(), console=console, transient=True, disable=not console.is_terminal)
-        self.task = self.bar.add_task(what, total=total, info="")
-
-    def __enter__(self):
-        self.bar.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        return self.bar.__exit__(*exc)
-
-    def __call__(self, row) -> None:
-        self.bar.update(self.task, advance=1, info=f"last {row.label} {row.status.value}")
+    def update(row) -> None:
+        done[0] += 1
+        line(ProgressStep(what, done[0], total=total, info=f"last {row.label} {row.status.value}"))
+    return update
 
 
 def fmt_intervals(intervals) -> str:
@@ -151,10 +140,10 @@ def run(args) -> int:
 
         require_matplotlib()  # fail now, with one line, rather than after the solves
     loop = load_loop(args)
-    with sigterm_interrupts(), executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
+    with sigterm_interrupts(), executor_from_args(args) as ex, ProgressLine(args) as line:
         result = stability_map(loop, tuple(args.tau_q_range), tuple(args.tau_v_range), args.rows, method=args.method,
                                rtol=args.rtol, max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint,
-                               progress=bar)
+                               progress=jobs_progress(line, args.rows, "map rows"))
     if args.plot:
         result.plot().savefig(args.plot, dpi=120)
     if args.json:

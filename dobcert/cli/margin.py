@@ -17,6 +17,7 @@ Examples
 from __future__ import annotations
 
 from dobcert.cli.common import add_cell_arguments, add_config_argument, load_loop, print_json
+from dobcert.cli.progress import ProgressLine
 from dobcert.core.exceptions import ModelError
 
 HELP = "robust stability margin: how far the plant box may grow with the cell still certified"
@@ -42,8 +43,9 @@ def run(args) -> int:
     from dobcert.search.margin import MarginStatus, stability_margin
 
     loop = load_loop(args)
-    r = stability_margin(loop, tuple(args.tau_q), method=args.method, rtol=args.rtol, tau_v_max=args.tau_v_max,
-                         max_solves=args.max_solves)
+    with ProgressLine(args) as line:
+        r = stability_margin(loop, tuple(args.tau_q), method=args.method, rtol=args.rtol, tau_v_max=args.tau_v_max,
+                             max_solves=args.max_solves, progress=line)
     if args.plot:
         try:
             r.plot().savefig(args.plot)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.progress import ProgressLine
 from dobcert.core.exceptions import ModelError
 from dobcert.core.text import format_plant
 
@@ -74,8 +75,9 @@ def run(args) -> int:
         require_matplotlib()  # fail before solving, with one line
     loop = load_loop(args)
     if args.sweep:
-        sw = recovery_sweep(loop, (a, b), n=args.cells, method=args.method, tau_v_max=args.tau_v_max,
-                            n_random=args.samples)
+        with ProgressLine(args) as line:
+            sw = recovery_sweep(loop, (a, b), n=args.cells, method=args.method, tau_v_max=args.tau_v_max,
+                                n_random=args.samples, progress=line)
         ok = all(r.status.value == "certified" for r in sw.results)
         if args.plot:
             sw.plot().savefig(args.plot, dpi=100)
@@ -93,7 +95,8 @@ def run(args) -> int:
         if args.plot:
             print(f"figure written to {args.plot}")
         return 0 if ok else 1
-    r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples)
+    with ProgressLine(args) as line:
+        r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples, progress=line)
     if args.out:
         try:
             r.certificate.to_json(args.out)

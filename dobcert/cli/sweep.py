@@ -19,14 +19,15 @@ import json
 import sys
 
 from dobcert.cli.map import (
-    Progress,
     add_executor_arguments,
     check_executor_arguments,
     executor_from_args,
     fmt_intervals,
     incomplete,
+    jobs_progress,
     sigterm_interrupts,
 )
+from dobcert.cli.progress import ProgressLine
 from dobcert.core.serial import jsonable
 
 HELP = "the main job over many configs (one row per config), on local processes or Dask"
@@ -48,9 +49,10 @@ def run(args) -> int:
 
     check_executor_arguments(args)
     loops = [load(path) for path in args.configs]  # a bad file is one line and exit 2, before any work
-    with sigterm_interrupts(), executor_from_args(args) as ex, Progress(len(loops), "configs") as bar:
+    with sigterm_interrupts(), executor_from_args(args) as ex, ProgressLine(args) as line:
         result = sweep(loops, tuple(args.tau_q_range), labels=list(args.configs), method=args.method, rtol=args.rtol,
-                       max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint, progress=bar)
+                       max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint,
+                       progress=jobs_progress(line, len(loops), "configs"))
     if args.json:
         for d in result.row_dicts():
             sys.stdout.write(json.dumps(jsonable(d)) + "\n")

@@ -43,6 +43,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError, VerificationError
+from dobcert.core.progress import ProgressCallback, report
 from dobcert.lmi.certfile import read_json
 from dobcert.lmi.certificate import FORMAT as CELL_FORMAT
 from dobcert.lmi.certificate import Certifier, CertifyOptions
@@ -266,11 +267,13 @@ class PartitionCertifier:
         return max(allowed, key=lambda i: self._data[box][i])
 
     def partition(self, tau_q: Sequence[float], tau_v_max: float | None = None, *, first=None,
-                  split: Sequence[str] | None = None) -> PartitionCertificate:
+                  split: Sequence[str] | None = None, progress: ProgressCallback | None = None) -> PartitionCertificate:
         """Branch and bound over θ for one cell; ``first`` is the whole box's answer if known.
 
         ``split`` restricts the directions (parameter names). The result is CERTIFIED iff
         every leaf is; otherwise INCONCLUSIVE (the box budget ran out), never INFEASIBLE.
+        ``progress`` gets a :class:`~dobcert.core.progress.ProgressStep` after each sub-box
+        solve, of a budget of 2 ``max_boxes`` − 1 solves (each split halves one sub-box).
         """
         a, b = (float(x) for x in tau_q)
         tv = self.loop.tau_v_max if tau_v_max is None else float(tau_v_max)
@@ -281,6 +284,7 @@ class PartitionCertifier:
             n_solves += 1
             c = self._certifier(box).certify((a, b), tv)
             compile_time += float(getattr(c, "compile_time", 0.0) or 0.0)
+            report(progress, "sub-box solves", n_solves, budget=2 * self.max_boxes - 1, info=f"last {c.status.value}")
             return c
 
         root_box = _box_of(self.loop)

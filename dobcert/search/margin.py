@@ -45,6 +45,7 @@ from typing import Any, Callable
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.progress import ProgressCallback, report
 from dobcert.core.serial import jsonable
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
@@ -197,7 +198,7 @@ def scaled_loop(loop: DOBLoop, k: float) -> DOBLoop:
 def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf", rtol: float = 0.01, *,
                      tau_v_max: float | None = None, certifier_factory: Callable[[DOBLoop], CellCertifier] | None = None,
                      k_max: float = 64.0, max_solves: int = 30, n_tau_q: int = 9, n_tau_v: int = 12,
-                     n_random: int = 16, seed: int = 0) -> MarginResult:
+                     n_random: int = 16, seed: int = 0, progress: ProgressCallback | None = None) -> MarginResult:
     """The largest box scale k for which the cell ``tau_q`` is certified, and a sampled upper bound.
 
     Parameters
@@ -223,6 +224,9 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
         The sampled upper bound: geometric τ_q grid on the cell (ends included), τ_v grid
         (:func:`~dobcert.references.sampled.tau_v_grid`), random box points besides the
         vertices and the centre.
+    progress : callable, optional
+        ``progress(step)`` (:class:`~dobcert.core.progress.ProgressStep`) after each sampled
+        scale, then after each LMI solve (of the budget ``max_solves``).
 
     Returns
     -------
@@ -274,6 +278,7 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
         worst = max((worst_abscissa(lp, t, tau_v_max=tv, plants=plants, n_tau_v=n_tau_v) for t in tau_qs),
                     key=lambda w: w.abscissa)
         steps.append(MarginStep("sample", k, "unstable" if worst.abscissa >= 0 else "stable", worst.abscissa))
+        report(progress, "sampled box scales", len(steps), info=f"k = {k:.4g} {steps[-1].outcome}")
         return worst if worst.abscissa >= 0 else None
 
     # Near a g limit the plant loses its input (g_lo -> 0) and the loop becomes marginal:
@@ -281,6 +286,7 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     # could hide an instability between the last sample and the limit).
     cap = limit.scale * (1 - LIMIT_GAP) if limit.kind is LimitKind.G_POSITIVE else limit.scale
     good_s, bad_s, witness = 0.0, None, None
+    report(progress, "sampled box scales", 0)
     k = min(1.0, cap)
     while True:   # bracket: double k from 1 until a sample is unstable or the limit is reached
         if scaled(k) is None:
@@ -315,6 +321,7 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
         status, c, note = ask_certifier(factory(lp), (a, b), tv)
         n_solves += 1
         steps.append(MarginStep("certify", k, status.value))
+        report(progress, "LMI solves", n_solves, budget=max_solves, info=f"k = {k:.4g} {status.value}")
         if status is CellStatus.CERTIFIED:
             cert = c
             return True

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 from dobcert.core.figures import new_axes
+from dobcert.core.progress import ProgressCallback, report
 from dobcert.core.serial import jsonable
 from dobcert.lmi.recovery_certificate import NORM, RecoveryCertificate, certify_recovery
 from dobcert.lmi.solvers import Solver
@@ -112,7 +113,7 @@ class RecoveryResult:
 
 def recovery_gains(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
                    n_random: int = 4, n_tau_v: int = 6, n_omega: int = 400, seed: int = 0,
-                   solver: Solver | None = None) -> RecoveryResult:
+                   solver: Solver | None = None, progress: ProgressCallback | None = None) -> RecoveryResult:
     """Certified H∞ bounds γ_d, γ_r of e = T_d ḋ + T_r ẏ_r over a cell, and sampled lower bounds.
 
     Parameters
@@ -126,12 +127,17 @@ def recovery_gains(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", 
     n_random, n_tau_v, n_omega, seed : int
         Sampling of the lower bound (:func:`dobcert.references.recovery.sampled_gains`).
     solver : Solver, optional
+    progress : callable, optional
+        ``progress(step)`` (:class:`~dobcert.core.progress.ProgressStep`) before the LMI
+        solve and before the sampled lower bound (2 stages).
 
     Returns
     -------
     RecoveryResult
     """
+    report(progress, "recovery cell", 0, total=2, info="solving the H-infinity LMIs")
     cert = certify_recovery(loop, tau_q, method, tau_v_max=tau_v_max, solver=solver)
+    report(progress, "recovery cell", 1, total=2, info="sampling the lower bound max |T(jw)|")
     sampled = sampled_gains(loop, cert.tau_q, cert.tau_v_max, n_random=n_random, n_tau_v=n_tau_v,
                             n_omega=n_omega, seed=seed)
     reasons = [f"{c.channel}: {c.status.value} ({c.message or 'see the certificate'})"
@@ -205,12 +211,14 @@ def _slope(xs: Sequence[float] | np.ndarray, ys: Sequence[float] | np.ndarray) -
 
 
 def recovery_sweep(loop: DOBLoop, tau_q_range: Sequence[float], *, n: int = 6, width: float = 0.05, method: str = "pdlf",
-                   tau_v_max: float | None = None, simulate_kw: dict | None = None, **sample_kw: Any) -> RecoverySweep:
+                   tau_v_max: float | None = None, simulate_kw: dict | None = None,
+                   progress: ProgressCallback | None = None, **sample_kw: Any) -> RecoverySweep:
     """Certify γ_d, γ_r on ``n`` geometric cells [t, t(1 + width)] spread across ``tau_q_range``.
 
     The simulation runs at each cell's geometric centre, at the loop's actual plant and
     τ_v = τ̄_v, with the Figs. 2–3 signals (reference tanh, d = 1 + 0.5 sin t); its tail
-    error is divided by sup|ḋ| = 0.5.
+    error is divided by sup|ḋ| = 0.5. ``progress(step)`` is called after each certified cell
+    and each simulation (:class:`~dobcert.core.progress.ProgressStep`, with their total ``n``).
 
     Raises
     ------
@@ -224,13 +232,21 @@ def recovery_sweep(loop: DOBLoop, tau_q_range: Sequence[float], *, n: int = 6, w
     width = check_positive("width", width)
     starts = np.geomspace(lo, hi / (1 + width), int(n))
     cells = tuple((float(t), float(t * (1 + width))) for t in starts)
-    results = tuple(recovery_gains(loop, c, method, tau_v_max=tau_v_max, **sample_kw) for c in cells)
+    results: list[RecoveryResult] = []
+    report(progress, "certified cells", 0, total=len(cells))
+    for c in cells:
+        results.append(recovery_gains(loop, c, method, tau_v_max=tau_v_max, **sample_kw))
+        report(progress, "certified cells", len(results), total=len(cells),
+               info=f"last [{c[0]:.4g}, {c[1]:.4g}] {results[-1].status.value}")
     kw = {"t_final": 40.0, "dt": 1e-3, **(simulate_kw or {})}
     tv = results[0].tau_v_max
-    sim = np.array([simulate(loop, math.sqrt(a * b), tv, reference="tanh", disturbance="1+0.5sin", **kw).max_error_tail
-                    for a, b in cells]) / FIG23_DDOT_BOUND
+    tails = []
+    for a, b in cells:
+        tails.append(simulate(loop, math.sqrt(a * b), tv, reference="tanh", disturbance="1+0.5sin", **kw).max_error_tail)
+        report(progress, "simulations", len(tails), total=len(cells), info=f"tau_q = {math.sqrt(a * b):.4g} s")
+    sim = np.array(tails) / FIG23_DDOT_BOUND
     centres = [math.sqrt(a * b) for a, b in cells]
     slopes = {k: _slope(centres, [r.gains[k] for r in results]) for k in ("d_dot", "yr_dot")}
     slopes.update({f"sampled_{k}": _slope(centres, [r.sampled[k].value for r in results]) for k in ("d_dot", "yr_dot")})
     slopes["simulated"] = _slope(centres, sim)
-    return RecoverySweep(cells=cells, results=results, simulated=sim, slopes=slopes)
+    return RecoverySweep(cells=cells, results=tuple(results), simulated=sim, slopes=slopes)

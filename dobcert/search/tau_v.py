@@ -43,6 +43,9 @@ if TYPE_CHECKING:
 
 __all__ = ["bisect_tau_v", "TauVResult", "TauVEvaluation"]
 
+#: Default budget of LMI solves of :func:`bisect_tau_v`.
+DEFAULT_MAX_SOLVES = 60
+
 
 
 @dataclass(frozen=True)
@@ -143,7 +146,7 @@ def _bisect_geometric(ask: Callable[[float], bool], good: float, bad: float, rto
 
 def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf", rtol: float = DEFAULT_RTOL, *,
                  tau_v_range: tuple[float, float] | None = None, certifier: CellCertifier | None = None,
-                 max_solves: int = 60, progress: Callable[[TauVEvaluation, int], None] | None = None,
+                 max_solves: int = DEFAULT_MAX_SOLVES, progress: Callable[[TauVEvaluation, int], None] | None = None,
                  compare: bool = True) -> TauVResult:
     """The largest τ̄_v for which one τ_q cell is certified ("how slow may my actuator be?").
 

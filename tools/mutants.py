@@ -186,6 +186,12 @@ MUTANTS = (
                   "    problems = list(problems)"))),
     Mutant("duplicate-keys-accepted", "the certificate reader lets the last of two equal JSON keys win",
            (Patch(LMI + "certfile.py", ", object_pairs_hook=_unique_keys)", ")"),)),
+    Mutant("pid-filter-dropped", "a TOML PID's derivative is realised as kd/tf, without its filter pole (another loop "
+                                 "is certified)",
+           (Patch("dobcert/model/controller_tf.py", "        den = np.polymul(den, [tf, 1.0])\n",
+                  "        den = np.polymul(den, [0.0, 1.0])\n"),)),
+    Mutant("progress-under-json", "the progress line is drawn on a terminal under --json",
+           (Patch("dobcert/cli/progress.py", ' and not getattr(args, "json", False))', ")"),)),
 )
 
 

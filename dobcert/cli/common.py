@@ -32,7 +32,7 @@ from dobcert.core.text import safe
 __all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json", "positive_float",
            "positive_int", "time_constant", "relative_tolerance", "count", "check_output", "output_errors",
            "MAX_ROWS", "MAX_WORKERS", "MAX_SAMPLES", "MAX_CELLS",
-           "add_executor_arguments", "check_executor_arguments", "executor_from_args", "Progress",
+           "add_executor_arguments", "check_executor_arguments", "executor_from_args", "jobs_progress",
            "fmt_intervals", "incomplete", "sigterm_interrupts"]
 
 #: Caps of the size flags: each unit is a solve or a process, so a larger value is a typo
@@ -245,27 +245,18 @@ def executor_from_args(args):
     return make_executor(workers=args.workers, scheduler=args.scheduler)
 
 
-class Progress:
-    """A rich progress bar on stderr over the jobs (shown only on a terminal)."""
+def jobs_progress(line, total: int, what: str):
+    """The job runner's ``progress(row)`` drawn on ``line`` (a :class:`dobcert.cli.progress.ProgressLine`):
+    rows done of ``total``, with the time left."""
+    from dobcert.core.progress import ProgressStep
 
-    def __init__(self, total: int, what: str):
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    done = [0]
+    line(ProgressStep(what, 0, total=total))
 
-        console = Console(stderr=True)
-        self.bar = Progress(TextColumn(what), BarColumn(bar_width=20), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-                            TimeElapsedColumn(), console=console, transient=True, disable=not console.is_terminal)
-        self.task = self.bar.add_task(what, total=total, info="")
-
-    def __enter__(self):
-        self.bar.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        return self.bar.__exit__(*exc)
-
-    def __call__(self, row) -> None:
-        self.bar.update(self.task, advance=1, info=f"last {row.label} {row.status.value}")
+    def update(row) -> None:
+        done[0] += 1
+        line(ProgressStep(what, done[0], total=total, info=f"last {row.label} {row.status.value}"))
+    return update
 
 
 def fmt_intervals(intervals) -> str:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 from dobcert.cli.common import (
     MAX_ROWS,
-    Progress,
     add_config_argument,
     add_executor_arguments,
     check_executor_arguments,
@@ -31,12 +30,14 @@ from dobcert.cli.common import (
     executor_from_args,
     fmt_intervals,
     incomplete,
+    jobs_progress,
     load_loop,
     output_errors,
     print_json,
     sigterm_interrupts,
     time_constant,
 )
+from dobcert.cli.progress import ProgressLine
 
 HELP = "certified tau_q sets over a grid of tau_v_max (the stability map), on local processes or Dask"
 
@@ -77,10 +78,10 @@ def run(args) -> int:
     check_executor_arguments(args)
     check_output("--plot", args.plot, figure=True)  # fail now, with one line, rather than after the solves
     loop = load_loop(args)
-    with sigterm_interrupts(), executor_from_args(args) as ex, Progress(args.rows, "map rows") as bar:
+    with sigterm_interrupts(), executor_from_args(args) as ex, ProgressLine(args) as line:
         result = stability_map(loop, tuple(args.tau_q_range), tuple(args.tau_v_range), args.rows, method=args.method,
                                rtol=args.rtol, max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint,
-                               progress=bar)
+                               progress=jobs_progress(line, args.rows, "map rows"))
     if args.plot:
         from dobcert.core.figures import save
 

@@ -25,6 +25,7 @@ from dobcert.cli.common import (
     print_json,
     relative_tolerance,
 )
+from dobcert.cli.progress import ProgressLine
 
 HELP = "robust stability margin: how far the plant box may grow with the cell still certified"
 
@@ -51,8 +52,9 @@ def run(args) -> int:
 
     check_output("--plot", args.plot, figure=True)  # before the solves
     loop = load_loop(args)
-    r = stability_margin(loop, tuple(args.tau_q), method=args.method, rtol=args.rtol, tau_v_max=args.tau_v_max,
-                         max_solves=args.max_solves)
+    with ProgressLine(args) as line:
+        r = stability_margin(loop, tuple(args.tau_q), method=args.method, rtol=args.rtol, tau_v_max=args.tau_v_max,
+                             max_solves=args.max_solves, progress=line)
     if args.plot:
         from dobcert.core.figures import save
 

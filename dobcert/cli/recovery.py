@@ -31,6 +31,7 @@ from dobcert.cli.common import (
     print_json,
     time_constant,
 )
+from dobcert.cli.progress import ProgressLine
 from dobcert.core.exceptions import ModelError
 from dobcert.core.text import format_plant
 
@@ -83,8 +84,9 @@ def run(args) -> int:
     check_output("--out", args.out)
     loop = load_loop(args)
     if args.sweep:
-        sw = recovery_sweep(loop, (a, b), n=args.cells, method=args.method, tau_v_max=args.tau_v_max,
-                            n_random=args.samples)
+        with ProgressLine(args) as line:
+            sw = recovery_sweep(loop, (a, b), n=args.cells, method=args.method, tau_v_max=args.tau_v_max,
+                                n_random=args.samples, progress=line)
         ok = all(r.status.value == "certified" for r in sw.results)
         if args.plot:
             with output_errors("--plot", args.plot):
@@ -103,7 +105,8 @@ def run(args) -> int:
         if args.plot:
             print(f"figure written to {args.plot}")
         return 0 if ok else 1
-    r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples)
+    with ProgressLine(args) as line:
+        r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples, progress=line)
     if args.out:
         with output_errors("--out", args.out):
             r.certificate.to_json(args.out)

@@ -295,6 +295,7 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     centre = max((worst_abscissa(loop, t, tau_v_max=tv, plants=[loop.plant.center()], n_tau_v=n_tau_v) for t in tau_qs),
                  key=lambda w: w.abscissa)
     steps.append(MarginStep("sample", 0.0, "unstable" if centre.abscissa >= 0 else "stable", centre.abscissa))
+    report(progress, "sampled box scales", len(steps), info=f"k = 0 (the box centre) {steps[-1].outcome}")
     if centre.abscissa >= 0:
         return MarginResult(loop_name=loop.name, method=method, tau_q=(a, b), tau_v_max=tv, rtol=rtol,
                             certified_scale=0.0, refuted_scale=0.0, witness=centre, limit=None,

@@ -89,6 +89,8 @@ REGISTRY = {
                         "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, tau_hi) or why it is empty"),
     "af": Command("dobcert.cli.af",
                   "Lemma 1: the exact set of g for which A_f is Hurwitz, and whether the g-box lies inside it"),
+    "loopshape": Command("dobcert.cli.loopshape",
+                         "classical margins, Bode plots and sensitivities S, T at the plant input, with and without the DOB"),
     "simulate": Command("dobcert.cli.simulate",
                         "simulate the DOB loop against the nominal loop and the loop without DOB (Figs. 2-6)"),
     "check": Command("dobcert.cli.check",

@@ -88,3 +88,13 @@ def print_json(obj, stream=None) -> None:
 
     json.dump(jsonable(obj), stream or sys.stdout, indent=2)
     (stream or sys.stdout).write("\n")
+
+
+def write_plot(draw, path: str) -> None:
+    """Call ``draw(path)`` (which saves a figure there); a file that cannot be written is bad input (exit 2)."""
+    from dobcert.core.exceptions import ModelError
+
+    try:
+        draw(path)
+    except OSError as exc:
+        raise ModelError("--plot", f"cannot write {path}: {exc.strerror or exc}") from exc

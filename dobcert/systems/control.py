@@ -8,6 +8,9 @@
 * :func:`to_control` — the implementable closed loop (1)–(3), (5), (6)–(9) beside the
   nominal closed loop (4)+(5), as a ``control.StateSpace`` with inputs (y_r, d), outputs
   (y, e = y − y_n) and named states;
+* :func:`broken_at_input`, :func:`input_loop` — the loop cut open at the plant input u
+  (docs/theory.md §1.1) with or without the DOB: the loop transfer L (for classical
+  margins, Bode and Nyquist plots) and the sensitivities S = 1/(1+L), T = L/(1+L);
 * :func:`simulation_to_control` — a :class:`~dobcert.systems.simulation.SimulationResult`
   as a ``control.TimeResponseData``.
 
@@ -29,6 +32,7 @@ Examples
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -40,7 +44,8 @@ from dobcert.model.transfer import UncertainTF, normal_form
 from dobcert.model.validate import DC_GAIN_RTOL
 from dobcert.systems.realizations import closed_loop_system
 
-__all__ = ["from_control", "to_control", "simulation_to_control", "siso_coefficients", "companion_realization"]
+__all__ = ["from_control", "to_control", "simulation_to_control", "siso_coefficients", "companion_realization",
+           "broken_at_input", "input_loop", "InputLoop"]
 
 
 def _control() -> Any:
@@ -257,3 +262,93 @@ def simulation_to_control(result: Any) -> Any:
     u = np.vstack([parse_signal(result.reference, "reference")(t), parse_signal(result.disturbance, "disturbance")(t)])
     return control.TimeResponseData(t, np.vstack([result.y, result.error]), inputs=u, output_labels=["y", "e"],
                                     input_labels=["y_r", "d"], title=f"tau_q={result.tau_q:g}, tau_v={result.tau_v:g}")
+
+
+def broken_at_input(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *, tau_q: float | None = None,
+                    tau_v: float | None = None, dob: bool = True) -> Any:
+    """The loop cut open at the plant input u, as a ``control.StateSpace`` (docs/theory.md §1.1).
+
+    In both realizations (:func:`~dobcert.systems.realizations.closed_loop_system` with the
+    DOB, :func:`~dobcert.systems.realizations.without_dob_system` without) the plant input
+    ``u = C_v v + d`` of (1), (3) enters only the plant's x equation, through the d column
+    ``b_d`` of B, and the actuator state v is the last block. So ``A = A_o + b_d c_u`` with
+    ``c_u = [0 … 0, C_v]``, and the open loop is ``(A_o, B, [C; c_u])``: inputs (y_r, u),
+    outputs (y, u_ret = C_v v). Closing ``u = u_ret + d`` gives the closed loop back.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    plant_point : mapping or PlantPoint, optional
+        Default the loop's actual plant, else the box centre.
+    tau_q : float
+        Q-filter time constant (s); needed with the DOB, ignored without.
+    tau_v : float, optional
+        Actuator time constant (s); default τ̄_v.
+    dob : bool
+        With the DOB (6)–(9), or the loop without it (u_v = u_r).
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``["y_r", "u"]``, outputs ``["y", "u_ret"]``.
+
+    Raises
+    ------
+    ModelError
+        ``tau_q`` missing with ``dob=True``; a τ not positive; a bad plant point.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> G = broken_at_input(dobcert.examples.paper(), tau_q=0.1)
+    >>> G.input_labels, G.output_labels
+    (['y_r', 'u'], ['y', 'u_ret'])
+    """
+    from dobcert.systems.realizations import without_dob_system
+
+    control = _control()
+    tau_v = loop.tau_v_max if tau_v is None else tau_v
+    if dob:
+        if tau_q is None:
+            raise ModelError("tau_q", "is needed for the loop with the DOB (or pass dob=False)")
+        A, B, C = closed_loop_system(loop, tau_q, tau_v, plant_point)
+    else:
+        A, B, C = without_dob_system(loop, tau_v, plant_point)
+    m = loop.unmodeled.m
+    c_u = np.zeros((1, A.shape[0]))
+    c_u[0, A.shape[0] - m:] = loop.unmodeled.C
+    A_o = A - np.outer(B[:, 1], c_u)
+    return control.ss(A_o, B, np.vstack([C, c_u]), np.zeros((2, 2)), inputs=["y_r", "u"], outputs=["y", "u_ret"])
+
+
+def input_loop(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *, tau_q: float | None = None,
+               tau_v: float | None = None, dob: bool = True) -> "InputLoop":
+    """Loop transfer L at the plant input and the sensitivities S = 1/(1+L), T = L/(1+L).
+
+    ``L = −G_{u_ret,u}`` of :func:`broken_at_input` (negative-feedback convention, so that
+    python-control's ``stability_margins``, ``bode_plot`` and ``nyquist_plot`` apply as
+    usual), ``S = feedback(1, L)``, ``T = feedback(L, 1)``; S is also the closed loop from
+    d to u (docs/theory.md §1.1). Same parameters as :func:`broken_at_input`.
+
+    Examples
+    --------
+    >>> import numpy as np, dobcert
+    >>> lp = input_loop(dobcert.examples.paper(), tau_q=0.1)
+    >>> w = np.array([0.5, 5.0])
+    >>> bool(np.allclose(lp.S(1j * w) + lp.T(1j * w), 1.0))
+    True
+    """
+    control = _control()
+    G = broken_at_input(loop, plant_point, tau_q=tau_q, tau_v=tau_v, dob=dob)
+    L = -control.ss(G.A, G.B[:, 1:2], G.C[1:2, :], G.D[1:2, 1:2])
+    return InputLoop(L=L, S=control.feedback(1, L), T=control.feedback(L, 1), dob=dob)
+
+
+@dataclass(frozen=True, eq=False)
+class InputLoop:
+    """L, S and T at the plant input (``control.StateSpace``, SISO); see :func:`input_loop`."""
+
+    L: Any
+    S: Any
+    T: Any
+    dob: bool

@@ -3,6 +3,7 @@
 import json
 import sys
 
+import numpy as np
 import pytest
 
 from dobcert.cli import main
@@ -109,7 +110,7 @@ def test_plot_axes_stay_readable_when_runs_diverge(paper_loop):
     from dobcert.systems.simulation import simulate
 
     fig2 = [simulate(paper_loop, tq, 0.02, t_final=20.0, dt=1e-2) for tq in (0.1, 0.3)]
-    assert [ax.get_yscale() for ax in plot_simulation(fig2).axes] == ["linear", "linear"]
+    assert [ax.get_yscale() for ax in plot_simulation(fig2).axes] == ["linear"] * 3   # outputs, errors, effort
     at_01 = [simulate(paper_loop, 0.1, tv, disturbance="0.5sin", t_final=20.0, dt=1e-2) for tv in (0.04, 0.03)]
     (ax,) = plot_simulation(at_01, panels=("errors",)).axes
     assert ax.get_yscale() == "symlog"
@@ -127,8 +128,33 @@ def test_the_simulation_column_follows_from_the_eigenvalues(capsys):
     for row in rows:
         unstable, abscissa = row[2] == "UNSTABLE", float(row[3])
         assert unstable == (abscissa >= 0)
-        label = " ".join(row[4:-2])
+        label = " ".join(row[4:-3])   # the last three columns: max|e| tail, rms e, max|u|
         assert label in ("growing (unstable)", "bounded") or label.startswith("diverged at")
         assert (label == "bounded") == (not unstable), row
     out = run_json(capsys, ["--figure", "6", "--tau-q", "0.1", *FAST])
     assert [r["outcome"] for r in out["runs"]] == ["growing", "growing", "bounded"]
+
+
+def test_control_effort_in_json_text_and_plot(capsys, tmp_path, paper_loop):
+    """Issue 24, item 8: u's peak is in the JSON (run and without DOB), the table and the figure."""
+    png = tmp_path / "sim.png"
+    out = run_json(capsys, ["--tau-q", "0.1", "--plot", str(png), *FAST])
+    from dobcert.systems.simulation import simulate
+
+    r = simulate(paper_loop, 0.1, t_final=20.0, dt=0.01)
+    assert out["runs"][0]["u_peak"] == r.u_peak == float(np.max(np.abs(r.u)))
+    assert out["without_dob"]["u_peak"] == r.u_peak_without_dob
+    assert png.stat().st_size > 0
+    assert main(["simulate", "--tau-q", "0.1", *FAST]) == 0
+    text = capsys.readouterr().out
+    assert "max|u|" in text and f"{r.u_peak:.4g}" in text
+
+
+def test_effort_panel_is_labelled(paper_loop):
+    pytest.importorskip("matplotlib")
+    from dobcert.systems.plots import plot_simulation
+    from dobcert.systems.simulation import simulate
+
+    fig = plot_simulation([simulate(paper_loop, 0.1, t_final=5.0, dt=0.01)])
+    assert [ax.get_ylabel() for ax in fig.axes][-1] == "control effort u = C_v v"
+    assert fig.axes[-1].get_xlabel() == "time t (s)"

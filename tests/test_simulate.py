@@ -308,3 +308,30 @@ def test_outcome_of_real_runs(paper_loop):
     assert not grow.stable and grow.outcome.value == "growing" and grow.to_dict()["outcome"] == "growing"
     assert simulate(paper_loop, 0.05, 0.02, disturbance="0.5sin", t_final=60.0, dt=1e-2).outcome.value == "diverged"
     assert simulate(paper_loop, 0.06, 0.02, disturbance="0.5sin", t_final=20.0, dt=1e-2).outcome.value == "bounded"
+
+
+def test_control_effort_balances_a_constant_disturbance(paper_loop):
+    """The paper's plant integrates g (u + d) (ẍ = f ẋ + g(u + d)), so at rest u = −d, with
+    the DOB and without it (Joo 2024, Section 5). Step reference and d = 1: after 40 s both
+    loops have settled (slowest pole −0.75 1/s, e^{−30} ≈ 1e−13)."""
+    r = simulate(paper_loop, 0.1, reference="1", disturbance="1", t_final=40.0, dt=1e-2)
+    assert abs(r.u[-1] + 1.0) < 1e-6 and abs(r.u_without_dob[-1] + 1.0) < 1e-6
+    assert r.u_peak == float(np.max(np.abs(r.u))) >= 1.0
+    assert r.u[0] == 0.0   # from rest, and the actuator (3) has no feedthrough
+
+
+def test_control_effort_against_radau(paper_loop):
+    """u = C_v v (3) read off the Radau state of closed_loop_system (v is the last block)."""
+    tq, tv = 0.1, 0.02
+    r = simulate(paper_loop, tq, tv, t_final=4.0, dt=1e-3, **FIG2)
+    A, B, _ = closed_loop_system(paper_loop, tq, tv)
+    f = lambda t, x: A @ x + B @ np.array([np.tanh(t), 1 + 0.5 * np.sin(t)])
+    sol = solve_ivp(f, (0.0, 4.0), np.zeros(A.shape[0]), method="Radau", jac=lambda t, x: A,
+                    rtol=1e-10, atol=1e-12, t_eval=r.t[::50])
+    m = paper_loop.unmodeled.m
+    assert np.abs(paper_loop.unmodeled.C @ sol.y[-m:] - r.u[::50]).max() < 1e-6   # as the y check above
+
+
+def test_control_effort_is_inf_when_diverged(paper_loop):
+    r = simulate(paper_loop, 0.05, disturbance="0.5sin", t_final=60.0, dt=1e-2)   # Fig. 4: diverges
+    assert r.diverged and r.u_peak == math.inf and r.to_dict()["u_peak"] == "inf"

@@ -3,8 +3,10 @@
 ``dobcert simulate [CONFIG] --tau-q T [T ...] [--tau-v X [X ...]] [--reference R]
 [--disturbance D] [--t-final S] [--json] [--plot FILE]`` simulates the DOB loop at every
 (τ_q, τ_v) beside the nominal loop (4)+(5) and the loop without DOB, and reports for each
-run its eigenvalue stability, whether the simulation diverged, and the error to the
-nominal output (max |e| over the last 20 % of the horizon, RMS over all of it).
+run its eigenvalue stability, whether the simulation diverged, the error to the
+nominal output (max |e| over the last 20 % of the horizon, RMS over all of it) and the
+peak control effort max |u| (u = C_v v, the actuator's output; ``u_peak`` in JSON). The
+figure has a panel of u under the outputs and errors.
 
 ``--figure 2|3|4|5|6`` fills in the paper's settings (explicit options override them):
 
@@ -48,14 +50,14 @@ HELP = "simulate the DOB loop against the nominal loop and the loop without DOB 
 #: The paper's figure settings (Joo 2024, Section 5 and the captions of Figs. 2–6).
 FIGURES = {
     2: {"tau_q": [0.1, 0.2, 0.3], "tau_v": [0.02], "reference": "tanh", "disturbance": "1+0.5sin",
-        "panels": ("outputs", "errors")},
+        "panels": ("outputs", "errors", "effort")},
     4: {"tau_q": [0.05, 0.06, 0.12], "tau_v": [0.02], "reference": "tanh", "disturbance": "0.5sin",
-        "panels": ("outputs", "errors")},
+        "panels": ("outputs", "errors", "effort")},
     6: {"tau_q": [0.01], "tau_v": [0.04, 0.035, 0.03], "reference": "tanh", "disturbance": "0.5sin",
-        "panels": ("errors",)},
+        "panels": ("errors", "effort")},
 }
 FIGURES[3], FIGURES[5] = FIGURES[2], FIGURES[4]  # the error figures of the same runs
-DEFAULTS = {"reference": "tanh", "disturbance": "1+0.5sin", "panels": ("outputs", "errors")}
+DEFAULTS = {"reference": "tanh", "disturbance": "1+0.5sin", "panels": ("outputs", "errors", "effort")}
 
 
 def add_arguments(parser) -> None:
@@ -204,15 +206,16 @@ def run(args) -> int:
     print(f"DOB loop, y_r = {first.reference}, d = {first.disturbance}, plant {format_plant(first.plant.to_dict())}, "
           f"horizon {first.t[-1]:g} s, dt {args.dt:g} s ({args.hold})")
     print(f"{'tau_q (s)':>9} {'tau_v (s)':>9} {'eig':>9} {'max Re(eig) (1/s)':>18} {'simulation':>22} "
-          f"{'max|e| tail':>12} {'rms e':>10}")
+          f"{'max|e| tail':>12} {'rms e':>10} {'max|u|':>10}")
     for r in results:
         print(f"{r.tau_q:>9.4g} {r.tau_v:>9.4g} {'stable' if r.stable else 'UNSTABLE':>9} {r.spectral_abscissa:>18.4g} "
-              f"{run_label(r.outcome, r.t_stop):>22} {_fmt(r.max_error_tail):>12} {_fmt(r.rms_error):>10}")
+              f"{run_label(r.outcome, r.t_stop):>22} {_fmt(r.max_error_tail):>12} {_fmt(r.rms_error):>10} "
+              f"{_fmt(r.u_peak):>10}")
     for tv, w in wo.items():
         state = ("stable" if w["stable"] else "UNSTABLE") + ("" if w["stable"] and not w["diverged"] else
                                                              f", {RunOutcome(w['outcome']).value}")
         print(f"without DOB (tau_v = {tv:g} s): {state}, max|e| tail {_fmt(w['max_error_tail'])}, "
-              f"rms e {_fmt(w['rms_error'])}")
+              f"rms e {_fmt(w['rms_error'])}, max|u| {_fmt(w['u_peak'])}")
     for tv, iv in stable_iv.items():
         print(f"eigenvalue-stable tau_q at tau_v = {tv:g} s: {_intervals_text(iv)} s")
     if args.plot:

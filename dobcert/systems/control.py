@@ -42,7 +42,7 @@ from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantPoint, QF
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.transfer import UncertainTF, normal_form
 from dobcert.model.validate import DC_GAIN_RTOL
-from dobcert.systems.realizations import closed_loop_system
+from dobcert.systems.realizations import closed_loop_system, effort_row, without_dob_system
 
 __all__ = ["from_control", "to_control", "simulation_to_control", "siso_coefficients", "companion_realization",
            "broken_at_input", "input_loop", "InputLoop"]
@@ -304,8 +304,6 @@ def broken_at_input(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = No
     >>> G.input_labels, G.output_labels
     (['y_r', 'u'], ['y', 'u_ret'])
     """
-    from dobcert.systems.realizations import without_dob_system
-
     control = _control()
     tau_v = loop.tau_v_max if tau_v is None else tau_v
     if dob:
@@ -314,9 +312,7 @@ def broken_at_input(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = No
         A, B, C = closed_loop_system(loop, tau_q, tau_v, plant_point)
     else:
         A, B, C = without_dob_system(loop, tau_v, plant_point)
-    m = loop.unmodeled.m
-    c_u = np.zeros((1, A.shape[0]))
-    c_u[0, A.shape[0] - m:] = loop.unmodeled.C
+    c_u = effort_row(loop, A.shape[0])
     A_o = A - np.outer(B[:, 1], c_u)
     return control.ss(A_o, B, np.vstack([C, c_u]), np.zeros((2, 2)), inputs=["y_r", "u"], outputs=["y", "u_ret"])
 

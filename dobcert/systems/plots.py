@@ -1,8 +1,9 @@
 """Plots of simulation results in the style of Joo (2024), Figs. 2–6.
 
 :func:`plot_simulation` takes :class:`~dobcert.systems.simulation.SimulationResult` objects and
-draws up to two panels: the outputs (nominal loop, loop without DOB, one line per run;
-Figs. 2 and 4) and the errors against the nominal loop (Figs. 3, 5 and 6). Lines are
+draws up to three panels: the outputs (nominal loop, loop without DOB, one line per run;
+Figs. 2 and 4), the errors against the nominal loop (Figs. 3, 5 and 6), and the control
+effort u = C_v v, the actuator's output (not in the paper; saturation is checked there). Lines are
 labelled by whatever differs between the runs (τ_q, or τ_v as in Fig. 6). Runs whose
 eigenvalues are unstable say so in the legend; a diverged run is drawn up to where it
 stopped. When unstable lines span more than 4× the range of the stable ones, the
@@ -43,7 +44,9 @@ from dobcert.core.figures import new_axes, require_matplotlib, save
 __all__ = ["plot_simulation", "plot_sweep", "PANELS"]
 
 #: Panels that can be drawn.
-PANELS = ("outputs", "errors")
+PANELS = ("outputs", "errors", "effort")
+
+_YLABELS = {"outputs": "output y", "errors": "error y − y_nominal", "effort": "control effort u = C_v v"}
 
 # The paper's line styles (Section 5): runs τ1, τ2, τ3 blue dashed, red dash-dotted, black solid.
 _RUN_STYLES = [("tab:blue", "--"), ("tab:red", "-."), ("black", "-"), ("tab:purple", ":"),
@@ -114,7 +117,7 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
         plant; with τ_v varying, the output without DOB shown is the first run's).
     path : str or path-like, optional
         Where to save (format from the suffix, e.g. ``.png``).
-    panels : sequence of {"outputs", "errors"}
+    panels : sequence of {"outputs", "errors", "effort"}
         Which panels, top to bottom.
     title : str, optional
         Figure title; default names the signals and the fixed τ.
@@ -156,18 +159,19 @@ def plot_simulation(results: Sequence, path=None, *, panels: Sequence[str] = PAN
         if panel == "outputs":
             ax.plot(first.t, first.y_nominal, color="c", ls=":", lw=2.2, label="Nominal", zorder=5)
             calm.append(first.y_nominal)
-            if vary != "tau_v":
-                label = "w/o DOB" + ("" if first.stable_without_dob else " (unstable)")
-                ax.plot(first.t, first.y_without_dob, color="tab:green", lw=1.4, label=label)
-                ok = first.stable_without_dob and not first.diverged_without_dob
-                (calm if ok else wild).append(first.y_without_dob)
+        if panel != "errors" and vary != "tau_v":
+            label = "w/o DOB" + ("" if first.stable_without_dob else " (unstable)")
+            curve = first.y_without_dob if panel == "outputs" else first.u_without_dob
+            ax.plot(first.t, curve, color="tab:green", lw=1.4, label=label)
+            ok = first.stable_without_dob and not first.diverged_without_dob
+            (calm if ok else wild).append(curve)
         for i, r in enumerate(results):
             color, ls = _RUN_STYLES[i % len(_RUN_STYLES)]
-            curve = r.y if panel == "outputs" else r.error
+            curve = {"outputs": r.y, "errors": r.error, "effort": r.u}[panel]
             ax.plot(r.t, curve, color=color, ls=ls, lw=1.3, label=_label(r, vary))
             (calm if r.stable and not r.diverged else wild).append(curve)
         _set_range(ax, calm, wild)
-        ax.set_ylabel("output y" if panel == "outputs" else "error y − y_nominal")
+        ax.set_ylabel(_YLABELS[panel])
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
     axes[-1].set_xlabel("time t (s)")

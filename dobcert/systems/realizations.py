@@ -42,6 +42,7 @@ __all__ = [
     "closed_loop",
     "closed_loop_system",
     "without_dob_system",
+    "effort_row",
     "nominal_closed_loop",
     "Descriptor",
     "descriptor",
@@ -178,6 +179,13 @@ def closed_loop(loop: DOBLoop, tau_q: float, tau_v: float,
     True
     """
     return closed_loop_system(loop, tau_q, tau_v, plant)[0]
+
+
+def effort_row(loop: DOBLoop, n: int) -> np.ndarray:
+    """The row ``[0 … 0, C_v]`` (1 × n) that reads u = C_v v (3) off either realization's state (v is last)."""
+    r = np.zeros((1, n))
+    r[0, n - loop.unmodeled.m:] = loop.unmodeled.C
+    return r
 
 
 def without_dob_system(loop: DOBLoop, tau_v: float,

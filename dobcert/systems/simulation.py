@@ -52,7 +52,7 @@ from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop, PlantPoint, spectral_abscissa
 from dobcert.model.validate import check_positive
-from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop, without_dob_system
+from dobcert.systems.realizations import closed_loop_system, effort_row, nominal_closed_loop, without_dob_system
 from dobcert.systems.scan import stable_tau_q_intervals  # the one scanner (descriptor form)
 from dobcert.systems.signals import Signal, parse_signal
 
@@ -100,7 +100,9 @@ class Trajectory:
     Attributes
     ----------
     y : ndarray
-        Output samples; NaN after ``t_stop`` if the run diverged.
+        Output samples (the first row of C); NaN after ``t_stop`` if the run diverged.
+    outputs : ndarray
+        All rows of C, shape (K + 1, rows of C); ``outputs[:, 0]`` is ``y``.
     diverged : bool
         The state left ``|x|_∞ ≤ bound`` and the integration stopped.
     t_stop : float
@@ -108,6 +110,7 @@ class Trajectory:
     """
 
     y: np.ndarray
+    outputs: np.ndarray
     diverged: bool
     t_stop: float
 
@@ -137,7 +140,7 @@ def lsim(A: ArrayLike, B: ArrayLike, C: ArrayLike, u: np.ndarray | Sequence[Sequ
     Parameters
     ----------
     A, B, C : array_like
-        ``(n, n)``, ``(n, m)``, ``(1, n)``.
+        ``(n, n)``, ``(n, m)``, ``(p, n)``; y is the first output.
     u : array_like, shape (K + 1, m)
         Input samples at t_k = k·dt.
     dt : float
@@ -180,9 +183,9 @@ def lsim(A: ArrayLike, B: ArrayLike, C: ArrayLike, u: np.ndarray | Sequence[Sequ
             diverged, last = True, k
             break
         X[k + 1] = x
-    y = X @ C[0]
-    y.setflags(write=False)
-    return Trajectory(y=y, diverged=diverged, t_stop=last * dt)
+    Y = X @ C.T
+    Y.setflags(write=False)
+    return Trajectory(y=Y[:, 0], outputs=Y, diverged=diverged, t_stop=last * dt)
 
 
 # --------------------------------------------------------------------------- result
@@ -192,6 +195,10 @@ def _tail_max(t: np.ndarray, e: np.ndarray) -> float:
     tail = t >= t[-1] * (1.0 - TAIL_FRACTION)
     vals = np.abs(e[tail])
     return math.inf if not np.all(np.isfinite(vals)) else float(vals.max())
+
+
+def _peak(u: np.ndarray) -> float:
+    return math.inf if not np.all(np.isfinite(u)) else float(np.max(np.abs(u), initial=0.0))
 
 
 def _rms(e: np.ndarray) -> float:
@@ -216,6 +223,9 @@ class SimulationResult:
         Outputs of the DOB loop, the nominal loop (4)+(5) and the loop without DOB.
     error, error_without_dob : ndarray
         ``y − y_nominal`` and ``y_without_dob − y_nominal``.
+    u, u_without_dob : ndarray
+        The control effort u = C_v v of (3), the actuator's output that drives the plant
+        (the plant input less the disturbance d), with and without the DOB.
     spectral_abscissa, spectral_abscissa_without_dob : float
         Largest real part of the closed-loop eigenvalues.
     diverged, diverged_without_dob : bool
@@ -241,6 +251,8 @@ class SimulationResult:
     y_without_dob: np.ndarray
     error: np.ndarray
     error_without_dob: np.ndarray
+    u: np.ndarray
+    u_without_dob: np.ndarray
     spectral_abscissa: float
     spectral_abscissa_without_dob: float
     diverged: bool
@@ -277,6 +289,15 @@ class SimulationResult:
         return _rms(self.error)
 
     @property
+    def u_peak(self) -> float:
+        """max |u| over the run (inf if diverged): what an actuator's saturation limit is compared with."""
+        return _peak(self.u)
+
+    @property
+    def u_peak_without_dob(self) -> float:
+        return _peak(self.u_without_dob)
+
+    @property
     def max_error_tail_without_dob(self) -> float:
         return _tail_max(self.t, self.error_without_dob)
 
@@ -290,12 +311,14 @@ class SimulationResult:
                          "spectral_abscissa": self.spectral_abscissa, "diverged": self.diverged,
                          "outcome": self.outcome.value,
                          "t_stop": self.t_stop, "max_error_tail": self.max_error_tail, "rms_error": self.rms_error,
+                         "u_peak": self.u_peak,
                          "without_dob": {"tau_v": self.tau_v, "stable": self.stable_without_dob,
                                          "spectral_abscissa": self.spectral_abscissa_without_dob,
                                          "diverged": self.diverged_without_dob,
                                          "outcome": self.outcome_without_dob.value,
                                          "max_error_tail": self.max_error_tail_without_dob,
-                                         "rms_error": self.rms_error_without_dob}})
+                                         "rms_error": self.rms_error_without_dob,
+                                         "u_peak": self.u_peak_without_dob}})
 
     def __repr__(self) -> str:
         state = self.outcome.value
@@ -416,15 +439,16 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
     ref, dist = _signal(reference, "reference"), _signal(disturbance, "disturbance")
     r, d = ref(t), dist(t)
     V = np.column_stack([r, d])
-    dob = lsim(A, B, C, V, dt, hold=hold, bound=bound)
-    wo = lsim(Aw, Bw, Cw, V, dt, hold=hold, bound=bound)
+    dob = lsim(A, B, np.vstack([C, effort_row(loop, A.shape[0])]), V, dt, hold=hold, bound=bound)
+    wo = lsim(Aw, Bw, np.vstack([Cw, effort_row(loop, Aw.shape[0])]), V, dt, hold=hold, bound=bound)
     nom = lsim(An, Bn, Cn, r[:, None], dt, hold=hold, bound=bound)
     err, err_wo = dob.y - nom.y, wo.y - nom.y
     for a in (t, err, err_wo):
         a.setflags(write=False)
     return SimulationResult(tau_q=float(tau_q), tau_v=float(tau_v), plant=pt, reference=ref.expression,
                             disturbance=dist.expression, t=t, y=dob.y, y_nominal=nom.y, y_without_dob=wo.y,
-                            error=err, error_without_dob=err_wo, spectral_abscissa=spectral_abscissa(A),
+                            error=err, error_without_dob=err_wo, u=dob.outputs[:, 1], u_without_dob=wo.outputs[:, 1],
+                            spectral_abscissa=spectral_abscissa(A),
                             spectral_abscissa_without_dob=spectral_abscissa(Aw), diverged=dob.diverged,
                             diverged_without_dob=wo.diverged, t_stop=dob.t_stop, hold=hold)
 

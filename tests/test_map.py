@@ -195,3 +195,15 @@ def test_sweep_with_a_bad_config_is_one_line_and_exit_2(tmp_path, capsys):
     code = main(["sweep", str(bad), "--workers", "1"])
     out, err = capsys.readouterr()
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "bad.toml" in err
+
+
+def test_sweep_plot_is_written_and_an_unwritable_path_is_exit_2(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    paper = ROOT / "dobcert" / "model" / "examples" / "paper.toml"
+    png = tmp_path / "sweep.png"
+    args = ["sweep", str(paper), "--tau-q-range", "0.1", "0.2", "--rtol", "0.5", "--workers", "1"]
+    assert main([*args, "--plot", str(png)]) == 0
+    assert png.stat().st_size > 0 and f"plot written to {png}" in capsys.readouterr().out
+    assert main([*args, "--plot", str(tmp_path / "no-such-dir" / "s.png")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--plot" in err

@@ -35,6 +35,8 @@ from dobcert.batch.executors import Executor
 from dobcert.batch.jobs import BisectJob, JobRow, JobStatus, RunStats, execute
 from dobcert.core.exceptions import ModelError
 from dobcert.core.figures import new_axes
+from dobcert.core.html import html_table
+from dobcert.core.text import format_intervals
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, check_range
@@ -90,6 +92,14 @@ class MapResult:
                 "wall_time": self.wall_time, "workers": self.workers, "executor": self.executor,
                 "ran": self.stats.ran, "resumed": self.stats.resumed, "unresolved": self.stats.unresolved,
                 "rejected": self.stats.rejected, "built_certifiers": self.stats.built_certifiers}
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the certified tau_q set at each tau_v_max."""
+        rows: list[tuple[str, object]] = [("method", self.method), ("tau_q range (s)", self.tau_q_range)]
+        rows += [(f"tau_v_max = {r.tau_v_max:.4g} s", f"certified {format_intervals(r.certified)}; "
+                                                     f"sampled stable {format_intervals(r.sampled_stable)}; {r.status.value}")
+                 for r in self.rows]
+        return html_table(f"stability map of {self.loop_name}", rows)
 
     def __repr__(self) -> str:
         counts = dict(Counter(r.status.value for r in self.rows))

@@ -23,13 +23,20 @@ import os
 import time
 from collections import Counter
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from dobcert.batch.executors import Executor
-from dobcert.batch.jobs import BisectJob, JobRow, RunStats, execute
+from dobcert.batch.jobs import BisectJob, JobRow, JobStatus, RunStats, execute
 from dobcert.core.exceptions import ModelError
+from dobcert.core.figures import new_axes
+from dobcert.core.html import html_table
+from dobcert.core.text import format_intervals
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, check_range
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = ["sweep", "SweepResult", "coverage"]
 
@@ -66,6 +73,52 @@ class SweepResult:
                 "rows": self.row_dicts(), "wall_time": self.wall_time, "workers": self.workers,
                 "executor": self.executor, "ran": self.stats.ran, "resumed": self.stats.resumed,
                 "unresolved": self.stats.unresolved, "rejected": self.stats.rejected}
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: one row per config (certified set, sampled stable set, coverage, status)."""
+        rows: list[tuple[str, object]] = [("method", self.method), ("tau_q range (s)", self.tau_q_range)]
+        for r in self.rows:
+            cov = coverage(r)
+            rows.append((f"{r.label} (τ̄_v = {r.tau_v_max:g} s)",
+                         f"certified {format_intervals(r.certified)}; sampled stable {format_intervals(r.sampled_stable)}; "
+                         f"coverage {'–' if cov is None else f'{cov:.3f}'}; {r.status.value}"))
+        return html_table(f"sweep of {len(self.rows)} configs", rows)
+
+    def plot(self, ax: Axes | None = None) -> Figure:
+        """One row per config on a log τ_q axis (s): the sampled stable set (a necessary
+        condition, pale blue) under the certified set (green), Theorem 2's interval (orange
+        line) and refuted cells' unstable witnesses (red ×); returns the matplotlib Figure."""
+        fig, ax = new_axes(ax, figsize=(9.0, 1.2 + 0.55 * len(self.rows)))
+        from matplotlib.patches import Patch
+
+        for k, r in enumerate(self.rows):
+            y = len(self.rows) - 1 - k   # the first config on top
+            for a, b in r.sampled_stable:
+                ax.barh(y, b - a, left=a, height=0.7, color="lightsteelblue", edgecolor="none")
+            for a, b in r.certified:
+                ax.barh(y, b - a, left=a, height=0.4, color="tab:green", edgecolor="none")
+            if r.analytic_interval is not None:
+                ax.plot(list(r.analytic_interval), [y - 0.3] * 2, color="tab:orange", lw=2.5)
+            wx = [c.witness_tau_q for c in r.cells if c.witness_tau_q is not None]
+            ax.plot(wx, [y] * len(wx), "x", color="tab:red", markersize=6)
+            if r.status is not JobStatus.DONE:
+                ax.text(self.tau_q_range[0], y, f"  {r.status.value}", va="center", fontsize=8, color="0.3")
+        ax.set_xscale("log")
+        ax.set_xlim(*self.tau_q_range)
+        ax.set_ylim(-0.6, len(self.rows) - 0.4)
+        ax.set_yticks(range(len(self.rows)))
+        ax.set_yticklabels([f"{r.label}\nτ̄_v = {r.tau_v_max:g} s" for r in reversed(self.rows)], fontsize=8)
+        ax.set_xlabel("τ_q (s)")
+        handles = [Patch(color="lightsteelblue", label="sampled stable (necessary)"),
+                   Patch(color="tab:green", label=f"certified ({self.method})")]
+        if any(r.analytic_interval is not None for r in self.rows):
+            handles.append(Patch(color="tab:orange", label="Theorem 2 interval"))
+        if any(c.witness_tau_q is not None for r in self.rows for c in r.cells):
+            handles.append(Patch(color="tab:red", label="× refuted: unstable sampled witness"))
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+        ax.set_title(f"sweep: certified τ_q per config ({len(self.rows)} configs)", fontsize=10)
+        ax.grid(True, axis="x", which="major", alpha=0.3)
+        return fig
 
     def __repr__(self) -> str:
         counts = dict(Counter(r.status.value for r in self.rows))

@@ -1,10 +1,11 @@
 """``dobcert sweep``: the main job over many configs (candidate designs), one row per config.
 
 ``dobcert sweep CONFIG... [--tau-q-range A B] [--workers N | --scheduler ADDR]
-[--checkpoint FILE] [--json]`` certifies each loop at its own τ̄_v (one independent job per
+[--checkpoint FILE] [--json] [--plot FILE]`` certifies each loop at its own τ̄_v (one independent job per
 config, on local processes or a Dask cluster, as ``dobcert map``). It prints one row per
 config: the certified set, its coverage of the sampled stable set (log-length ratio) and
-the job's time; ``--json`` prints one JSON object per line, one per config.
+the job's time; ``--json`` prints one JSON object per line, one per config. ``--plot``
+draws one row per config: the certified set over the sampled stable set on a log τ_q axis.
 
 Examples
 --------
@@ -18,6 +19,7 @@ from __future__ import annotations
 import json
 import sys
 
+from dobcert.cli.common import write_plot
 from dobcert.cli.map import (
     Progress,
     add_executor_arguments,
@@ -37,6 +39,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--tau-q-range", type=float, nargs=2, default=(0.01, 10.0), metavar=("A", "B"),
                         help="tau_q range (default 0.01 10)")
     add_executor_arguments(parser)
+    parser.add_argument("--plot", default=None, metavar="FILE",
+                        help="draw the certified vs the sampled tau_q set of each config (needs the plot extra)")
 
 
 def run(args) -> int:
@@ -47,10 +51,16 @@ def run(args) -> int:
     from dobcert.model.config import load
 
     check_executor_arguments(args)
+    if args.plot:
+        from dobcert.core.figures import require_matplotlib
+
+        require_matplotlib()  # fail now, with one line, rather than after the solves
     loops = [load(path) for path in args.configs]  # a bad file is one line and exit 2, before any work
     with sigterm_interrupts(), executor_from_args(args) as ex, Progress(len(loops), "configs") as bar:
         result = sweep(loops, tuple(args.tau_q_range), labels=list(args.configs), method=args.method, rtol=args.rtol,
                        max_cells=args.max_cells, executor=ex, checkpoint=args.checkpoint, progress=bar)
+    if args.plot:
+        write_plot(lambda path: result.plot().savefig(path, dpi=120), args.plot)
     if args.json:
         for d in result.row_dicts():
             sys.stdout.write(json.dumps(jsonable(d)) + "\n")
@@ -67,5 +77,6 @@ def run(args) -> int:
     s = result.stats
     print(f"{len(result.rows)} configs in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
           f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved"
-          + (f", {s.rejected} checkpoint record(s) rejected and run again" if s.rejected else ""))
+          + (f", {s.rejected} checkpoint record(s) rejected and run again" if s.rejected else "")
+          + (f"; plot written to {args.plot}" if args.plot else ""))
     return incomplete(s)

@@ -100,6 +100,15 @@ class Certificate:
     digest: str = ""
     loop: dict = field(default_factory=dict)
 
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the answer, the cell, the solver and the verification margins."""
+        from dobcert.core.html import html_table
+
+        return html_table(f"certificate: {self.status.value}", [
+            ("tau_q (s)", tuple(self.tau_q)), ("tau_v_max (s)", self.tau_v_max), ("method", self.method),
+            ("loop", self.source), ("solver", f"{self.solver} ({self.solver_status.value})"),
+            *((f"margin {k}", v) for k, v in self.margins.items()), ("digest", self.digest[:16])])
+
     def __repr__(self) -> str:
         worst = ", ".join(f"{k} {v:.3g}" for k, v in self.margins.items())
         return (f"Certificate({self.status.value}, tau_q=[{self.tau_q[0]:g}, {self.tau_q[1]:g}], "

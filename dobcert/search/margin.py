@@ -45,6 +45,7 @@ from typing import Any, Callable
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.html import html_table
 from dobcert.core.serial import jsonable
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
@@ -138,6 +139,16 @@ class MarginResult:
     def ratio(self) -> float | None:
         """certified / refuted (≤ 1), or None without a refutation."""
         return None if not self.refuted_scale else self.certified_scale / self.refuted_scale
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the certified box scale beside the refuted scale or the limit."""
+        rows: list[tuple[str, object]] = [("status", self.status.value), ("tau_q (s)", tuple(self.tau_q)),
+                                          ("tau_v_max (s)", self.tau_v_max), ("certified scale k", self.certified_scale)]
+        if self.refuted_scale is not None:
+            rows.append(("sampled unstable at k", self.refuted_scale))
+        if self.limit is not None:
+            rows.append((f"limit ({self.limit.kind.value})", self.limit.scale))
+        return html_table(f"stability margin of {self.loop_name}", rows + [("LMI solves", self.n_solves)])
 
     def __repr__(self) -> str:
         upper = (f"refuted_scale={self.refuted_scale:.5g}" if self.refuted_scale is not None

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 from dobcert.core.figures import new_axes
+from dobcert.core.html import html_table
 from dobcert.core.serial import jsonable
 from dobcert.lmi.recovery_certificate import NORM, RecoveryCertificate, certify_recovery
 from dobcert.lmi.solvers import Solver
@@ -85,6 +86,14 @@ class RecoveryResult:
                          "sampled": {k: v.value for k, v in self.sampled.items()},
                          "sampled_argmax": {k: v.to_dict()["argmax"] for k, v in self.sampled.items()},
                          "ratio": self.ratios(), "reasons": list(self.reasons)})
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the certified gain per channel beside its sampled lower bound."""
+        rows: list[tuple[str, object]] = [("status", self.status.value), ("tau_q (s)", tuple(self.tau_q)),
+                                          ("tau_v_max (s)", self.tau_v_max)]
+        rows += [(f"gamma_{k} (certified; sampled)", f"{self.gains[k]:.6g}; {self.sampled[k].value:.6g}")
+                 for k in self.gains]
+        return html_table("recovery gains", rows)
 
     def __repr__(self) -> str:
         g = ", ".join(f"{k} {self.gains[k]:.4g} (sampled {self.sampled[k].value:.4g})" for k in self.gains)

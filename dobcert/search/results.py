@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import TYPE_CHECKING, Sequence
 
+from dobcert.core.html import html_table
 from dobcert.core.text import format_intervals
 from dobcert.lmi.status import CellStatus
 from dobcert.search.comparison import Comparison, interval_ratios
@@ -112,6 +113,15 @@ class BisectionResult:
     @property
     def finished(self) -> bool:
         return self.stop_reason == "complete"
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the certified set and how the run ended."""
+        counts = Counter(c.status.value for c in self.cells)
+        return html_table(f"bisection of {self.loop_name}", [
+            ("certified tau_q (s)", format_intervals(self.intervals)), ("method", self.method),
+            ("tau_q range (s)", self.tau_q_range), ("tau_v_max (s)", self.tau_v_max),
+            ("cells", ", ".join(f"{k} {v}" for k, v in counts.items())), ("LMI solves", self.n_solves),
+            ("stop", self.stop_reason), ("wall time (s)", self.wall_time)])
 
     def __repr__(self) -> str:
         counts = Counter(c.status.value for c in self.cells)

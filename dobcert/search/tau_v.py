@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.html import html_table
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_RTOL, CellCertifier, check_range, check_rtol, default_certifier
@@ -82,6 +83,14 @@ class TauVResult:
     compile_time: float
     sampled_limit: float | None = None
     sampled_witness: Witness | None = None
+
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the largest certified tau_v_max and where the search failed."""
+        return html_table(f"tau_v bisection of {self.loop_name}", [
+            ("tau_q (s)", tuple(self.tau_q)), ("method", self.method),
+            ("certified tau_v_max (s)", "none" if self.tau_v_max is None else self.tau_v_max),
+            ("failed at (s)", "-" if self.failed_at is None else self.failed_at),
+            ("sampled limit (s)", "-" if self.sampled_limit is None else self.sampled_limit), ("stop", self.stop_reason)])
 
     def __repr__(self) -> str:
         got = "none certified" if self.tau_v_max is None else f"certified up to {self.tau_v_max:.5g}"

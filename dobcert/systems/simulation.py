@@ -320,6 +320,17 @@ class SimulationResult:
                                          "rms_error": self.rms_error_without_dob,
                                          "u_peak": self.u_peak_without_dob}})
 
+    def _repr_html_(self) -> str:
+        """Jupyter's view: the run's verdict, errors and control effort, beside the loop without DOB."""
+        from dobcert.core.html import html_table
+
+        return html_table(f"simulation: y_r = {self.reference}, d = {self.disturbance}", [
+            ("tau_q, tau_v (s)", (self.tau_q, self.tau_v)), ("outcome", self.outcome.value),
+            ("max Re(eig) (1/s)", self.spectral_abscissa), ("max |e| over the tail", self.max_error_tail),
+            ("rms e", self.rms_error), ("max |u|", self.u_peak),
+            ("without DOB: outcome, max |e| tail, max |u|", f"{self.outcome_without_dob.value}, "
+             f"{self.max_error_tail_without_dob:.6g}, {self.u_peak_without_dob:.6g}")])
+
     def __repr__(self) -> str:
         state = self.outcome.value
         return (f"SimulationResult(tau_q={self.tau_q:g}, tau_v={self.tau_v:g}, {state}, "

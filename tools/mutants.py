@@ -173,6 +173,11 @@ MUTANTS = (
                   "            pass"),)),
     Mutant("record-partition-unchecked", "a job record's cells need not start where the last one ended",
            (Patch(BATCH + "records.py", "        if a != edge:\n", "        if False:\n"),)),
+    Mutant("input-loop-sign-flipped", "the loop transfer at the plant input is +G_(u_ret,u), not -G (margins, S, T)",
+           (Patch("dobcert/systems/control.py", "    L = -control.ss(G.A", "    L = control.ss(G.A"),)),
+    Mutant("effort-wrong-actuator-state", "u is read off the last actuator state instead of C_v v (loop break, effort)",
+           (Patch("dobcert/systems/realizations.py", "    r[0, n - loop.unmodeled.m:] = loop.unmodeled.C",
+                  "    r[0, n - 1] = 1.0"),)),
 )
 
 

@@ -47,6 +47,8 @@ GOOD = [
     (["margin", "--tau-q", "0.1", "0.12", "--rtol", "0.5", "--max-solves", "4"], 0),
     (["sweep", str(config_path("paper")), "--tau-q-range", "0.1", "0.2", "--rtol", "0.5", "--workers", "1"], 0),
     (["recovery", "--tau-q", "0.1", "0.105", "--samples", "0"], 0),
+    (["loopshape", "--tau-q", "0.1"], 0),
+    (["loopshape", "--tau-q", "0.05"], 1),  # Fig. 4: the loop with the DOB is unstable, its margins describe no stable loop
 ]
 #: (argv, what the one error line names): a missing config or file is bad input, exit 2.
 BAD = [
@@ -61,6 +63,7 @@ BAD = [
     (["margin", "/nonexistent/loop.toml", "--tau-q", "0.1", "0.12"], "loop.toml"),
     (["sweep", "/nonexistent/loop.toml"], "loop.toml"),
     (["recovery", "/nonexistent/loop.toml", "--tau-q", "0.1", "0.105"], "loop.toml"),
+    (["loopshape", "/nonexistent/loop.toml"], "loop.toml"),
 ]
 
 

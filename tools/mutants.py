@@ -192,6 +192,11 @@ MUTANTS = (
                   "        den = np.polymul(den, [0.0, 1.0])\n"),)),
     Mutant("progress-under-json", "the progress line is drawn on a terminal under --json",
            (Patch("dobcert/cli/progress.py", ' and not getattr(args, "json", False))', ")"),)),
+    Mutant("input-loop-sign-flipped", "the loop transfer at the plant input is +G_(u_ret,u), not -G (margins, S, T)",
+           (Patch("dobcert/systems/control.py", "    L = -control.ss(G.A", "    L = control.ss(G.A"),)),
+    Mutant("effort-wrong-actuator-state", "u is read off the last actuator state instead of C_v v (loop break, effort)",
+           (Patch("dobcert/systems/realizations.py", "    r[0, n - loop.unmodeled.m:] = loop.unmodeled.C",
+                  "    r[0, n - 1] = 1.0"),)),
 )
 
 

@@ -150,8 +150,8 @@ class MapResult:
         ax.set_yscale("log")
         ax.set_xlim(lo_q, hi_q)
         ax.set_ylim(edges[0], edges[-1])
-        ax.set_xlabel(r"$\tau_q$")
-        ax.set_ylabel(r"$\bar\tau_v$")
+        ax.set_xlabel(r"$\tau_q$ (s)")
+        ax.set_ylabel(r"$\bar\tau_v$ (s)")
         handles = [Patch(facecolor="tab:green", alpha=0.8, label=f"certified ({self.method})"),
                    Patch(facecolor="mistyrose", label="refuted (a sampled point is unstable)"),
                    Patch(facecolor="0.85", edgecolor="0.5", hatch="///", label="infeasible / inconclusive"),

@@ -48,7 +48,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import dobcert  # noqa: E402
-from dobcert.lmi.certificate import Certifier, CertifyOptions  # noqa: E402
+from dobcert.certificates.certifier import Certifier, CertifyOptions  # noqa: E402
 from dobcert.lmi.status import CellStatus  # noqa: E402
 from dobcert.model.examples import synthetic  # noqa: E402
 
@@ -212,7 +212,7 @@ GAP_CELLS = [(8.5e-4, 9.35e-4), (1e-3, 1.1e-3), (1.5e-3, 1.65e-3)]
 def bench_partition(quick: bool) -> dict:
     """Cost and gain of box partitions on the ``gap`` example: the same cells with one
     P(g) over the whole box, and with up to 8 sub-boxes (each leaf verified)."""
-    from dobcert.lmi.partition import PartitionCertifier, verify_partition
+    from dobcert.certificates.partition import PartitionCertifier, verify_partition
 
     loop = dobcert.examples.gap()
     rows = []

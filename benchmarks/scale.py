@@ -54,7 +54,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import dobcert  # noqa: E402
-from dobcert.lmi.certificate import Certifier, CertifyOptions  # noqa: E402
+from dobcert.certificates.certifier import Certifier, CertifyOptions  # noqa: E402
 from dobcert.lmi.conic_solvers import ClarabelSolver  # noqa: E402
 from dobcert.lmi.solvers import CvxpySolver  # noqa: E402
 from dobcert.model.examples import synthetic  # noqa: E402

@@ -41,17 +41,17 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.batch.maps import stability_map as stability_map
     from dobcert.batch.sweeps import SweepResult as SweepResult
     from dobcert.batch.sweeps import sweep as sweep
+    from dobcert.certificates.certificate import Certificate as Certificate
+    from dobcert.certificates.certifier import Certifier as Certifier
+    from dobcert.certificates.certifier import CertifyOptions as CertifyOptions
+    from dobcert.certificates.certifier import certify as certify
+    from dobcert.certificates.recovery_certificate import RecoveryCertificate as RecoveryCertificate
+    from dobcert.certificates.recovery_certificate import certify_recovery as certify_recovery
+    from dobcert.certificates.recovery_certificate import verify_recovery as verify_recovery
+    from dobcert.certificates.verify import verify as verify
     from dobcert.lmi.af import AfCertificate as AfCertificate
     from dobcert.lmi.af import certify_af as certify_af
-    from dobcert.lmi.certificate import Certificate as Certificate
-    from dobcert.lmi.certificate import Certifier as Certifier
-    from dobcert.lmi.certificate import CertifyOptions as CertifyOptions
-    from dobcert.lmi.certificate import certify as certify
     from dobcert.lmi.check import VerificationReport as VerificationReport
-    from dobcert.lmi.recovery_certificate import RecoveryCertificate as RecoveryCertificate
-    from dobcert.lmi.recovery_certificate import certify_recovery as certify_recovery
-    from dobcert.lmi.recovery_certificate import verify_recovery as verify_recovery
-    from dobcert.lmi.verification import verify as verify
     from dobcert.model import examples as examples
     from dobcert.model.affine import AffinePlantBox as AffinePlantBox
     from dobcert.model.config import load as load
@@ -101,9 +101,9 @@ _LAZY = {
     "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",
     "sampled_stability": "dobcert.references.sampled", "SampledStability": "dobcert.references.sampled",
     "analytic_bounds": "dobcert.references.theorem2", "AnalyticBounds": "dobcert.references.theorem2",
-    "certify": "dobcert.lmi.certificate", "verify": "dobcert.lmi.verification",
-    "Certificate": "dobcert.lmi.certificate", "Certifier": "dobcert.lmi.certificate",
-    "CertifyOptions": "dobcert.lmi.certificate", "VerificationReport": "dobcert.lmi.check",
+    "certify": "dobcert.certificates.certifier", "verify": "dobcert.certificates.verify",
+    "Certificate": "dobcert.certificates.certificate", "Certifier": "dobcert.certificates.certifier",
+    "CertifyOptions": "dobcert.certificates.certifier", "VerificationReport": "dobcert.lmi.check",
     "certify_af": "dobcert.lmi.af", "AfCertificate": "dobcert.lmi.af",
     "bisect": "dobcert.search.intervals", "BisectionResult": "dobcert.search.intervals",
     "bisect_tau_v": "dobcert.search.tau_v", "TauVResult": "dobcert.search.tau_v",
@@ -115,8 +115,9 @@ _LAZY = {
     "stability_margin": "dobcert.search.margin", "MarginResult": "dobcert.search.margin",
     "recovery_gains": "dobcert.search.recovery", "RecoveryResult": "dobcert.search.recovery",
     "recovery_sweep": "dobcert.search.recovery", "RecoverySweep": "dobcert.search.recovery",
-    "certify_recovery": "dobcert.lmi.recovery_certificate", "verify_recovery": "dobcert.lmi.recovery_certificate",
-    "RecoveryCertificate": "dobcert.lmi.recovery_certificate",
+    "certify_recovery": "dobcert.certificates.recovery_certificate",
+    "verify_recovery": "dobcert.certificates.recovery_certificate",
+    "RecoveryCertificate": "dobcert.certificates.recovery_certificate",
 }
 
 #: lazy names that are modules themselves

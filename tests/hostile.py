@@ -96,7 +96,7 @@ def failing_edge(target: float = -1e-6) -> float:
     Found by bisection with this checkout's own unit-scale check, so the P fails there by
     far more than any rounding bound (the margin is -1e-6, the bound about 5e-10).
     """
-    from dobcert.lmi.certificate import Certificate, verify
+    from dobcert.certificates.certifier import Certificate, verify
 
     base = base_certificate()
     lo, hi = 0.04, CELL[0]
@@ -137,7 +137,7 @@ class Work:
 def base_partition() -> dict:
     """A two-box partition certificate of :data:`CELL` (one common P fails; each half certifies)."""
     if "partition" not in _BASE:
-        from dobcert.lmi.partition import PartitionCertifier
+        from dobcert.certificates.partition import PartitionCertifier
 
         pc = PartitionCertifier(dobcert.examples.paper(), "common", max_boxes=4).partition(CELL)
         _BASE["partition"] = pc.to_dict()
@@ -151,7 +151,7 @@ RECOVERY_CELL = (0.1, 0.105)
 def base_recovery() -> dict:
     """The recovery certificate of :data:`RECOVERY_CELL` on the paper loop as a dict (cached)."""
     if "recovery" not in _BASE:
-        from dobcert.lmi.recovery_certificate import certify_recovery
+        from dobcert.certificates.recovery_certificate import certify_recovery
 
         _BASE["recovery"] = certify_recovery(dobcert.examples.paper(), RECOVERY_CELL).to_dict()
     return json.loads(json.dumps(_BASE["recovery"]))

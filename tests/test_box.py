@@ -19,10 +19,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_conic import no_unstable_sample
 
+from dobcert.certificates.certificate import Certificate
+from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
 from dobcert.lmi.box import residual_bound
-from dobcert.lmi.certificate import Certifier, CertifyOptions, verify
 from dobcert.lmi.check import VERTEX_MAX_P, check_solution
-from dobcert.lmi.record import Certificate
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, LyapunovSolution, channels
 from dobcert.model.examples import synthetic

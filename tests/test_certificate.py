@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import dobcert
-from dobcert.lmi.certificate import Certificate, Certifier, CertifyOptions, certify, verify
+from dobcert.certificates.certifier import Certificate, Certifier, CertifyOptions, certify, verify
 from dobcert.lmi.solvers import SolveOutcome, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import spectral_abscissa
@@ -69,7 +69,7 @@ def test_common_is_infeasible_on_the_paper_box_but_certifies_a_narrower_box(pape
 
 
 def test_infeasible_is_documented_as_no_claim_of_instability():
-    for doc in (Certificate.__doc__, dobcert.lmi.certificate.__doc__):
+    for doc in (Certificate.__doc__, dobcert.certificates.certifier.__doc__):
         assert "not a claim of instability" in " ".join(doc.split())
 
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import dobcert
+from dobcert.certificates.certifier import Certifier
 from dobcert.cli import COMMANDS, main
-from dobcert.lmi.certificate import Certifier
 from dobcert.model.examples import config_path
 from dobcert.model.loop import PlantBox
 

@@ -116,7 +116,7 @@ def test_margin_reports_every_sample_and_every_solve_of_its_budget():
 
 
 def test_partition_reports_each_sub_box_solve_within_its_budget():
-    from dobcert.lmi.partition import PartitionCertifier
+    from dobcert.certificates.partition import PartitionCertifier
 
     steps: list[ProgressStep] = []
     cert = PartitionCertifier(dobcert.examples.paper(), "common", max_boxes=4).partition((0.1, 0.12),

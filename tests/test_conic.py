@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import dobcert
-from dobcert.lmi.certificate import Certifier, CertifyOptions, verify
+from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
 from dobcert.lmi.conic import ConicProgram
 from dobcert.lmi.solvers import SolveOutcome, SolverStatus
 from dobcert.lmi.status import CellStatus

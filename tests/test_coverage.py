@@ -17,12 +17,12 @@ import pytest
 
 import dobcert
 from dobcert.batch.jobs import BisectJob, accept
+from dobcert.certificates.certificate import _embedded, verify
+from dobcert.certificates.certifier import certify
+from dobcert.certificates.files import coverage, plant_coverage
+from dobcert.certificates.partition import BoxNode, PartitionCertificate, _box_of, narrowed_loop, verify_partition
 from dobcert.cli import main
 from dobcert.core.spectra import spectral_abscissa
-from dobcert.lmi.certfile import coverage, plant_coverage
-from dobcert.lmi.certificate import certify
-from dobcert.lmi.partition import BoxNode, PartitionCertificate, _box_of, narrowed_loop, verify_partition
-from dobcert.lmi.record import _embedded, verify
 from dobcert.lmi.status import CellStatus
 from dobcert.model.config import loads
 from dobcert.model.plant import PlantBox

@@ -18,8 +18,8 @@ import scipy.sparse as sp
 from test_conic import no_unstable_sample, unsvec
 
 import dobcert
+from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
 from dobcert.lmi import plan as plan_module
-from dobcert.lmi.certificate import Certifier, CertifyOptions, verify
 from dobcert.lmi.check import check_solution, normalise
 from dobcert.lmi.conic import ConicProgram
 from dobcert.lmi.conic_solvers import ClarabelSolver, ConicProblem, CvxoptSolver, _cvxopt_form

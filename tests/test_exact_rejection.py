@@ -19,7 +19,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dobcert.lmi.certificate import Certifier, CertifyOptions, verify
+from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
 from dobcert.lmi.check import check_solution
 from dobcert.lmi.rational import exact_check
 from dobcert.lmi.solvers import SolveOutcome, SolverStatus

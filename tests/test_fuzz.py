@@ -27,8 +27,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from dobcert.certificates.certifier import Certificate, verify
 from dobcert.core.exceptions import VerificationError
-from dobcert.lmi.certificate import Certificate, verify
 from dobcert.lmi.structure import SYMMETRIC
 from dobcert.model.config import MAX_MAGNITUDE
 

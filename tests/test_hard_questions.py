@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 import dobcert
+from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
 from dobcert.lmi.af import certify_af
-from dobcert.lmi.certificate import Certifier, CertifyOptions, verify
 from dobcert.lmi.status import CellStatus
 from dobcert.references.lemma1 import af_exact
 from dobcert.search.intervals import BisectOptions, bisect

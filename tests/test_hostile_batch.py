@@ -442,7 +442,7 @@ def test_class3_a_real_dask_scheduler_without_workers_times_out_with_exit_3(shor
 def test_class6_a_point_box_that_certifies_is_not_demoted(tmp_path):
     """g and F2 fixed at the actual plant: a plant box of zero width (no θ, so no curvature condition:
     its margin is +inf exactly on both sides). The map's client re-check and ``verify`` accept it."""
-    from dobcert.lmi.record import _margin_holds
+    from dobcert.certificates.certificate import _margin_holds
 
     text = edit(edit(PAPER, "plant", "g", "4.0"), "plant", "F2", "[0.0, -2.0]")
     path = tmp_path / "point.toml"

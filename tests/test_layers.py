@@ -1,6 +1,6 @@
 """The package's import graph points one way and has no cycle.
 
-Layers, lowest first: ``core → model → systems → references → lmi → search → batch →
+Layers, lowest first: ``core → model → systems → references → lmi → certificates → search → batch →
 report → cli``. A module may import from its own layer or a lower one, never a higher one. Every
 import counts, including those inside functions (a lazy import is still a dependency),
 and the module-level graph must be acyclic. The package's ``__init__`` is the public
@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "dobcert"
-LAYERS = ("core", "model", "systems", "references", "lmi", "search", "batch", "report", "cli")
+LAYERS = ("core", "model", "systems", "references", "lmi", "certificates", "search", "batch", "report", "cli")
 
 
 def _module_name(path: Path) -> str:
@@ -155,7 +155,7 @@ def test_the_checks_can_fail():
     assert _cycle({"a": {"b"}, "b": set()}) is None
     assert _layer("dobcert.cli.main") > _layer("dobcert.model.loop")
     assert _layer("dobcert.batch.maps") > _layer("dobcert.search.intervals")  # search must not import batch
-    assert not _forwarded("dobcert.model.loop", "dobcert.lmi.certificate")   # not listed: still an upward import
+    assert not _forwarded("dobcert.model.loop", "dobcert.certificates.certifier")   # not listed: still an upward import
     assert not _forwarded("dobcert.model.plant", "dobcert.systems.control")
 
 

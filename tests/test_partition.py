@@ -1,4 +1,4 @@
-"""Box partition certificates (dobcert.lmi.partition): cover check, leaf checks, file round trip.
+"""Box partition certificates (dobcert.certificates.partition): cover check, leaf checks, file round trip.
 
 The case: the paper example with one common P (``method="common"``). README's known limits
 say one common P certifies nothing on the paper's whole box, while it does on narrower boxes;
@@ -12,10 +12,9 @@ import numpy as np
 import pytest
 
 import dobcert
-from dobcert.cli import main
-from dobcert.lmi.certificate import certify
-from dobcert.lmi.check import check_solution
-from dobcert.lmi.partition import (
+from dobcert.certificates.certificate import _embedded, verify
+from dobcert.certificates.certifier import certify
+from dobcert.certificates.partition import (
     BoxNode,
     PartitionCertificate,
     PartitionCertifier,
@@ -24,7 +23,8 @@ from dobcert.lmi.partition import (
     read_certificate,
     verify_partition,
 )
-from dobcert.lmi.record import _embedded, verify
+from dobcert.cli import main
+from dobcert.lmi.check import check_solution
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData
 from dobcert.references.sampled import worst_abscissa
@@ -180,7 +180,7 @@ def test_cli_certify_partitions_a_failing_cell(tmp_path, capsys):
 
 def test_a_partition_embeds_its_loop_and_needs_its_digest(tmp_path):
     """Format 2: verify reads the loop from the file, a missing or stale digest fails it."""
-    from dobcert.lmi.partition import PartitionCertifier, read_certificate, verify_partition
+    from dobcert.certificates.partition import PartitionCertifier, read_certificate, verify_partition
 
     loop = dobcert.examples.paper()
     cert = PartitionCertifier(loop, "common", max_boxes=4).partition((0.3, 0.31))
@@ -199,8 +199,8 @@ def test_partition_header_fields_are_read_strictly():
     """As for cell certificates (issue 11): a number written as a string is refused, naming the field."""
     import pytest as _pytest
 
+    from dobcert.certificates.partition import PartitionCertificate, PartitionCertifier
     from dobcert.core.exceptions import VerificationError
-    from dobcert.lmi.partition import PartitionCertificate, PartitionCertifier
 
     cert = PartitionCertifier(dobcert.examples.paper(), "common", max_boxes=4).partition((0.3, 0.31))
     d = cert.to_dict()
@@ -255,7 +255,7 @@ def test_the_box_partition_works_on_a_transfer_function_loop(tmp_path, capsys):
 def test_bisect_partitions_a_transfer_function_loop():
     """bisect reached the same crash; on [0.1, 0.2] the paper family is stable (its sampled set) and
     one common P does not certify every cell, so the partition must run and its cells verify."""
-    from dobcert.lmi.verification import verify
+    from dobcert.certificates.verify import verify
     from dobcert.search.intervals import bisect
 
     loop = tf_loop()
@@ -282,7 +282,7 @@ def test_narrowing_a_transfer_function_keeps_its_family_and_config_form():
 def test_a_numerator_split_moves_off_a_midpoint_it_cannot_write_exactly():
     """num = k (s + 0.7), k in [1, 2]: at k = 1.5, fl(0.7 * 1.5) / 1.5 != 0.7, so the narrowed
     function would have another zero; the split moves to the nearest float that works."""
-    from dobcert.lmi.partition import _halves
+    from dobcert.certificates.partition import _halves
 
     loop = with_zero("[[1.0, 2.0], [0.7, 1.4]]")
     assert (0.7 * 1.5) / 1.5 != 0.7

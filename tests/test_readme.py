@@ -59,7 +59,7 @@ def test_python_control_section_is_a_passing_doctest(tmp_path):
 
 def test_the_docs_give_the_box_programs_threshold_the_code_uses():
     """Issue 22, item 5: theory.md §5 said the box program starts at 8 parameters while the code used 6."""
-    from dobcert.lmi.certificate import CertifyOptions
+    from dobcert.certificates.certifier import CertifyOptions
 
     n = CertifyOptions().box_from
     docs = README.parent / "docs"

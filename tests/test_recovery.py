@@ -23,11 +23,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import dobcert
+from dobcert.certificates.verify import read_certificate, verify
 from dobcert.cli import main
 from dobcert.lmi.recovery import check_channel
 from dobcert.lmi.solvers import SolveOutcome, SolverStatus
 from dobcert.lmi.status import CellStatus
-from dobcert.lmi.verification import read_certificate, verify
 from dobcert.references.recovery import error_transfer, sampled_gains
 from dobcert.systems.error import error_system
 from dobcert.systems.simulation import simulate

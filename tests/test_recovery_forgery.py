@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 
 import dobcert
+from dobcert.certificates.recovery_certificate import certify_recovery, claimed_gamma
+from dobcert.certificates.verify import read_certificate, verify
 from dobcert.cli import main
 from dobcert.lmi.check import check_solution
 from dobcert.lmi.recovery import GainSolution, brl_matrix, check_channel, loop_data
-from dobcert.lmi.recovery_certificate import certify_recovery, claimed_gamma
 from dobcert.lmi.structure import BLOCKS, SYMMETRIC, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
-from dobcert.lmi.verification import read_certificate, verify
 from dobcert.references.recovery import error_transfer
 from dobcert.systems.error import error_system
 

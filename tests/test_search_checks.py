@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from dobcert.lmi.certificate import Certifier, CertifyOptions, verify
+from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
 from dobcert.lmi.check import check_solution
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData

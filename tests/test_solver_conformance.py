@@ -29,7 +29,7 @@ import pytest
 import scipy.sparse as sp
 
 import dobcert
-from dobcert.lmi.certificate import Certifier, CertifyOptions, verify
+from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
 from dobcert.lmi.conic_solvers import ClarabelSolver, ConicProblem
 from dobcert.lmi.plan import Run, SolverEntry, register_solver, solver_entries, unregister_solver
 from dobcert.lmi.solvers import CvxpySolver, SolverStatus

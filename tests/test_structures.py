@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import dobcert
-from dobcert.lmi.certificate import Certifier
-from dobcert.lmi.partition import PartitionCertifier, read_certificate, verify_any
+from dobcert.certificates.certifier import Certifier
+from dobcert.certificates.partition import PartitionCertifier, read_certificate, verify_any
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import BLOCKS, METHODS
 from dobcert.lmi.structures import (

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import dobcert
-from dobcert.lmi.certificate import Certificate, Certifier, certify, verify
+from dobcert.certificates.certifier import Certificate, Certifier, certify, verify
 from dobcert.lmi.check import check_solution, fp_bound
 from dobcert.lmi.rational import exact_check, is_positive_definite, sqrt_bounds
 from dobcert.lmi.status import CellStatus

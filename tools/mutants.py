@@ -19,7 +19,7 @@ The exit status is 0 when every mutant was killed, 1 when one survived or its te
 past ``--timeout`` (reported as timed out: neither killed nor survived), 2 when the
 unmutated copy fails its own tests or times out, or a mutant could not be applied. At most two
 mutants run at a time (the machine has two cores). Run it before resolving any issue
-that touches the certificate path (dobcert/lmi, dobcert/search, dobcert/batch).
+that touches the certificate path (dobcert/lmi, dobcert/certificates, dobcert/search, dobcert/batch).
 """
 
 from __future__ import annotations
@@ -57,13 +57,14 @@ class Mutant:
 
 
 LMI = "dobcert/lmi/"
+CERTIFY = "dobcert/certificates/"
 BATCH = "dobcert/batch/"
 
 #: The mutants: name (what it breaks), a sentence, and the text patches. Keep patterns short
 #: and semantic (a formula, a condition), so that reformatting elsewhere does not break them.
 MUTANTS = (
     Mutant("certify-everything", "Certifier.certify answers CERTIFIED for every cell, without a P",
-           (Patch(LMI + "certificate.py", "        if decided is not None and decided[5].ok:\n",
+           (Patch(CERTIFY + "certifier.py", "        if decided is not None and decided[5].ok:\n",
                   "        return Certificate(status=CellStatus.CERTIFIED, lyapunov=None, solver='mutant',\n"
                   "                           solver_status=SolverStatus.OPTIMAL, **common)\n"
                   "        if decided is not None and decided[5].ok:\n"),)),
@@ -106,19 +107,19 @@ MUTANTS = (
            (Patch(LMI + "check.py", "            return _check(data, sol, a, b, tv)",
                   "            return _check(data, sol, a, a, tv)"),)),
     Mutant("cover-ignores-last-parameter", "the partition's cover check skips the last parameter of each child box",
-           (Patch(LMI + "partition.py", "for c, x in zip(child.box, w)]", "for c, x in zip(child.box[:-1], w[:-1])]"),)),
+           (Patch(CERTIFY + "partition.py", "for c, x in zip(child.box, w)]", "for c, x in zip(child.box[:-1], w[:-1])]"),)),
     Mutant("coverage-compares-hulls", "an affine family's certificate covers any plant set inside its interval hull",
-           (Patch(LMI + "certfile.py", "    if hasattr(c, \"directions\"):\n        if not hasattr(u, \"directions\"):",
+           (Patch(CERTIFY + "files.py", "    if hasattr(c, \"directions\"):\n        if not hasattr(u, \"directions\"):",
                   "    if False:\n        if not hasattr(u, \"directions\"):"),)),
     Mutant("coverage-ignores-base", "an affine family's certificate covers a family with another base",
-           (Patch(LMI + "certfile.py", "if not np.array_equal(c.base, u.base):", "if False:"),)),
+           (Patch(CERTIFY + "files.py", "if not np.array_equal(c.base, u.base):", "if False:"),)),
     Mutant("coverage-ignores-directions", "an affine family's certificate covers a family with other directions",
-           (Patch(LMI + "certfile.py", "if not np.array_equal(c.directions[j], u.directions[j]):", "if False:"),)),
+           (Patch(CERTIFY + "files.py", "if not np.array_equal(c.directions[j], u.directions[j]):", "if False:"),)),
     Mutant("coverage-ignores-parameter-box", "an affine family's certificate covers the family on a larger parameter box",
-           (Patch(LMI + "certfile.py", "if Fraction(u.lo[j]) < Fraction(c.lo[j]) or Fraction(u.hi[j]) > Fraction(c.hi[j]):",
+           (Patch(CERTIFY + "files.py", "if Fraction(u.lo[j]) < Fraction(c.lo[j]) or Fraction(u.hi[j]) > Fraction(c.hi[j]):",
                   "if False:"),)),
     Mutant("partition-leaves-unbound", "a partition's leaves are verified on their own loops, not its sub-boxes",
-           (Patch(LMI + "partition.py", "r = verify(c, narrowed_loop(loop, leaf.box), exact=exact)",
+           (Patch(CERTIFY + "partition.py", "r = verify(c, narrowed_loop(loop, leaf.box), exact=exact)",
                   "r = verify(c, None, exact=exact)"),)),
     Mutant("client-recheck-unbound", "the map/sweep client re-checks a worker's certificate on its own loop, not the job's",
            (Patch(BATCH + "records.py", "report = verify(cert, job.loop.with_tau_v_max(job.tv))", "report = verify(cert)"),)),
@@ -181,11 +182,11 @@ MUTANTS = (
                   "            if answer is not Answer.FAILS:\n                good = m"),)),
     Mutant("derived-fields-unchecked", "verify ignores a partition's n_boxes or a recovery file's gains that disagree "
                                        "with the tree or channels (the digest is recomputed from those)",
-           (Patch(LMI + "partition.py", "    problems = [*cert.inconsistent, *problems]", "    problems = list(problems)"),
-            Patch(LMI + "recovery_certificate.py", "    problems = [*certificate.inconsistent, *problems]",
+           (Patch(CERTIFY + "partition.py", "    problems = [*cert.inconsistent, *problems]", "    problems = list(problems)"),
+            Patch(CERTIFY + "recovery_certificate.py", "    problems = [*certificate.inconsistent, *problems]",
                   "    problems = list(problems)"))),
     Mutant("duplicate-keys-accepted", "the certificate reader lets the last of two equal JSON keys win",
-           (Patch(LMI + "certfile.py", ", object_pairs_hook=_unique_keys)", ")"),)),
+           (Patch(CERTIFY + "files.py", ", object_pairs_hook=_unique_keys)", ")"),)),
     Mutant("pid-filter-dropped", "a TOML PID's derivative is realised as kd/tf, without its filter pole (another loop "
                                  "is certified)",
            (Patch("dobcert/model/controller_tf.py", "        den = np.polymul(den, [tf, 1.0])\n",

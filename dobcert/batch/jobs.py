@@ -2,7 +2,7 @@
 
 A :class:`BisectJob` is one call of :func:`dobcert.search.intervals.bisect` (the main job)
 on one loop at one τ̄_v. :func:`run_job` is what a worker executes: it keeps one
-:class:`dobcert.lmi.certificate.Certifier` per (loop fingerprint, method) in its own
+:class:`dobcert.certificates.certifier.Certifier` per (loop fingerprint, method) in its own
 thread (so a worker compiles the program once, not once per job) and returns a plain
 JSON-ready *record*: the bisection's ``to_dict()``, the certificates of its certified
 cells, and where it ran.
@@ -11,7 +11,7 @@ A worker is not trusted, nor is a checkpoint file. :func:`accept` turns a record
 :class:`JobRow` on the client after :func:`dobcert.batch.records.review`: the record
 must be bound to the job (key, version, options) and well formed (cells that partition
 the range, known labels, ordered intervals inside it); every cell it calls certified is
-re-verified with :func:`dobcert.lmi.certificate.verify` against the client's own loop
+re-verified with :func:`dobcert.certificates.certifier.verify` against the client's own loop
 (the numpy check of every vertex condition, docs/design.md "Certificates"), every
 refuted cell's witness is recomputed, and a cell that fails is demoted to
 ``inconclusive``; Theorem 2's interval is recomputed. The certified intervals are

@@ -18,7 +18,7 @@ against the :class:`~dobcert.batch.jobs.BisectJob` it claims to answer and raise
   ordered, disjoint intervals inside the range.
 
 What it claims is then re-derived on the client. Each certified cell's certificate is
-verified again (:func:`dobcert.lmi.verification.verify`, numpy, every vertex; each
+verified again (:func:`dobcert.certificates.verify.verify`, numpy, every vertex; each
 certificate at most once) and must cover the cell for the job's method and τ̄_v. Each
 refuted cell's witness must lie in the cell and be unstable when recomputed from the
 descriptor form (the driver's own re-check, :class:`dobcert.search.comparison._Refuter`).
@@ -243,7 +243,7 @@ class _Certificates:
         return self._done[k]
 
     def _verify(self, d: dict) -> str:
-        from dobcert.lmi.verification import certificate_from_dict, verify
+        from dobcert.certificates.verify import certificate_from_dict, verify
 
         job = self.job
         try:

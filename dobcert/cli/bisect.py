@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import time
 
+from dobcert.certificates.partition import DEFAULT_MAX_BOXES
 from dobcert.cli.common import add_config_argument, check_output, load_loop, output_errors, print_json
 from dobcert.cli.progress import ProgressLine, ProgressStep
 from dobcert.core.exceptions import ModelError
-from dobcert.lmi.partition import DEFAULT_MAX_BOXES
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
 
 HELP = "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled exact set"

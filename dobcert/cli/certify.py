@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import math
 
+from dobcert.certificates.partition import DEFAULT_MAX_BOXES
 from dobcert.cli.common import add_cell_arguments, add_config_argument, check_output, load_loop, output_errors, print_json
 from dobcert.cli.progress import ProgressLine
 from dobcert.core.exceptions import ModelError
 from dobcert.core.text import format_number
-from dobcert.lmi.partition import DEFAULT_MAX_BOXES
 
 HELP = "certify one tau_q cell with an LMI, verified outside the solver"
 
@@ -63,7 +63,7 @@ def _refuted(loop, cell, args, witness) -> int:
 
 
 def run(args) -> int:
-    from dobcert.lmi.certificate import certify
+    from dobcert.certificates.certifier import certify
     from dobcert.report.answers import condition_lines, method_line
 
     a, b = args.tau_q
@@ -108,9 +108,9 @@ def run(args) -> int:
 
 
 def _partition(loop, cell, args, first, progress):
-    """Branch and bound over the plant box (:mod:`dobcert.lmi.partition`) after ``first`` failed."""
-    from dobcert.lmi.certificate import CertifyOptions
-    from dobcert.lmi.partition import PartitionCertifier
+    """Branch and bound over the plant box (:mod:`dobcert.certificates.partition`) after ``first`` failed."""
+    from dobcert.certificates.certifier import CertifyOptions
+    from dobcert.certificates.partition import PartitionCertifier
 
     pc = PartitionCertifier(loop, args.method, max_boxes=args.max_boxes, options=CertifyOptions(exact=args.exact))
     return pc.partition(cell, args.tau_v_max, first=first, progress=progress)

@@ -55,8 +55,8 @@ def _result(args, cert, report) -> dict:
 
 
 def run(args) -> int:
-    from dobcert.lmi.recovery_certificate import RecoveryCertificate
-    from dobcert.lmi.verification import read_certificate, verify
+    from dobcert.certificates.recovery_certificate import RecoveryCertificate
+    from dobcert.certificates.verify import read_certificate, verify
     from dobcert.model.config import load
 
     name = safe(args.file, 200)

@@ -79,7 +79,7 @@ The structure of P and the vertex sets are in :mod:`dobcert.lmi.structure`.
 Examples
 --------
 >>> import dobcert
->>> from dobcert.lmi.certificate import certify
+>>> from dobcert.certificates.certifier import certify
 >>> from dobcert.lmi.structure import LoopData
 >>> cert = certify(dobcert.examples.paper(), (0.1, 0.12))
 >>> check_solution(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, cert.tau_v_max).ok

@@ -10,7 +10,7 @@ and one that removes the compile (docs/theory.md, section 5; issue 17):
   set. Measured on the paper example's cells: 14–17 interior-point iterations against
   36–53 with ``objective="trace"`` (minimise tr P11 + tr P22 + tr P33 of P_0, i.e. tr Q
   at u = 0, bounded below by Q ⪰ I), and decay margins 10⁻³…0.4 instead of the
-  required 10⁻⁵, so a P also covers neighbouring cells (:mod:`dobcert.lmi.shortcuts`).
+  required 10⁻⁵, so a P also covers neighbouring cells (:mod:`dobcert.certificates.shortcuts`).
 * **The τ_v = 0 vertices of Q split.** At s_v = 0, Q = diag([[P11, s_q P12], [·, P22]],
   P33); P33 ⪰ I does not depend on s_q, so it is imposed once per u vertex.
 * **common has one Q per s vertex**, not one per u vertex (Q does not depend on u).

@@ -131,7 +131,7 @@ class CvxoptSolver:
     size 24) takes 1.5 s. CVXOPT eliminates the cone blocks and solves the dense Schur
     complement with LAPACK, 0.2 s per iteration on the same program (docs/theory.md,
     section 5; benchmarks/README.md). On small programs (8 states) Clarabel is faster,
-    so :class:`~dobcert.lmi.certificate.Certifier` puts CVXOPT first only from
+    so :class:`~dobcert.certificates.certifier.Certifier` puts CVXOPT first only from
     ``CertifyOptions.dense_from`` states on.
 
     Clarabel's PSD rows are the scaled upper triangle (off-diagonals × √2); CVXOPT wants

@@ -12,7 +12,7 @@ cvxpy solver (:class:`~dobcert.lmi.solvers.CvxpySolver`).
 :func:`build_plan` orders the (solver, formulation) pairs as :class:`PlanStep` objects; a
 step's :attr:`PlanStep.run` says whether it runs always, only where the program suits a
 dense solver, or only where it does not (the dense solver as the fallback). The
-:class:`~dobcert.lmi.certificate.Certifier` walks the plan; a ``solver_error`` inserts that
+:class:`~dobcert.certificates.certifier.Certifier` walks the plan; a ``solver_error`` inserts that
 solver's retries as steps that always run.
 
 Examples

@@ -243,7 +243,7 @@ SOLVER_RETRIES = {"CLARABEL": (("no-equilibration", (("equilibrate_enable", Fals
 
 @runtime_checkable
 class Solver(Protocol):
-    """What the :class:`~dobcert.lmi.certificate.Certifier` reads of a solver, all of it.
+    """What the :class:`~dobcert.certificates.certifier.Certifier` reads of a solver, all of it.
 
     ``backend`` is ``"cvxpy"`` (``solve`` takes a cvxpy problem and writes the solution
     into its variables) or ``"conic"`` (``solve`` takes a

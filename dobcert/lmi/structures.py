@@ -12,7 +12,7 @@ the box only under the multiconvexity (curvature) condition He(P_k(τ) M̃_j) + 
 The programs (:mod:`dobcert.lmi.programs`, :mod:`dobcert.lmi.conic`), the checks
 (:mod:`dobcert.lmi.check`, :mod:`dobcert.lmi.rational`), the gain programs
 (:mod:`dobcert.lmi.recovery`), the A_f programs (:mod:`dobcert.lmi.af`) and the
-:class:`~dobcert.lmi.certificate.Certifier` ask the structure object; none branches on
+:class:`~dobcert.certificates.certifier.Certifier` ask the structure object; none branches on
 its name. A new structure is one :func:`register` call. Certificates store the name
 (``"method"``), and :func:`get_structure` turns it back into the object.
 

@@ -2,7 +2,7 @@
 
 The searches take any object with ``certify(tau_q, tau_v_max=None)`` (a
 :class:`CellCertifier`, injected as dkpy injects its D-K steps); the default is
-:class:`dobcert.lmi.certificate.Certifier`. :func:`ask` makes one call and refuses an
+:class:`dobcert.certificates.certifier.Certifier`. :func:`ask` makes one call and refuses an
 answer that covers less than was asked.
 
 The argument checks are :mod:`dobcert.model.validate`'s (``check_range``, ``check_rtol``).
@@ -30,7 +30,7 @@ class CellCertifier(Protocol):
     """What the driver needs: certify one τ_q cell, optionally at another τ̄_v.
 
     Implementations build their convex program once and re-solve it per cell
-    (``dobcert.lmi.certificate.Certifier``). The returned object has at least ``.status``
+    (``dobcert.certificates.certifier.Certifier``). The returned object has at least ``.status``
     (a :class:`CellStatus`) and ``.tau_q`` (the cell).
     """
 
@@ -40,7 +40,7 @@ class CellCertifier(Protocol):
 
 
 def default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
-    from dobcert.lmi.certificate import Certifier
+    from dobcert.certificates.certifier import Certifier
     from dobcert.lmi.structures import structure_names
 
     if method not in structure_names():

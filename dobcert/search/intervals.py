@@ -1,7 +1,7 @@
 """The main job: certified τ_q intervals by cell refinement, and the dual question over τ̄_v.
 
 A *cell* is a τ_q interval [a, b] at a given τ̄_v; a certifier (:class:`dobcert.search.common.CellCertifier`,
-by default ``dobcert.lmi.certificate.Certifier``) answers for the whole cell × (0, τ̄_v] × box
+by default ``dobcert.certificates.certifier.Certifier``) answers for the whole cell × (0, τ̄_v] × box
 with one of the three :class:`~dobcert.lmi.status.CellStatus` values (docs/design.md §2).
 
 :func:`bisect` partitions the τ_q range into geometric cells, splits failing cells at their
@@ -90,7 +90,7 @@ class BisectOptions:
         inconclusive are listed in ``BisectionResult.unfinished``.
     partition_ratio : float
         A cell that fails and is no wider than b/a ≤ ``partition_ratio`` is handed to the
-        box partitioner (``bisect(..., max_boxes=N)``, :mod:`dobcert.lmi.partition`).
+        box partitioner (``bisect(..., max_boxes=N)``, :mod:`dobcert.certificates.partition`).
     worst_case : bool
         Move the inner ends of the sampled set with the worst-case search
         (:func:`dobcert.references.worst_case.search_edges`) before the refuter and the
@@ -344,7 +344,7 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
     tau_v_max : float, optional
         τ̄_v (default: the loop's). The cells are certified for every 0 < τ_v ≤ τ̄_v.
     certifier : CellCertifier, optional
-        Injected certifier; default ``dobcert.lmi.certificate.Certifier(loop, method)``, built
+        Injected certifier; default ``dobcert.certificates.certifier.Certifier(loop, method)``, built
         once so that every cell re-solves one compiled program.
     max_cells : int
         Budget of solved cells (default 300).
@@ -361,8 +361,8 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
         Box partition budget of the default certifier: a cell no wider than
         ``options.partition_ratio`` that one P(θ) does not certify is branched over the plant
         box into at most this many sub-boxes, each with its own verified P
-        (:class:`dobcert.lmi.partition.PartitionCertifier`). Default
-        :data:`~dobcert.lmi.partition.DEFAULT_MAX_BOXES`; 1 switches it off.
+        (:class:`dobcert.certificates.partition.PartitionCertifier`). Default
+        :data:`~dobcert.certificates.partition.DEFAULT_MAX_BOXES`; 1 switches it off.
 
     Returns
     -------
@@ -409,10 +409,10 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
                                float(getattr(sampled, "rtol", 1e-3)))
     t0 = time.perf_counter()
     if certifier is None:
-        from dobcert.lmi.partition import DEFAULT_MAX_BOXES, PartitionCertifier
+        from dobcert.certificates.partition import DEFAULT_MAX_BOXES, PartitionCertifier
 
         boxes = DEFAULT_MAX_BOXES if max_boxes is None else max_boxes
-        from dobcert.lmi.certificate import Certifier
+        from dobcert.certificates.certifier import Certifier
 
         base = cast(Certifier, default_certifier(loop, method))
         certifier = base if boxes == 1 else PartitionCertifier(loop, method, max_boxes=boxes, root=base,

@@ -8,7 +8,7 @@ stability margin of robustness analysis, restricted to this loop class. Two boun
 kept apart:
 
 * **certified** (lower bound): the largest k at which the scaled loop's cell holds a
-  verified certificate (:class:`~dobcert.lmi.certificate.Certifier`, one per k, through
+  verified certificate (:class:`~dobcert.certificates.certifier.Certifier`, one per k, through
   the injected certifier factory). Bisection on k; every step is its own certificate.
 * **refuted** (upper bound, sampled): the smallest k at which a sampled point of the
   scaled box (vertices, seeded random points, a τ_q grid on the cell, a τ_v grid) is
@@ -228,7 +228,7 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
         τ̄_v (default the loop's).
     certifier_factory : callable, optional
         ``factory(scaled_loop) -> CellCertifier``; default
-        :class:`~dobcert.lmi.certificate.Certifier` with ``method``.
+        :class:`~dobcert.certificates.certifier.Certifier` with ``method``.
     k_max : float
         Largest scale sampled when there is no structural limit.
     max_solves : int

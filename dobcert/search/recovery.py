@@ -1,7 +1,7 @@
 """Certified performance recovery: γ_d, γ_r for a τ_q cell beside their sampled lower bounds.
 
 :func:`recovery_gains` certifies ``‖T_d‖∞ ≤ γ_d`` and ``‖T_r‖∞ ≤ γ_r`` for the error
-e = y − y_n = T_d ḋ + T_r ẏ_r over the cell (:func:`dobcert.lmi.recovery_certificate.certify_recovery`)
+e = y − y_n = T_d ḋ + T_r ẏ_r over the cell (:func:`dobcert.certificates.recovery_certificate.certify_recovery`)
 and measures the sampled lower bound max |T(jω)| (:func:`dobcert.references.recovery.sampled_gains`,
 computed from another realization of the loop). A certified γ below its sampled value
 would be a bug; the result then says ``inconclusive`` and names the contradiction.
@@ -26,11 +26,11 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
+from dobcert.certificates.recovery_certificate import NORM, RecoveryCertificate, certify_recovery
 from dobcert.core.figures import new_axes
 from dobcert.core.html import html_table
 from dobcert.core.progress import ProgressCallback, report
 from dobcert.core.serial import jsonable
-from dobcert.lmi.recovery_certificate import NORM, RecoveryCertificate, certify_recovery
 from dobcert.lmi.solvers import Solver
 from dobcert.lmi.status import CellStatus
 from dobcert.model.validate import check_count, check_positive, check_range

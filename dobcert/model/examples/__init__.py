@@ -103,7 +103,7 @@ def gap() -> DOBLoop:
     is Hurwitz iff g ∈ (0, 2.878) ∪ (3.216, ∞) (``dobcert af``): both ends of the box are
     A_f-stable, a band inside it is not, so Theorem 1 does not apply and small τ_q is
     unstable near g ≈ 3. One affine P(g) per τ_q cell is too little near the lower edge of
-    the stable τ_q set; box partitions (:mod:`dobcert.lmi.partition`) certify there.
+    the stable τ_q set; box partitions (:mod:`dobcert.certificates.partition`) certify there.
     Shipped as ``gap.toml``.
 
     Examples

@@ -9,7 +9,7 @@ have its own P: the Lyapunov function only has to exist for each fixed θ. So
 halves a failing sub-box at the midpoint of one parameter (the one with the largest
 curvature deficit in the failed check, else the one along which M(θ) varies most,
 ‖M̃_j‖₂ of :class:`~dobcert.lmi.structure.LoopData`) and certifies each half with the
-ordinary :class:`~dobcert.lmi.certificate.Certifier` on the loop whose plant box is the
+ordinary :class:`~dobcert.certificates.certifier.Certifier` on the loop whose plant box is the
 half (:func:`narrowed_loop`), until every leaf is certified or ``max_boxes`` is reached.
 
 The split tree is stored (:class:`BoxNode`). :func:`verify_partition` checks, in exact
@@ -17,7 +17,7 @@ rational arithmetic (:class:`fractions.Fraction` of the stored floats), that the
 the loop's box and that every split node's two children are its two halves at the
 stored split point, so the leaves cover the box exactly (a guillotine partition); then it
 re-checks every leaf certificate against its own sub-box loop with
-:func:`dobcert.lmi.certificate.verify` (fingerprint, digest, numpy check, margins).
+:func:`dobcert.certificates.certifier.verify` (fingerprint, digest, numpy check, margins).
 
 Examples
 --------
@@ -42,13 +42,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from dobcert.core.exceptions import ModelError, VerificationError
-from dobcert.core.progress import ProgressCallback, report
-from dobcert.lmi.certfile import Fields, read_json
-from dobcert.lmi.certificate import FORMAT as CELL_FORMAT
-from dobcert.lmi.certificate import Certifier, CertifyOptions
-from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import (
+from dobcert.certificates.certificate import (
     Certificate,
     _count,
     _digest,
@@ -60,6 +54,12 @@ from dobcert.lmi.record import (
     verify,
     write_json,
 )
+from dobcert.certificates.certifier import FORMAT as CELL_FORMAT
+from dobcert.certificates.certifier import Certifier, CertifyOptions
+from dobcert.certificates.files import Fields, read_json
+from dobcert.core.exceptions import ModelError, VerificationError
+from dobcert.core.progress import ProgressCallback, report
+from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.status import CellStatus
 
 __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",
@@ -146,7 +146,7 @@ class BoxNode:
 
     @classmethod
     def from_dict(cls, d: dict, f: Fields | None = None, at: str = "tree") -> "BoxNode":
-        """Read a node strictly (:class:`~dobcert.lmi.certfile.Fields`): a box of [name, lo, hi]
+        """Read a node strictly (:class:`~dobcert.certificates.files.Fields`): a box of [name, lo, hi]
         entries with JSON numbers, and either ``split``, ``at`` and two children, or a leaf
         ``certificate`` (an object or null). Errors name the node's path (``tree.children[1].at``)."""
         f = f or Fields("partition")
@@ -235,7 +235,7 @@ class PartitionCertificate:
     @classmethod
     def from_dict(cls, d: dict, where: str = "partition") -> "PartitionCertificate":
         """Rebuild from :meth:`to_dict` output, reading every field as untrusted input: the
-        shared header (:func:`~dobcert.lmi.record.header`), the tree (:meth:`BoxNode.from_dict`),
+        shared header (:func:`~dobcert.certificates.certificate.header`), the tree (:meth:`BoxNode.from_dict`),
         counts as JSON integers, times as numbers; no unknown field. A recorded ``n_boxes``
         that is not the tree's number of leaves is kept in ``inconsistent``, and
         :func:`verify_partition` answers not verified.
@@ -431,7 +431,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = Fal
     """Re-check a partition certificate: exact cover of the box, then every leaf.
 
     The tree and the leaves are checked on the loop the file embeds; ``loop``, if given,
-    must be covered by it (:func:`dobcert.lmi.certfile.coverage`).
+    must be covered by it (:func:`dobcert.certificates.files.coverage`).
 
     Raises
     ------
@@ -476,7 +476,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = Fal
 
 def read_certificate(path) -> Certificate | PartitionCertificate:
     """Read a certificate file of either format (dispatch on its ``format`` key), with the
-    bounded, strict reader of :func:`dobcert.lmi.certfile.read_json`."""
+    bounded, strict reader of :func:`dobcert.certificates.files.read_json`."""
     d = read_json(path)
     if d.get("format") == FORMAT:
         return PartitionCertificate.from_dict(d, where=str(path))
@@ -484,7 +484,7 @@ def read_certificate(path) -> Certificate | PartitionCertificate:
 
 
 def verify_any(cert, loop=None, *, exact: bool = False) -> VerificationReport | PartitionReport:
-    """:func:`verify_partition` for a partition, :func:`dobcert.lmi.certificate.verify` otherwise."""
+    """:func:`verify_partition` for a partition, :func:`dobcert.certificates.certifier.verify` otherwise."""
     if isinstance(cert, PartitionCertificate):
         return verify_partition(cert, loop, exact=exact)
     return verify(cert, loop, exact=exact)

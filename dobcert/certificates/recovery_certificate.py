@@ -37,11 +37,21 @@ from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
 import numpy as np
 
+from dobcert.certificates.certificate import (
+    _digest,
+    _embedded,
+    _enum,
+    binding,
+    format_fields,
+    header,
+    read_report,
+    strict_keys,
+    write_json,
+)
+from dobcert.certificates.files import Fields, read_json
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.serial import jsonable
-from dobcert.lmi.certfile import Fields, read_json
 from dobcert.lmi.check import VerificationReport
-from dobcert.lmi.record import _digest, _embedded, _enum, binding, format_fields, header, read_report, strict_keys, write_json
 from dobcert.lmi.recovery import (
     GainSolution,
     NoGainSolution,
@@ -107,9 +117,9 @@ class ChannelCertificate:
 
     @classmethod
     def from_dict(cls, d: dict, f: Fields | None = None, at: str = "channels[0]") -> "ChannelCertificate":
-        """Read one channel strictly (:class:`~dobcert.lmi.certfile.Fields`): γ a number ≥ 0 or
-        ``"inf"``, the BRL solution's P by :meth:`~dobcert.lmi.certfile.Fields.lyapunov`, the
-        stored check by :func:`~dobcert.lmi.record.read_report`; no unknown field."""
+        """Read one channel strictly (:class:`~dobcert.certificates.files.Fields`): γ a number ≥ 0 or
+        ``"inf"``, the BRL solution's P by :meth:`~dobcert.certificates.files.Fields.lyapunov`, the
+        stored check by :func:`~dobcert.certificates.certificate.read_report`; no unknown field."""
         f = f or Fields("certificate")
         if not isinstance(d, dict):
             raise f.fail(at, "must be an object")
@@ -206,7 +216,7 @@ class RecoveryCertificate:
     @classmethod
     def from_dict(cls, d: dict, where: str = "certificate") -> "RecoveryCertificate":
         """Rebuild from :meth:`to_dict` output, reading every field as untrusted input (the
-        shared :func:`~dobcert.lmi.record.header`, each channel by
+        shared :func:`~dobcert.certificates.certificate.header`, each channel by
         :meth:`ChannelCertificate.from_dict`); no unknown field. Recorded ``gains`` that are
         not the channels' γ are kept in ``inconsistent`` and :func:`verify_recovery` answers
         not verified (the stored checks are kept as recorded).
@@ -317,7 +327,7 @@ def verify_recovery(certificate: RecoveryCertificate, loop: DOBLoop | None = Non
     ``ok`` only if every channel is certified and re-checks.
 
     The conditions are rebuilt on the loop the file embeds; ``loop``, if given, must be
-    covered by it (:func:`dobcert.lmi.certfile.coverage`).
+    covered by it (:func:`dobcert.certificates.files.coverage`).
 
     Raises
     ------

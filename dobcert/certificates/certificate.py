@@ -1,6 +1,6 @@
 """A saved certificate for one τ_q cell, and its check outside the solver.
 
-:class:`Certificate` is the answer :class:`dobcert.lmi.certificate.Certifier` returns
+:class:`Certificate` is the answer :class:`dobcert.certificates.certifier.Certifier` returns
 and the file ``dobcert certify --out`` writes (format ``dobcert-certificate/2``): the
 cell, τ̄_v, the Lyapunov solution P, the loop it is for (embedded as data), every solver
 attempt, the verification report and margins, and a SHA-256 digest of all of it.
@@ -27,9 +27,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dobcert.certificates.files import Fields, coverage, read_json
 from dobcert.core.exceptions import ModelError, VerificationError
 from dobcert.core.text import safe
-from dobcert.lmi.certfile import Fields, coverage, read_json
 from dobcert.lmi.check import Condition, VerificationReport, check_solution
 from dobcert.lmi.solvers import Attempt, SolverStatus
 from dobcert.lmi.status import CellStatus
@@ -269,7 +269,7 @@ def _count(f: Fields, d: dict, key: str, field: str, default: Any = KeyError) ->
 
 
 def format_fields(d: Any, where: str, fmt: str, known) -> Fields:
-    """The :class:`~dobcert.lmi.certfile.Fields` reader of a certificate dict of format ``fmt``,
+    """The :class:`~dobcert.certificates.files.Fields` reader of a certificate dict of format ``fmt``,
     after checking that it is an object of that format with no key outside ``known``."""
     f = Fields(where)
     if not isinstance(d, dict):
@@ -338,7 +338,7 @@ def embedded_loop(certificate: Certificate) -> DOBLoop:
 
 
 def header(d: dict, where: str = "certificate") -> dict:
-    """The fields every certificate format shares, read strictly (:class:`~dobcert.lmi.certfile.Fields`):
+    """The fields every certificate format shares, read strictly (:class:`~dobcert.certificates.files.Fields`):
     status, tau_q, tau_v_max, method, fingerprint, source, digest and the embedded loop.
 
     Raises
@@ -367,7 +367,7 @@ def binding(certificate: Any, loop: DOBLoop | None, expected_digest: str) -> tup
     """What binds a certificate of any format to a loop: (the embedded loop, the problems found).
 
     The embedded loop must have the certificate's fingerprint; ``loop``, if given, must be
-    covered by it (:func:`dobcert.lmi.certfile.coverage`); the digest must be present and
+    covered by it (:func:`dobcert.certificates.files.coverage`); the digest must be present and
     equal ``expected_digest`` (the SHA-256 of the content, as the format computes it).
     Nothing named inside the certificate is read from disk.
 
@@ -415,7 +415,7 @@ def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool
 
     1. Rebuilds the embedded loop (:func:`embedded_loop`) and checks that it has the
        certificate's fingerprint. No path named in the certificate is ever opened.
-    2. With ``loop``, checks that the certificate covers it (:func:`dobcert.lmi.certfile.coverage`):
+    2. With ``loop``, checks that the certificate covers it (:func:`dobcert.certificates.files.coverage`):
        the same fixed data, a plant box inside the certificate's, and
        ``loop.tau_v_max`` ≤ the certificate's τ̄_v.
     3. Requires the digest and compares it (tamper evidence, not a signature: anyone can

@@ -1,7 +1,7 @@
 """Cheap ways to a certificate before a full solve (issue 17); none of them certifies.
 
 :class:`Shortcuts` remembers the P of a certifier's certified cells and when the common P
-last failed. The :class:`~dobcert.lmi.certificate.Certifier` tries, in order, the P of the
+last failed. The :class:`~dobcert.certificates.certifier.Certifier` tries, in order, the P of the
 nearest certified cells on a new cell (a check costs milliseconds), a common P before the
 pdlf program (about a third of the cost), and only then the full plan. Whatever produced
 P, a cell is certified only by :func:`dobcert.lmi.check.check_solution` at every vertex.

@@ -15,7 +15,7 @@ Lyapunov function. Its status is
 :class:`Certifier` builds the cvxpy program once per loop and structure (DPP) and
 re-solves it per cell; it satisfies :class:`dobcert.search.common.CellCertifier`.
 The saved certificate and its check, :class:`Certificate` and :func:`verify`, live in
-:mod:`dobcert.lmi.record` and are re-exported here.
+:mod:`dobcert.certificates.certificate` and are re-exported here.
 
 Examples
 --------
@@ -35,12 +35,12 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
+from dobcert.certificates.certificate import FORMAT, Certificate, _embedded, embedded_loop, verify, write_json
+from dobcert.certificates.shortcuts import Shortcuts, screen_passes
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.log import get_logger
 from dobcert.lmi.check import VerificationReport, check_solution
 from dobcert.lmi.plan import PlanStep, build_plan, dense_solvers, dense_suits, make_solvers
-from dobcert.lmi.record import FORMAT, Certificate, _embedded, embedded_loop, verify, write_json
-from dobcert.lmi.shortcuts import Shortcuts, screen_passes
 from dobcert.lmi.solvers import Attempt, Solver, SolverStatus, as_solver
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, LyapunovSolution
@@ -89,7 +89,7 @@ class CertifyOptions:
         each cell; a common P is a pdlf P with P_j = 0 and is stored and checked as one.
     reuse : bool
         Before solving, check the P of the nearest certified cells of this certifier on
-        the new cell (:data:`dobcert.lmi.shortcuts.REUSE_TRIES`; a check costs milliseconds).
+        the new cell (:data:`dobcert.certificates.shortcuts.REUSE_TRIES`; a check costs milliseconds).
     dense_from : int
         From this many closed-loop states on, the native backend tries CVXOPT
         (:class:`~dobcert.lmi.conic_solvers.CvxoptSolver`, a dense Schur-complement

@@ -1,9 +1,9 @@
 """Re-check a saved certificate of any kind: a stability cell, a box partition, or recovery (BRL).
 
 :func:`read_certificate` tells the kinds apart by the file's ``format`` tag (read with the
-bounded, strict reader of :mod:`dobcert.lmi.certfile`) and :func:`verify` dispatches to
-:func:`dobcert.lmi.certificate.verify`, :func:`dobcert.lmi.partition.verify_partition` or
-:func:`dobcert.lmi.recovery_certificate.verify_recovery`; each rebuilds every vertex
+bounded, strict reader of :mod:`dobcert.certificates.files`) and :func:`verify` dispatches to
+:func:`dobcert.certificates.certifier.verify`, :func:`dobcert.certificates.partition.verify_partition` or
+:func:`dobcert.certificates.recovery_certificate.verify_recovery`; each rebuilds every vertex
 condition from the stored matrices and the loop the file embeds, with numpy only.
 
 Examples
@@ -18,11 +18,11 @@ from __future__ import annotations
 import os
 from typing import TYPE_CHECKING
 
+from dobcert.certificates import certifier as stability
+from dobcert.certificates import partition
+from dobcert.certificates import recovery_certificate as recovery
+from dobcert.certificates.files import read_json
 from dobcert.core.exceptions import VerificationError
-from dobcert.lmi import certificate as stability
-from dobcert.lmi import partition
-from dobcert.lmi import recovery_certificate as recovery
-from dobcert.lmi.certfile import read_json
 from dobcert.lmi.check import VerificationReport
 
 if TYPE_CHECKING:
@@ -35,7 +35,8 @@ AnyCertificate = stability.Certificate | partition.PartitionCertificate | recove
 
 
 def read_certificate(path: str | os.PathLike[str]) -> AnyCertificate:
-    """A :class:`~dobcert.lmi.certificate.Certificate` or a :class:`~dobcert.lmi.recovery_certificate.RecoveryCertificate`.
+    """A :class:`~dobcert.certificates.certificate.Certificate`, a partition or a
+    :class:`~dobcert.certificates.recovery_certificate.RecoveryCertificate`.
 
     Raises
     ------

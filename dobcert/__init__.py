@@ -148,14 +148,25 @@ def __dir__() -> list[str]:
     return sorted(__all__)
 
 
-#: Modules that moved up a layer (issue 27: the batch runner left ``search/``), by old dotted
-#: path. The old paths keep working, on first use, as the very same module object, so that
-#: ``from dobcert.search.maps import stability_map`` and a monkeypatch of either path agree.
-#: The alias lives here, in the facade that sits above every layer (Python imports it before
-#: any ``dobcert.search.*``), and not in ``search/``: the search layer imports nothing of the
-#: batch layer, not even lazily (tests/test_layers.py). New code uses the new paths.
-_MOVED = {f"dobcert.search.{name}": f"dobcert.batch.{name}"
-          for name in ("checkpoints", "executors", "jobs", "maps", "records", "scheduler", "sweeps")}
+#: Modules that moved up a layer, by old dotted path (issue 27: the batch runner left
+#: ``search/`` for ``batch/``; the certificate modules left ``lmi/`` for ``certificates/``). The
+#: old paths keep working, on first use, as the very same module object, so that
+#: ``from dobcert.search.maps import stability_map`` or ``from dobcert.lmi.certificate import
+#: Certifier`` and a monkeypatch of either path agree. An old path names the module that holds
+#: its old contents: ``dobcert.lmi.certificate`` (the Certifier) is
+#: ``dobcert.certificates.certifier``, and ``dobcert.lmi.record`` (the Certificate) is
+#: ``dobcert.certificates.certificate``. The alias lives here, in the facade that sits above
+#: every layer (Python imports it before any ``dobcert.search.*`` or ``dobcert.lmi.*``), and not
+#: in the lower package: a layer imports nothing of the layers above it, not even lazily
+#: (tests/test_layers.py). New code uses the new paths.
+_MOVED = {
+    **{f"dobcert.search.{name}": f"dobcert.batch.{name}"
+       for name in ("checkpoints", "executors", "jobs", "maps", "records", "scheduler", "sweeps")},
+    **{f"dobcert.lmi.{old}": f"dobcert.certificates.{new}"
+       for old, new in (("certificate", "certifier"), ("record", "certificate"), ("certfile", "files"),
+                        ("verification", "verify"), ("partition", "partition"),
+                        ("recovery_certificate", "recovery_certificate"), ("shortcuts", "shortcuts"))},
+}
 
 
 class _MovedModules:

@@ -176,32 +176,51 @@ def test_facade_types_the_lazy_names():
 
 
 def test_moved_modules_keep_their_old_paths():
-    """``dobcert.search.{maps, ...}`` moved to ``dobcert.batch`` (issue 27); the old paths are the
-    same module objects (the facade's import hook), importing ``dobcert.search`` alone loads no
-    batch module, and the alias table names exactly the batch layer's modules. A fresh
-    interpreter, so that no earlier import has already placed the modules."""
+    """Two moves of issue 27: ``dobcert.search.{maps, ...}`` to ``dobcert.batch``, and the
+    certificate modules of ``dobcert.lmi`` to ``dobcert.certificates`` (renamed: the old
+    ``lmi.certificate`` held the Certifier, ``lmi.record`` the Certificate). The old paths are
+    the same module objects (the facade's import hook), each the module holding its old
+    contents; importing ``dobcert.search`` or ``dobcert.lmi`` alone loads nothing of the layer
+    above; the alias table names exactly the moved layers' modules, and no old path has a file
+    left. A fresh interpreter, so that no earlier import has already placed the modules."""
     import dobcert
 
-    batch = {f"dobcert.batch.{p.stem}" for p in (PACKAGE / "batch").glob("*.py") if p.stem != "__init__"}
-    assert set(dobcert._MOVED.values()) == batch
+    moved = {f"dobcert.{layer}.{p.stem}" for layer in ("batch", "certificates")
+             for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__"}
+    assert set(dobcert._MOVED.values()) == moved
+    assert len(set(dobcert._MOVED.values())) == len(dobcert._MOVED)  # one old path per module
     assert not [old for old in dobcert._MOVED if (PACKAGE.parent / (old.replace(".", "/") + ".py")).exists()]
+    assert {old.rpartition(".")[0] for old in dobcert._MOVED} == {"dobcert.search", "dobcert.lmi"}
+    assert dobcert._MOVED["dobcert.lmi.certificate"] == "dobcert.certificates.certifier"
+    assert dobcert._MOVED["dobcert.lmi.record"] == "dobcert.certificates.certificate"
     code = (
         "import importlib, sys, json\n"
         "import dobcert.search\n"
         "assert not [m for m in sys.modules if m.startswith('dobcert.batch')], 'search loaded batch'\n"
+        "import dobcert.lmi, dobcert.lmi.check, dobcert.lmi.plan\n"
+        "assert not [m for m in sys.modules if m.startswith('dobcert.certificates')], 'lmi loaded certificates'\n"
         "from dobcert.search.maps import stability_map\n"
         "from dobcert.search import executors\n"
         "import dobcert.batch.maps\n"
         "assert stability_map is dobcert.batch.maps.stability_map\n"
         "assert executors is importlib.import_module('dobcert.batch.executors')\n"
+        "from dobcert.lmi.certificate import Certifier, CertifyOptions\n"
+        "from dobcert.lmi.record import Certificate\n"
+        "from dobcert.lmi import verification, certfile\n"
+        "import dobcert.certificates.certifier as cf, dobcert.certificates.certificate as cc\n"
+        "assert Certifier is cf.Certifier and CertifyOptions is cf.CertifyOptions\n"
+        "assert Certificate is cc.Certificate is dobcert.Certificate\n"
+        "assert verification.verify is dobcert.verify\n"
+        "assert certfile is importlib.import_module('dobcert.certificates.files')\n"
         "out = {}\n"
         "for old, new in json.loads(sys.argv[1]).items():\n"
         "    m = importlib.import_module(old)\n"
         "    out[old] = [m is importlib.import_module(new), m.__name__, m.__spec__.name]\n"
-        "try:\n"
-        "    import dobcert.search.no_such_module\n"
-        "except ModuleNotFoundError:\n"
-        "    out['missing'] = 'refused'\n"
+        "for missing in ('dobcert.search.no_such_module', 'dobcert.lmi.no_such_module'):\n"
+        "    try:\n"
+        "        importlib.import_module(missing)\n"
+        "    except ModuleNotFoundError:\n"
+        "        out[missing] = 'refused'\n"
         "print(json.dumps(out))\n"
     )
     p = subprocess.run([sys.executable, "-c", code, json.dumps(dobcert._MOVED)], cwd=PACKAGE.parent,
@@ -209,5 +228,5 @@ def test_moved_modules_keep_their_old_paths():
                        env={**os.environ, "PYTHONPATH": str(PACKAGE.parent)})
     assert p.returncode == 0, p.stderr[-2000:]
     out = json.loads(p.stdout)
-    assert out.pop("missing") == "refused"
+    assert out.pop("dobcert.search.no_such_module") == out.pop("dobcert.lmi.no_such_module") == "refused"
     assert out == {old: [True, new, new] for old, new in dobcert._MOVED.items()}

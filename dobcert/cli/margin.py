@@ -68,9 +68,10 @@ def run(args) -> int:
         print(f"certified       box scale k = {r.certified_scale:.6g} (every scale up to it holds a verified certificate)"
               if r.status is not MarginStatus.NOTHING_CERTIFIED else "certified       no scale was certified")
         if r.refuted_scale is not None and (w := r.witness) is not None:
-            ratio = " (ratio undefined: the box centre itself)" if r.ratio is None else f" (ratio {r.ratio:.4f})"
+            ratio = "" if r.ratio is None else f" (ratio {r.ratio:.4f})"  # none when nothing is certified
+            where = " (the box centre itself)" if r.refuted_scale == 0 else ""
             print(f"sampled         unstable at k = {r.refuted_scale:.6g}{ratio}: tau_q = {w.tau_q:.6g} s, "
-                  f"tau_v = {w.tau_v:.6g} s, plant {_point(w.plant)}, abscissa {w.abscissa:+.4g} 1/s")
+                  f"tau_v = {w.tau_v:.6g} s, plant {_point(w.plant)}{where}, abscissa {w.abscissa:+.4g} 1/s")
         if r.limit is not None:
             print(f"limit           k = {r.limit.scale:.6g}: {r.limit.kind.value} ({r.limit.reason})")
         print(f"status          {r.status.value}; {r.n_solves} LMI solves, {r.wall_time:.1f} s")

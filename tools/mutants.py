@@ -13,7 +13,7 @@ Usage::
     python tools/mutants.py                 # every mutant: FIRST's tests, then the quick suite (-m "not slow")
     python tools/mutants.py --list          # the table
     python tools/mutants.py -k tau-v,tau-q  # a subset of mutants (substrings of names)
-    python tools/mutants.py --tests tests/test_hard_questions.py
+    python tools/mutants.py --tests tests/integration/test_hard_questions.py
 
 The exit status is 0 when every mutant was killed, 1 when one survived or its tests ran
 past ``--timeout`` (reported as timed out: neither killed nor survived), 2 when the
@@ -229,7 +229,7 @@ _FAIL = re.compile(r"^(FAILED|ERROR) (.+?)(?: - .*)?$", re.M)  # the test id may
 
 #: Tests that read the mutant table itself (they fail on any mutated copy, which would be a
 #: false kill), so the mutated copies do not run them.
-SELF_TESTS = ("tests/test_mutant_table.py",)
+SELF_TESTS = ("tests/integration/test_mutant_table.py",)
 
 
 def pytest_args(tests: list[str], stop_first: bool) -> list[str]:
@@ -262,7 +262,8 @@ def run_tests(tree: Path, tests: list[str], stop_first: bool, timeout: float) ->
 #: The certificate path's own quick tests: a mutant runs these first, and the whole
 #: selection only if it survives them. A check that refuses everything makes the earlier
 #: tests (in collection order) spend their cell budgets before these would catch it.
-FIRST = ("tests/test_verification.py", "tests/test_driver.py", "tests/test_box.py", "tests/test_scalar_search.py")
+FIRST = ("tests/certificates/test_verify.py", "tests/search/test_intervals.py", "tests/lmi/test_box.py",
+         "tests/search/test_scalar.py")
 
 
 def run_mutant(mutant: Mutant | None, tests: list[str], stop_first: bool, tmp: Path, timeout: float,

@@ -19,7 +19,7 @@ import pytest
 
 from dobcert.cli import COMMANDS, REGISTRY, Command
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 #: Loaded by a command only when it runs (or, for numpy and scipy, by `import dobcert` never).
 HEAVY = ("sympy", "scipy.signal", "cvxpy", "matplotlib", "rich", "dask", "clarabel", "cvxopt")

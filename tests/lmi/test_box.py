@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_conic import no_unstable_sample
 
 from dobcert.certificates.certificate import Certificate
 from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
@@ -26,6 +25,8 @@ from dobcert.lmi.check import VERTEX_MAX_P, check_solution
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, LyapunovSolution, channels
 from dobcert.model.examples import synthetic
+
+from .test_conic import no_unstable_sample
 
 CELL = (0.5, 0.6)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def load_mutants():
@@ -41,8 +41,9 @@ def test_the_table_names_the_mutants_of_issue_16_once_each():
 
 
 def test_this_file_is_excluded_from_the_mutated_runs():
-    assert "tests/" + Path(__file__).name in MUTANTS.SELF_TESTS
-    assert f"--ignore=tests/{Path(__file__).name}" in MUTANTS.pytest_args(["tests"], True)
+    this = Path(__file__).resolve().relative_to(ROOT).as_posix()
+    assert this in MUTANTS.SELF_TESTS
+    assert f"--ignore={this}" in MUTANTS.pytest_args(["tests"], True)
 
 
 def test_the_tests_a_mutant_runs_first_exist():

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "dobcert"
+PACKAGE = Path(__file__).resolve().parents[2] / "dobcert"
 LAYERS = ("core", "model", "systems", "references", "lmi", "certificates", "search", "batch", "report", "cli")
 
 

@@ -22,7 +22,7 @@ import dobcert
 from dobcert.core.progress import ProgressStep
 from dobcert.lmi.status import CellStatus
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
 
 

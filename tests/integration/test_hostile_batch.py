@@ -38,7 +38,7 @@ from dobcert.batch.maps import map_jobs
 
 from hostile import PAPER, assert_one_line_error, base_certificate, edit, run_cli
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: One row at tau_v_max = 0.01 on a narrow range: the map's cheapest honest run.
 MAP_ARGS = ["--tau-q-range", "0.1", "0.2", "--tau-v-range", "0.01", "0.02", "--rows", "1", "--rtol", "0.5",
             "--workers", "1"]

@@ -41,7 +41,7 @@ from dobcert.batch.jobs import JobFailure, JobStatus  # noqa: E402
 from dobcert.batch.maps import stability_map  # noqa: E402
 from dobcert.cli import main  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # tau_v_max = 0.03 puts the sampled boundary (0.0898) inside the tau_q range, so the rows
 # hold refuted cells beside the certified ones; rtol 0.1 keeps each row near a second.
 MAP = dict(tau_q_range=(0.04, 0.4), tau_v_range=(0.005, 0.03), rows=3, rtol=0.1)

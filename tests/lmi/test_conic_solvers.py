@@ -15,7 +15,6 @@ import dataclasses
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from test_conic import no_unstable_sample, unsvec
 
 import dobcert
 from dobcert.certificates.certifier import Certifier, CertifyOptions, verify
@@ -27,6 +26,8 @@ from dobcert.lmi.solvers import SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, pe_scaled, tau_vertices, u_vertices
 from dobcert.model.examples import synthetic
+
+from .test_conic import no_unstable_sample, unsvec
 
 #: 16 closed-loop states, 2 parameters (benchmarks/scale.py's third state point).
 BIG = dict(seed=7, nu=2, nz=2, nz_bar=2, h=2, l=3, m=2, n_uncertain=2, tau_max=0.005)

@@ -27,7 +27,7 @@ from dobcert.cli import main
 
 ARGS = ["--tau-q-range", "0.04", "0.4", "--tau-v-range", "0.005", "0.03", "--rows", "3", "--rtol", "0.1"]
 SAME = ("tau_v_max", "certified", "sampled_stable", "analytic", "status_counts", "status", "key")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def run_map(capsys, *argv):

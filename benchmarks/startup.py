@@ -34,7 +34,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Modules a light path should not import (checked structurally in tests/test_startup.py).
+#: Modules a light path should not import (checked structurally in tests/cli/test_startup.py).
 HEAVY = ("numpy", "scipy", "scipy.signal", "sympy", "cvxpy", "matplotlib", "rich", "dask", "clarabel", "cvxopt")
 
 #: Prefixed to every command (the bare start too, so it costs all of them the same): at exit,

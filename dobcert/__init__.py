@@ -90,7 +90,7 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
 
 # name -> module of the pipeline stage that defines it. Nothing heavy is imported by
 # ``import dobcert`` (not even numpy), so the command line starts fast
-# (benchmarks/startup.py, tests/test_startup.py).
+# (benchmarks/startup.py, tests/cli/test_startup.py).
 _LAZY = {
     "load": "dobcert.model.config",
     "DOBLoop": "dobcert.model.loop", "PlantBox": "dobcert.model.loop", "PlantPoint": "dobcert.model.loop",
@@ -158,7 +158,7 @@ def __dir__() -> list[str]:
 #: ``dobcert.certificates.certificate``. The alias lives here, in the facade that sits above
 #: every layer (Python imports it before any ``dobcert.search.*`` or ``dobcert.lmi.*``), and not
 #: in the lower package: a layer imports nothing of the layers above it, not even lazily
-#: (tests/test_layers.py). New code uses the new paths.
+#: (tests/integration/test_layers.py). New code uses the new paths.
 _MOVED = {
     **{f"dobcert.search.{name}": f"dobcert.batch.{name}"
        for name in ("checkpoints", "executors", "jobs", "maps", "records", "scheduler", "sweeps")},

@@ -20,7 +20,7 @@ class CertifyEverything:
     """An unsound certifier: every cell it is asked about is CERTIFIED, with no P.
 
     The soundness tests must flag what a search built on it reports
-    (tests/test_hard_questions.py); if they could not, they would not test the certifier.
+    (tests/integration/test_hard_questions.py); if they could not, they would not test the certifier.
     """
 
     method = "certify-everything"

@@ -2,7 +2,7 @@
 
 Each :class:`Case` builds its files in a fresh directory with the ``dobcert`` that is
 imported (so a certificate is made and tampered in that checkout's own format) and
-names the command to run. ``tests/test_hostile.py`` runs every case in-process and
+names the command to run. ``tests/integration/test_hostile.py`` runs every case in-process and
 checks the promise it stands for. Run as a script, the cases run in subprocesses (a
 timeout catches a hang, an address-space limit a runaway allocation) and a Markdown
 table of what happened is printed; running it once with the old tree and once with
@@ -475,7 +475,7 @@ CASES_28 = [
          "verdict"),
 ]
 
-#: Recovery-file cases: their base certificate takes about 20 s to make (tests/test_hostile.py marks them slow).
+#: Recovery-file cases: their base certificate takes about 20 s to make (tests/integration/test_hostile.py marks them slow).
 RECOVERY_CASES = [
     Case("28.4 recovery", "gains edited, digest kept", _file(base_recovery, lambda d: d | {"gains": {
         k: v / 2 for k, v in d["gains"].items()}}, reseal=False), 1, "verdict"),

@@ -4,7 +4,7 @@ Each subcommand lives in its own module of this package and exposes ``HELP`` (on
 ``add_arguments(parser)`` and ``run(args) -> int``. :data:`REGISTRY` names the module and
 repeats its one-line help, so that ``dobcert --help`` and ``--version`` import no command
 module and ``dobcert CMD ...`` imports CMD's module only (benchmarks/startup.py measures
-it; tests/test_cli_startup.py checks it). A command module imports what only ``run``
+it; tests/cli/test_startup.py checks it). A command module imports what only ``run``
 needs (sympy, scipy, cvxpy, rich, matplotlib, dask) inside ``run``.
 
 ``dobcert CONFIG`` with no subcommand runs the main job, ``dobcert bisect CONFIG``, when
@@ -55,7 +55,7 @@ class Command:
     """A subcommand: its module (imported only when the command runs) and its one-line help.
 
     ``help`` repeats the module's ``HELP`` so that ``dobcert --help`` lists every command
-    without importing any of them (tests/test_startup.py checks that the two agree).
+    without importing any of them (tests/cli/test_startup.py checks that the two agree).
     """
 
     module: str

@@ -173,7 +173,7 @@ def add_cell_arguments(parser) -> None:
 
 def load_loop(args):
     """The loop named by ``args.config``, or the paper example."""
-    from dobcert.model import examples  # here: `dobcert CMD --help` never loads numpy (tests/test_startup.py)
+    from dobcert.model import examples  # here: `dobcert CMD --help` never loads numpy (tests/cli/test_startup.py)
     from dobcert.model.config import load
 
     path = getattr(args, "config", None)

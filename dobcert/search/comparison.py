@@ -84,7 +84,7 @@ class _Refuter:
         """Is the witness's closed loop unstable beyond eigenvalue rounding?
 
         Recomputed from the descriptor form (27), E⁻¹M(θ), whose spectrum equals the
-        implementable loop's (tests/test_assembly.py) and whose entries stay ~1/τ: the
+        implementable loop's (tests/systems/test_realizations.py) and whose entries stay ~1/τ: the
         implementable realization has entries ~1/τ_q^(l+ν) and loses digits for small τ_q.
         """
         from dobcert.systems.realizations import descriptor

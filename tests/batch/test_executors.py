@@ -1,7 +1,7 @@
 """The executors and the client-side check of worker records (dobcert.batch.executors, .jobs).
 
 Real processes throughout (concurrent.futures with spawn); the Dask cluster tests are in
-test_map_dask.py. The record-tampering tests start from a record a real job produced and
+test_executors_dask.py. The record-tampering tests start from a record a real job produced and
 change one thing, as a faulty or hostile worker would.
 """
 

@@ -37,7 +37,7 @@ def sampled_boundary(loop, lo=0.05, hi=0.06, steps=18, n_random=8, n_tv=16, seed
 @pytest.fixture(scope="module")
 def pdlf(paper_loop):
     """The default backend (direct Clarabel) without the strategies, so every cell is solved
-    (reuse and common-first are tested in test_conic.py, the cvxpy path's cache below)."""
+    (reuse and common-first are tested in tests/lmi/test_conic.py, the cvxpy path's cache below)."""
     return Certifier(paper_loop, "pdlf", options=CertifyOptions(cheap_first=False, reuse=False))
 
 

@@ -1,7 +1,7 @@
 """Coverage of a transfer-function plant's certificate (issue 22, item 1): the family, never its hull.
 
 The loop: g (s + 2) / (s³ + d₂ s² + 5 s + d₀) with g ∈ [1, 2], d₂ ∈ [3, 4], d₀ ∈ [1, 2]
-(tests/test_control.py's plant with a zero). In the normal form one coefficient moves
+(tests/systems/test_control.py's plant with a zero). In the normal form one coefficient moves
 several entries together (d₂ moves F2[0], F2[1] and F1[0]), so the family is a thin slice
 of its entrywise interval hull, and the hull holds plants the family does not: at the hull
 vertex g = 1, F1 = [5], F2 = [−1, −2] the closed loop is unstable on the cell certified

@@ -75,7 +75,7 @@ def test_errors_are_one_line_and_exit_2(capsys, argv, fragment):
 def test_sweep_json(capsys):
     out = run_json(capsys, ["--sweep", "--sweep-points", "4", "--dt", "0.005"])["sweep"]
     assert len(out["tau_q"]) == 4 and out["paper_exponent"] == 0.5
-    assert 0 < out["slope"] < 2   # a finite measured slope (its value is checked in test_simulate)
+    assert 0 < out["slope"] < 2   # a finite measured slope (its value is checked in tests/systems/test_simulation.py)
 
 
 def test_plot_is_written(tmp_path, capsys):

@@ -7,7 +7,7 @@ Properties:
 * a mutation whose mathematics fails is never verified, even with its digest recomputed;
   the judge of "fails" is independent of the numeric check: the exact rational check,
   or a published fact (τ_q = 0.04 is unstable on the paper loop, sampled in
-  tests/test_verification.py);
+  tests/certificates/test_verify.py);
 * a mutation that keeps the mathematics valid (P × 2^k in the normal range, a sub-cell,
   a smaller τ̄_v) still verifies;
 * cross-check: numeric "verified" implies exact "verified".

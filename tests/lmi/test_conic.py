@@ -104,7 +104,7 @@ def test_the_conic_data_are_the_lmis_of_the_block_formulas(name, method):
     np.testing.assert_allclose(trace.q @ x, sum(np.trace(terms[0][k]) for k in ("P11", "P22", "P33")))
 
 
-#: Paper cells around the sampled boundary 0.05353 (test_certificate.sampled_boundary) and above.
+#: Paper cells around the sampled boundary 0.05353 (tests/certificates/test_certifier.py's sampled_boundary) and above.
 PAPER_CELLS = [(0.050, 0.052), (0.0537, 0.0545), (0.06, 0.07), (0.1, 0.12), (1.0, 1.5), (5.0, 10.0)]
 
 

@@ -78,7 +78,7 @@ def test_worst_abscissa_is_the_max_over_closed_loop_samples(loop, tq):
     brute = max(spectral_abscissa(A) for A in mats)
     radius = max(np.abs(np.linalg.eigvals(A)).max() for A in mats)
     w = worst_abscissa(loop, tq, plants=plants, n_tau_v=4)
-    # same spectra: tests/test_assembly.py bounds the difference of the two realizations'
+    # same spectra: tests/systems/test_realizations.py bounds the difference of the two realizations'
     # eigenvalues by 1e-7 relative to the spectral radius (which grows like 1/τ_v here)
     assert abs(w.abscissa - brute) <= 1e-7 * max(1.0, radius)
 

@@ -145,7 +145,7 @@ def test_relaxed_certificates_survive_sampling(paper_loop, edge, where):
 
 def test_relaxed_does_not_certify_the_band_loop():
     """The relaxed program may trade curvature for decay margin; it still must not certify a
-    cell whose interior band is unstable (tests/test_hard_questions.py)."""
+    cell whose interior band is unstable (tests/integration/test_hard_questions.py)."""
     band = band_loop()
     c = Certifier(band, "pdlf", options=CertifyOptions(curvature="relaxed", solvers=("CLARABEL",),
                                                        formulations=("balanced",)))

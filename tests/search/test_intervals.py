@@ -4,8 +4,8 @@ These tests check the cell bookkeeping of :func:`dobcert.bisect` and
 :func:`dobcert.bisect_tau_v` (splitting, merging, edge tolerance, budget and deadline,
 the three statuses never mixed) against certifiers whose truth is defined here. They say
 nothing about the loop's stability: the integration tests with the real
-``dobcert.certificates.certifier.Certifier`` are in test_lmi_vs_analytic.py and
-test_driver_soundness.py.
+``dobcert.certificates.certifier.Certifier`` are in tests/integration/test_lmi_vs_analytic.py
+and tests/search/test_intervals_soundness.py.
 """
 
 import hashlib

@@ -148,8 +148,9 @@ def __dir__() -> list[str]:
     return sorted(__all__)
 
 
-#: Modules that moved up a layer, by old dotted path (issue 27: the batch runner left
-#: ``search/`` for ``batch/``; the certificate modules left ``lmi/`` for ``certificates/``). The
+#: Modules that moved to another layer, by old dotted path (issue 27: the batch runner left
+#: ``search/`` for ``batch/``; the certificate modules left ``lmi/`` for ``certificates/``; the
+#: argument checks left ``model/`` for ``core/``, since every layer reads them). The
 #: old paths keep working, on first use, as the very same module object, so that
 #: ``from dobcert.search.maps import stability_map`` or ``from dobcert.lmi.certificate import
 #: Certifier`` and a monkeypatch of either path agree. An old path names the module that holds
@@ -166,6 +167,7 @@ _MOVED = {
        for old, new in (("certificate", "certifier"), ("record", "certificate"), ("certfile", "files"),
                         ("verification", "verify"), ("partition", "partition"),
                         ("recovery_certificate", "recovery_certificate"), ("shortcuts", "shortcuts"))},
+    "dobcert.model.validate": "dobcert.core.validate",  # read by every layer, so it sits in the lowest
 }
 
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import dobcert
 from dobcert.core.exceptions import ModelError
-from dobcert.model.validate import MIN_TIME_CONSTANT
+from dobcert.core.validate import MIN_TIME_CONSTANT
 from dobcert.references.sampled import sampled_stability
 from dobcert.references.theorem2 import analytic_bounds, analytic_points, gammas_at, tau_v_threshold
 

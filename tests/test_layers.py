@@ -186,11 +186,11 @@ def test_moved_modules_keep_their_old_paths():
     import dobcert
 
     moved = {f"dobcert.{layer}.{p.stem}" for layer in ("batch", "certificates")
-             for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__"}
+             for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__"} | {"dobcert.core.validate"}
     assert set(dobcert._MOVED.values()) == moved
     assert len(set(dobcert._MOVED.values())) == len(dobcert._MOVED)  # one old path per module
     assert not [old for old in dobcert._MOVED if (PACKAGE.parent / (old.replace(".", "/") + ".py")).exists()]
-    assert {old.rpartition(".")[0] for old in dobcert._MOVED} == {"dobcert.search", "dobcert.lmi"}
+    assert {old.rpartition(".")[0] for old in dobcert._MOVED} == {"dobcert.search", "dobcert.lmi", "dobcert.model"}
     assert dobcert._MOVED["dobcert.lmi.certificate"] == "dobcert.certificates.certifier"
     assert dobcert._MOVED["dobcert.lmi.record"] == "dobcert.certificates.certificate"
     code = (

@@ -282,7 +282,7 @@ class PartitionCertifier:
     def __init__(self, loop, method: str = "pdlf", *, max_boxes: int = DEFAULT_MAX_BOXES,
                  options: CertifyOptions | None = None, root: Certifier | None = None,
                  partition_ratio: float = math.inf):
-        from dobcert.model.validate import check_count, check_positive
+        from dobcert.core.validate import check_count, check_positive
 
         self.loop, self.method, self.max_boxes = loop, method, check_count("max_boxes", max_boxes, 1)
         self.partition_ratio = check_positive("partition_ratio", partition_ratio, allow_inf=True)

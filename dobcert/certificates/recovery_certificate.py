@@ -51,6 +51,7 @@ from dobcert.certificates.certificate import (
 from dobcert.certificates.files import Fields, read_json
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.serial import jsonable
+from dobcert.core.validate import check_cell, check_positive
 from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.recovery import (
     GainSolution,
@@ -63,7 +64,6 @@ from dobcert.lmi.recovery import (
 from dobcert.lmi.solvers import Solver, SolverStatus
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structures import structure_names
-from dobcert.model.validate import check_cell, check_positive
 
 if TYPE_CHECKING:
     from dobcert.model.loop import DOBLoop

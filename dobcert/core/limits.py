@@ -1,7 +1,7 @@
 """Numeric limits of the model that the command line checks before anything heavy loads.
 
 Kept in ``core`` (no numpy) so that the CLI's argument parsers can refuse an impossible
-value in the time it takes to parse it; :mod:`dobcert.model.validate` re-exports them.
+value in the time it takes to parse it; :mod:`dobcert.core.validate` re-exports them.
 
 >>> MIN_TIME_CONSTANT < 1.0 < MAX_TIME_CONSTANT
 True

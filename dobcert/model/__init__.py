@@ -2,7 +2,7 @@
 
 Nothing here knows about realizations, solvers or the CLI. :mod:`dobcert.model.loop`
 holds the loop's blocks, :mod:`dobcert.model.plant` the uncertain plant box,
-:mod:`dobcert.model.config` the TOML schema, :mod:`dobcert.model.validate` the shared
+:mod:`dobcert.model.config` the TOML schema, :mod:`dobcert.core.validate` the shared
 validators, and :mod:`dobcert.model.examples` the built-in examples.
 """
 

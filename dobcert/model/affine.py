@@ -32,8 +32,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.text import format_number
+from dobcert.core.validate import check_hurwitz, finite_array
 from dobcert.model.plant import PlantPoint, UncertainParameter, _checked_box, split_by_parameter
-from dobcert.model.validate import _check_hurwitz, _finite_array, _fmt
 
 __all__ = ["AffinePlantBox", "KEYS"]
 
@@ -97,32 +98,32 @@ class AffinePlantBox:
         object.__setattr__(self, "nu", int(self.nu))
         S = np.asarray(self.S, dtype=float)
         nz = S.shape[0] if S.size else 0
-        S = _finite_array("plant.S", self.S, 2, (nz, nz))
+        S = finite_array("plant.S", self.S, 2, (nz, nz))
         object.__setattr__(self, "S", S)
         L = 1 + 2 * nz + self.nu
-        object.__setattr__(self, "base", _finite_array("plant.base", self.base, 1, (L,)))
+        object.__setattr__(self, "base", finite_array("plant.base", self.base, 1, (L,)))
         names = tuple(str(n) for n in self.names)
         if len(set(names)) != len(names):
             raise ModelError("plant.names", f"parameter names must be distinct, got {list(names)}")
         object.__setattr__(self, "names", names)
         p = len(names)
-        D = _finite_array("plant.directions", np.reshape(self.directions, (p, L)) if p else np.zeros((0, L)), 2, (p, L))
+        D = finite_array("plant.directions", np.reshape(self.directions, (p, L)) if p else np.zeros((0, L)), 2, (p, L))
         object.__setattr__(self, "directions", D)
         for key in ("lo", "hi"):
-            object.__setattr__(self, key, _finite_array(f"plant.{key}", getattr(self, key), 1, (p,)))
+            object.__setattr__(self, key, finite_array(f"plant.{key}", getattr(self, key), 1, (p,)))
         for j in range(p):
             if not self.lo[j] < self.hi[j]:
-                raise ModelError(f"plant.{names[j]}", f"interval must have lo < hi, got [{_fmt(self.lo[j])}, "
-                                                      f"{_fmt(self.hi[j])}]; put fixed values in the base")
+                raise ModelError(f"plant.{names[j]}", f"interval must have lo < hi, got [{format_number(self.lo[j])}, "
+                                                      f"{format_number(self.hi[j])}]; put fixed values in the base")
         if p and np.linalg.matrix_rank(D) < p:
             raise ModelError("plant.directions", "must be linearly independent (each parameter must move the plant "
                                                  "in its own direction)")
         glo = self.g[0, 0]
         if glo <= 0:
             raise ModelError("plant.g", f"must be positive over the whole box (Assumption 1: 0 < g_lo), "
-                                        f"but its lower end over the box is {_fmt(glo)}")
+                                        f"but its lower end over the box is {format_number(glo)}")
         if nz:
-            _check_hurwitz("plant.S", S, "the zero dynamics S (minimum phase, Assumption 1)")
+            check_hurwitz("plant.S", S, "the zero dynamics S (minimum phase, Assumption 1)")
 
     def __repr__(self) -> str:
         box = ", ".join(f"{nm} in [{a:g}, {b:g}]" for nm, a, b in zip(self.names, self.lo, self.hi))

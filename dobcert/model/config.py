@@ -38,12 +38,12 @@ import numpy as np
 
 from dobcert.core.exceptions import ConfigError, ModelError
 from dobcert.core.text import QUOTE_LIMIT, read_text, safe
+from dobcert.core.validate import MAX_MAGNITUDE, MAX_NAME, MIN_TIME_CONSTANT
 from dobcert.model.affine import AffinePlantBox
 from dobcert.model.controller_tf import PID_KEYS, TF_KEYS, controller_from_table
 from dobcert.model.dump import dumps, loop_to_dict
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
 from dobcert.model.transfer import UncertainTF
-from dobcert.model.validate import MAX_MAGNITUDE, MAX_NAME, MIN_TIME_CONSTANT
 
 __all__ = ["load", "loads", "loop_from_dict", "loop_to_dict", "dumps", "MAX_CONFIG_BYTES", "MAX_MAGNITUDE",
            "MIN_TAU_MAX"]
@@ -51,9 +51,9 @@ __all__ = ["load", "loads", "loop_from_dict", "loop_to_dict", "dumps", "MAX_CONF
 #: Largest config file read (bytes); a larger one is refused before it is read.
 MAX_CONFIG_BYTES = 1 << 20
 # MAX_MAGNITUDE, the largest magnitude of any number in a config (loop data beyond it is refused
-# at load), lives in dobcert.model.validate with the other limits and is re-exported here.
+# at load), lives in dobcert.core.validate with the other limits and is re-exported here.
 #: Smallest accepted unmodeled.tau_max (below it every time scale of the loop underflows): the
-#: model's :data:`~dobcert.model.validate.MIN_TIME_CONSTANT`, which also bounds it above.
+#: model's :data:`~dobcert.core.validate.MIN_TIME_CONSTANT`, which also bounds it above.
 MIN_TAU_MAX = MIN_TIME_CONSTANT
 
 _T = TypeVar("_T")

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
-from dobcert.model.validate import MAX_MAGNITUDE
+from dobcert.core.validate import MAX_MAGNITUDE
 
 __all__ = ["loop_to_dict", "dumps"]
 

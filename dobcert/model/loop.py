@@ -38,19 +38,19 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
+from dobcert.core.text import format_number
+from dobcert.core.validate import (  # noqa: F401
+    DC_GAIN_RTOL,
+    check_hurwitz,
+    check_name,
+    check_time_constant,
+    companion_matrix,
+    finite_array,
+    spectral_abscissa,
+)
 from dobcert.model.affine import AffinePlantBox
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
-from dobcert.model.validate import (  # noqa: F401
-    DC_GAIN_RTOL,
-    _check_hurwitz,
-    _companion,
-    _finite_array,
-    _fmt,
-    check_name,
-    check_time_constant,
-    spectral_abscissa,
-)
 
 __all__ = [
     "PlantPoint",
@@ -94,11 +94,11 @@ class NominalModel:
             raise ModelError("nominal.g", f"must be a finite positive number, got {self.g!r}")
         object.__setattr__(self, "g", g)
         for key in ("F1", "F2", "G"):
-            object.__setattr__(self, key, _finite_array(f"nominal.{key}", getattr(self, key), 1))
+            object.__setattr__(self, key, finite_array(f"nominal.{key}", getattr(self, key), 1))
         nz = self.F1.size
         if self.G.size != nz:
             raise ModelError("nominal.G", f"must have the same length as nominal.F1 (n_bar-nu = {nz}), got {self.G.size}")
-        object.__setattr__(self, "S", _finite_array("nominal.S", self.S, 2, (nz, nz)))
+        object.__setattr__(self, "S", finite_array("nominal.S", self.S, 2, (nz, nz)))
         if self.F2.size < 1:
             raise ModelError("nominal.F2", "must have length nu >= 1")
 
@@ -144,9 +144,9 @@ class Controller:
         h = 0 if A is None else (A.shape[0] if A.ndim == 2 else -1)
         if h < 0:
             raise ModelError("controller.A", f"must be an h x h list of rows, got shape {np.shape(self.A)}")
-        object.__setattr__(self, "A", _finite_array("controller.A", self.A, 2, (h, h)))
+        object.__setattr__(self, "A", finite_array("controller.A", self.A, 2, (h, h)))
         for key in ("B", "C", "E"):
-            arr = _finite_array(f"controller.{key}", getattr(self, key), 1)
+            arr = finite_array(f"controller.{key}", getattr(self, key), 1)
             if arr.size != h:
                 raise ModelError(f"controller.{key}", f"must have length h = {h} (the size of controller.A), got {arr.size}")
             object.__setattr__(self, key, arr)
@@ -183,8 +183,8 @@ class QFilter:
     c: np.ndarray
 
     def __post_init__(self):
-        a = _finite_array("qfilter.a", self.a, 1)
-        c = _finite_array("qfilter.c", self.c, 1)
+        a = finite_array("qfilter.a", self.a, 1)
+        c = finite_array("qfilter.c", self.c, 1)
         if a.size < 1:
             raise ModelError("qfilter.a", "needs at least one coefficient (l >= 1)")
         if c.size < 1:
@@ -193,10 +193,10 @@ class QFilter:
             raise ModelError("qfilter.c", f"numerator degree k = {c.size - 1} must be below the order l = {a.size}")
         if not math.isclose(c[0], a[0], rel_tol=1e-12, abs_tol=0.0):
             raise ModelError("qfilter.c", f"c[0] must equal a[0] (unity DC gain Q(0) = 1), "
-                                          f"got c[0] = {_fmt(c[0])} and a[0] = {_fmt(a[0])}")
+                                          f"got c[0] = {format_number(c[0])} and a[0] = {format_number(a[0])}")
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "c", c)
-        _check_hurwitz("qfilter.a", _companion(a), "the Q-filter denominator s^l + a_(l-1) s^(l-1) + ... + a_0")
+        check_hurwitz("qfilter.a", companion_matrix(a), "the Q-filter denominator s^l + a_(l-1) s^(l-1) + ... + a_0")
 
     @property
     def order(self) -> int:
@@ -216,7 +216,7 @@ class QFilter:
     def A(self, tau: float = 1.0) -> np.ndarray:
         """A_q(τ) of (7): companion matrix with last row −a_i / τ^(l−i)."""
         l = self.order
-        return _companion(self.a / tau ** (l - np.arange(l)))
+        return companion_matrix(self.a / tau ** (l - np.arange(l)))
 
     def B(self) -> np.ndarray:
         """B_q = e_l (a column)."""
@@ -252,13 +252,13 @@ class Unmodeled:
         if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] < 1:
             raise ModelError("unmodeled.A", f"must be a square m x m list of rows with m >= 1, got shape {A.shape}")
         m = A.shape[0]
-        object.__setattr__(self, "A", _finite_array("unmodeled.A", A, 2, (m, m)))
+        object.__setattr__(self, "A", finite_array("unmodeled.A", A, 2, (m, m)))
         for key in ("B", "C"):
-            arr = _finite_array(f"unmodeled.{key}", getattr(self, key), 1)
+            arr = finite_array(f"unmodeled.{key}", getattr(self, key), 1)
             if arr.size != m:
                 raise ModelError(f"unmodeled.{key}", f"must have length m = {m} (the size of unmodeled.A), got {arr.size}")
             object.__setattr__(self, key, arr)
-        _check_hurwitz("unmodeled.A", self.A, "A_v (Assumption 2)")
+        check_hurwitz("unmodeled.A", self.A, "A_v (Assumption 2)")
         dc = float(-self.C @ np.linalg.solve(self.A, self.B))
         if not math.isclose(dc, 1.0, rel_tol=DC_GAIN_RTOL, abs_tol=DC_GAIN_RTOL):
             raise ModelError("unmodeled", f"DC gain -C A^-1 B must be 1 (Assumption 2), got {dc:.6g}; "
@@ -453,5 +453,5 @@ def as_points(loop: DOBLoop, plants: Sequence | None) -> list[PlantPoint]:
 
 def resolve_tau_v_max(loop: DOBLoop, tau_v_max: float | None) -> float:
     """``tau_v_max`` as a float, or the loop's τ̄_v when None; ModelError unless a time constant
-    within [MIN_TIME_CONSTANT, MAX_TIME_CONSTANT] (:mod:`dobcert.model.validate`)."""
+    within [MIN_TIME_CONSTANT, MAX_TIME_CONSTANT] (:mod:`dobcert.core.validate`)."""
     return check_time_constant("tau_v_max", loop.tau_v_max if tau_v_max is None else tau_v_max)

@@ -22,7 +22,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
-from dobcert.model.validate import _bounds, _bounds_vector, _check_hurwitz, _finite_array, _fmt, _number
+from dobcert.core.text import format_number
+from dobcert.core.validate import check_hurwitz, check_number, finite_array, parse_bounds, parse_bounds_vector
 
 __all__ = ["PlantPoint", "PlantBox", "UncertainParameter", "split_by_parameter"]
 
@@ -54,7 +55,7 @@ def split_by_parameter(values: Mapping[str, object], names) -> tuple[dict[str, f
         if key in FIELDS:
             fields[key] = value
         elif key in names:
-            x = _number(f"plant.{key}", value)
+            x = check_number(f"plant.{key}", value)
             if not math.isfinite(x):
                 raise ModelError(f"plant.{key}", f"must be a finite number, got {value!r}")
             by_name[key] = x
@@ -102,10 +103,10 @@ class PlantPoint:
         if not math.isfinite(g):
             raise ModelError("plant.g", "must be finite")
         if g <= 0:
-            raise ModelError("plant.g", f"must be positive (Assumption 1: 0 < g_lo <= g), got {_fmt(g)}")
+            raise ModelError("plant.g", f"must be positive (Assumption 1: 0 < g_lo <= g), got {format_number(g)}")
         object.__setattr__(self, "g", g)
         for key in ("F1", "F2", "G"):
-            object.__setattr__(self, key, _finite_array(f"plant.{key}", getattr(self, key), 1))
+            object.__setattr__(self, key, finite_array(f"plant.{key}", getattr(self, key), 1))
         if self.F1.shape != self.G.shape:
             raise ModelError("plant.G", f"must have the same length as F1 (n-nu = {self.F1.size}), got {self.G.size}")
         if self.F2.size < 1:
@@ -183,23 +184,23 @@ class PlantBox:
         if isinstance(self.nu, bool) or not isinstance(self.nu, (int, np.integer)) or self.nu < 1:
             raise ModelError("plant.nu", f"relative degree must be an integer >= 1, got {self.nu!r}")
         object.__setattr__(self, "nu", int(self.nu))
-        glo, ghi = _bounds("plant.g", self.g)
+        glo, ghi = parse_bounds("plant.g", self.g)
         if glo <= 0:
-            raise ModelError("plant.g", f"must be positive (Assumption 1: 0 < g_lo), got lower end {_fmt(glo)}")
+            raise ModelError("plant.g", f"must be positive (Assumption 1: 0 < g_lo), got lower end {format_number(glo)}")
         g = np.array([[glo, ghi]])
         g.setflags(write=False)
         object.__setattr__(self, "g", g)
         for key in ("F1", "F2", "G"):
-            object.__setattr__(self, key, _bounds_vector(f"plant.{key}", getattr(self, key)))
+            object.__setattr__(self, key, parse_bounds_vector(f"plant.{key}", getattr(self, key)))
         if self.F2.shape[0] != self.nu:
             raise ModelError("plant.F2", f"must have length nu = {self.nu}, got {self.F2.shape[0]}")
         nz = self.F1.shape[0]
         if self.G.shape[0] != nz:
             raise ModelError("plant.G", f"must have length n-nu = {nz} (the length of F1), got {self.G.shape[0]}")
-        S = _finite_array("plant.S", self.S, 2, (nz, nz))
+        S = finite_array("plant.S", self.S, 2, (nz, nz))
         object.__setattr__(self, "S", S)
         if nz:
-            _check_hurwitz("plant.S", S, "the zero dynamics S (minimum phase, Assumption 1)")
+            check_hurwitz("plant.S", S, "the zero dynamics S (minimum phase, Assumption 1)")
 
     # ---- derived sizes
     @property

@@ -30,8 +30,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.text import format_number as _fmt
+from dobcert.core.validate import companion_matrix, parse_bounds_vector
 from dobcert.model.affine import AffinePlantBox
-from dobcert.model.validate import _bounds_vector, _companion, _fmt
 
 __all__ = ["UncertainTF", "normal_form", "divide"]
 
@@ -134,10 +135,10 @@ class UncertainTF:
     _monic: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        num, self_k = _strip("plant.num", _bounds_vector("plant.num", self.num))
-        den, self_d = _strip("plant.den", _bounds_vector("plant.den", self.den))
-        object.__setattr__(self, "num", _bounds_vector("plant.num", self.num))
-        object.__setattr__(self, "den", _bounds_vector("plant.den", self.den))
+        num, self_k = _strip("plant.num", parse_bounds_vector("plant.num", self.num))
+        den, self_d = _strip("plant.den", parse_bounds_vector("plant.den", self.den))
+        object.__setattr__(self, "num", parse_bounds_vector("plant.num", self.num))
+        object.__setattr__(self, "den", parse_bounds_vector("plant.den", self.den))
         object.__setattr__(self, "_num_off", self_k)
         object.__setattr__(self, "_den_off", self_d)
         dlo, dhi = den[0]
@@ -222,7 +223,7 @@ class UncertainTF:
                 e = np.zeros(deg + 1); e[deg - i] = 1.0 / d0
                 names.append(f"den[{self._den_off + i}]"); lo.append(a); hi.append(b)
                 dirs.append(stacked(0.0, e))
-        S = _companion(n_asc[:-1]) if nz else np.zeros((0, 0))
+        S = companion_matrix(n_asc[:-1]) if nz else np.zeros((0, 0))
         return AffinePlantBox(nu=nu, base=base, directions=np.array(dirs).reshape(len(dirs), L), names=tuple(names),
                               lo=np.array(lo, dtype=float), hi=np.array(hi, dtype=float), S=S, origin=self)
 

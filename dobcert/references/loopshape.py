@@ -27,8 +27,8 @@ from dobcert.core.html import html_table
 from dobcert.core.serial import jsonable
 from dobcert.core.spectra import spectral_abscissa
 from dobcert.core.text import format_plant
+from dobcert.core.validate import check_positive
 from dobcert.model.loop import DOBLoop, PlantPoint
-from dobcert.model.validate import check_positive
 from dobcert.references.sampled import plant_samples
 from dobcert.systems.loopshape import LoopMargins, margins, plot_loopshape
 from dobcert.systems.realizations import closed_loop

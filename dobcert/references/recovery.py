@@ -36,8 +36,8 @@ from scipy.optimize import minimize_scalar
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
+from dobcert.core.validate import check_cell
 from dobcert.model.loop import DOBLoop
-from dobcert.model.validate import check_cell
 from dobcert.references.sampled import plant_samples, tau_v_grid
 from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop
 

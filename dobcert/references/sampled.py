@@ -47,8 +47,8 @@ import numpy as np
 from dobcert.core.serial import jsonable
 from dobcert.core.spectra import AMBIGUOUS_FACTOR, BACKWARD_FACTOR, MP_DPS, Abscissae, spectral_abscissae  # noqa: F401 (re-exported)
 from dobcert.core.text import format_intervals
+from dobcert.core.validate import check_count, check_fraction, check_positive, check_range
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max
-from dobcert.model.validate import check_count, check_fraction, check_positive, check_range
 from dobcert.systems.scan import DescriptorSpectra, scan_tau_q
 
 __all__ = [

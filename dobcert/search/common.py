@@ -5,7 +5,7 @@ The searches take any object with ``certify(tau_q, tau_v_max=None)`` (a
 :class:`dobcert.certificates.certifier.Certifier`. :func:`ask` makes one call and refuses an
 answer that covers less than was asked.
 
-The argument checks are :mod:`dobcert.model.validate`'s (``check_range``, ``check_rtol``).
+The argument checks are :mod:`dobcert.core.validate`'s (``check_range``, ``check_rtol``).
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
+from dobcert.core.validate import check_range, check_rtol  # the one set of checks, re-exported for the searches
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
-from dobcert.model.validate import check_range, check_rtol  # the one set of checks, re-exported for the searches
 
 __all__ = ["CellCertifier", "DEFAULT_RTOL", "DEFAULT_MAX_CELLS", "check_range", "check_rtol", "default_certifier", "ask"]
 

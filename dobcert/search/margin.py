@@ -48,9 +48,9 @@ from dobcert.core.exceptions import ModelError
 from dobcert.core.html import html_table
 from dobcert.core.progress import ProgressCallback, report
 from dobcert.core.serial import jsonable
+from dobcert.core.validate import check_cell, check_count, check_positive
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
-from dobcert.model.validate import check_cell, check_count, check_positive
 from dobcert.references.sampled import Witness, plant_samples, worst_abscissa
 from dobcert.search.common import CellCertifier, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier

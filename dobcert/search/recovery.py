@@ -31,9 +31,9 @@ from dobcert.core.figures import new_axes
 from dobcert.core.html import html_table
 from dobcert.core.progress import ProgressCallback, report
 from dobcert.core.serial import jsonable
+from dobcert.core.validate import check_count, check_positive, check_range
 from dobcert.lmi.solvers import Solver
 from dobcert.lmi.status import CellStatus
-from dobcert.model.validate import check_count, check_positive, check_range
 from dobcert.references.recovery import error_transfer, omega_grid, sampled_gains
 
 if TYPE_CHECKING:

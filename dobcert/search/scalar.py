@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from typing import Callable, Union
 
 from dobcert.core.exceptions import ModelError
-from dobcert.model.validate import check_count, check_positive, check_rtol
+from dobcert.core.validate import check_count, check_positive, check_rtol
 
 __all__ = ["Answer", "Step", "Direction", "SearchStop", "Probe", "ScalarSearch", "ScalarSearchResult", "Predicate"]
 

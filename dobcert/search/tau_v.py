@@ -33,9 +33,9 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.html import html_table
+from dobcert.core.validate import MAX_TIME_CONSTANT, MIN_TIME_CONSTANT
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
-from dobcert.model.validate import MAX_TIME_CONSTANT, MIN_TIME_CONSTANT
 from dobcert.search.common import DEFAULT_RTOL, CellCertifier, check_range, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
 from dobcert.search.scalar import ScalarSearch, SearchStop, Step

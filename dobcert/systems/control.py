@@ -38,11 +38,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ArgumentTypeError, ModelError
+from dobcert.core.validate import DC_GAIN_RTOL, check_time_constant
 from dobcert.model.controller_tf import companion_realization
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantPoint, QFilter, Unmodeled
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.model.transfer import UncertainTF, normal_form
-from dobcert.model.validate import DC_GAIN_RTOL, check_time_constant
 from dobcert.systems.realizations import closed_loop_system, effort_row, without_dob_system
 
 __all__ = ["from_control", "to_control", "simulation_to_control", "siso_coefficients", "companion_realization",
@@ -198,7 +198,7 @@ def to_control(loop: DOBLoop, plant_point: Mapping | PlantPoint | None = None, *
     tau_q : float
     tau_v : float, optional
         Default τ̄_v. Both within the model's time-constant limits
-        (:data:`~dobcert.model.validate.MIN_TIME_CONSTANT`, :data:`~dobcert.model.validate.MAX_TIME_CONSTANT`).
+        (:data:`~dobcert.core.validate.MIN_TIME_CONSTANT`, :data:`~dobcert.core.validate.MAX_TIME_CONSTANT`).
 
     Raises
     ------

@@ -32,10 +32,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dobcert.core.exceptions import ModelError
+from dobcert.core.validate import check_positive
 from dobcert.model.affine import AffinePlantBox
 from dobcert.model.loop import DOBLoop, PlantPoint
 from dobcert.model.normal_form import col, nominal_closed_loop, row, shift_matrices
-from dobcert.model.validate import check_positive
 
 __all__ = [
     "Blocks",

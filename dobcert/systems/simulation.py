@@ -50,8 +50,8 @@ from numpy.typing import ArrayLike
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
+from dobcert.core.validate import check_positive
 from dobcert.model.loop import DOBLoop, PlantPoint, spectral_abscissa
-from dobcert.model.validate import check_positive
 from dobcert.systems.realizations import closed_loop_system, effort_row, nominal_closed_loop, without_dob_system
 from dobcert.systems.scan import stable_tau_q_intervals  # the one scanner (descriptor form)
 from dobcert.systems.signals import Signal, parse_signal

@@ -2,12 +2,15 @@
 
 Each check raises :class:`~dobcert.core.exceptions.ModelError` naming the field, so the
 model classes, the simulator, the references and the searches report bad input the same
-way (the CLI turns it into one line and exit status 2). The ``check_*`` functions are
-used above the model layer; the underscored ones parse model fields.
+way (the CLI turns it into one line and exit status 2). The ``check_*`` functions check
+one argument; ``parse_bounds``, ``parse_bounds_vector``, ``finite_array``, ``check_hurwitz``
+and ``companion_matrix`` parse and check the model's fields (:mod:`dobcert.model`). The
+module sits in the lowest layer (it needs only :mod:`dobcert.core`) because every layer
+above reads it; its old path ``dobcert.model.validate`` still imports, as the same module.
 
 Examples
 --------
->>> _bounds("plant.g", [1.0, 4.0])
+>>> parse_bounds("plant.g", [1.0, 4.0])
 (1.0, 4.0)
 >>> check_range("tau_q", (0.1, 0.2))
 (0.1, 0.2)
@@ -19,7 +22,7 @@ dobcert.core.exceptions.ModelError: tau_q: must satisfy 0 < lo < hi < inf, got (
 Traceback (most recent call last):
 ...
 dobcert.core.exceptions.ModelError: dt: must be a finite positive number, got -1
->>> _check_hurwitz("plant.S", np.array([[0.5]]), "S")
+>>> check_hurwitz("plant.S", np.array([[0.5]]), "S")
 Traceback (most recent call last):
 ...
 dobcert.core.exceptions.ModelError: plant.S: S must be Hurwitz (...); its spectral abscissa is 0.5
@@ -36,8 +39,9 @@ from dobcert.core.limits import MAX_TIME_CONSTANT, MIN_RTOL, MIN_TIME_CONSTANT
 from dobcert.core.spectra import spectral_abscissa
 
 __all__ = ["DC_GAIN_RTOL", "MAX_MAGNITUDE", "MAX_NAME", "check_name", "MIN_TIME_CONSTANT", "MAX_TIME_CONSTANT",
-           "MIN_RTOL", "spectral_abscissa", "check_positive",
-           "check_time_constant", "check_range", "check_cell", "check_rtol", "check_fraction", "check_count"]
+           "MIN_RTOL", "spectral_abscissa", "check_number", "check_positive",
+           "check_time_constant", "check_range", "check_cell", "check_rtol", "check_fraction", "check_count",
+           "finite_array", "parse_bounds", "parse_bounds_vector", "check_hurwitz", "companion_matrix"]
 
 #: Relative tolerance on the DC gain −C_v A_v⁻¹ B_v = 1 (Assumption 2).
 DC_GAIN_RTOL = 1e-9
@@ -55,7 +59,8 @@ MAX_NAME = 200
 # --------------------------------------------------------------------------- numbers
 
 
-def _number(name: str, value) -> float:
+def check_number(name: str, value) -> float:
+    """``value`` as a float (booleans and non-numbers refused), or ModelError naming ``name``."""
     if isinstance(value, bool):
         raise ModelError(name, f"must be a number, got {value!r}")
     try:
@@ -66,7 +71,7 @@ def _number(name: str, value) -> float:
 
 def check_positive(name: str, value, allow_inf: bool = False) -> float:
     """``value`` as a float > 0 (finite unless ``allow_inf``), or ModelError naming ``name``."""
-    v = _number(name, value)
+    v = check_number(name, value)
     if not v > 0 or (not allow_inf and not math.isfinite(v)):
         raise ModelError(name, f"must be a {'' if allow_inf else 'finite '}positive number, got {value!r}")
     return v
@@ -157,7 +162,7 @@ def check_rtol(rtol, name: str = "rtol") -> float:
 
 def check_fraction(name: str, value) -> float:
     """A number in the open interval (0, 1)."""
-    v = _number(name, value)
+    v = check_number(name, value)
     if not 0 < v < 1:
         raise ModelError(name, f"must lie in (0, 1), got {value!r}")
     return v
@@ -202,7 +207,7 @@ def _not_a_number(value, depth: int = 0) -> str | None:
     return f"a {type(value).__name__}"
 
 
-def _finite_array(name: str, value, ndim: int, shape: tuple | None = None) -> np.ndarray:
+def finite_array(name: str, value, ndim: int, shape: tuple | None = None) -> np.ndarray:
     """Convert ``value`` to a read-only float array of ``ndim`` dimensions, or raise."""
     bad = _not_a_number(value)
     if bad:
@@ -233,7 +238,7 @@ def _finite_array(name: str, value, ndim: int, shape: tuple | None = None) -> np
 _SEQUENCES = (list, tuple, np.ndarray)
 
 
-def _bounds(name: str, value) -> tuple[float, float]:
+def parse_bounds(name: str, value) -> tuple[float, float]:
     """Parse a number or an interval ``[lo, hi]`` into ``(lo, hi)``."""
     if isinstance(value, (bool, np.bool_, str, bytes)):
         raise ModelError(name, f"must be a number or an interval [lo, hi], got a {type(value).__name__}")
@@ -261,37 +266,34 @@ def _bounds(name: str, value) -> tuple[float, float]:
     return lo, hi
 
 
-def _bounds_vector(name: str, value) -> np.ndarray:
+def parse_bounds_vector(name: str, value) -> np.ndarray:
     """Parse a list whose entries are numbers or intervals into an ``(n, 2)`` array."""
     if value is None:
         value = []
     if isinstance(value, np.ndarray) and value.ndim == 2 and value.shape[1:] == (2,):
-        rows = [_bounds(f"{name}[{i}]", tuple(r)) for i, r in enumerate(value)]
+        rows = [parse_bounds(f"{name}[{i}]", tuple(r)) for i, r in enumerate(value)]
     else:
         if not isinstance(value, _SEQUENCES):
             raise ModelError(name, f"must be a list whose entries are numbers or [lo, hi], got a {type(value).__name__}")
         seq = list(value)
-        rows = [_bounds(f"{name}[{i}]", v) for i, v in enumerate(seq)]
+        rows = [parse_bounds(f"{name}[{i}]", v) for i, v in enumerate(seq)]
     arr = np.array(rows, dtype=float).reshape(len(rows), 2)
     arr.setflags(write=False)
     return arr
 
 
-def _check_hurwitz(name: str, a: np.ndarray, what: str) -> None:
+def check_hurwitz(name: str, a: np.ndarray, what: str) -> None:
+    """Refuse a matrix ``a`` that is not Hurwitz (``what`` names it in the message)."""
     alpha = spectral_abscissa(a)  # the rounding-safe sign (dobcert.core.spectra)
     if not alpha < 0:
         raise ModelError(name, f"{what} must be Hurwitz (all eigenvalues in the open left half-plane); "
                                f"its spectral abscissa is {alpha:.6g}")
 
 
-def _companion(coeffs: np.ndarray) -> np.ndarray:
+def companion_matrix(coeffs: np.ndarray) -> np.ndarray:
     """Companion matrix with last row ``-coeffs`` (coeffs = a_0 … a_{l-1})."""
     n = len(coeffs)
     a = np.zeros((n, n))
     a[:-1, 1:] = np.eye(n - 1)
     a[-1, :] = -np.asarray(coeffs)
     return a
-
-
-def _fmt(x: float) -> str:
-    return f"{x:.6g}"

@@ -24,7 +24,7 @@ Examples
 
 from __future__ import annotations
 
-from dobcert.cli.common import add_config_argument, load_loop, print_json
+from dobcert.cli.common import add_config_argument, load_loop, print_json, stdout_console
 
 HELP = "Lemma 1: the exact set of g for which A_f is Hurwitz, and whether the g-box lies inside it"
 
@@ -34,38 +34,14 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _fmt_interval(lo: float, hi: float) -> str:
-    return f"({lo:.10g}, {hi:.10g})"
-
-
 def run(args) -> int:
-    from rich.table import Table
-
     from dobcert.references.lemma1 import af_exact  # sympy: only when the command runs
+    from dobcert.report.reference_tables import af_table
 
     loop = load_loop(args)
     af = af_exact(loop)
     if args.json:
         print_json(af.to_dict())
         return 0
-    table = Table(title=f"{loop.name}: Lemma 1, g > 0 with A_f Hurwitz (exact)")
-    table.add_column("quantity")
-    table.add_column("value", overflow="fold")
-    sets = ", ".join(_fmt_interval(lo, hi) for lo, hi in af.g_intervals) or "empty"
-    table.add_row("g intervals", sets)
-    for i, m in enumerate(af.minors, 1):
-        table.add_row(f"Hurwitz det. Delta_{i}(g)", m)
-    table.add_row("critical points", ", ".join(f"{c:.10g}" for c in af.critical_points) or "none")
-    table.add_row("g-box", f"[{af.g_box[0]:g}, {af.g_box[1]:g}]  (g_n = {af.g_n:g})")
-    table.add_row("box inside (Theorem 1)", "yes" if af.box_inside else "NO")
-    _console().print(table)
+    stdout_console().print(af_table(af, loop.name))
     return 0
-
-
-def _console():
-    """stdout console; 110 columns when not a terminal (rich's default there is 80)."""
-    import sys
-
-    from rich.console import Console
-
-    return Console(soft_wrap=False, width=None if sys.stdout.isatty() else 110)

@@ -33,7 +33,7 @@ __all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json
            "positive_int", "time_constant", "relative_tolerance", "count", "check_output", "output_errors",
            "MAX_ROWS", "MAX_WORKERS", "MAX_SAMPLES", "MAX_CELLS",
            "add_executor_arguments", "check_executor_arguments", "executor_from_args", "jobs_progress",
-           "fmt_intervals", "incomplete", "sigterm_interrupts"]
+           "incomplete", "sigterm_interrupts", "stdout_console"]
 
 #: Caps of the size flags: each unit is a solve or a process, so a larger value is a typo
 #: (``--rows 1000000000`` would queue a billion jobs), refused before any allocation.
@@ -180,6 +180,13 @@ def load_loop(args):
     return examples.paper() if path is None else load(path)
 
 
+def stdout_console():
+    """A rich console on stdout, 110 columns when not a terminal (rich's default there is 80)."""
+    from rich.console import Console
+
+    return Console(soft_wrap=False, width=None if sys.stdout.isatty() else 110)
+
+
 def print_json(obj, stream=None) -> None:
     """Print one JSON object."""
     from dobcert.core.serial import jsonable
@@ -257,10 +264,6 @@ def jobs_progress(line, total: int, what: str):
         done[0] += 1
         line(ProgressStep(what, done[0], total=total, info=f"last {row.label} {row.status.value}"))
     return update
-
-
-def fmt_intervals(intervals) -> str:
-    return " ∪ ".join(f"[{a:.4g}, {b:.4g}]" for a, b in intervals) or "empty"
 
 
 def incomplete(stats) -> int:

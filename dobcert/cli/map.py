@@ -28,7 +28,6 @@ from dobcert.cli.common import (
     check_output,
     count,
     executor_from_args,
-    fmt_intervals,
     incomplete,
     jobs_progress,
     load_loop,
@@ -55,25 +54,11 @@ def add_arguments(parser) -> None:
                         help="draw the tau_q x tau_v_max plane (needs matplotlib: the plot extra)")
 
 
-def _table(result):
-    from rich.table import Table
-
-    t = Table(title=f"{result.loop_name}: certified tau_q ({result.method}) over tau_v_max")
-    for col in ("tau_v_max", "certified", "sampled stable", "analytic (Thm 2)", "cells", "time", "status"):
-        t.add_column(col, justify="right" if col in ("tau_v_max", "time") else "left")
-    for r in result.rows:
-        counts = ", ".join(f"{n} {k}" for k, n in sorted(r.status_counts.items()))
-        an = "empty" if r.analytic_interval is None else fmt_intervals([r.analytic_interval])
-        status = r.status.value + (" (resumed)" if r.resumed else "") + (f": {r.note}" if r.note else "")
-        t.add_row(f"{r.tau_v_max:.4g}", fmt_intervals(r.certified), fmt_intervals(r.sampled_stable), an, counts,
-                  f"{r.elapsed:.1f} s", status)
-    return t
-
-
 def run(args) -> int:
     from rich.console import Console
 
     from dobcert.batch.maps import stability_map
+    from dobcert.report.batch_tables import batch_summary, map_table
 
     check_executor_arguments(args)
     check_output("--plot", args.plot, figure=True)  # fail now, with one line, rather than after the solves
@@ -90,10 +75,6 @@ def run(args) -> int:
     if args.json:
         print_json(result.to_dict())
     else:
-        Console(width=160).print(_table(result))
-        s = result.stats
-        print(f"{len(result.rows)} rows in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
-              f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved"
-              + (f", {s.rejected} checkpoint record(s) rejected and run again" if s.rejected else "")
-              + (f"; plot written to {args.plot}" if args.plot else ""))
+        Console(width=160).print(map_table(result))
+        print(batch_summary(result, "rows", args.plot))
     return incomplete(result.stats)

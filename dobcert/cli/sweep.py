@@ -24,7 +24,6 @@ from dobcert.cli.common import (
     check_executor_arguments,
     check_output,
     executor_from_args,
-    fmt_intervals,
     incomplete,
     jobs_progress,
     output_errors,
@@ -48,10 +47,10 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from rich.console import Console
-    from rich.table import Table
 
-    from dobcert.batch.sweeps import coverage, sweep
+    from dobcert.batch.sweeps import sweep
     from dobcert.model.config import load
+    from dobcert.report.batch_tables import batch_summary, sweep_table
 
     check_executor_arguments(args)
     check_output("--plot", args.plot, figure=True)  # fail now, with one line, rather than after the solves
@@ -69,18 +68,6 @@ def run(args) -> int:
         for d in result.row_dicts():
             sys.stdout.write(json.dumps(jsonable(d)) + "\n")
         return incomplete(result.stats)
-    t = Table(title=f"sweep: certified tau_q ({result.method}) in [{result.tau_q_range[0]:g}, {result.tau_q_range[1]:g}]")
-    for col in ("config", "tau_v_max", "certified", "sampled stable", "coverage", "time", "status"):
-        t.add_column(col)
-    for r in result.rows:
-        cov = coverage(r)
-        t.add_row(r.label, f"{r.tau_v_max:.4g}", fmt_intervals(r.certified), fmt_intervals(r.sampled_stable),
-                  "-" if cov is None else f"{cov:.3f}", f"{r.elapsed:.1f} s",
-                  r.status.value + (" (resumed)" if r.resumed else "") + (f": {r.note}" if r.note else ""))
-    Console(width=160).print(t)
-    s = result.stats
-    print(f"{len(result.rows)} configs in {result.wall_time:.1f} s on {result.workers} {result.executor} workers: "
-          f"{s.ran} run, {s.resumed} from the checkpoint, {s.unresolved} unresolved"
-          + (f", {s.rejected} checkpoint record(s) rejected and run again" if s.rejected else "")
-          + (f"; plot written to {args.plot}" if args.plot else ""))
-    return incomplete(s)
+    Console(width=160).print(sweep_table(result))
+    print(batch_summary(result, "configs", args.plot))
+    return incomplete(result.stats)

@@ -8,7 +8,8 @@ Public API (each name is imported lazily from the module of its pipeline stage):
 
 * model and assembly: :func:`load`, :mod:`examples`, :func:`closed_loop`, :func:`descriptor`,
   :func:`reduced`;
-* references: :func:`af_exact` (Lemma 1), :func:`sampled_stability`, :func:`analytic_bounds`
+* references: :func:`af_symbolic` (Lemma 1; :func:`af_exact` is its older name),
+  :func:`sampled_stability`, :func:`analytic_bounds`
   (Theorem 2);
 * certificates: :func:`certify`, :func:`verify`, :class:`Certificate`;
 * the main job: :func:`bisect`; many of them, on local processes or a Dask cluster:
@@ -64,7 +65,9 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.model.loop import Unmodeled as Unmodeled
     from dobcert.model.transfer import UncertainTF as UncertainTF
     from dobcert.references.lemma1 import AfExact as AfExact
+    from dobcert.references.lemma1 import AfSymbolic as AfSymbolic
     from dobcert.references.lemma1 import af_exact as af_exact
+    from dobcert.references.lemma1 import af_symbolic as af_symbolic
     from dobcert.references.sampled import SampledStability as SampledStability
     from dobcert.references.sampled import sampled_stability as sampled_stability
     from dobcert.references.theorem2 import AnalyticBounds as AnalyticBounds
@@ -98,7 +101,8 @@ _LAZY = {
     "Unmodeled": "dobcert.model.loop",
     "closed_loop": "dobcert.systems.realizations", "closed_loop_system": "dobcert.systems.realizations",
     "descriptor": "dobcert.systems.realizations", "reduced": "dobcert.systems.realizations",
-    "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",
+    "af_symbolic": "dobcert.references.lemma1", "AfSymbolic": "dobcert.references.lemma1",
+    "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",  # older names of the two above
     "sampled_stability": "dobcert.references.sampled", "SampledStability": "dobcert.references.sampled",
     "analytic_bounds": "dobcert.references.theorem2", "AnalyticBounds": "dobcert.references.theorem2",
     "certify": "dobcert.certificates.certifier", "verify": "dobcert.certificates.verify",

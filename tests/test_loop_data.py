@@ -1,7 +1,7 @@
 """The loop data the certificate checks use: assembled exactly, rounded once, the error charged (issue 22, item 3).
 
 The reference is exact rational arithmetic on the loop's own numbers
-(:func:`dobcert.systems.realizations.exact_affine`, the same ``_descriptor_raw`` evaluated
+(:func:`dobcert.systems.realizations.rational_affine`, the same ``_descriptor_raw`` evaluated
 on ``Fraction`` objects). The old assembly, M_j = M(e_j) − M(0) and M_c = M_0 + Σ c_j M_j in
 floats, is rebuilt here from the float path of ``_descriptor_raw`` to show what it did.
 """

@@ -4,7 +4,7 @@ Each row is the main job (:func:`dobcert.search.intervals.bisect`) at one τ̄_v
 independent :class:`~dobcert.batch.jobs.BisectJob` on an executor
 (:mod:`dobcert.batch.executors`: local processes, or a Dask cluster), re-checked on the
 client (:func:`dobcert.batch.jobs.accept`) and, with a checkpoint, streamed to disk as it
-finishes. Beside each certified set stand the sampled exact stable set (a necessary
+finishes. Beside each certified set stand the sampled stable set (a necessary
 condition) and Theorem 2's interval, as in the main job.
 
 Certifying for (0, τ̄_v] with a larger τ̄_v is a stronger claim, so the certified sets

@@ -3,7 +3,7 @@
 Every loop is an independent :class:`~dobcert.batch.jobs.BisectJob` at its own τ̄_v, run
 on an executor and re-checked on the client exactly like a map row
 (:mod:`dobcert.batch.jobs`). A row reports the certified set, its *coverage* of the
-sampled exact set (the fraction of the sampled stable set's log-length that is
+sampled set (the fraction of the sampled stable set's log-length that is
 certified; at most 1 when the answers are consistent, since sampling is a necessary
 condition) and the time the job took.
 

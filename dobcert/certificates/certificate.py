@@ -4,7 +4,7 @@
 and the file ``dobcert certify --out`` writes (format ``dobcert-certificate/2``): the
 cell, τ̄_v, the Lyapunov solution P, the loop it is for (embedded as data), every solver
 attempt, the verification report and margins, and a SHA-256 digest of all of it.
-:func:`verify` re-checks one with numpy only (and in rationals with ``exact=True``),
+:func:`verify` re-checks one with numpy only (and in rationals with ``rational=True``),
 on the loop the file embeds; nothing named inside a file is ever opened
 (docs/design.md, "How a certificate is checked").
 
@@ -410,7 +410,8 @@ def _margin_holds(recorded: float, recomputed: float, rtol: float) -> bool:
     return bool(recorded <= recomputed + rtol * abs(recomputed) + rtol * 1e-3)
 
 
-def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool = False) -> VerificationReport:
+def verify(certificate: Certificate, loop: DOBLoop | None = None, *, rational: bool = False,
+           exact: bool = False) -> VerificationReport:
     """Re-check a certificate from its P and the loop it embeds, with numpy only (no cvxpy).
 
     1. Rebuilds the embedded loop (:func:`embedded_loop`) and checks that it has the
@@ -423,7 +424,7 @@ def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool
     4. Rebuilds every vertex condition on the embedded loop
        (:func:`dobcert.lmi.check.check_solution`), and refuses recorded margins that
        overstate the recomputed ones or a status that disagrees with the check.
-    5. With ``exact=True``, re-checks in rational arithmetic (:mod:`dobcert.lmi.rational`).
+    5. With ``rational=True``, re-checks in rational arithmetic (:mod:`dobcert.lmi.rational`).
 
     Only the mathematics (4, 5) makes a certificate valid; 1–3 bind it to a loop and
     catch edits.
@@ -433,7 +434,11 @@ def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool
     certificate : Certificate
     loop : DOBLoop, optional
         The user's loop; it must be covered by the certificate.
+    rational : bool
+        Also run the rational re-check; the report's ``exact`` field (JSON key ``exact``)
+        holds its verdict.
     exact : bool
+        The older name of ``rational``.
 
     Returns
     -------
@@ -449,7 +454,7 @@ def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool
     --------
     >>> import dataclasses, dobcert
     >>> cert = dobcert.certify(dobcert.examples.paper(), (0.1, 0.12))
-    >>> verify(cert, exact=True).exact
+    >>> verify(cert, rational=True).exact
     True
     >>> verify(dataclasses.replace(cert, tau_q=(0.04, 0.12)).sealed()).ok   # 0.04 is unstable
     False
@@ -475,10 +480,10 @@ def verify(certificate: Certificate, loop: DOBLoop | None = None, *, exact: bool
     if report.ok and certificate.status is not CellStatus.CERTIFIED:
         problems.append(f"status: recorded {certificate.status.value}, the check passes but the file does not claim it")
     ex = None
-    if exact and report.ok:
-        from dobcert.lmi.rational import exact_check
+    if (rational or exact) and report.ok:
+        from dobcert.lmi.rational import rational_check
 
-        ex = exact_check(data, certificate.lyapunov, certificate.tau_q, certificate.tau_v_max).ok
+        ex = rational_check(data, certificate.lyapunov, certificate.tau_q, certificate.tau_v_max).ok
         if not ex:
             problems.append("exact: the rational re-check failed")
     reasons = (*problems, *report.reasons)

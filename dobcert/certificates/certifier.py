@@ -6,7 +6,7 @@ stable, because ``V = Zᵀ P E Z`` (structure in :mod:`dobcert.lmi.check`) is a
 Lyapunov function. Its status is
 
 * ``certified`` only when :func:`dobcert.lmi.check.check_solution` (numpy, stated
-  floating-point bound) — and in exact mode the rational re-check — passed;
+  floating-point bound) — and with ``rational=True`` the rational re-check — passed;
 * ``infeasible`` when the solver *proved* the LMI program infeasible. **This is not a
   claim of instability**: another Lyapunov structure, cell or margin may succeed, and
   the loop may well be stable;
@@ -61,7 +61,34 @@ BACKENDS = ("clarabel", "cvxpy")
 
 
 @dataclass(frozen=True)
-class CertifyOptions:
+class _CertifyFields:
+    """The fields of :class:`CertifyOptions`, with their checks (``dataclass`` builds ``__init__`` here)."""
+
+    decay_margin: float = 1e-5
+    curvature: str = "strict"
+    solvers: tuple = ("CLARABEL", "SCS")
+    formulations: tuple = ("balanced", "plain")
+    rational: bool = False
+    backend: str = "clarabel"
+    cheap_first: bool = True
+    reuse: bool = True
+    dense_from: int = 12
+    box_from: int = 6
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if not (np.isfinite(self.decay_margin) and self.decay_margin > 0):
+            raise ValueError(f"decay_margin must be a positive number, got {self.decay_margin!r}")
+        for name in ("dense_from", "box_from"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{name} must be a non-negative whole number, got {v!r}")
+        if not self.solvers or not self.formulations:
+            raise ValueError("solvers and formulations must each name at least one entry")
+
+
+class CertifyOptions(_CertifyFields):
     """Options of :class:`Certifier` (immutable).
 
     Parameters
@@ -76,8 +103,13 @@ class CertifyOptions:
         "balanced" and/or "plain", tried in order with the first solver. When a solver
         reports ``solver_error``, its :data:`~dobcert.lmi.solvers.SOLVER_RETRIES` (Clarabel:
         equilibration off) are tried on the same program before the next formulation.
-    exact : bool
-        Also re-check in rational arithmetic before calling a cell certified.
+    rational : bool
+        Also re-check in rational arithmetic (:func:`dobcert.lmi.rational.rational_check`)
+        before calling a cell certified.
+    exact : bool, optional
+        The documented older name of ``rational`` (``CertifyOptions(exact=True)``,
+        ``certify(..., exact=True)`` and ``options.exact`` keep working); when given, it
+        sets ``rational``.
     backend : {"clarabel", "cvxpy"}
         How "CLARABEL" is called: ``"clarabel"`` assembles the conic program directly
         (:mod:`dobcert.lmi.conic`: no compile, no Q ⪯ tI blocks, constraint generation
@@ -105,28 +137,18 @@ class CertifyOptions:
         the vertex programs run as before. A huge number turns it off.
     """
 
-    decay_margin: float = 1e-5
-    curvature: str = "strict"
-    solvers: tuple = ("CLARABEL", "SCS")
-    formulations: tuple = ("balanced", "plain")
-    exact: bool = False
-    backend: str = "clarabel"
-    cheap_first: bool = True
-    reuse: bool = True
-    dense_from: int = 12
-    box_from: int = 6
+    def __init__(self, *args: Any, exact: bool | None = None, **kw: Any) -> None:
+        # ``exact`` is the older name of ``rational``, a keyword of __init__ only (not a field), so
+        # dataclasses.replace(options, rational=...) never sees a stale copy of it; when given it
+        # sets ``rational`` (replace(options, exact=...) passes the old ``rational`` beside it)
+        if exact is not None:
+            kw["rational"] = bool(exact)
+        super().__init__(*args, **kw)
 
-    def __post_init__(self) -> None:
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
-        if not (np.isfinite(self.decay_margin) and self.decay_margin > 0):
-            raise ValueError(f"decay_margin must be a positive number, got {self.decay_margin!r}")
-        for name in ("dense_from", "box_from"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ValueError(f"{name} must be a non-negative whole number, got {v!r}")
-        if not self.solvers or not self.formulations:
-            raise ValueError("solvers and formulations must each name at least one entry")
+    @property
+    def exact(self) -> bool:
+        """The older name of :attr:`rational` (the rational re-check)."""
+        return self.rational
 
 
 class Certifier:
@@ -317,12 +339,12 @@ class Certifier:
 
     def _check(self, sol: LyapunovSolution, tau_q: Sequence[float], tv: float) -> VerificationReport:
         """The check every certified cell passes, whatever produced P: numpy at every vertex,
-        and with ``options.exact`` the rational re-check too."""
+        and with ``options.rational`` the rational re-check too."""
         report = check_solution(self.data, sol, tau_q, tv)
-        if report.ok and self.options.exact:
-            from dobcert.lmi.rational import exact_check
+        if report.ok and self.options.rational:
+            from dobcert.lmi.rational import rational_check
 
-            report = replace(report, exact=exact_check(self.data, sol, tau_q, tv).ok)
+            report = replace(report, exact=rational_check(self.data, sol, tau_q, tv).ok)
             if not report.exact:
                 report = replace(report, ok=False, reasons=("exact rational check failed",))
         return report
@@ -408,7 +430,7 @@ def certify(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_
             **kw: Any) -> Certificate:
     """One-shot :class:`Certifier`: certify the cell ``tau_q = (a, b)``.
 
-    Extra keywords are :class:`CertifyOptions` fields, e.g. ``exact=True``.
+    Extra keywords are :class:`CertifyOptions` fields, e.g. ``rational=True`` (or its older name ``exact=True``).
 
     Examples
     --------

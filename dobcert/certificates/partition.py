@@ -427,8 +427,9 @@ def _cover_problems(node: BoxNode, path: str = "tree") -> list[str]:
     return out
 
 
-def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = False) -> PartitionReport:
-    """Re-check a partition certificate: exact cover of the box, then every leaf.
+def verify_partition(cert: PartitionCertificate, loop=None, *, rational: bool = False, exact: bool = False) -> PartitionReport:
+    """Re-check a partition certificate: exact cover of the box, then every leaf (each also in
+    rational arithmetic with ``rational=True``; ``exact=True`` is its older name).
 
     The tree and the leaves are checked on the loop the file embeds; ``loop``, if given,
     must be covered by it (:func:`dobcert.certificates.files.coverage`).
@@ -438,6 +439,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = Fal
     VerificationError
         If the certificate embeds no loop or an invalid one.
     """
+    rational = rational or exact
     own, problems = binding(cert, loop, _digest(cert._payload()))  # the loop the file carries
     problems = [*cert.inconsistent, *problems]
     loop = own
@@ -455,7 +457,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = Fal
         if c.tau_q[0] > cert.tau_q[0] or c.tau_q[1] < cert.tau_q[1] or c.tau_v_max < cert.tau_v_max:
             problems.append(f"leaf {i}: certifies tau_q {c.tau_q}, tau_v_max {c.tau_v_max:g}, less than the cell")
         try:
-            r = verify(c, narrowed_loop(loop, leaf.box), exact=exact)
+            r = verify(c, narrowed_loop(loop, leaf.box), rational=rational)
         except (VerificationError, ModelError) as exc:
             problems.append(f"leaf {i}: {exc}")
             continue
@@ -469,7 +471,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, exact: bool = Fal
         for cond in r.conditions:
             if cond.name not in worst or cond.margin - cond.required < worst[cond.name].margin - worst[cond.name].required:
                 worst[cond.name] = cond
-    ex = None if not exact else bool(reports) and all(r.exact for r in reports) and not problems
+    ex = None if not rational else bool(reports) and all(r.exact for r in reports) and not problems
     return PartitionReport(ok=not problems, n_boxes=cert.n_boxes, reasons=tuple(problems), leaves=tuple(reports),
                            conditions=tuple(worst.values()), exact=ex)
 
@@ -483,8 +485,9 @@ def read_certificate(path) -> Certificate | PartitionCertificate:
     return Certificate.from_dict(d, where=str(path))
 
 
-def verify_any(cert, loop=None, *, exact: bool = False) -> VerificationReport | PartitionReport:
-    """:func:`verify_partition` for a partition, :func:`dobcert.certificates.certifier.verify` otherwise."""
+def verify_any(cert, loop=None, *, rational: bool = False, exact: bool = False) -> VerificationReport | PartitionReport:
+    """:func:`verify_partition` for a partition, :func:`dobcert.certificates.certifier.verify` otherwise
+    (``exact`` is the older name of ``rational``)."""
     if isinstance(cert, PartitionCertificate):
-        return verify_partition(cert, loop, exact=exact)
-    return verify(cert, loop, exact=exact)
+        return verify_partition(cert, loop, rational=rational or exact)
+    return verify(cert, loop, rational=rational or exact)

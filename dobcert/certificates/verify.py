@@ -57,21 +57,23 @@ def certificate_from_dict(d: dict, where: str = "") -> AnyCertificate:
 
 
 def verify(certificate: AnyCertificate, loop: DOBLoop | None = None, *,
-           exact: bool = False) -> VerificationReport | partition.PartitionReport:
+           rational: bool = False, exact: bool = False) -> VerificationReport | partition.PartitionReport:
     """Re-check a cell, partition or recovery certificate on the loop it embeds; ``loop``, if given, must be covered.
 
-    ``exact=True`` (the rational re-check) exists for stability certificates only.
+    ``rational=True`` (the rational re-check; ``exact=True`` is its older name) exists for
+    stability certificates only.
 
     Raises
     ------
     VerificationError
-        If the loop cannot be found or differs, or ``exact`` is asked of a recovery certificate.
+        If the loop cannot be found or differs, or the rational re-check is asked of a recovery certificate.
     """
+    rational = rational or exact
     if isinstance(certificate, recovery.RecoveryCertificate):
-        if exact:
+        if rational:
             raise VerificationError("exact: the rational re-check covers stability certificates only; "
                                     "verify a recovery certificate without --exact")
         return recovery.verify_recovery(certificate, loop)
     if isinstance(certificate, partition.PartitionCertificate):
-        return partition.verify_partition(certificate, loop, exact=exact)
-    return stability.verify(certificate, loop, exact=exact)
+        return partition.verify_partition(certificate, loop, rational=rational)
+    return stability.verify(certificate, loop, rational=rational)

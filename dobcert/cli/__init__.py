@@ -73,7 +73,7 @@ class Command:
 #: subcommand -> Command, in the order shown by --help
 REGISTRY = {
     "bisect": Command("dobcert.cli.bisect",
-                      "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled exact set"),
+                      "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled set"),
     "map": Command("dobcert.cli.map",
                    "certified tau_q sets over a grid of tau_v_max (the stability map), on local processes or Dask"),
     "sweep": Command("dobcert.cli.sweep",

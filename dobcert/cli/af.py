@@ -35,11 +35,11 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from dobcert.references.lemma1 import af_exact  # sympy: only when the command runs
+    from dobcert.references.lemma1 import af_symbolic  # sympy: only when the command runs
     from dobcert.report.reference_tables import af_table
 
     loop = load_loop(args)
-    af = af_exact(loop)
+    af = af_symbolic(loop)
     if args.json:
         print_json(af.to_dict())
         return 0

@@ -1,5 +1,5 @@
 """``dobcert bisect``: the main job — certified τ_q intervals beside the analytic bound and
-the sampled exact boundary.
+the sampled boundary.
 
 ``dobcert bisect [CONFIG] [--method common|pdlf|both] [--tau-min X] [--tau-max Y] [--rtol R]
 [--json] [--plot FILE]`` certifies τ_q cells over [X, Y] (default [0.01, 10]) to relative
@@ -29,7 +29,7 @@ from dobcert.cli.progress import ProgressLine, ProgressStep
 from dobcert.core.exceptions import ModelError
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
 
-HELP = "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled exact set"
+HELP = "certified tau_q intervals (LMI cells) beside Theorem 2's interval and the sampled set"
 
 #: Default τ_q range of the CLI (includes [0.01, 10] for the paper example).
 DEFAULT_RANGE = (0.01, 10.0)

@@ -39,7 +39,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--max-boxes", type=int, default=DEFAULT_MAX_BOXES, metavar="N",
                         help="if one P does not certify the cell, split the plant box into at most N sub-boxes, "
                              f"one verified P each (default {DEFAULT_MAX_BOXES}; 1: off)")
-    parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
+    parser.add_argument("--rational", "--exact", dest="rational", action="store_true",
+                        help="also re-check in exact rational arithmetic (--exact: the older name)")
     parser.add_argument("--out", metavar="FILE", help="write the certificate (JSON) to FILE")
     parser.add_argument("--json", action="store_true", help="print the certificate as one JSON object")
     parser.add_argument("--no-refute", action="store_true",
@@ -82,7 +83,7 @@ def run(args) -> int:
             if witness is not None:
                 return _refuted(loop, (a, b), args, witness)
         line.stage("solving the LMI for the whole box")
-        cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, exact=args.exact)
+        cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, rational=args.rational)
         if cert.status.value != "certified" and args.max_boxes > 1:
             cert = _partition(loop, (a, b), args, cert, line)
     if args.out:
@@ -112,7 +113,7 @@ def _partition(loop, cell, args, first, progress):
     from dobcert.certificates.certifier import CertifyOptions
     from dobcert.certificates.partition import PartitionCertifier
 
-    pc = PartitionCertifier(loop, args.method, max_boxes=args.max_boxes, options=CertifyOptions(exact=args.exact))
+    pc = PartitionCertifier(loop, args.method, max_boxes=args.max_boxes, options=CertifyOptions(rational=args.rational))
     return pc.partition(cell, args.tau_v_max, first=first, progress=progress)
 
 

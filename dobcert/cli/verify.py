@@ -1,4 +1,4 @@
-"""``dobcert verify FILE [--config CONFIG] [--exact] [--json]``: re-check a saved certificate.
+"""``dobcert verify FILE [--config CONFIG] [--rational] [--json]``: re-check a saved certificate.
 
 A stability certificate (``dobcert certify --out``), a box partition of one, or a
 recovery certificate (``dobcert recovery --out``, its bounded-real-lemma LMI at every
@@ -43,7 +43,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("file", metavar="FILE", help="certificate written by `dobcert certify --out` or `dobcert recovery --out`")
     parser.add_argument("--config", metavar="CONFIG", default=None,
                         help="TOML loop the certificate must cover (default: the loop embedded in the certificate)")
-    parser.add_argument("--exact", action="store_true", help="also re-check in exact rational arithmetic")
+    parser.add_argument("--rational", "--exact", dest="rational", action="store_true",
+                        help="also re-check in exact rational arithmetic (--exact: the older name)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object: the report (ok, reasons, conditions), cell, tau_v_max, method, fingerprint")
 
@@ -63,7 +64,7 @@ def run(args) -> int:
     try:
         cert = read_certificate(args.file)  # a cell, a box partition or a recovery certificate (its "format" key)
         loop = load(args.config) if args.config else None
-        report = verify(cert, loop, exact=args.exact)
+        report = verify(cert, loop, rational=args.rational)
     except VerificationError as exc:
         msg = str(exc)
         raise VerificationError(msg if msg.startswith(name) else f"{name}: {msg}") from exc

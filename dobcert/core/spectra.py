@@ -1,6 +1,6 @@
 """Spectral abscissas decided beyond eigenvalue rounding, for stacks of matrices.
 
-Used by the sampled exact analysis (:mod:`dobcert.references.sampled`): its verdicts are only as
+Used by the sampled analysis (:mod:`dobcert.references.sampled`): its verdicts are only as
 good as the sign of each computed abscissa, so the sign is never taken from float64
 alone when rounding could flip it.
 

@@ -14,8 +14,8 @@ Each solution is checked in numpy against the floating-point bound of
 :func:`dobcert.lmi.check.fp_bound` and then exactly (Sylvester's criterion on the
 rational P, :func:`dobcert.lmi.rational.is_positive_definite`; a slightly negative
 numeric multiconvexity term is charged to the end conditions as in
-:mod:`dobcert.lmi.check`). The result is reported beside Lemma 1's exact set
-(:func:`dobcert.references.lemma1.af_exact`): a certified range must lie inside it.
+:mod:`dobcert.lmi.check`). The result is reported beside Lemma 1's symbolic set
+(:func:`dobcert.references.lemma1.af_symbolic`): a certified range must lie inside it.
 
 Examples
 --------
@@ -60,7 +60,7 @@ def af_matrices(loop: DOBLoop, g_range: tuple[float, float] | None = None) -> tu
 class AfCertificate:
     """Result of :func:`certify_af`.
 
-    ``status`` is CERTIFIED only if the numpy check and the exact check passed;
+    ``status`` is CERTIFIED only if the numpy check and the rational check passed;
     INFEASIBLE (the solver proved the LMI infeasible) is not a claim that A_f has an
     unstable g in the range. ``lemma1_box_inside`` is Lemma 1's exact answer for the
     same range (None if :mod:`dobcert.references.lemma1` is unavailable).
@@ -93,17 +93,17 @@ class AfCertificate:
 def _lemma1(loop: DOBLoop, g_range: tuple[float, float]
             ) -> tuple[bool | None, tuple[tuple[float, float], ...]]:
     try:
-        from dobcert.references.lemma1 import af_exact
+        from dobcert.references.lemma1 import af_symbolic
     except ImportError:  # pragma: no cover - lemma1 is another stage of the package
         return None, ()
-    ex = af_exact(loop)
+    ex = af_symbolic(loop)
     inside = any(lo < g_range[0] and g_range[1] < hi for lo, hi in ex.g_intervals)
     return inside, tuple(ex.g_intervals)
 
 
 def _check(Ac: np.ndarray, Ar: np.ndarray, P: Sequence[np.ndarray], structure: Structure
            ) -> tuple[bool, bool, dict[str, float]]:
-    """Numeric then exact check of the ``structure``'s terms ``P`` over u ∈ [−1, 1]; returns (ok, exact_ok, margins)."""
+    """Numeric then rational check of the ``structure``'s terms ``P`` over u ∈ [−1, 1]; returns (ok, exact_ok, margins)."""
     n = Ac.shape[0]
     us = (-1.0, 1.0)
     curv = structure.curvature_terms(1)

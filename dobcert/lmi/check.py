@@ -71,7 +71,7 @@ entry of the float data differs from the exact one by at most
 ‖He(P (M̂ − M))‖₂ ≤ ρ ‖2 |P| M_abs‖_F, which is added to every decay requirement, as
 ρ ‖2 |P_j| |M̃_j|‖_F to every curvature term (:func:`~dobcert.lmi.structure.data_bound`). (Assembled in floats,
 M_j = M(e_j) − M(0) cancels when the nominal entries are large: an error 10³ times
-the rest of the bound was seen.) ``exact=True`` (:mod:`dobcert.lmi.rational`) uses the
+the rest of the bound was seen.) ``rational=True`` (:mod:`dobcert.lmi.rational`) uses the
 exact data themselves.
 
 The structure of P and the vertex sets are in :mod:`dobcert.lmi.structure`.
@@ -145,7 +145,7 @@ class VerificationReport:
     Attributes
     ----------
     ok : bool
-        Every condition passed (and, in exact mode, the rational check too).
+        Every condition passed (and, with ``rational=True``, the rational re-check too).
     conditions : tuple of Condition
         decay, pe, and (pdlf) curvature.
     curvature_deficit : tuple of float

@@ -1,9 +1,9 @@
-"""Exact re-check of a full-loop certificate in rational arithmetic.
+"""The rational re-check of a full-loop certificate: every condition in exact rational arithmetic.
 
 Every vertex condition of :mod:`dobcert.lmi.check` is rebuilt from the float64 P
 (each float is a dyadic rational, ``fractions.Fraction`` converts it exactly) and the
 loop's affine family M(θ) = M_0 + Σ_j θ_j M_j, assembled without rounding from the
-loop's own numbers (:func:`dobcert.systems.realizations.exact_affine`, normalised over
+loop's own numbers (:func:`dobcert.systems.realizations.rational_affine`, normalised over
 the box in :class:`~dobcert.lmi.structure.LoopData`: ``data.exact``), and each
 "≻ 0" is decided exactly by Sylvester's criterion: a symmetric matrix is positive
 definite iff all its leading principal minors are positive. The minors come from
@@ -55,13 +55,14 @@ from dobcert.lmi.structure import SYMMETRIC, LoopData, LyapunovSolution, p_matri
 from dobcert.lmi.structures import get_structure, structure_names
 from dobcert.systems.realizations import rational
 
-__all__ = ["ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds", "curvature_deficit"]
+__all__ = ["RationalReport", "rational_check", "ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds",
+           "curvature_deficit"]
 
 _SQRT_BITS = 60
 
 
 @dataclass(frozen=True)
-class ExactReport:
+class RationalReport:
     """Result of the rational re-check: ``ok``, how many matrices, and which failed."""
 
     ok: bool
@@ -172,7 +173,7 @@ def curvature_deficit(mats: list) -> Fraction:
     return hi
 
 
-def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], tau_v_max: float) -> ExactReport:
+def rational_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], tau_v_max: float) -> RationalReport:
     """Re-check every vertex condition of ``sol`` exactly (module docstring).
 
     Parameters
@@ -184,14 +185,14 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
 
     Returns
     -------
-    ExactReport
+    RationalReport
         ``ok`` iff every matrix passed Sylvester's test (or the P is malformed: not ok).
 
     Examples
     --------
     >>> import dobcert
     >>> cert = dobcert.certify(dobcert.examples.paper(), (0.1, 0.12))
-    >>> exact_check(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, 0.02).ok
+    >>> rational_check(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, 0.02).ok
     True
     """
     a, b, tv = (Fraction(float(x)) for x in (*tau_q, tau_v_max))
@@ -200,13 +201,13 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
             for k in SYMMETRIC if not np.array_equal(np.asarray(t[k]), np.asarray(t[k]).T)]
     asym += list(normalise(sol)[2])  # non-finite or subnormal entries: refused as by the numeric check
     if sol.method not in structure_names():
-        return ExactReport(ok=False, checked=0, failures=(*asym, f"unknown method {sol.method!r}"))
+        return RationalReport(ok=False, checked=0, failures=(*asym, f"unknown method {sol.method!r}"))
     structure = get_structure(sol.method)
     curv_terms = structure.curvature_terms(p)
     if curv_terms and (len(sol.terms) != structure.n_terms(p) or len(sol.curvature) not in (0, len(curv_terms))):
         asym.append(f"{sol.method} needs {structure.n_terms(p)} terms and 0 or {len(curv_terms)} curvature matrices")
     if asym:
-        return ExactReport(ok=False, checked=0, failures=tuple(asym))
+        return RationalReport(ok=False, checked=0, failures=tuple(asym))
     terms = [{k: _q(v) for k, v in t.items()} for t in sol.terms]
     Mc, Mt = data.exact[0], list(data.exact[1:])  # the exact family, never the rounded floats
     eye = _eye(n)
@@ -244,4 +245,9 @@ def exact_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float], t
         for s in s_vertices(s_lo, s_hi, s_v):
             Q = sum(cf * pe_scaled(t, *s, bmat=_obmat) for cf, t in zip(coef, terms))
             need_pd((Q + Q.T) / 2, f"pe at u={u}, s=({float(s[0]):.6g}, {float(s[1]):.6g})")
-    return ExactReport(ok=not failures, checked=checked, failures=tuple(failures))
+    return RationalReport(ok=not failures, checked=checked, failures=tuple(failures))
+
+
+#: The older names of :class:`RationalReport` and :func:`rational_check` (the "exact" re-check).
+ExactReport = RationalReport
+exact_check = rational_check

@@ -74,7 +74,7 @@ def p_matrix(B, tau_q, tau_v, bmat: Callable = np.block):
     """P(τ) = [[P11, P12, P13], [τ_q P12ᵀ, P22, τ_q X], [τ_v P13ᵀ, τ_v Xᵀ, P33]].
 
     Works on numpy arrays, object arrays of Fractions and cvxpy expressions (pass
-    ``bmat=cvxpy.bmat``), so the program, the check and the exact check share one
+    ``bmat=cvxpy.bmat``), so the program, the check and the rational re-check share one
     definition of the structure.
     """
     return bmat([[B["P11"], B["P12"], B["P13"]],
@@ -180,7 +180,7 @@ class LoopData:
         ‖M_c‖₂ + Σ ‖M̃_j‖₂, the data's scale (margins are relative to it).
     exact : tuple of ndarray
         (M_c, M̃_1, …, M̃_p) as object arrays of ``Fraction``, assembled without rounding
-        from the descriptor's exact family (:func:`dobcert.systems.realizations.exact_affine`)
+        from the descriptor's exact family (:func:`dobcert.systems.realizations.rational_affine`)
         and the box ends. ``Mc`` and ``Mt`` are these rounded once, so every entry of the
         float data is within :data:`DATA_ROUNDING` · |entry| of the exact one; the numeric
         check charges that (:mod:`dobcert.lmi.check`), the rational check uses ``exact``.

@@ -1,4 +1,10 @@
-"""Lemma 1, exactly: the set of gains g > 0 for which A_f (24) is Hurwitz.
+"""Lemma 1, symbolically: the set of gains g > 0 for which A_f (24) is Hurwitz.
+
+*Symbolic* is this module's word: the Hurwitz determinants are polynomials in g, built
+and decided in sympy's rational arithmetic, so the set is exact, not sampled. It is not
+the *rational re-check* of a certificate (:mod:`dobcert.lmi.rational`), nor the *sampled*
+eigenvalue answer (:mod:`dobcert.references.sampled`). :func:`af_exact` and
+:class:`AfExact` are the documented older names of :func:`af_symbolic` and :class:`AfSymbolic`.
 
 Lemma 1 of Joo (2024) (docs/theory.md §3): A_f is Hurwitz iff
 
@@ -11,7 +17,7 @@ The coefficients of p_b are affine in g, so each Hurwitz determinant Δ_i of p_b
 
     p_b Hurwitz  ⇔  Δ_1(g) > 0, …, Δ_l(g) > 0        (Hurwitz criterion).
 
-:func:`af_exact` builds the Δ_i in exact rational arithmetic (sympy; every float of the
+:func:`af_symbolic` builds the Δ_i in exact rational arithmetic (sympy; every float of the
 model is converted to the rational number it stores, so nothing is rounded), isolates
 the real roots of their product with rational intervals, and decides the sign pattern
 between consecutive roots at rational test points. The resulting set of g is exact;
@@ -29,9 +35,9 @@ decided exactly too (no root of any Δ_i in [g_lo, g_hi] and all Δ_i > 0 at g_l
 Examples
 --------
 >>> import dobcert
->>> af_exact(dobcert.examples.triple()).g_intervals   # p_b = s³+3s²+3s+g: 0 < g < 9
+>>> af_symbolic(dobcert.examples.triple()).g_intervals   # p_b = s³+3s²+3s+g: 0 < g < 9
 [(0.0, 9.0)]
->>> af = af_exact(dobcert.examples.paper())
+>>> af = af_symbolic(dobcert.examples.paper())
 >>> af.g_intervals, af.box_inside
 ([(0.0, inf)], True)
 """
@@ -47,13 +53,13 @@ import sympy as sp
 from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop
 
-__all__ = ["AfExact", "af_exact", "pb_coefficients", "hurwitz_minors"]
+__all__ = ["AfSymbolic", "af_symbolic", "AfExact", "af_exact", "pb_coefficients", "hurwitz_minors"]
 
 _G = sp.Symbol("g", positive=True)
 
 
 @dataclass(frozen=True)
-class AfExact:
+class AfSymbolic:
     """The exact Lemma 1 set {g > 0 : A_f(g) Hurwitz} and Theorem 1's box condition.
 
     Attributes
@@ -91,7 +97,7 @@ class AfExact:
 
     def __repr__(self) -> str:
         sets = " ∪ ".join(f"({lo:.6g}, {hi:.6g})" for lo, hi in self.g_intervals) or "empty"
-        return f"AfExact(g in {sets}, g_box=[{self.g_box[0]:g}, {self.g_box[1]:g}], box_inside={self.box_inside})"
+        return f"AfSymbolic(g in {sets}, g_box=[{self.g_box[0]:g}, {self.g_box[1]:g}], box_inside={self.box_inside})"
 
     def contains(self, g: float) -> bool:
         """True iff g lies in one of :attr:`g_intervals` (float comparison).
@@ -99,7 +105,7 @@ class AfExact:
         Examples
         --------
         >>> import dobcert
-        >>> af = af_exact(dobcert.examples.triple())
+        >>> af = af_symbolic(dobcert.examples.triple())
         >>> af.contains(8.9), af.contains(9.1)
         (True, False)
         """
@@ -184,7 +190,7 @@ def _all_positive(minors: list[sp.Poly], t: sp.Rational) -> bool:
     return all(m.eval(t) > 0 for m in minors)
 
 
-def af_exact(loop: DOBLoop) -> AfExact:
+def af_symbolic(loop: DOBLoop) -> AfSymbolic:
     """The exact set of g > 0 for which A_f (24) is Hurwitz, by Lemma 1.
 
     Parameters
@@ -194,7 +200,7 @@ def af_exact(loop: DOBLoop) -> AfExact:
 
     Returns
     -------
-    AfExact
+    AfSymbolic
         ``g_intervals`` (the exact set, a list of open intervals) and ``box_inside``
         (Theorem 1's condition for the loop's g-box).
 
@@ -206,7 +212,7 @@ def af_exact(loop: DOBLoop) -> AfExact:
     Examples
     --------
     >>> import dobcert
-    >>> af_exact(dobcert.examples.zero_dynamics()).g_intervals   # p_b = s² + 2s + g
+    >>> af_symbolic(dobcert.examples.zero_dynamics()).g_intervals   # p_b = s² + 2s + g
     [(0.0, inf)]
     """
     minors = hurwitz_minors(loop)
@@ -218,7 +224,7 @@ def af_exact(loop: DOBLoop) -> AfExact:
     g_lo, g_hi = (float(v) for v in loop.plant.g[0])
     qlo, qhi = _exact(g_lo), _exact(g_hi)
     inside = _all_positive(minors, qlo) and all(m.degree() == 0 or m.count_roots(qlo, qhi) == 0 for m in minors)
-    return AfExact(g_intervals=intervals, box_inside=bool(inside), g_box=(g_lo, g_hi), g_n=float(loop.nominal.g),
+    return AfSymbolic(g_intervals=intervals, box_inside=bool(inside), g_box=(g_lo, g_hi), g_n=float(loop.nominal.g),
                    critical_points=tuple(bounds[1:-1]), minors=tuple(_show(m) for m in minors))
 
 
@@ -227,3 +233,8 @@ def _show(m: sp.Poly) -> str:
     if all(c.is_integer for c in m.all_coeffs()):
         return str(m.as_expr())
     return str(sp.N(m.as_expr(), 10))
+
+
+#: The documented older names (``dobcert.af_exact``, README): the same function and class.
+af_exact = af_symbolic
+AfExact = AfSymbolic

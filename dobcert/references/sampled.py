@@ -1,4 +1,4 @@
-"""Sampled exact stability: closed-loop eigenvalues at sampled plants and τ_v values.
+"""Sampled stability: closed-loop eigenvalues at sampled plants and τ_v values.
 
 **A necessary condition, not a certificate.** Every number here is the spectral
 abscissa of the exact closed loop at one sampled point (τ_q, τ_v, plant). An unstable

@@ -2,7 +2,7 @@
 
 Each function takes the reference's result object
 (:class:`~dobcert.references.theorem2.AnalyticBounds`,
-:class:`~dobcert.references.lemma1.AfExact`) and only formats what it holds; the CLI
+:class:`~dobcert.references.lemma1.AfSymbolic`) and only formats what it holds; the CLI
 prints what these return.
 """
 

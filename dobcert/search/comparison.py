@@ -1,4 +1,4 @@
-"""The references beside a certified set: Theorem 2's interval, the sampled exact set, and
+"""The references beside a certified set: Theorem 2's interval, the sampled set, and
 the conservatism figures; and the refuter that lets the driver skip cells the sampled
 analysis has already shown to hold an unstable τ_q (a necessary condition, so a skipped
 cell could never have been certified: soundness is untouched, only solves are saved).
@@ -30,7 +30,7 @@ __all__ = ["Comparison", "reference_answers", "conservatism", "interval_ratios",
 
 @dataclass(frozen=True)
 class Comparison:
-    """The two references of a run: Theorem 2's interval and the sampled exact stable set.
+    """The two references of a run: Theorem 2's interval and the sampled stable set.
 
     ``analytic_interval`` is ``None`` exactly when Theorem 2 gives no interval at this τ̄_v;
     ``analytic_reason`` then says which condition emptied it. ``sampled_stable`` is the
@@ -51,7 +51,7 @@ class Comparison:
 
 
 class _Refuter:
-    """Cheap answers from the sampled exact set: may a cell hold stable τ_q, and a witness
+    """Cheap answers from the sampled set: may a cell hold stable τ_q, and a witness
     that it holds an unstable one. Witnesses are re-checked before they are used."""
 
     def __init__(self, loop: DOBLoop, tau_v_max: float, stable: Sequence[tuple[float, float]],
@@ -128,7 +128,7 @@ class _Refuter:
 
 
 def reference_answers(loop: DOBLoop, tau_q_range, options):
-    """Theorem 2's interval and the sampled exact stable set; returns (Comparison, SampledStability)."""
+    """Theorem 2's interval and the sampled stable set; returns (Comparison, SampledStability)."""
     from dobcert.references.sampled import sampled_stability
     from dobcert.references.theorem2 import analytic_bounds
     from dobcert.references.worst_case import search_edges
@@ -178,7 +178,7 @@ def refute_cell(loop: DOBLoop, cell: tuple[float, float], tau_v_max: float | Non
     """A re-checked unstable sampled plant in one τ_q cell, or ``None`` when sampling finds none.
 
     The driver's refuter (:class:`_Refuter`, as :func:`dobcert.search.intervals.bisect`
-    uses it) on the sampled exact set over the cell itself: box vertices, seeded random
+    uses it) on the sampled set over the cell itself: box vertices, seeded random
     points and the actual plant, τ_v up to τ̄_v. A returned witness is re-checked from
     the descriptor form (27) beyond eigenvalue rounding, so no certificate can exist for
     the cell; ``None`` proves nothing (sampling is a necessary condition).

@@ -13,7 +13,7 @@ fine, until certified cells are found) is kept apart from the *edge bisection* (
 non-certified neighbour of a certified cell until it is narrower than ``rtol``).
 
 Cells that are not solved get their own labels (:class:`NotSolved`), never a certificate
-status: ``refuted`` — the cell contains a τ_q at which the sampled exact analysis found an
+status: ``refuted`` — the cell contains a τ_q at which the sampled analysis found an
 unstable closed loop (a witness, re-checked here from the descriptor form (27)); no
 certificate can exist for it, so no SDP is spent on it — and ``unresolved`` — the cell
 budget or the deadline stopped the run before the cell was solved.
@@ -97,7 +97,7 @@ class BisectOptions:
         ratios use it (default on).
     refute : bool
         Skip (label ``refuted``) cells holding a re-checked unstable sample. Needs the
-        sampled exact set, which ``compare=True`` computes anyway.
+        sampled set, which ``compare=True`` computes anyway.
     presplit : bool
         Learn the coarse width (default on). This needs every coarse cell wider than
         ``bracket_ratio`` (and than rtol), so that the bracket search's first round splits
@@ -328,7 +328,7 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
            max_cells: int = DEFAULT_MAX_CELLS, deadline: float | None = None,
            progress: Callable[[Cell, int], None] | None = None, compare: bool = True,
            options: BisectOptions | None = None, max_boxes: int | None = None) -> BisectionResult:
-    """Certified τ_q intervals over a range, beside Theorem 2's interval and the sampled exact set.
+    """Certified τ_q intervals over a range, beside Theorem 2's interval and the sampled set.
 
     Parameters
     ----------
@@ -354,7 +354,7 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
     progress : callable, optional
         ``progress(cell, n_solves)`` after each evaluated cell.
     compare : bool
-        Compute Theorem 2's interval and the sampled exact stable set (and use the latter
+        Compute Theorem 2's interval and the sampled stable set (and use the latter
         to skip refuted cells, see ``options.refute``).
     options : BisectOptions, optional
     max_boxes : int, optional

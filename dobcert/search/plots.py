@@ -1,7 +1,7 @@
 """Plots of the main job's answers (matplotlib, the optional ``plot`` extra).
 
 :func:`plot_intervals` draws, on a log τ_q axis, one row per answer: analytic (Theorem 2),
-certified by each method (common / pdlf), and the sampled exact stable set. It takes
+certified by each method (common / pdlf), and the sampled stable set. It takes
 :class:`~dobcert.search.intervals.BisectionResult` objects and recomputes nothing.
 
 matplotlib is imported lazily (:mod:`dobcert.core.figures`); without it

@@ -5,7 +5,7 @@ with the same certifier as :func:`dobcert.search.intervals.bisect`: a *bracket s
 steps from the loop's τ̄_v) finds a certified τ̄_v and a failing one, then a geometric
 *bisection* narrows them to ``rtol``. Only a verified certificate counts as success;
 infeasible and inconclusive answers are recorded separately, never mixed. With
-``compare=True`` the sampled exact analysis gives the τ̄_v above which no certificate can
+``compare=True`` the sampled analysis gives the τ̄_v above which no certificate can
 exist (a necessary condition).
 
 Examples
@@ -68,7 +68,7 @@ class TauVResult:
     the smallest τ̄_v above it that was tried and not certified (``failed_status`` says
     infeasible or inconclusive), or ``None`` when the top of the range was certified.
     ``sampled_limit`` (with ``compare=True``) is the smallest τ̄_v, to ``rtol``, at which the
-    sampled exact analysis finds an unstable loop in the cell (``sampled_witness``): no
+    sampled analysis finds an unstable loop in the cell (``sampled_witness``): no
     certificate can exist above it. ``None`` when the whole range samples stable.
     """
 
@@ -151,7 +151,7 @@ def bisect_tau_v(loop: DOBLoop, tau_q: tuple[float, float], method: str = "pdlf"
     progress : callable, optional
         ``progress(evaluation, n_solves)`` after each call.
     compare : bool
-        Also bisect the sampled exact analysis for ``sampled_limit`` (cheap: spectra only).
+        Also bisect the sampled analysis for ``sampled_limit`` (cheap: spectra only).
 
     Returns
     -------

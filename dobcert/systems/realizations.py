@@ -243,7 +243,7 @@ class Descriptor:
     blocks : Blocks
         State partition ``eta, x, z, zb, xi, zeta, v``.
     exact : tuple of ndarray
-        (M_0, M_1, …, M_p) as object arrays of exact ``Fraction`` (:func:`exact_affine`),
+        (M_0, M_1, …, M_p) as object arrays of exact ``Fraction`` (:func:`rational_affine`),
         of which ``M0``, ``Mj`` are the entrywise nearest floats; empty for a descriptor
         built from float data only.
     """
@@ -310,7 +310,7 @@ def _descriptor_raw(loop: DOBLoop, g: Any, F1: ArrayLike, F2: ArrayLike, G: Arra
     """M and N of (27) at raw (unvalidated) parameter values; affine in (g, F1, F2, G).
 
     With ``exact``, every number of the loop is taken as the exact rational it is and M, N
-    are object arrays of ``Fraction`` computed without rounding (:func:`exact_affine`).
+    are object arrays of ``Fraction`` computed without rounding (:func:`rational_affine`).
     """
     nu, nb, ctl, qf, um = loop.plant.nu, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
     q = rational if exact else (lambda v: np.asarray(v, dtype=float))
@@ -355,8 +355,8 @@ def _descriptor_raw(loop: DOBLoop, g: Any, F1: ArrayLike, F2: ArrayLike, G: Arra
     return M, N, bl
 
 
-def _exact_family(loop: DOBLoop) -> tuple[list, list, Blocks]:
-    """([M_0, M_1, …], [N_0, N_1, …], blocks) of (27) in exact rationals (:func:`exact_affine`)."""
+def _rational_family(loop: DOBLoop) -> tuple[list, list, Blocks]:
+    """([M_0, M_1, …], [N_0, N_1, …], blocks) of (27) in exact rationals (:func:`rational_affine`)."""
     box = loop.plant
     p = len(box.parameters)
 
@@ -379,7 +379,7 @@ def _exact_family(loop: DOBLoop) -> tuple[list, list, Blocks]:
     return Ms, Ns, bl
 
 
-def exact_affine(loop: DOBLoop) -> tuple:
+def rational_affine(loop: DOBLoop) -> tuple:
     """The exact family of (27): (M_0, M_1, …, M_p) as object arrays of ``Fraction``.
 
     Each number of the loop (the config's values, as the float64 numbers they were read
@@ -393,11 +393,11 @@ def exact_affine(loop: DOBLoop) -> tuple:
     Examples
     --------
     >>> import dobcert
-    >>> M = exact_affine(dobcert.examples.paper())
+    >>> M = rational_affine(dobcert.examples.paper())
     >>> len(M), M[0].dtype
     (3, dtype('O'))
     """
-    return tuple(_exact_family(loop)[0])
+    return tuple(_rational_family(loop)[0])
 
 
 def descriptor(loop: DOBLoop) -> Descriptor:
@@ -405,7 +405,7 @@ def descriptor(loop: DOBLoop) -> Descriptor:
 
     Every uncertain parameter (g and each uncertain entry of F1, F2, G) enters M and N
     affinely and never multiplies another, so ``M(θ) = M_0 + Σ_j θ_j M_j`` exactly: M_j is
-    M(e_j) − M(0), formed in exact rational arithmetic (:func:`exact_affine`; in floats it
+    M(e_j) − M(0), formed in exact rational arithmetic (:func:`rational_affine`; in floats it
     cancels when the nominal entries are large) and rounded once to the nearest float, so
     every entry of M0, Mj, N0, Nj is within ulp/2 of the exact family, which is kept in
     ``exact``. The same holds for an :class:`~dobcert.model.affine.AffinePlantBox`, whose
@@ -419,7 +419,7 @@ def descriptor(loop: DOBLoop) -> Descriptor:
     (('g', 'F2[1]'), (8, 8), 2)
     """
     params = loop.plant.parameters
-    Ms, Ns, bl = _exact_family(loop)
+    Ms, Ns, bl = _rational_family(loop)
     M0, *Mj = (rounded(m) for m in Ms)
     N0, *Nj = (rounded(m) for m in Ns)
     for a in (M0, N0, *Mj, *Nj, *Ms):

@@ -108,8 +108,8 @@ def gap() -> DOBLoop:
 
     Examples
     --------
-    >>> from dobcert.references.lemma1 import af_exact
-    >>> af = af_exact(gap())
+    >>> from dobcert.references.lemma1 import af_symbolic
+    >>> af = af_symbolic(gap())
     >>> [(round(lo, 3), hi) for lo, hi in af.g_intervals], af.box_inside
     ([(0.0, 2.878), (3.216, inf)], False)
     """

@@ -24,7 +24,7 @@ from __future__ import annotations
 import time
 
 from dobcert.certificates.partition import DEFAULT_MAX_BOXES
-from dobcert.cli.common import add_config_argument, check_output, load_loop, output_errors, print_json
+from dobcert.cli.common import add_config_argument, add_method_argument, check_output, load_loop, output_errors, print_json
 from dobcert.cli.progress import ProgressLine, ProgressStep
 from dobcert.core.exceptions import ModelError
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL
@@ -33,13 +33,10 @@ HELP = "certified tau_q intervals (LMI cells) beside Theorem 2's interval and th
 
 #: Default τ_q range of the CLI (includes [0.01, 10] for the paper example).
 DEFAULT_RANGE = (0.01, 10.0)
-METHODS = ("common", "pdlf", "both")
-
 
 def add_arguments(parser) -> None:
     add_config_argument(parser)
-    parser.add_argument("--method", choices=METHODS, default="pdlf",
-                        help="Lyapunov structure: pdlf (parameter-dependent, default), common, or both")
+    add_method_argument(parser, extra=(("both", "common and pdlf, compared"),))
     parser.add_argument("--tau-min", type=float, default=DEFAULT_RANGE[0], metavar="X",
                         help=f"lower end of the tau_q range (default {DEFAULT_RANGE[0]:g})")
     parser.add_argument("--tau-max", type=float, default=DEFAULT_RANGE[1], metavar="Y",
@@ -119,7 +116,9 @@ def _tau_v(line, method: str):
 
 
 def _methods(args) -> list[str]:
-    return ["common", "pdlf"] if args.method == "both" else [args.method]
+    from dobcert.lmi.structures import COMMON, PDLF
+
+    return [COMMON.name, PDLF.name] if args.method == "both" else [args.method]  # both: the two built-ins
 
 
 def _run_tau_q(args, loop) -> int:

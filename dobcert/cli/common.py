@@ -29,7 +29,7 @@ from dobcert.core.files import output_problem
 from dobcert.core.limits import MAX_TIME_CONSTANT, MIN_RTOL, MIN_TIME_CONSTANT
 from dobcert.core.text import safe
 
-__all__ = ["add_config_argument", "add_cell_arguments", "load_loop", "print_json", "positive_float",
+__all__ = ["add_config_argument", "add_cell_arguments", "add_method_argument", "load_loop", "print_json", "positive_float",
            "positive_int", "time_constant", "relative_tolerance", "count", "check_output", "output_errors",
            "MAX_ROWS", "MAX_WORKERS", "MAX_SAMPLES", "MAX_CELLS",
            "add_executor_arguments", "check_executor_arguments", "executor_from_args", "jobs_progress",
@@ -161,12 +161,25 @@ def add_config_argument(parser) -> None:
                         help="TOML loop description (default: the built-in paper example)")
 
 
+def add_method_argument(parser, *, extra: tuple[tuple[str, str], ...] = ()) -> None:
+    """Add ``--method``: the registered Lyapunov structures (:func:`dobcert.lmi.structures.structure_names`,
+    each described in the help by its own ``description``), then ``extra`` (name, meaning)
+    pairs such as bisect's ``both``. The registry is imported here, when the parser is built:
+    it loads numpy and the model, never cvxpy or a solver (tests/test_cli_startup.py)."""
+    from dobcert.lmi.structures import PDLF, get_structure, structure_names
+
+    names = structure_names()
+    words = [f"{n} ({getattr(get_structure(n), 'description', '') or n})" for n in names]
+    words += [f"{n} ({meaning})" for n, meaning in extra]
+    parser.add_argument("--method", choices=(*names, *(n for n, _ in extra)), default=PDLF.name,
+                        help=f"Lyapunov structure, default {PDLF.name}: " + "; ".join(words))
+
+
 def add_cell_arguments(parser) -> None:
     """Add ``--tau-q A B`` (required), ``--method`` and ``--tau-v-max``: one cell of one loop."""
     parser.add_argument("--tau-q", nargs=2, type=time_constant, required=True, metavar=("A", "B"),
                         help="the cell [A, B] of Q-filter time constants, 0 < A <= B (A = B: a point)")
-    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
-                        help="Lyapunov structure: P affine in the box parameters (default) or one P")
+    add_method_argument(parser)
     parser.add_argument("--tau-v-max", type=time_constant, default=None, metavar="T",
                         help="bound on tau_v (default: the loop's unmodeled.tau_max)")
 
@@ -202,7 +215,7 @@ def add_executor_arguments(parser) -> None:
     """``--workers``, ``--scheduler``, ``--checkpoint``, ``--method``, ``--rtol``, ``--max-cells``."""
     from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL  # here: only map and sweep load it
 
-    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf", help="Lyapunov structure (default pdlf)")
+    add_method_argument(parser)
     parser.add_argument("--rtol", type=relative_tolerance, default=DEFAULT_RTOL, metavar="R",
                         help=f"relative tolerance of the certified edges (default {DEFAULT_RTOL:g})")
     parser.add_argument("--max-cells", type=int, default=DEFAULT_MAX_CELLS, metavar="N",

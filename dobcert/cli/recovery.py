@@ -24,6 +24,7 @@ from dobcert.cli.common import (
     MAX_CELLS,
     MAX_SAMPLES,
     add_config_argument,
+    add_method_argument,
     check_output,
     count,
     load_loop,
@@ -42,8 +43,7 @@ def add_arguments(parser) -> None:
     add_config_argument(parser)
     parser.add_argument("--tau-q", nargs=2, type=time_constant, required=True, metavar=("A", "B"),
                         help="the cell [A, B] (with --sweep: the range swept), 0 < A <= B")
-    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf",
-                        help="Lyapunov structure: P affine in the box parameters (default) or one P")
+    add_method_argument(parser)
     parser.add_argument("--tau-v-max", type=time_constant, default=None, metavar="T",
                         help="bound on tau_v (default: the loop's unmodeled.tau_max)")
     parser.add_argument("--sweep", action="store_true", help="certify geometric cells across [A, B] and fit slopes")

@@ -78,11 +78,19 @@ The structure of P and the vertex sets are in :mod:`dobcert.lmi.structure`.
 
 Examples
 --------
+Solve the pdlf program of one cell with Clarabel and check its P here, outside the solver
+(the :class:`~dobcert.certificates.certifier.Certifier` does the same, a layer above):
+
 >>> import dobcert
->>> from dobcert.certificates.certifier import certify
+>>> from dobcert.lmi.conic import ConicProgram
+>>> from dobcert.lmi.conic_solvers import ClarabelSolver
 >>> from dobcert.lmi.structure import LoopData
->>> cert = certify(dobcert.examples.paper(), (0.1, 0.12))
->>> check_solution(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, cert.tau_v_max).ok
+>>> data = LoopData.from_loop(dobcert.examples.paper())
+>>> prog = ConicProgram(data, "pdlf")
+>>> prog.set_cell((0.1, 0.12), 0.02, 1e-5)
+>>> prog.solve(ClarabelSolver()).status.value
+'optimal'
+>>> check_solution(data, prog.solution(), (0.1, 0.12), 0.02).ok
 True
 """
 

@@ -191,8 +191,14 @@ def rational_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float]
     Examples
     --------
     >>> import dobcert
-    >>> cert = dobcert.certify(dobcert.examples.paper(), (0.1, 0.12))
-    >>> rational_check(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, 0.02).ok
+    >>> from dobcert.lmi.conic import ConicProgram
+    >>> from dobcert.lmi.conic_solvers import ClarabelSolver
+    >>> data = LoopData.from_loop(dobcert.examples.paper())
+    >>> prog = ConicProgram(data, "pdlf")
+    >>> prog.set_cell((0.1, 0.12), 0.02, 1e-5)
+    >>> prog.solve(ClarabelSolver()).status.value
+    'optimal'
+    >>> rational_check(data, prog.solution(), (0.1, 0.12), 0.02).ok
     True
     """
     a, b, tv = (Fraction(float(x)) for x in (*tau_q, tau_v_max))

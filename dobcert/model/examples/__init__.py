@@ -108,10 +108,14 @@ def gap() -> DOBLoop:
 
     Examples
     --------
-    >>> from dobcert.references.lemma1 import af_symbolic
-    >>> af = af_symbolic(gap())
-    >>> [(round(lo, 3), hi) for lo, hi in af.g_intervals], af.box_inside
-    ([(0.0, 2.878), (3.216, inf)], False)
+    >>> loop = gap()
+    >>> loop.plant.g.tolist(), loop.nominal.g
+    ([[1.0, 5.0]], 1.0)
+    >>> loop.qfilter.a.tolist(), loop.qfilter.c.tolist()   # p_b = s⁴ + Σ_i (a_i + r c_i) s^i
+    ([1.0, 1.8, 2.3, 2.1], [1.0, 0.6, 0.755, 0.3])
+
+    Lemma 1's set itself is a reference, a layer above the model
+    (:func:`dobcert.references.lemma1.af_symbolic`; tests/test_examples_gap.py).
     """
     return _builtin("gap")
 

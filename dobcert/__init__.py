@@ -84,9 +84,9 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.search.tau_v import bisect_tau_v as bisect_tau_v
     from dobcert.systems.control import from_control as from_control
     from dobcert.systems.control import to_control as to_control
+    from dobcert.systems.descriptor import descriptor as descriptor
     from dobcert.systems.realizations import closed_loop as closed_loop
     from dobcert.systems.realizations import closed_loop_system as closed_loop_system
-    from dobcert.systems.realizations import descriptor as descriptor
     from dobcert.systems.realizations import reduced as reduced
     from dobcert.systems.simulation import SimulationResult as SimulationResult
     from dobcert.systems.simulation import simulate as simulate
@@ -100,7 +100,7 @@ _LAZY = {
     "NominalModel": "dobcert.model.loop", "Controller": "dobcert.model.loop", "QFilter": "dobcert.model.loop",
     "Unmodeled": "dobcert.model.loop",
     "closed_loop": "dobcert.systems.realizations", "closed_loop_system": "dobcert.systems.realizations",
-    "descriptor": "dobcert.systems.realizations", "reduced": "dobcert.systems.realizations",
+    "descriptor": "dobcert.systems.descriptor", "reduced": "dobcert.systems.realizations",
     "af_symbolic": "dobcert.references.lemma1", "AfSymbolic": "dobcert.references.lemma1",
     "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",  # older names of the two above
     "sampled_stability": "dobcert.references.sampled", "SampledStability": "dobcert.references.sampled",

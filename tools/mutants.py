@@ -155,9 +155,10 @@ MUTANTS = (
            (Patch(LMI + "structure.py", "    return DATA_ROUNDING * float(np.linalg.norm(2 * abs_p @ abs_m))",
                   "    return 0.0"),)),
     Mutant("loop-data-float-assembly", "M_j = M(e_j) − M(0) and M_c = M_0 + Σ c_j M_j are assembled in floats again",
-           (Patch("dobcert/systems/realizations.py", "    M0, *Mj = (rounded(m) for m in Ms)\n",
+           (Patch("dobcert/systems/descriptor.py", "    M0, *Mj = (rounded(m) for m in Ms)\n",
                   "    _v = lambda th: loop.plant.raw_at(th)\n"
-                  "    _f = lambda th: _descriptor_raw(loop, float(_v(th)['g'][0]), _v(th)['F1'], _v(th)['F2'], _v(th)['G'])[0]\n"
+                  "    _f = lambda th: descriptor_matrices(loop, float(_v(th)['g'][0]), _v(th)['F1'], _v(th)['F2'],"
+                  " _v(th)['G'])[0]\n"
                   "    M0 = _f(np.zeros(len(params))); Mj = [_f(np.eye(len(params))[j]) - M0 for j in range(len(params))]\n"),
             Patch(LMI + "structure.py", "        Mc, *Mt = (rounded(q) for q in exact)\n",
                   "        Mc, *Mt = (d.M(np.array([float(x) for x in c])), *(float(rj) * m for rj, m in zip(r, d.Mj)))\n"),)),

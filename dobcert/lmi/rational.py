@@ -3,7 +3,7 @@
 Every vertex condition of :mod:`dobcert.lmi.check` is rebuilt from the float64 P
 (each float is a dyadic rational, ``fractions.Fraction`` converts it exactly) and the
 loop's affine family M(θ) = M_0 + Σ_j θ_j M_j, assembled without rounding from the
-loop's own numbers (:func:`dobcert.systems.realizations.rational_affine`, normalised over
+loop's own numbers (:func:`dobcert.systems.descriptor.rational_affine`, normalised over
 the box in :class:`~dobcert.lmi.structure.LoopData`: ``data.exact``), and each
 "≻ 0" is decided exactly by Sylvester's criterion: a symmetric matrix is positive
 definite iff all its leading principal minors are positive. The minors come from
@@ -53,7 +53,7 @@ import numpy as np
 from dobcert.lmi.check import normalise
 from dobcert.lmi.structure import SYMMETRIC, LoopData, LyapunovSolution, p_matrix, pe_scaled, s_vertices, tau_vertices, u_vertices
 from dobcert.lmi.structures import get_structure, structure_names
-from dobcert.systems.realizations import rational
+from dobcert.systems.descriptor import rational
 
 __all__ = ["RationalReport", "rational_check", "ExactReport", "exact_check", "is_positive_definite", "sqrt_bounds",
            "curvature_deficit"]

@@ -45,7 +45,7 @@ from typing import Callable, Sequence, TypeVar
 import numpy as np
 
 from dobcert.core.exceptions import VerificationError
-from dobcert.systems.realizations import Descriptor, descriptor, rational, rounded
+from dobcert.systems.descriptor import Descriptor, descriptor, rational, rounded
 
 __all__ = [
     "BLOCKS", "METHODS", "SYMMETRIC", "EPS", "DATA_ROUNDING", "data_bound", "LoopData", "LyapunovSolution", "sym",
@@ -162,7 +162,7 @@ class LoopData:
     """The descriptor form (27) a certificate is about, seen in normalised box coordinates.
 
     This is not a second description of M(θ): it holds the loop's
-    :class:`~dobcert.systems.realizations.Descriptor` and adds the box normalisation
+    :class:`~dobcert.systems.descriptor.Descriptor` and adds the box normalisation
     θ_j = c_j + r_j u_j, u ∈ [−1, 1]^p, under which ``M(u) = M_c + Σ u_j M̃_j``.
 
     Attributes
@@ -180,7 +180,7 @@ class LoopData:
         ‖M_c‖₂ + Σ ‖M̃_j‖₂, the data's scale (margins are relative to it).
     exact : tuple of ndarray
         (M_c, M̃_1, …, M̃_p) as object arrays of ``Fraction``, assembled without rounding
-        from the descriptor's exact family (:func:`dobcert.systems.realizations.rational_affine`)
+        from the descriptor's exact family (:func:`dobcert.systems.descriptor.rational_affine`)
         and the box ends. ``Mc`` and ``Mt`` are these rounded once, so every entry of the
         float data is within :data:`DATA_ROUNDING` · |entry| of the exact one; the numeric
         check charges that (:mod:`dobcert.lmi.check`), the rational check uses ``exact``.

@@ -36,7 +36,7 @@ from dobcert.core.spectra import spectral_abscissae
 from dobcert.core.validate import check_positive
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
 from dobcert.references.sampled import TAU_V_MIN_RATIO, SampledStability, Witness, _Sampler, plant_samples, tau_v_grid
-from dobcert.systems.realizations import descriptor
+from dobcert.systems.descriptor import descriptor
 
 __all__ = ["worst_case", "search_edges", "EdgeMove", "KIND"]
 

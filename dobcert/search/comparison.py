@@ -23,7 +23,7 @@ from dobcert.core.spectra import spectral_abscissae
 from dobcert.model.loop import DOBLoop
 
 if TYPE_CHECKING:
-    from dobcert.systems.realizations import Descriptor
+    from dobcert.systems.descriptor import Descriptor
 
 __all__ = ["Comparison", "reference_answers", "conservatism", "interval_ratios", "refute_cell"]
 
@@ -87,7 +87,7 @@ class _Refuter:
         implementable loop's (tests/test_assembly.py) and whose entries stay ~1/τ: the
         implementable realization has entries ~1/τ_q^(l+ν) and loses digits for small τ_q.
         """
-        from dobcert.systems.realizations import descriptor
+        from dobcert.systems.descriptor import descriptor
 
         if not (0 < w.tau_v <= self.tau_v_max * (1 + 1e-12) and w.tau_q > 0):
             return False

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dobcert.model.normal_form import nominal_closed_loop
-from dobcert.systems.realizations import Blocks, Descriptor, descriptor, rational
+from dobcert.systems.descriptor import Blocks, Descriptor, descriptor, rational
 
 __all__ = ["CHANNELS", "Channel", "ErrorSystem", "error_system"]
 

@@ -33,7 +33,7 @@ import numpy as np
 from dobcert.core.spectra import spectral_abscissae
 from dobcert.core.validate import check_count, check_fraction, check_positive, check_range
 from dobcert.model.loop import DOBLoop, PlantPoint
-from dobcert.systems.realizations import descriptor
+from dobcert.systems.descriptor import descriptor
 
 __all__ = ["DescriptorSpectra", "Scan", "scan_tau_q", "stable_tau_q_intervals", "EDGE_RTOL"]
 

@@ -10,8 +10,9 @@ rest (zero initial state):
 * the real loop with DOB, the implementable form (1)–(3), (5), (6)–(9) at given τ_q,
   τ_v and plant point (:func:`~dobcert.systems.realizations.closed_loop_system`).
 
-Each loop is ẋ = A x + B u, y = C x. It is stiff for small τ_q, τ_v, so it is not
-integrated by a Runge–Kutta method: on a uniform grid of step h it is discretised
+Each loop is ẋ = A x + B u, y = C x, integrated by :func:`~dobcert.systems.integrator.lsim`
+(:mod:`dobcert.systems.integrator`, re-exported here). It is stiff for small τ_q, τ_v, so it
+is not integrated by a Runge–Kutta method: on a uniform grid of step h it is discretised
 exactly by the matrix exponential of an augmented matrix (Van Loan's trick),
 
     expm([[A h, B h, 0], [0, 0, I], [0, 0, 0]]) = [[Φ, Γ1, Γ2], [0, I, I], [0, 0, I]],
@@ -43,15 +44,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.core.validate import check_positive
 from dobcert.model.loop import DOBLoop, PlantPoint, spectral_abscissa
+from dobcert.systems.integrator import HOLDS, Trajectory, lsim  # re-exported: the integrator, one module down
 from dobcert.systems.realizations import closed_loop_system, effort_row, nominal_closed_loop, without_dob_system
 from dobcert.systems.scan import stable_tau_q_intervals  # the one scanner (descriptor form)
 from dobcert.systems.signals import Signal, parse_signal
@@ -63,8 +64,6 @@ if TYPE_CHECKING:
 __all__ = ["simulate", "SimulationResult", "RunOutcome", "lsim", "Trajectory", "tail_error_sweep", "TailSweep",
            "stable_tau_q_intervals", "HOLDS", "TAIL_FRACTION", "PAPER_EXPONENT"]
 
-#: Input interpolation between grid points: first-order hold (default) or zero-order hold.
-HOLDS = ("foh", "zoh")
 #: The error metrics' "tail": the last 20 % of the horizon.
 TAIL_FRACTION = 0.2
 #: Theorem 2 (Joo 2024): ultimate error bound ∝ √τ_q, i.e. log-log slope 1/2.
@@ -88,104 +87,6 @@ class RunOutcome(str, Enum):
     def of(cls, stable: bool, diverged: bool) -> "RunOutcome":
         """The outcome of a run from its two facts (diverged wins over everything)."""
         return cls.DIVERGED if diverged else cls.BOUNDED if stable else cls.GROWING
-
-
-# --------------------------------------------------------------------------- integrator
-
-
-@dataclass(frozen=True, eq=False)
-class Trajectory:
-    """Output of one linear system on a grid (see :func:`lsim`).
-
-    Attributes
-    ----------
-    y : ndarray
-        Output samples (the first row of C); NaN after ``t_stop`` if the run diverged.
-    outputs : ndarray
-        All rows of C, shape (K + 1, rows of C); ``outputs[:, 0]`` is ``y``.
-    diverged : bool
-        The state left ``|x|_∞ ≤ bound`` and the integration stopped.
-    t_stop : float
-        Last time integrated (the horizon, unless the run diverged).
-    """
-
-    y: np.ndarray
-    outputs: np.ndarray
-    diverged: bool
-    t_stop: float
-
-
-def _discretise(A: np.ndarray, B: np.ndarray, dt: float, hold: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Φ and the input matrices of u_k and u_{k+1}: x_{k+1} = Φ x_k + G_k u_k + G_{k+1} u_{k+1}.
-
-    The exact ZOH/FOH discretisation of :func:`scipy.signal.cont2discrete`. For FOH scipy
-    returns the shifted-state form x̃ = x − Γ₂ u (its ``D`` is Γ₂ when ``C = I``), so
-    Γ₂ = D, Φ = A_d and G_k = B_d − A_d Γ₂ recover the unshifted recursion, whose state is
-    the loop's own and can be checked against the divergence bound.
-    """
-    from scipy.signal import cont2discrete  # here: scipy.signal alone takes ~1 s to import
-
-    n, m = B.shape
-    method = "zoh" if hold == "zoh" else "foh"
-    Ad, Bd, _, Dd, _ = cont2discrete((A, B, np.eye(n), np.zeros((n, m))), dt, method=method)
-    if hold == "zoh":
-        return Ad, Bd, np.zeros((n, m))
-    return Ad, Bd - Ad @ Dd, Dd
-
-
-def lsim(A: ArrayLike, B: ArrayLike, C: ArrayLike, u: np.ndarray | Sequence[Sequence[float]], dt: float, *,
-         hold: str = "foh", bound: float = 1e6) -> Trajectory:
-    """Simulate ẋ = A x + B u, y = C x from x(0) = 0 on a uniform grid, exactly for the hold.
-
-    Parameters
-    ----------
-    A, B, C : array_like
-        ``(n, n)``, ``(n, m)``, ``(p, n)``; y is the first output.
-    u : array_like, shape (K + 1, m)
-        Input samples at t_k = k·dt.
-    dt : float
-        Grid step.
-    hold : {"foh", "zoh"}
-        Input interpolation between samples (module docstring).
-    bound : float
-        Stop and mark ``diverged`` when ``max |x_i|`` exceeds it.
-
-    Returns
-    -------
-    Trajectory
-
-    Raises
-    ------
-    ModelError
-        If ``hold`` is unknown or dt, bound are not positive.
-
-    Examples
-    --------
-    >>> tr = lsim([[-1.0]], [[1.0]], [[1.0]], np.ones((101, 1)), 0.01)   # 1 − e^{−t}
-    >>> round(float(tr.y[-1]), 10) == round(1 - math.exp(-1.0), 10)
-    True
-    """
-    if hold not in HOLDS:
-        raise ModelError("hold", f"must be one of {', '.join(HOLDS)}, got {hold!r}")
-    dt = check_positive("dt", dt)
-    bound = check_positive("bound", bound, allow_inf=True)
-    A, B, C = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (A, B, C))
-    u = np.asarray(u, dtype=float).reshape(len(u), -1)
-    Phi, Gk, Gk1 = _discretise(A, B, dt, hold)
-    drive = u[:-1] @ Gk.T + u[1:] @ Gk1.T
-    X = np.full((len(u), A.shape[0]), np.nan)
-    x = np.zeros(A.shape[0])
-    X[0] = x
-    diverged, last = False, len(u) - 1
-    for k in range(len(u) - 1):
-        x = Phi @ x + drive[k]
-        if not np.abs(x).max() <= bound:  # also catches NaN
-            diverged, last = True, k
-            break
-        X[k + 1] = x
-    Y = X @ C.T
-    Y.setflags(write=False)
-    return Trajectory(y=Y[:, 0], outputs=Y, diverged=diverged, t_stop=last * dt)
 
 
 # --------------------------------------------------------------------------- result

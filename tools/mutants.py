@@ -119,8 +119,8 @@ MUTANTS = (
            (Patch(CERTIFY + "files.py", "if Fraction(u.lo[j]) < Fraction(c.lo[j]) or Fraction(u.hi[j]) > Fraction(c.hi[j]):",
                   "if False:"),)),
     Mutant("partition-leaves-unbound", "a partition's leaves are verified on their own loops, not its sub-boxes",
-           (Patch(CERTIFY + "partition.py", "r = verify(c, narrowed_loop(loop, leaf.box), exact=exact)",
-                  "r = verify(c, None, exact=exact)"),)),
+           (Patch(CERTIFY + "partition.py", "r = verify(c, narrowed_loop(loop, leaf.box), rational=rational)",
+                  "r = verify(c, None, rational=rational)"),)),
     Mutant("client-recheck-unbound", "the map/sweep client re-checks a worker's certificate on its own loop, not the job's",
            (Patch(BATCH + "records.py", "report = verify(cert, job.loop.with_tau_v_max(job.tv))", "report = verify(cert)"),)),
     Mutant("box-young-term-dropped", "the box check leaves out Σ d_k r_k r_kᵀ (the S-procedure's price for the channels)",
@@ -155,9 +155,10 @@ MUTANTS = (
            (Patch(LMI + "structure.py", "    return DATA_ROUNDING * float(np.linalg.norm(2 * abs_p @ abs_m))",
                   "    return 0.0"),)),
     Mutant("loop-data-float-assembly", "M_j = M(e_j) − M(0) and M_c = M_0 + Σ c_j M_j are assembled in floats again",
-           (Patch("dobcert/systems/realizations.py", "    M0, *Mj = (rounded(m) for m in Ms)\n",
+           (Patch("dobcert/systems/descriptor.py", "    M0, *Mj = (rounded(m) for m in Ms)\n",
                   "    _v = lambda th: loop.plant.raw_at(th)\n"
-                  "    _f = lambda th: _descriptor_raw(loop, float(_v(th)['g'][0]), _v(th)['F1'], _v(th)['F2'], _v(th)['G'])[0]\n"
+                  "    _f = lambda th: descriptor_matrices(loop, float(_v(th)['g'][0]), _v(th)['F1'], _v(th)['F2'],"
+                  " _v(th)['G'])[0]\n"
                   "    M0 = _f(np.zeros(len(params))); Mj = [_f(np.eye(len(params))[j]) - M0 for j in range(len(params))]\n"),
             Patch(LMI + "structure.py", "        Mc, *Mt = (rounded(q) for q in exact)\n",
                   "        Mc, *Mt = (d.M(np.array([float(x) for x in c])), *(float(rj) * m for rj, m in zip(r, d.Mj)))\n"),)),

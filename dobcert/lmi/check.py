@@ -71,18 +71,26 @@ entry of the float data differs from the exact one by at most
 ‖He(P (M̂ − M))‖₂ ≤ ρ ‖2 |P| M_abs‖_F, which is added to every decay requirement, as
 ρ ‖2 |P_j| |M̃_j|‖_F to every curvature term (:func:`~dobcert.lmi.structure.data_bound`). (Assembled in floats,
 M_j = M(e_j) − M(0) cancels when the nominal entries are large: an error 10³ times
-the rest of the bound was seen.) ``exact=True`` (:mod:`dobcert.lmi.rational`) uses the
+the rest of the bound was seen.) ``rational=True`` (:mod:`dobcert.lmi.rational`) uses the
 exact data themselves.
 
 The structure of P and the vertex sets are in :mod:`dobcert.lmi.structure`.
 
 Examples
 --------
+Solve the pdlf program of one cell with Clarabel and check its P here, outside the solver
+(the :class:`~dobcert.certificates.certifier.Certifier` does the same, a layer above):
+
 >>> import dobcert
->>> from dobcert.certificates.certifier import certify
+>>> from dobcert.lmi.conic import ConicProgram
+>>> from dobcert.lmi.conic_solvers import ClarabelSolver
 >>> from dobcert.lmi.structure import LoopData
->>> cert = certify(dobcert.examples.paper(), (0.1, 0.12))
->>> check_solution(LoopData.from_loop(dobcert.examples.paper()), cert.lyapunov, cert.tau_q, cert.tau_v_max).ok
+>>> data = LoopData.from_loop(dobcert.examples.paper())
+>>> prog = ConicProgram(data, "pdlf")
+>>> prog.set_cell((0.1, 0.12), 0.02, 1e-5)
+>>> prog.solve(ClarabelSolver()).status.value
+'optimal'
+>>> check_solution(data, prog.solution(), (0.1, 0.12), 0.02).ok
 True
 """
 
@@ -145,7 +153,7 @@ class VerificationReport:
     Attributes
     ----------
     ok : bool
-        Every condition passed (and, in exact mode, the rational check too).
+        Every condition passed (and, with ``rational=True``, the rational re-check too).
     conditions : tuple of Condition
         decay, pe, and (pdlf) curvature.
     curvature_deficit : tuple of float

@@ -39,6 +39,7 @@ from dobcert.certificates.certificate import FORMAT, Certificate, _embedded, emb
 from dobcert.certificates.shortcuts import Shortcuts, screen_passes
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.log import get_logger
+from dobcert.model.physical import coefficient_loop
 from dobcert.lmi.check import VerificationReport, check_solution
 from dobcert.lmi.plan import PlanStep, build_plan, dense_solvers, dense_suits, make_solvers
 from dobcert.lmi.solvers import Attempt, Solver, SolverStatus, as_solver
@@ -152,6 +153,9 @@ class Certifier:
                  solver: Solver | list[Solver] | tuple[Solver, ...] | None = None):
         if method not in structure_names():
             raise ModelError("method", f"must be one of {structure_names()}, got {method!r}")
+        # A physical plant is certified over its normal-form enclosure: the certificate is for
+        # that box (which contains every plant of the physical box), and says so in its loop.
+        loop = coefficient_loop(loop)
         self.loop = loop
         self.method = method
         self.structure = get_structure(method)

@@ -41,6 +41,7 @@ import numpy as np
 from dobcert.core.exceptions import ConfigError, VerificationError
 from dobcert.core.text import QUOTE_LIMIT, read_text, safe
 from dobcert.lmi.structure import BLOCKS, LyapunovSolution
+from dobcert.model.physical import is_physical
 
 __all__ = ["MAX_CERTIFICATE_BYTES", "MAX_DEPTH", "Fields", "read_json", "coverage", "plant_coverage"]
 
@@ -327,6 +328,24 @@ def _hull_exact(plant, key: str) -> list[tuple[Fraction, Fraction]]:
     return out
 
 
+def _physical_coverage(c, u) -> str | None:
+    """A certificate over a physical box covers the same expressions over a sub-box only
+    (its cover is of that box's image; other plants in its enclosure may not be covered)."""
+    if not is_physical(u):
+        return ("plant: the certificate's plant is in physical parameters "
+                f"({', '.join(p.name for p in c.declared)}); the loop's is not: give the same plant expressions")
+    if [str(e) for e in c.num] != [str(e) for e in u.num] or [str(e) for e in c.den] != [str(e) for e in u.den]:
+        return "plant: the loop's plant expressions (num, den) differ from the certificate's"
+    cp = {p.name: p for p in c.declared}
+    if set(cp) != {p.name for p in u.declared}:
+        return "parameters: the loop declares other parameters than the certificate"
+    for p in u.declared:
+        q = cp[p.name]
+        if Fraction(p.lo) < Fraction(q.lo) or Fraction(p.hi) > Fraction(q.hi):
+            return f"parameters.{p.name} = [{p.lo:g}, {p.hi:g}] is not inside the certificate's [{q.lo:g}, {q.hi:g}]"
+    return None
+
+
 def plant_coverage(cert_plant, user_plant) -> str | None:
     """Why the plants of ``user_plant`` are not all plants of ``cert_plant``, or None.
 
@@ -336,6 +355,9 @@ def plant_coverage(cert_plant, user_plant) -> str | None:
       :class:`~dobcert.model.plant.PlantBox`) covers any plant set whose exact interval
       hull lies in that box (a box, or an affine family: the hull of
       base + Σ θ_j d_j is attained at its vertices, :func:`_hull_exact`);
+    * a certificate over a physical box (:class:`~dobcert.model.physical.PhysicalPlant`)
+      covers the same expressions over a sub-box; a certificate for a box covers a
+      physical plant whose rigorous enclosure lies in it (the enclosure holds its image);
     * a certificate for an affine family (:class:`~dobcert.model.affine.AffinePlantBox`,
       e.g. a transfer function with interval coefficients, where one coefficient moves
       several normal-form entries together) covers only the same family: the same base
@@ -357,6 +379,8 @@ def plant_coverage(cert_plant, user_plant) -> str | None:
     True
     """
     c, u = cert_plant, user_plant
+    if is_physical(c):
+        return _physical_coverage(c, u)
     if hasattr(c, "directions"):
         if not hasattr(u, "directions"):
             return ("plant: the certificate's plant is an affine family (a transfer function's coefficients "

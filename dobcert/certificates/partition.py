@@ -304,6 +304,9 @@ class PartitionCertifier:
         allowed = [i for i, (n, _, _) in enumerate(box) if split is None or n in split]
         if not allowed:
             raise ModelError("split", f"none of {split} is an uncertain parameter of the box")
+        plant = narrowed_loop(self.loop, box).plant
+        if hasattr(plant, "split_index"):  # physical parameters: the half whose enclosure shrinks most
+            return plant.split_index(allowed)
         report = getattr(cert, "verification", None)
         deficit = tuple(getattr(report, "curvature_deficit", ()) or ())
         if len(deficit) == len(box) and max(deficit[i] for i in allowed) > 0:

@@ -45,6 +45,7 @@ from typing import Callable, Sequence, TypeVar
 import numpy as np
 
 from dobcert.core.exceptions import VerificationError
+from dobcert.model.physical import coefficient_loop
 from dobcert.systems.realizations import Descriptor, descriptor, rational, rounded
 
 __all__ = [
@@ -197,6 +198,7 @@ class LoopData:
     @classmethod
     def from_loop(cls, loop) -> "LoopData":
         """The certificate data of a :class:`~dobcert.model.loop.DOBLoop`'s descriptor form."""
+        loop = coefficient_loop(loop)  # a physical plant: its enclosure (dobcert.model.physical)
         d = descriptor(loop)
         pars = loop.plant.parameters
         return cls.from_descriptor(d, tuple(p.lo for p in pars), tuple(p.hi for p in pars))

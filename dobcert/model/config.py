@@ -42,6 +42,7 @@ from dobcert.model.affine import AffinePlantBox
 from dobcert.model.controller_tf import PID_KEYS, TF_KEYS, controller_from_table
 from dobcert.model.dump import dumps, loop_to_dict
 from dobcert.model.loop import Controller, DOBLoop, NominalModel, PlantBox, PlantPoint, QFilter, Unmodeled
+from dobcert.model.physical_config import physical_parts
 from dobcert.model.transfer import UncertainTF
 from dobcert.model.validate import MAX_MAGNITUDE, MAX_NAME, MIN_TIME_CONSTANT
 
@@ -59,7 +60,7 @@ MIN_TAU_MAX = MIN_TIME_CONSTANT
 _T = TypeVar("_T")
 
 _SECTIONS = {
-    "": {"name", "plant", "nominal", "controller", "qfilter", "unmodeled"},
+    "": {"name", "parameters", "plant", "nominal", "controller", "qfilter", "unmodeled"},
     "plant": {"nu", "g", "F1", "F2", "G", "S", "actual"},
     "plant.actual": {"g", "F1", "F2", "G"},
     "nominal": {"g", "F1", "F2", "G", "S"},
@@ -231,6 +232,13 @@ def _fixed(section: str, key: str, value: _T) -> _T:
     return value
 
 
+def _nominal(n: Mapping) -> NominalModel:
+    """``[nominal]`` in the normal form (numbers only)."""
+    return NominalModel(g=_fixed("nominal", "g", n["g"]), F1=_fixed("nominal", "F1", n.get("F1", [])),
+                        F2=_fixed("nominal", "F2", n["F2"]), G=_fixed("nominal", "G", n.get("G", [])),
+                        S=n.get("S", []))
+
+
 def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     """Build a :class:`~dobcert.model.loop.DOBLoop` from the config layout, as parsed TOML.
 
@@ -240,6 +248,9 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
         Naming the dotted key, e.g. ``plant.g``.
     """
     _check_keys("", data)
+    if "parameters" in data:  # a plant in physical parameters (dobcert.model.physical_config)
+        return _physical_loop(data, data["plant"], _controller(data["controller"]), _check_keys("qfilter", data["qfilter"]),
+                              _check_keys("unmodeled", data["unmodeled"]), source)
     p = _check_tf_plant(data["plant"]) if _is_tf_plant(data["plant"]) else _check_keys("plant", data["plant"])
     n = _check_keys("nominal", data["nominal"])
     controller = _controller(data["controller"])
@@ -247,6 +258,11 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     u = _check_keys("unmodeled", data["unmodeled"])
     plant: PlantBox | AffinePlantBox
     if _is_tf_plant(p):
+        for key in ("num", "den"):
+            for i, v in enumerate(p[key] if isinstance(p[key], list) else []):
+                if isinstance(v, str):
+                    raise ModelError(f"plant.{key}[{i}]", f"the expression {safe(repr(v), 40)} needs a [parameters] table "
+                                                          "declaring its names (e.g. J = [0.8, 1.2])")
         plant = UncertainTF(num=p["num"], den=p["den"]).to_box()
     else:
         plant = PlantBox(nu=p["nu"], g=p["g"], F1=p.get("F1", []), F2=p["F2"], G=p.get("G", []), S=p.get("S", []))
@@ -259,9 +275,12 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
                                 F2=a.get("F2", centre.F2), G=a.get("G", centre.G))
         except ModelError as exc:
             raise ModelError("plant.actual." + exc.field.split(".", 1)[-1], exc.reason) from exc
-    nominal = NominalModel(g=_fixed("nominal", "g", n["g"]), F1=_fixed("nominal", "F1", n.get("F1", [])),
-                           F2=_fixed("nominal", "F2", n["F2"]), G=_fixed("nominal", "G", n.get("G", [])),
-                           S=n.get("S", []))
+    nominal = _nominal(n)
+    return _assemble(data, plant, nominal, controller, q, u, actual, source)
+
+
+def _assemble(data: Mapping, plant, nominal, controller, q: Mapping, u: Mapping, actual, source: str) -> DOBLoop:
+    """The loop from its checked parts (the Q-filter, unmodeled dynamics and name read here)."""
     qfilter = QFilter(a=q["a"], c=q["c"])
     if u["tau_max"] < MIN_TAU_MAX:
         raise ModelError("unmodeled.tau_max", f"must be a positive number of at least {MIN_TAU_MAX:g}, got {u['tau_max']:g}")
@@ -272,6 +291,14 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     name = safe(name, MAX_NAME)  # printed in titles: one line, no terminal escapes (what DOBLoop accepts)
     return DOBLoop(plant=plant, nominal=nominal, controller=controller, qfilter=qfilter,
                    unmodeled=unmodeled, actual=actual, name=name, source=source)
+
+
+def _physical_loop(data: Mapping, p: Mapping, controller: Controller, q: Mapping, u: Mapping, source: str) -> DOBLoop:
+    """A loop whose ``[plant]`` num/den are expressions in ``[parameters]`` (:mod:`dobcert.model.physical_config`)."""
+    plant, nominal, actual = physical_parts(data["parameters"], p, data["nominal"], _number)
+    if nominal is None:
+        nominal = _nominal(_check_keys("nominal", data["nominal"]))
+    return _assemble(data, plant, nominal, controller, q, u, actual, source)
 
 
 def loads(text: str, path: str = "<string>") -> DOBLoop:

@@ -29,6 +29,9 @@ def _bounds_out(arr: np.ndarray) -> list:
 
 
 def _plant_to_dict(pl) -> dict:
+    if hasattr(pl, "declared"):   # a PhysicalPlant: [parameters] and num/den as expressions (written apart)
+        cfg = pl.to_config()
+        return {"num": cfg["num"], "den": cfg["den"]}
     if hasattr(pl, "directions"):   # an AffinePlantBox: only its transfer function has a config form
         origin = getattr(pl, "origin", None)
         if origin is None or not hasattr(origin, "to_config"):
@@ -51,8 +54,10 @@ def loop_to_dict(loop) -> dict:
         "qfilter": {"a": qf.a.tolist(), "c": qf.c.tolist()},
         "unmodeled": {"A": um.A.tolist(), "B": um.B.tolist(), "C": um.C.tolist(), "tau_max": um.tau_max},
     }
+    if hasattr(pl, "declared"):
+        out = {"name": loop.name, "parameters": pl.to_config()["parameters"], **{k: v for k, v in out.items() if k != "name"}}
     if loop.actual is not None:
-        out["plant"]["actual"] = loop.actual.to_dict()
+        out["plant"]["actual"] = dict(loop.actual.values) if hasattr(pl, "declared") else loop.actual.to_dict()
     return out
 
 
@@ -61,6 +66,8 @@ def _toml_value(v) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, bool):
         return "true" if v else "false"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
     if isinstance(v, (int, np.integer)):
         return str(int(v))
     if isinstance(v, (float, np.floating)):
@@ -93,7 +100,9 @@ def dumps(loop) -> str:
     d = loop_to_dict(loop)
     _check_magnitudes("", d)
     lines = [f"name = {_toml_value(d['name'])}"]
-    for section in ("plant", "nominal", "controller", "qfilter", "unmodeled"):
+    for section in ("parameters", "plant", "nominal", "controller", "qfilter", "unmodeled"):
+        if section not in d:
+            continue
         lines.append(f"\n[{section}]")
         actual = None
         for k, v in d[section].items():

@@ -31,6 +31,8 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 from dobcert.model.affine import AffinePlantBox
+from dobcert.model.expressions import is_expression
+from dobcert.model.physical import PhysicalPlant
 from dobcert.model.validate import _bounds_vector, _companion, _fmt
 
 __all__ = ["UncertainTF", "normal_form", "divide"]
@@ -105,7 +107,12 @@ class UncertainTF:
         an interval ``[lo, hi]``. The numerator is ``k · n(s)`` with n monic and fixed (the
         zeros do not vary): either every entry is a number, or every entry is the same
         interval multiple of a fixed number, ``num[i] = n_i · [k_lo, k_hi]`` (0 allowed).
-        The leading denominator coefficient must be a nonzero number.
+        The leading denominator coefficient must be a nonzero number. Entries may instead
+        be physical-parameter expressions (:class:`dobcert.Real` and arithmetic on it, in
+        the spirit of MATLAB's ``ureal``; no interval entries then): :meth:`to_box` is then
+        a :class:`~dobcert.model.physical.PhysicalPlant`, certified over the physical box
+        itself (the leading denominator coefficient may then be an expression whose sign
+        is fixed over the box, e.g. an inertia J).
 
     Raises
     ------
@@ -132,8 +139,17 @@ class UncertainTF:
     _num_off: int = field(init=False, repr=False)
     _den_off: int = field(init=False, repr=False)
     _monic: np.ndarray = field(init=False, repr=False)
+    _physical: Any = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        entries = [*(self.num if isinstance(self.num, (list, tuple)) else ()),
+                   *(self.den if isinstance(self.den, (list, tuple)) else ())]
+        if any(is_expression(v) for v in entries):  # physical parameters (dobcert.Real): model/physical.py
+            object.__setattr__(self, "_physical", PhysicalPlant.from_coefficients(self.num, self.den))
+            object.__setattr__(self, "num", tuple(self.num))
+            object.__setattr__(self, "den", tuple(self.den))
+            return
+        object.__setattr__(self, "_physical", None)
         num, self_k = _strip("plant.num", _bounds_vector("plant.num", self.num))
         den, self_d = _strip("plant.den", _bounds_vector("plant.den", self.den))
         object.__setattr__(self, "num", _bounds_vector("plant.num", self.num))
@@ -188,6 +204,8 @@ class UncertainTF:
     @property
     def nu(self) -> int:
         """Relative degree ν."""
+        if self._physical is not None:
+            return self._physical.nu
         return (len(self.den) - self._den_off) - (len(self.num) - self._num_off)
 
     @property
@@ -196,7 +214,12 @@ class UncertainTF:
         return np.roots(self._monic[::-1]) if len(self._monic) > 1 else np.zeros(0)
 
     def to_box(self) -> AffinePlantBox:
-        """The exact affine plant family in normal form (module docstring); θ = the interval coefficients."""
+        """The exact affine plant family in normal form (module docstring); θ = the interval coefficients.
+
+        With physical parameters (entries built from :class:`dobcert.Real`), the
+        :class:`~dobcert.model.physical.PhysicalPlant` over the physical box instead."""
+        if self._physical is not None:
+            return self._physical  # type: ignore[return-value]
         nu, n_asc = self.nu, self._monic
         nz = len(n_asc) - 1
         den = self.den[self._den_off:]

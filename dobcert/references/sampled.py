@@ -183,6 +183,8 @@ def plant_samples(loop: DOBLoop, n_random: int = 16, seed: int = 0) -> list[Plan
     n_random = check_count("n_random", n_random, 0)
     box = loop.plant
     pts = list(box.vertices())
+    if hasattr(box, "edge_points"):  # physical parameters: the midpoints of the box's edges too
+        pts += box.edge_points()
     names = [p.name for p in box.parameters]
     if names:
         rng = np.random.default_rng(seed)

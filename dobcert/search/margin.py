@@ -76,6 +76,7 @@ class MarginStatus(enum.Enum):
 class LimitKind(enum.Enum):
     G_POSITIVE = "g reaches 0"                 #: Assumption 1 (0 < g) fails beyond this scale
     MODEL_INVALID = "model invalid"            #: the scaled loop fails validation
+    DECLARED_BOUND = "declared bound"          #: a physical parameter would cross its declared min/max
     SEARCH_CAP = "search cap"                  #: no instability sampled up to ``k_max``
 
 
@@ -267,6 +268,8 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     # ---- the structural limit
     limit = MarginLimit(loop.plant.scale_limit(), LimitKind.G_POSITIVE,
                         "g's lower end over the scaled box reaches 0 (Assumption 1: 0 < g)")
+    if hasattr(loop.plant, "scale_limit_reason"):  # physical parameters: scaled about the nominal point
+        limit = MarginLimit(limit.scale, LimitKind.DECLARED_BOUND, loop.plant.scale_limit_reason)
     if not math.isfinite(limit.scale):
         limit = MarginLimit(float(k_max), LimitKind.SEARCH_CAP, f"no instability sampled up to k_max = {k_max:g}")
     loops: dict[float, DOBLoop] = {}

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 from dobcert.core.exceptions import ModelError
 from dobcert.model.affine import AffinePlantBox
 from dobcert.model.loop import DOBLoop, PlantPoint
+from dobcert.model.physical import coefficient_loop
 from dobcert.model.normal_form import col, nominal_closed_loop, row, shift_matrices
 from dobcert.model.validate import check_positive
 
@@ -357,6 +358,7 @@ def _descriptor_raw(loop: DOBLoop, g: Any, F1: ArrayLike, F2: ArrayLike, G: Arra
 
 def _exact_family(loop: DOBLoop) -> tuple[list, list, Blocks]:
     """([M_0, M_1, …], [N_0, N_1, …], blocks) of (27) in exact rationals (:func:`exact_affine`)."""
+    loop = coefficient_loop(loop)  # a physical plant: the normal-form box that encloses it
     box = loop.plant
     p = len(box.parameters)
 
@@ -418,6 +420,7 @@ def descriptor(loop: DOBLoop) -> Descriptor:
     >>> d.names, d.M0.shape, len(d.Mj)
     (('g', 'F2[1]'), (8, 8), 2)
     """
+    loop = coefficient_loop(loop)
     params = loop.plant.parameters
     Ms, Ns, bl = _exact_family(loop)
     M0, *Mj = (rounded(m) for m in Ms)

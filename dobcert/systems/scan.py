@@ -32,6 +32,7 @@ import numpy as np
 
 from dobcert.core.spectra import spectral_abscissae
 from dobcert.model.loop import DOBLoop, PlantPoint
+from dobcert.model.physical import coefficient_loop
 from dobcert.model.validate import check_count, check_fraction, check_positive, check_range
 from dobcert.systems.realizations import descriptor
 
@@ -59,9 +60,10 @@ class DescriptorSpectra:
     """
 
     def __init__(self, loop: DOBLoop, plants: Sequence[PlantPoint], tau_vs):
-        d = descriptor(loop)
+        coef = coefficient_loop(loop)  # a physical plant: its enclosure's coordinates (the points lie in it)
+        d = descriptor(coef)
         self.plants = list(plants)
-        self.M = np.stack([d.M(loop.plant.theta(p)) for p in self.plants])  # (P, N, N)
+        self.M = np.stack([d.M(coef.plant.theta(p)) for p in self.plants])  # (P, N, N)
         with np.errstate(all="ignore"):
             try:
                 self.Minv: np.ndarray | None = np.linalg.inv(self.M)

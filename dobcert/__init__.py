@@ -55,6 +55,7 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.model import examples as examples
     from dobcert.model.affine import AffinePlantBox as AffinePlantBox
     from dobcert.model.config import load as load
+    from dobcert.model.expressions import Real as Real
     from dobcert.model.loop import Controller as Controller
     from dobcert.model.loop import DOBLoop as DOBLoop
     from dobcert.model.loop import NominalModel as NominalModel
@@ -62,6 +63,7 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.model.loop import PlantPoint as PlantPoint
     from dobcert.model.loop import QFilter as QFilter
     from dobcert.model.loop import Unmodeled as Unmodeled
+    from dobcert.model.physical import PhysicalPlant as PhysicalPlant
     from dobcert.model.transfer import UncertainTF as UncertainTF
     from dobcert.references.lemma1 import AfExact as AfExact
     from dobcert.references.lemma1 import af_exact as af_exact
@@ -112,6 +114,7 @@ _LAZY = {
     "simulate": "dobcert.systems.simulation", "SimulationResult": "dobcert.systems.simulation",
     "from_control": "dobcert.systems.control", "to_control": "dobcert.systems.control",
     "UncertainTF": "dobcert.model.transfer", "AffinePlantBox": "dobcert.model.affine",
+    "Real": "dobcert.model.expressions", "PhysicalPlant": "dobcert.model.physical",
     "stability_margin": "dobcert.search.margin", "MarginResult": "dobcert.search.margin",
     "recovery_gains": "dobcert.search.recovery", "RecoveryResult": "dobcert.search.recovery",
     "recovery_sweep": "dobcert.search.recovery", "RecoverySweep": "dobcert.search.recovery",

@@ -39,13 +39,13 @@ from dobcert.certificates.certificate import FORMAT, Certificate, _embedded, emb
 from dobcert.certificates.shortcuts import Shortcuts, screen_passes
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.log import get_logger
-from dobcert.model.physical import coefficient_loop
 from dobcert.lmi.check import VerificationReport, check_solution
 from dobcert.lmi.plan import PlanStep, build_plan, dense_solvers, dense_suits, make_solvers
 from dobcert.lmi.solvers import Attempt, Solver, SolverStatus, as_solver
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, LyapunovSolution
 from dobcert.lmi.structures import COMMON, get_structure, structure_names
+from dobcert.model.physical import coefficient_loop
 from dobcert.model.validate import check_cell, check_positive
 
 if TYPE_CHECKING:

@@ -81,10 +81,14 @@ def run(args) -> int:
             witness = refute_cell(loop, (a, b), args.tau_v_max)
             if witness is not None:
                 return _refuted(loop, (a, b), args, witness)
-        line.stage("solving the LMI for the whole box")
-        cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, exact=args.exact)
-        if cert.status.value != "certified" and args.max_boxes > 1:
-            cert = _partition(loop, (a, b), args, cert, line)
+        if hasattr(loop.plant, "declared"):  # physical parameters: always a cover of the physical box (one file)
+            line.stage("solving the LMI over the enclosures of the physical box")
+            cert = _partition(loop, (a, b), args, None, line)
+        else:
+            line.stage("solving the LMI for the whole box")
+            cert = certify(loop, (a, b), method=args.method, tau_v_max=args.tau_v_max, exact=args.exact)
+            if cert.status.value != "certified" and args.max_boxes > 1:
+                cert = _partition(loop, (a, b), args, cert, line)
     if args.out:
         with output_errors("--out", args.out):
             cert.to_json(args.out)

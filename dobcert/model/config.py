@@ -279,7 +279,8 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     return _assemble(data, plant, nominal, controller, q, u, actual, source)
 
 
-def _assemble(data: Mapping, plant, nominal, controller, q: Mapping, u: Mapping, actual, source: str) -> DOBLoop:
+def _assemble(data: Mapping, plant: Any, nominal: NominalModel, controller: Controller, q: Mapping, u: Mapping,
+              actual: Any, source: str) -> DOBLoop:
     """The loop from its checked parts (the Q-filter, unmodeled dynamics and name read here)."""
     qfilter = QFilter(a=q["a"], c=q["c"])
     if u["tau_max"] < MIN_TAU_MAX:

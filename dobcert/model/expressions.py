@@ -32,7 +32,7 @@ Examples
 >>> parse_expression("__import__('os')", {"J": J})
 Traceback (most recent call last):
 ...
-dobcert.core.exceptions.ModelError: expression: bad expression "__import__('os')": only numbers, the parameters J, + - * / and ** with an integer exponent are allowed (got a call)
+dobcert.core.exceptions.ModelError: expression: bad expression "__import__('os')": only numbers, ... (got a call)
 """
 
 from __future__ import annotations
@@ -320,8 +320,9 @@ class Real:
                                   "a fixed value is a number, not a parameter")
         if self.nominal is None:
             object.__setattr__(self, "nominal", (self.lo + self.hi) / 2)
-        if not self.lo <= self.nominal <= self.hi:
-            raise ModelError(key, f"nominal {_fmt(self.nominal)} must lie in [{_fmt(self.lo)}, {_fmt(self.hi)}]")
+        nom = float(self.nominal)  # type: ignore[arg-type]
+        if not self.lo <= nom <= self.hi:
+            raise ModelError(key, f"nominal {_fmt(nom)} must lie in [{_fmt(self.lo)}, {_fmt(self.hi)}]")
         if self.min is not None and self.lo < self.min:
             raise ModelError(key, f"the interval [{_fmt(self.lo)}, {_fmt(self.hi)}] crosses the declared min "
                                   f"{_fmt(self.min)}; raise lo or lower min")
@@ -335,7 +336,7 @@ class Real:
 
     def with_interval(self, lo: float, hi: float, nominal: float | None = None) -> "Real":
         """The same parameter (name, bounds) over another interval; the nominal is kept if it lies inside."""
-        nom = self.nominal if nominal is None else nominal
+        nom = float(self.nominal if nominal is None else nominal)  # type: ignore[arg-type]
         return Real(self.name, lo, hi, nom if lo <= nom <= hi else None, self.min, self.max)
 
     def to_config(self) -> Any:
@@ -439,9 +440,10 @@ def parse_expression(text: Any, parameters: Mapping[str, Real], field: str = "ex
         if isinstance(n, ast.BinOp) and type(n.op) in _BIN:
             return Expr(_BIN[type(n.op)], (conv(n.left), conv(n.right)))
         if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow):
-            e = n.right
+            e: ast.AST = n.right
             neg = isinstance(e, ast.UnaryOp) and isinstance(e.op, ast.USub)
-            e = e.operand if neg else e
+            if isinstance(e, ast.UnaryOp) and neg:
+                e = e.operand
             if not (isinstance(e, ast.Constant) and type(e.value) is int and e.value <= MAX_POWER):
                 raise _Reject(f"the exponent must be an integer constant of magnitude at most {MAX_POWER}")
             return Expr("**", (conv(n.left), -e.value if neg else e.value))

@@ -228,7 +228,7 @@ class PhysicalPlant:
     def _normal_form(self, k, d_asc: list) -> tuple:
         """(g, F1, F2, G) from the gain k and the normalised denominator (ascending, monic);
         entries are Fractions, or (lo, hi) pairs of Fractions when the inputs are intervals."""
-        nu, nz, n_asc = self.nu, self.nz, list(self._n_asc)
+        nz, n_asc = self.nz, list(self._n_asc)
         if isinstance(k, tuple):  # intervals: the map is linear in d_asc, so sum each coefficient's exact range
             const = [Fraction(0)] * len(d_asc)
             const[-1] = Fraction(1)
@@ -268,13 +268,15 @@ class PhysicalPlant:
         a = [Expr("/", (e, den[0])).enclose(box) for e in den[1:]][::-1]  # ascending, without the leading 1
         d_asc = a + [(Fraction(1), Fraction(1))]
         gi, F1, F2, G = self._normal_form(g, d_asc)
-        rnd = lambda ivs: [(lambda lo, hi: float(lo) if lo == hi else (lo, hi))(*outward(iv)) for iv in ivs]
-        S = _companion([float(c) for c in self._n_asc[:-1]]) if self.nz else np.zeros((0, 0))
+        def rnd(ivs: list) -> list:
+            return [a if a == b else (a, b) for a, b in (outward(iv) for iv in ivs)]
+
+        S = _companion(np.array([float(c) for c in self._n_asc[:-1]])) if self.nz else np.zeros((0, 0))
         if self.nz:
             _check_hurwitz("plant.num", S, "the zero dynamics S (minimum phase, Assumption 1)")
         ge = outward(gi)
         return PlantBox(nu=self.nu, g=ge if ge[0] < ge[1] else ge[0], F1=rnd(F1), F2=rnd(F2),  # type: ignore[arg-type]
-                        G=[float(x) for x in G], S=S)
+                        G=np.array([float(x) for x in G]), S=S)
 
     def enclosure(self, box: Mapping[str, tuple[float, float]] | None = None) -> PlantBox:
         """A normal-form box containing every plant of the physical box (or of ``box``, a

@@ -22,7 +22,8 @@ point of the parameters too. Expressions are read by
 Examples
 --------
 >>> plant, nominal, actual = physical_parts({"J": [0.8, 1.2], "b": [0.05, 0.2]},
-...                                         {"num": [1.0], "den": ["J", "b", 0.0]}, {"J": 1.0, "b": 0.1}, float)
+...                                         {"num": [1.0], "den": ["J", "b", 0.0]}, {"J": 1.0, "b": 0.1},
+...                                         lambda key, v: float(v))
 >>> [p.name for p in plant.parameters], nominal.g, nominal.F2.tolist(), actual
 (['J', 'b'], 1.0, [0.0, -0.1], None)
 >>> plant.center().to_dict()["J"]   # the nominal point is the centre the margin scales about
@@ -137,7 +138,7 @@ def physical_parts(ptable: Any, plant: Any, nominal: Any, number: Callable[[str,
     unused = sorted(set(params) - {p.name for p in phys.parameters})
     if unused:
         raise ModelError(f"parameters.{unused[0]}", "is declared but the plant does not use it; remove it or use it")
-    phys = phys._with([params[p.name] for p in phys.parameters])
+    phys = phys._with(list(params.values()))  # in the table's order
     nom = None
     if point is not None:
         pt = phys.point(point)

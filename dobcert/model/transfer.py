@@ -219,7 +219,7 @@ class UncertainTF:
         With physical parameters (entries built from :class:`dobcert.Real`), the
         :class:`~dobcert.model.physical.PhysicalPlant` over the physical box instead."""
         if self._physical is not None:
-            return self._physical  # type: ignore[return-value]
+            return self._physical
         nu, n_asc = self.nu, self._monic
         nz = len(n_asc) - 1
         den = self.den[self._den_off:]

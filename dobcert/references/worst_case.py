@@ -34,6 +34,7 @@ import numpy as np
 from dobcert.core.serial import jsonable
 from dobcert.core.spectra import spectral_abscissae
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
+from dobcert.model.physical import coefficient_loop
 from dobcert.model.validate import check_positive
 from dobcert.references.sampled import TAU_V_MIN_RATIO, SampledStability, Witness, _Sampler, plant_samples, tau_v_grid
 from dobcert.systems.realizations import descriptor
@@ -65,14 +66,19 @@ class _Objective:
 
     def __init__(self, loop: DOBLoop, tau_q: float, tau_v_max: float):
         self.loop, self.tau_q = loop, float(tau_q)
-        self.d = descriptor(loop)
+        self.coef = coefficient_loop(loop)  # physical parameters: searched in J, b; M built in the enclosure's θ
+        self.d = descriptor(self.coef)
         self.pars = loop.plant.parameters
         self.lo = np.array([p.lo for p in self.pars])
         self.span = np.array([p.hi - p.lo for p in self.pars])
         self.u_lo, self.u_hi = math.log(TAU_V_MIN_RATIO * tau_v_max), math.log(tau_v_max)
 
     def point(self, x: np.ndarray):
+        """(the descriptor's θ, τ_v) at x; a physical point is mapped through its exact normal form."""
         theta = self.lo + np.clip(x[:-1], 0.0, 1.0) * self.span
+        if self.coef is not self.loop:
+            pt = self.loop.plant.make_point(dict(zip((p.name for p in self.pars), theta.tolist())))
+            theta = self.coef.plant.theta(pt)
         return theta, float(math.exp(min(max(x[-1], self.u_lo), self.u_hi)))
 
     def __call__(self, x: np.ndarray) -> float:

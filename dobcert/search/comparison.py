@@ -87,6 +87,7 @@ class _Refuter:
         implementable loop's (tests/test_assembly.py) and whose entries stay ~1/τ: the
         implementable realization has entries ~1/τ_q^(l+ν) and loses digits for small τ_q.
         """
+        from dobcert.model.physical import coefficient_loop
         from dobcert.systems.realizations import descriptor
 
         if not (0 < w.tau_v <= self.tau_v_max * (1 + 1e-12) and w.tau_q > 0):
@@ -94,7 +95,8 @@ class _Refuter:
         if self._descriptor is None:
             self._descriptor = descriptor(self.loop)
         d = self._descriptor
-        M = d.M(self.loop.plant.theta(self.loop.point(w.plant)))
+        coef = coefficient_loop(self.loop)  # physical parameters: θ of the enclosure the descriptor is in
+        M = d.M(coef.plant.theta(self.loop.point(w.plant)))
         e = d.e_diag(w.tau_q, w.tau_v)
         # The package's one sign rule (dobcert.core.spectra), with A⁻¹ = M⁻¹E for stiff
         # samples; only a resolved positive abscissa confirms the witness (a marginal one

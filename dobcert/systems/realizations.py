@@ -34,8 +34,8 @@ from numpy.typing import ArrayLike
 from dobcert.core.exceptions import ModelError
 from dobcert.model.affine import AffinePlantBox
 from dobcert.model.loop import DOBLoop, PlantPoint
-from dobcert.model.physical import coefficient_loop
 from dobcert.model.normal_form import col, nominal_closed_loop, row, shift_matrices
+from dobcert.model.physical import coefficient_loop
 from dobcert.model.validate import check_positive
 
 __all__ = [

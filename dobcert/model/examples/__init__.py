@@ -8,6 +8,7 @@ the CLI and the benchmarks all use these, so the numbers they report are of one 
 * :func:`triple` — ν = 3, Q(s) = 1/(τs + 1)³, whose Lemma 1 interval has a finite end (g/g_n < 9);
 * :func:`gap` — ν = 1 with one zero and a fourth-order Q whose Lemma 1 set is two intervals,
   the g-box spanning the gap (the hard case of README's "Known limits");
+* :func:`dc_motor`, :func:`two_mass` — plants in physical parameters (J, b; J1, J2, k, c);
 * :func:`~dobcert.model.examples.synthetic.synthetic` — seeded random loops of any dimensions.
 
 The last four are not from the paper; they are documented test cases of its class.
@@ -29,7 +30,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from dobcert.model.loop import DOBLoop
 
-__all__ = ["paper", "zero_dynamics", "triple", "gap", "synthetic", "config_path", "paper_config_path", "BUILTIN"]
+__all__ = ["paper", "zero_dynamics", "triple", "gap", "dc_motor", "two_mass", "synthetic", "config_path",
+           "paper_config_path", "BUILTIN", "PHYSICAL"]
 
 
 def config_path(name: str) -> Path:
@@ -116,7 +118,43 @@ def gap() -> DOBLoop:
     return _builtin("gap")
 
 
+def dc_motor() -> DOBLoop:
+    """A DC motor in its physical parameters: 1/(J s² + b s), J ∈ [0.8, 1.2], b ∈ [0.05, 0.2] (b ≥ 0).
+
+    PD outer loop with a derivative filter, C(s) = 4 + 3s/(0.05s + 1); Q(s) = (3τs + 1)/(τs + 1)³
+    (relative degree 2 = ν); a first-order actuator lag 1/(τ_v s + 1) with τ̄_v = 0.05; nominal
+    plant at J = 1, b = 0.1. Certificates are over the (J, b) box itself
+    (:mod:`dobcert.model.physical`). Shipped as ``dc_motor.toml``.
+
+    Examples
+    --------
+    >>> loop = dc_motor()
+    >>> [p.name for p in loop.plant.parameters], loop.plant.enclosure().g.tolist()
+    (['J', 'b'], [[0.8333333333333333, 1.25]])
+    """
+    return _builtin("dc_motor")
+
+
+def two_mass() -> DOBLoop:
+    """A two-mass drive in four physical parameters: w2/u = k/(J1 J2 s³ + J1 c s² + (J1 + J2) k s + c k).
+
+    J1, J2 ∈ [0.9, 1.1], k ∈ [9, 11], c ∈ [4.5, 5.5] (k, c ≥ 0); ν = 3, a proportional speed
+    loop u_r = y_r − y, Q(s) = 1/(τs + 1)³, a first-order actuator lag with τ̄_v = 0.01;
+    nominal plant at the box's centre. The coefficient box of (g, F2) that contains the
+    image holds plants whose outer loop is unstable; the physical box does not. Shipped as
+    ``two_mass.toml``.
+
+    Examples
+    --------
+    >>> [p.name for p in two_mass().plant.parameters]
+    ['J1', 'J2', 'k', 'c']
+    """
+    return _builtin("two_mass")
+
+
 from dobcert.model.examples.synthetic import synthetic  # noqa: E402
 
 #: Name → factory, for ``--example NAME`` style look-ups.
 BUILTIN = {"paper": paper, "zero_dynamics": zero_dynamics, "triple": triple, "gap": gap}
+#: The examples in physical parameters (issue 25), apart from BUILTIN (their searches are longer).
+PHYSICAL = {"dc_motor": dc_motor, "two_mass": two_mass}

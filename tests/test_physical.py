@@ -63,7 +63,8 @@ def test_parsed_text_round_trips():
         assert e.value(pt) == again.value(pt)
 
 
-@pytest.mark.parametrize("text", ["J*b - J**2 + 3/b", "(J - 1)**2 * b", "(J - b) / (J + b)", "-J**3 + b**-1"])
+@pytest.mark.parametrize("text", ["J*b - J**2 + 3/b", "(J - 1)**2 * b", "(J - b) / (J + b)", "-J**3 + b**-1",
+                                  "(J - 1) * (b - 0.1)", "-J * b", "(1 - J) / (0.3 - b)"])
 def test_enclosure_contains_the_range_exactly(text):
     """Interval arithmetic (P1): every exact value at a seeded point of the box lies in the enclosure."""
     e = parse_expression(text, {"J": J, "b": B})

@@ -198,6 +198,14 @@ MUTANTS = (
     Mutant("effort-wrong-actuator-state", "u is read off the last actuator state instead of C_v v (loop break, effort)",
            (Patch("dobcert/systems/realizations.py", "    r[0, n - loop.unmodeled.m:] = loop.unmodeled.C",
                   "    r[0, n - 1] = 1.0"),)),
+    Mutant("enclosure-not-outward", "a physical sub-box's enclosure ends are rounded to nearest, not outward",
+           (Patch("dobcert/model/expressions.py", "    if Fraction(a) > lo:\n", "    if False:\n"),
+            Patch("dobcert/model/expressions.py", "    if Fraction(b) < hi:\n", "    if False:\n"))),
+    Mutant("interval-product-ends", "interval multiplication takes only the products of equal ends (a c, b d)",
+           (Patch("dobcert/model/expressions.py", "        prods = (a * c, a * d, b * c, b * d)", "        prods = (a * c, b * d)"),)),
+    Mutant("physical-coverage-skipped", "verify accepts a leaf box that does not contain the re-derived enclosure",
+           (Patch("dobcert/certificates/files.py", "    for key in (\"g\", \"F1\", \"F2\", \"G\"):\n        cb, ub = _hull_exact",
+                  "    for key in () if is_physical(u) else (\"g\", \"F1\", \"F2\", \"G\"):\n        cb, ub = _hull_exact"),)),
 )
 
 

@@ -50,6 +50,7 @@ from dobcert.core.progress import ProgressCallback, report
 from dobcert.core.serial import jsonable
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
+from dobcert.model.physical import is_physical
 from dobcert.model.validate import check_cell, check_count, check_positive
 from dobcert.references.sampled import Witness, plant_samples, worst_abscissa
 from dobcert.search.common import CellCertifier, check_rtol, default_certifier
@@ -198,6 +199,16 @@ class MarginResult:
         return fig
 
 
+def _default_factory(loop: DOBLoop, method: str) -> CellCertifier:
+    """The default certifier of a scaled loop; over a physical box, a partition of it into
+    sub-boxes certified through their enclosures (:mod:`dobcert.certificates.partition`)."""
+    if is_physical(loop.plant):
+        from dobcert.certificates.partition import PartitionCertifier
+
+        return PartitionCertifier(loop, method)
+    return default_certifier(loop, method)
+
+
 def scaled_loop(loop: DOBLoop, k: float) -> DOBLoop:
     """``loop`` with its plant box scaled by k about the centre (no actual plant).
 
@@ -261,7 +272,7 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     tv = resolve_tau_v_max(loop, tau_v_max)
     if not loop.plant.parameters:
         raise ModelError("plant", "has no uncertain parameter; the margin (a scale of the box) is undefined")
-    factory = certifier_factory or (lambda lp: default_certifier(lp, method))
+    factory = certifier_factory or (lambda lp: _default_factory(lp, method))
     steps: list[MarginStep] = []
     tau_qs = np.geomspace(a, b, int(n_tau_q))
 

@@ -201,7 +201,7 @@ def test_samples_are_physical_points(motor):
 
 def test_margin_scales_about_the_nominal_point_and_stops_at_declared_bounds(motor):
     """b = 0.1 nominal, lo 0.05, declared min 0: the scaled box reaches b = 0 at k = 2."""
-    assert motor.plant.scale_limit() == 2.0
+    assert motor.plant.scale_limit() == 2.0 and motor.plant.scale_limit_reason.startswith("b reaches its declared min 0")
     s = motor.plant.scaled(1.5)
     np.testing.assert_allclose([(p.lo, p.hi) for p in s.declared], [(0.7, 1.3), (0.025, 0.25)], rtol=1e-15)
     with pytest.raises(ModelError, match="min"):
@@ -280,3 +280,24 @@ def test_good_physical_config_and_expressions_without_parameters(tmp_path, capsy
                     .replace("J = 1.0\nb = 0.1", "g = 1.0\nF2 = [0.0, -0.1]"))
     assert main(["check", str(path)]) == 2
     assert "needs a [parameters] table" in capsys.readouterr().err
+
+
+def test_margin_stops_at_the_declared_bound(motor):
+    """With a certify-everything double (the LMI path is tested elsewhere), the margin search on the
+    physical box runs into b's declared min at k = 2 instead of growing into negative damping."""
+    from types import SimpleNamespace
+
+    from dobcert.lmi.status import CellStatus
+    from dobcert.search.margin import LimitKind
+
+    seen = []
+
+    def factory(lp):
+        seen.append(min(p.lo for p in lp.plant.declared if p.name == "b"))
+        return SimpleNamespace(method="double", certify=lambda cell, tau_v_max=None: SimpleNamespace(
+            tau_q=cell, tau_v_max=tau_v_max, status=CellStatus.CERTIFIED))
+
+    r = dobcert.stability_margin(motor, (0.06, 0.08), certifier_factory=factory, rtol=1e-2)
+    assert r.limit.kind is LimitKind.DECLARED_BOUND and r.limit.scale == 2.0
+    assert "b reaches its declared min 0" in r.limit.reason
+    assert seen and min(seen) >= 0.0   # no scaled box with negative damping was ever asked

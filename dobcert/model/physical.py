@@ -48,12 +48,14 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
-from dobcert.model.expressions import Expr, Real, as_expr, is_expression, outward
+from dobcert.model.expressions import Expr, Real, as_expr, outward
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
 from dobcert.model.validate import _check_hurwitz, _companion, _fmt
 
 __all__ = ["PhysicalPlant", "PhysicalPoint", "coefficient_loop", "is_physical"]
 
+#: Most cells of the grid on which an enclosure is evaluated (docs/theory.md (P2)): N^p <= this.
+ENCLOSURE_CELLS = 81
 #: Relative tolerance with which a normal-form entry given beside physical values must agree with them.
 AGREE_RTOL = 1e-9
 
@@ -252,8 +254,8 @@ class PhysicalPlant:
         q = q + [Fraction(0)] * max(self.nu + 1 - len(q), 0)
         return [-x for x in r], [-x for x in q[:self.nu]]
 
-    def _enclose(self, box: dict, den_key: str = "plant.den", num_key: str = "plant.num") -> PlantBox:
-        """A PlantBox containing the image of ``box`` (module docstring; docs/theory.md (P1)–(P3))."""
+    def _naive(self, box: dict, den_key: str, num_key: str) -> list:
+        """[g, F1..., F2...] as rational intervals over ``box`` by (P1)-(P2), one evaluation."""
         den = self._den_stripped  # type: ignore[attr-defined]
         d0 = den[0].enclose(box)
         if d0[0] <= 0 <= d0[1]:
@@ -266,17 +268,42 @@ class PhysicalPlant:
                                       f"the box (Assumption 1), but it ranges over [{_fmt(float(g[0]))}, "
                                       f"{_fmt(float(g[1]))}]; flip the sign of the plant's input")
         a = [Expr("/", (e, den[0])).enclose(box) for e in den[1:]][::-1]  # ascending, without the leading 1
-        d_asc = a + [(Fraction(1), Fraction(1))]
-        gi, F1, F2, G = self._normal_form(g, d_asc)
+        gi, F1, F2, _ = self._normal_form(g, a + [(Fraction(1), Fraction(1))])
+        return [gi, *F1, *F2]
+
+    def _enclose(self, box: dict, den_key: str = "plant.den", num_key: str = "plant.num") -> PlantBox:
+        """A PlantBox containing the image of ``box`` (module docstring; docs/theory.md (P1)–(P3)):
+        the hull of the (P1)-(P2) enclosures of the N^p congruent cells of ``box``
+        (N^p <= :data:`ENCLOSURE_CELLS`; each point of the box lies in a cell), rounded outward."""
+        names = list(box)
+        n = max(1, int(ENCLOSURE_CELLS ** (1.0 / len(names)) + 1e-9)) if names else 1
+        edges = {k: [box[k][0] + (box[k][1] - box[k][0]) * Fraction(i, n) for i in range(n + 1)] for k in names}
+        cells = [{k: (edges[k][i], edges[k][i + 1]) for k, i in zip(names, idx)}
+                 for idx in itertools.product(range(n), repeat=len(names))]
+        lead = self._den_stripped[0]  # type: ignore[attr-defined]
+        signs = {(lo > 0) - (hi < 0) for lo, hi in (lead.enclose(c) for c in cells)}
+        if len(signs) > 1 or 0 in signs:  # the sign of the leading coefficient is not fixed on the box
+            self._naive(box, den_key, num_key)
+            d0 = lead.enclose(box)
+            raise ModelError(den_key, f"the leading denominator coefficient {lead} ranges over "
+                                      f"[{_fmt(float(d0[0]))}, {_fmt(float(d0[1]))}] on the box, which contains 0; "
+                                      "narrow the parameters so that its sign is fixed")
+        hull: list = []
+        for cell in cells:
+            ivs = self._naive(cell, den_key, num_key)
+            hull = ivs if not hull else [(min(a, c), max(b, d)) for (a, b), (c, d) in zip(hull, ivs)]
+        nz = self.nz
+        G = [float(int(i == nz - 1)) for i in range(nz)]
+
         def rnd(ivs: list) -> list:
             return [a if a == b else (a, b) for a, b in (outward(iv) for iv in ivs)]
 
         S = _companion(np.array([float(c) for c in self._n_asc[:-1]])) if self.nz else np.zeros((0, 0))
         if self.nz:
             _check_hurwitz("plant.num", S, "the zero dynamics S (minimum phase, Assumption 1)")
-        ge = outward(gi)
-        return PlantBox(nu=self.nu, g=ge if ge[0] < ge[1] else ge[0], F1=rnd(F1), F2=rnd(F2),  # type: ignore[arg-type]
-                        G=np.array([float(x) for x in G]), S=S)
+        ge = outward(hull[0])
+        return PlantBox(nu=self.nu, g=ge if ge[0] < ge[1] else ge[0], F1=rnd(hull[1:1 + nz]),  # type: ignore[arg-type]
+                        F2=rnd(hull[1 + nz:]), G=np.array(G), S=S)  # type: ignore[arg-type]
 
     def enclosure(self, box: Mapping[str, tuple[float, float]] | None = None) -> PlantBox:
         """A normal-form box containing every plant of the physical box (or of ``box``, a
@@ -422,7 +449,14 @@ class PhysicalPlant:
 
     @property
     def scale_limit_reason(self) -> str:
-        return "a declared parameter bound (min/max in [parameters]) would be crossed"
+        """Which declared bound :meth:`scale_limit` is (e.g. ``b reaches its declared min 0``)."""
+        k, out = self.scale_limit(), "no declared bound"
+        for p in self.declared:
+            if p.min is not None and p.nominal > p.lo and (p.nominal - p.min) / (p.nominal - p.lo) == k:
+                return f"{p.name} reaches its declared min {p.min:g}, parameters.{p.name}"
+            if p.max is not None and p.hi > p.nominal and (p.max - p.nominal) / (p.hi - p.nominal) == k:
+                return f"{p.name} reaches its declared max {p.max:g}, parameters.{p.name}"
+        return out
 
     def split_index(self, allowed: Sequence[int]) -> int:
         """The parameter whose halving shrinks the enclosure most (the largest of the two
@@ -463,4 +497,4 @@ def _entry(key: str, i: int, v: Any) -> Expr:
     if isinstance(v, (list, tuple)):
         raise ModelError(f"{key}[{i}]", "an interval coefficient cannot be mixed with physical parameters; declare a "
                                         "parameter (dobcert.Real) for it")
-    return as_expr(v) if not is_expression(v) else as_expr(v)
+    return as_expr(v)

@@ -301,3 +301,13 @@ def test_margin_stops_at_the_declared_bound(motor):
     assert r.limit.kind is LimitKind.DECLARED_BOUND and r.limit.scale == 2.0
     assert "b reaches its declared min 0" in r.limit.reason
     assert seen and min(seen) >= 0.0   # no scaled box with negative damping was ever asked
+
+
+def test_actual_plant_as_a_point_of_the_parameters_round_trips():
+    loop = loads(GOOD + "[plant.actual]\nJ = 1.1\nb = 0.15\n")
+    assert dict(loop.actual.values) == {"J": 1.1, "b": 0.15}
+    assert loop.default_point().g == float(1 / Fraction(1.1))
+    again = loads(loop.to_toml())
+    assert again.fingerprint() == loop.fingerprint() and dict(again.actual.values) == {"J": 1.1, "b": 0.15}
+    with pytest.raises(Exception, match="plant.actual"):
+        loads(GOOD + "[plant.actual]\nJ = 1.3\nb = 0.15\n")

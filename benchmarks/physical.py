@@ -7,7 +7,7 @@ main job (``dobcert.bisect``) runs twice in the same process:
   the physical box (:mod:`dobcert.model.physical`);
 * **coefficient**: over the coefficient box a user gets by dividing by the leading
   coefficient, i.e. the interval hull of (g, F1, F2) over the physical box. It is computed
-  tightly here (the union of the rigorous enclosures of a 6^p grid of sub-boxes, so a
+  tightly here (the union of the rigorous enclosures of a 3^p grid of sub-boxes, each itself a hull over a grid of cells, so a
   sound hull at most a few ulps wider than the exact one), not as one wide enclosure.
 
 Printed: certified and sampled τ_q sets of both, the physical certified lower end over
@@ -36,7 +36,7 @@ SETTINGS = {"dc_motor": {"tau_q_range": (0.02, 0.2), "rtol": 0.002},
             "two_mass": {"tau_q_range": (0.005, 0.5), "rtol": 0.01}}
 
 
-def coefficient_box(loop, n: int = 6):
+def coefficient_box(loop, n: int = 3):
     """The loop with the (tight, sound) interval hull of the physical plant's image as its box."""
     plant = loop.plant
     grids = [np.linspace(p.lo, p.hi, n + 1) for p in plant.declared]

@@ -140,8 +140,9 @@ def two_mass() -> DOBLoop:
 
     J1, J2 ∈ [0.9, 1.1], k ∈ [9, 11], c ∈ [4.5, 5.5] (k, c ≥ 0); ν = 3, a proportional speed
     loop u_r = y_r − y, Q(s) = 1/(τs + 1)³, a first-order actuator lag with τ̄_v = 0.01;
-    nominal plant at the box's centre. The coefficient box of (g, F2) that contains the
-    image holds plants whose outer loop is unstable; the physical box does not. Shipped as
+    nominal plant at the box's centre. Sampled, the physical box is stable for every τ_q in
+    [0.005, 2] s, while the coefficient box (the interval hull of g and F2 over the box)
+    holds plants no (J1, J2, k, c) gives that are unstable from τ_q ≈ 0.086 s. Shipped as
     ``two_mass.toml``.
 
     Examples

@@ -46,6 +46,7 @@ from dobcert.lmi.solvers import Attempt, Solver, SolverStatus, as_solver
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, LyapunovSolution
 from dobcert.lmi.structures import COMMON, get_structure, structure_names
+from dobcert.model.physical import coefficient_loop
 
 if TYPE_CHECKING:
     from dobcert.lmi.programs import Program
@@ -174,6 +175,9 @@ class Certifier:
                  solver: Solver | list[Solver] | tuple[Solver, ...] | None = None):
         if method not in structure_names():
             raise ModelError("method", f"must be one of {structure_names()}, got {method!r}")
+        # A physical plant is certified over its normal-form enclosure: the certificate is for
+        # that box (which contains every plant of the physical box), and says so in its loop.
+        loop = coefficient_loop(loop)
         self.loop = loop
         self.method = method
         self.structure = get_structure(method)

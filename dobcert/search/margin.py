@@ -51,6 +51,7 @@ from dobcert.core.serial import jsonable
 from dobcert.core.validate import check_cell, check_count, check_positive
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop, resolve_tau_v_max
+from dobcert.model.physical import is_physical
 from dobcert.references.sampled import Witness, plant_samples, worst_abscissa
 from dobcert.search.common import CellCertifier, check_rtol, default_certifier
 from dobcert.search.common import ask as ask_certifier
@@ -76,6 +77,7 @@ class MarginStatus(enum.Enum):
 class LimitKind(enum.Enum):
     G_POSITIVE = "g reaches 0"                 #: Assumption 1 (0 < g) fails beyond this scale
     MODEL_INVALID = "model invalid"            #: the scaled loop fails validation
+    DECLARED_BOUND = "declared bound"          #: a physical parameter would cross its declared min/max
     SEARCH_CAP = "search cap"                  #: no instability sampled up to ``k_max``
 
 
@@ -197,6 +199,16 @@ class MarginResult:
         return fig
 
 
+def _default_factory(loop: DOBLoop, method: str) -> CellCertifier:
+    """The default certifier of a scaled loop; over a physical box, a partition of it into
+    sub-boxes certified through their enclosures (:mod:`dobcert.certificates.partition`)."""
+    if is_physical(loop.plant):
+        from dobcert.certificates.partition import PartitionCertifier
+
+        return PartitionCertifier(loop, method)
+    return default_certifier(loop, method)
+
+
 def scaled_loop(loop: DOBLoop, k: float) -> DOBLoop:
     """``loop`` with its plant box scaled by k about the centre (no actual plant).
 
@@ -260,13 +272,15 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     tv = resolve_tau_v_max(loop, tau_v_max)
     if not loop.plant.parameters:
         raise ModelError("plant", "has no uncertain parameter; the margin (a scale of the box) is undefined")
-    factory = certifier_factory or (lambda lp: default_certifier(lp, method))
+    factory = certifier_factory or (lambda lp: _default_factory(lp, method))
     steps: list[MarginStep] = []
     tau_qs = np.geomspace(a, b, int(n_tau_q))
 
     # ---- the structural limit
     limit = MarginLimit(loop.plant.scale_limit(), LimitKind.G_POSITIVE,
                         "g's lower end over the scaled box reaches 0 (Assumption 1: 0 < g)")
+    if hasattr(loop.plant, "scale_limit_reason"):  # physical parameters: scaled about the nominal point
+        limit = MarginLimit(limit.scale, LimitKind.DECLARED_BOUND, loop.plant.scale_limit_reason)
     if not math.isfinite(limit.scale):
         limit = MarginLimit(float(k_max), LimitKind.SEARCH_CAP, f"no instability sampled up to k_max = {k_max:g}")
     loops: dict[float, DOBLoop] = {}

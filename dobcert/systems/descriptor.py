@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike
 from dobcert.model.affine import AffinePlantBox
 from dobcert.model.loop import DOBLoop
 from dobcert.model.normal_form import shift_matrices
+from dobcert.model.physical import coefficient_loop
 
 __all__ = ["Blocks", "Descriptor", "descriptor", "descriptor_matrices", "rational", "rounded", "rational_affine"]
 
@@ -183,6 +184,7 @@ def descriptor_matrices(loop: DOBLoop, g: Any, F1: ArrayLike, F2: ArrayLike, G: 
 
 def _rational_family(loop: DOBLoop) -> tuple[list, list, Blocks]:
     """([M_0, M_1, …], [N_0, N_1, …], blocks) of (27) in exact rationals (:func:`rational_affine`)."""
+    loop = coefficient_loop(loop)  # a physical plant: the normal-form box that encloses it
     box = loop.plant
     p = len(box.parameters)
 
@@ -244,6 +246,7 @@ def descriptor(loop: DOBLoop) -> Descriptor:
     >>> d.names, d.M0.shape, len(d.Mj)
     (('g', 'F2[1]'), (8, 8), 2)
     """
+    loop = coefficient_loop(loop)
     params = loop.plant.parameters
     Ms, Ns, bl = _rational_family(loop)
     M0, *Mj = (rounded(m) for m in Ms)

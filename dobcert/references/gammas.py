@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Iterator, Mapping
 
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
@@ -25,7 +25,7 @@ from dobcert.core.exceptions import ModelError
 from dobcert.model.loop import DOBLoop, PlantPoint, spectral_abscissa
 from dobcert.systems.realizations import reduced
 
-__all__ = ["PointGammas", "gammas_at", "analytic_points"]
+__all__ = ["PointGammas", "gammas_at", "analytic_points", "spread_points"]
 
 
 def _norm(a: np.ndarray) -> float:
@@ -135,3 +135,33 @@ def analytic_points(loop: DOBLoop, n_grid: int = 5) -> list[PlantPoint]:
 
 
 # --------------------------------------------------------------------------- the interval
+
+
+def spread_points(loop: DOBLoop, n_grid: int = 5, *, small: int = 25) -> Iterator[PlantPoint]:
+    """The points of :func:`analytic_points`, lazily, vertices first when there are more than ``small``.
+
+    Up to ``small`` points come in :func:`analytic_points`' order. A larger grid (n_grid^p
+    grows fast: 5^10 ≈ 10^7) starts with the 2^p vertices, then the other grid points, so
+    that a caller that stops early (:func:`~dobcert.references.theorem2.analytic_bounds`
+    stops once the intersected interval is empty) has seen the corners of the box first.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> [p.g for p in spread_points(dobcert.examples.paper(), small=4)][:4]
+    [1.0, 1.0, 4.0, 4.0]
+    """
+    if n_grid < 2:
+        raise ModelError("n_grid", f"must be >= 2, got {n_grid}")
+    box = loop.plant
+    names = [p.name for p in box.parameters]
+    if n_grid ** len(names) <= small:
+        yield from analytic_points(loop, n_grid)
+        return
+    point = lambda c: box.point_from_fraction(dict(zip(names, c)))  # noqa: E731
+    yield from (point(c) for c in itertools.product((0.0, 1.0), repeat=len(names)))
+    fr = np.linspace(0.0, 1.0, n_grid).tolist()
+    inner = fr[1:-1]
+    for c in itertools.product(fr, repeat=len(names)):
+        if any(x in inner for x in c):   # not a vertex
+            yield point(c)

@@ -57,7 +57,10 @@ The γ's depend on the plant, and so do P_s, P_f, P_v: each plant has its own V2
 intersection of their intervals for one common δ. With ``plant=None`` the points are
 the box's vertices and a tensor grid of ``n_grid`` (≥ 5) points per uncertain
 parameter (the vertices are on it). This is a sampled robust bound: it holds at the
-evaluated points, not provably between them.
+evaluated points, not provably between them. More points can only narrow the
+intersection, so the evaluation stops once the answer is empty or Theorem 2 fails at a
+point (:func:`_points`): p = 10 has 5^10 grid points, and an empty answer is usually
+settled by the first 25.
 
 The choice of δ: every τ_lo term depends on one γ and increases with it, so the
 intersection over points is τ_lo(δ) = max{L0, L1/δ, L2·δ} with L0 = max 16γ10τ̄_v,
@@ -84,16 +87,17 @@ True
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max
-from dobcert.references.gammas import PointGammas, analytic_points, gammas_at
+from dobcert.references.gammas import PointGammas, analytic_points, gammas_at, spread_points
 
 __all__ = ["AnalyticBounds", "PointGammas", "analytic_bounds", "gammas_at", "analytic_points", "tau_v_threshold",
            "short_reason"]
@@ -109,6 +113,8 @@ TAU_HI_TERMS = ("1/(8 (2 gamma1^2 + gamma3))", "delta / (64 gamma5^2 tau_v)", "1
 #: terms differ by rounding only (a few ulp, ~1e-16 relative), which decides nothing; 1e-9
 #: is far above that and far below any difference that matters for the interval.
 TIE_RTOL = 1e-9
+#: Plant points of the first chunk of the robust evaluation (all of a 5 × 5 grid: p ≤ 2 evaluates every point).
+FIRST_CHUNK = 25
 
 
 def _tie(v: float, best: float) -> bool:
@@ -310,16 +316,43 @@ def _theta_sup(signal_bounds: float | None) -> float:
     return th
 
 
-def _points(loop: DOBLoop, plant: Mapping | PlantPoint | None, theta_sup: float,
-            n_grid: int) -> tuple[list[PointGammas], list[str], bool]:
-    """γ's at the evaluated plants, and the messages of the plants where Theorem 2 does not apply."""
-    pts = analytic_points(loop, n_grid) if plant is None else [loop.point(plant)]
-    ok, failed = [], []
-    for p in pts:
-        try:
-            ok.append(gammas_at(loop, p, theta_sup))
-        except ModelError as exc:  # A_f or F_s not Hurwitz there
-            failed.append(exc.reason)
+def _points(loop: DOBLoop, plant: Mapping | PlantPoint | None, theta_sup: float, n_grid: int,
+            tau_v_max: float | None = None) -> tuple[list[PointGammas], list[str], bool]:
+    """γ's at the evaluated plants, and the messages of the plants where Theorem 2 does not apply.
+
+    With ``tau_v_max`` (robust case), the points come from :func:`spread_points` in chunks
+    of :data:`FIRST_CHUNK`, 2·FIRST_CHUNK, … and the evaluation stops after the first chunk
+    that leaves the answer settled: a point where Theorem 2 does not apply, or an empty
+    interval at τ̄_v. Either is final, because every constant of :func:`_constants` is a
+    max (τ_lo terms, the δ range's lower end, γ11) or a min (τ_hi terms, the δ range's upper
+    end) over the points: more points can only narrow the interval. Without ``tau_v_max``
+    (:func:`tau_v_threshold`, which needs every point) all points are evaluated.
+    """
+    if plant is not None:
+        pts: Iterable[PlantPoint] = [loop.point(plant)]
+    else:
+        pts = spread_points(loop, n_grid, small=FIRST_CHUNK) if tau_v_max is not None else analytic_points(loop, n_grid)
+    ok: list[PointGammas] = []
+    failed: list[str] = []
+
+    def evaluate(batch: Iterable[PlantPoint]) -> int:
+        n = 0
+        for p in batch:
+            n += 1
+            try:
+                ok.append(gammas_at(loop, p, theta_sup))
+            except ModelError as exc:  # A_f or F_s not Hurwitz there
+                failed.append(exc.reason)
+        return n
+
+    if tau_v_max is None:
+        evaluate(pts)
+        return ok, failed, plant is None
+    it, chunk = iter(pts), FIRST_CHUNK
+    while evaluate(itertools.islice(it, chunk)) == chunk:
+        if failed or _evaluate(_constants(ok), tau_v_max)["interval"] is None:
+            break
+        chunk *= 2
     return ok, failed, plant is None
 
 
@@ -338,7 +371,10 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
         τ̄_v; default the loop's.
     plant : mapping or PlantPoint, optional
         One plant point. ``None`` (default): robust over the box, at the vertices and a
-        tensor grid of ``n_grid`` points per uncertain parameter, with one common δ.
+        tensor grid of ``n_grid`` points per uncertain parameter, with one common δ. The
+        points are evaluated in chunks (:data:`FIRST_CHUNK`, doubling) until the answer is
+        final: an empty interval, or a point where Theorem 2 does not apply, stays so on
+        more points (docs/theory.md §4, "Robust evaluation"); ``points`` lists those evaluated.
     signal_bounds : float, optional
         sup_t ‖θ(t)‖ for γ6 and γ12 (default 0: y_r = d = 0). They do not affect the interval.
     n_grid : int
@@ -368,7 +404,7 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
     """
     tv = resolve_tau_v_max(loop, tau_v_max)
     th = _theta_sup(signal_bounds)
-    points, failed, robust = _points(loop, plant, th, n_grid)
+    points, failed, robust = _points(loop, plant, th, n_grid, tv)
     n = len(points) + len(failed)
     if not points:
         nan, empty = math.nan, np.zeros((0, 0))

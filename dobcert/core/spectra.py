@@ -29,12 +29,22 @@ has an exactly known 8×8 matrix, abscissa −2⁻²⁰, for which float64 retur
 3. eigenvalues still in doubt are looked up as μ = 1/λ in A⁻¹ = M⁻¹E (Re μ has the
    sign of Re λ; ‖M⁻¹E‖ does not grow like 1/τ_v, so the slow eigenvalues of stiff
    samples, τ_v ≪ τ_q, are accurate there), with the same bound;
-4. anything left is recomputed in :data:`MP_DPS`-digit arithmetic (mpmath); a sample
+4. a matrix still in doubt whose float64 abscissa is negative gets a **Lyapunov
+   certificate** (:func:`lyapunov_certifies_stable`): on the exactly balanced matrix
+   B = D⁻¹AD (D a diagonal of powers of 2, so B has A's spectrum), P solves
+   BᵀP + PB = −I in float64, and P ≻ 0, BᵀP + PB ≺ 0 are checked against a
+   rigorous bound on the rounding of the products (Higham's γ_n) and the eigenvalue
+   allowance above. Both inequalities for a float P prove B, hence A, Hurwitz
+   (Lyapunov's theorem), whatever the conditioning of the eigenvalues: this settles the
+   stiff samples (τ_q ≪ τ_v, ‖A‖ ~ 1e10, slow eigenvalues ~ −0.1) in about a millisecond
+   where the recomputation takes about a second. A failed certificate decides nothing;
+5. anything left is recomputed in :data:`MP_DPS`-digit arithmetic (mpmath); a sample
    still within √(10^−MP_DPS)·‖A‖_F of the axis is *marginal* and counted as **not
    stable** (a necessary condition must not call stable what it cannot resolve).
 
 Ill-conditioned (near-defective) eigenvalues have huge κ_i, so step 2 leaves them to
-steps 3–4 instead of trusting a wrong sign. Near a boundary α changes at a rate
+steps 3–5 instead of trusting a wrong sign. No step calls an unstable matrix stable: step 1
+is the trusted one above, steps 2–3 need the bound, step 4 a verified certificate. Near a boundary α changes at a rate
 |dα/dτ_q| of order one or more, so none of this moves a bisected end by anything near
 ``rtol``.
 
@@ -55,8 +65,8 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 
-__all__ = ["Abscissae", "spectral_abscissae", "spectral_abscissa", "is_hurwitz", "AMBIGUOUS_FACTOR", "BACKWARD_FACTOR",
-           "MP_DPS"]
+__all__ = ["Abscissae", "spectral_abscissae", "spectral_abscissa", "is_hurwitz", "lyapunov_certifies_stable",
+           "AMBIGUOUS_FACTOR", "BACKWARD_FACTOR", "MP_DPS"]
 
 #: Eigenvalues with Re λ ≥ −AMBIGUOUS_FACTOR·‖A‖_F need an error bound before a verdict (√eps).
 AMBIGUOUS_FACTOR = math.sqrt(np.finfo(float).eps)
@@ -96,11 +106,15 @@ class Abscissae:
         Matrices recomputed in :data:`MP_DPS`-digit arithmetic.
     n_marginal : int
         Matrices still unresolved there (their value is ≥ 0: counted as not stable).
+    n_lyapunov : int
+        Matrices in doubt after the eigenvalue bounds that a verified Lyapunov certificate
+        proved Hurwitz (step 4 of the module docstring), so not recomputed.
     """
 
     values: np.ndarray
     n_extended: int = 0
     n_marginal: int = 0
+    n_lyapunov: int = 0
 
 
 def spectral_abscissae(A: np.ndarray, inverse=None) -> Abscissae:
@@ -167,13 +181,16 @@ def spectral_abscissae(A: np.ndarray, inverse=None) -> Abscissae:
         und[todo] = sub & ~neg_b & ~pos_b
         pos[todo] |= pos_b
     vals = w.real.max(axis=1)
-    n_ext = n_marg = 0
+    n_ext = n_marg = n_lyap = 0
     for j in np.nonzero(und.any(axis=1) & ~pos.any(axis=1))[0]:
+        if vals[j] < 0 and lyapunov_certifies_stable(As[j]):
+            n_lyap += 1
+            continue
         vals[j], marginal = _extended_abscissa(As[j], ns[j])
         n_ext += 1
         n_marg += marginal
     a[sus] = vals
-    return Abscissae(values=a, n_extended=n_ext, n_marginal=n_marg)
+    return Abscissae(values=a, n_extended=n_ext, n_marginal=n_marg, n_lyapunov=n_lyap)
 
 
 def spectral_abscissa(a) -> float:
@@ -199,6 +216,75 @@ def spectral_abscissa(a) -> float:
 def is_hurwitz(a) -> bool:
     """True iff every eigenvalue of ``a`` lies in the open left half-plane, beyond rounding."""
     return spectral_abscissa(a) < 0
+
+
+def _exact_balance(A: np.ndarray) -> np.ndarray:
+    """D⁻¹AD with D diagonal powers of 2 (LAPACK's balancing), or A itself where that would not be exact.
+
+    Scaling by a power of 2 is exact unless a result leaves the normal range, so the
+    balanced matrix is used only when every entry stays normal (or zero) and finite; then
+    it has exactly A's eigenvalues.
+    """
+    from scipy.linalg import matrix_balance
+
+    with np.errstate(all="ignore"):
+        _, t = matrix_balance(A, permute=False, separate=True)
+        d = np.asarray(t[0], dtype=float)
+        if not (np.all(np.isfinite(d)) and np.all(d > 0) and np.all(np.frexp(d)[0] == 0.5)):
+            return A
+        B = A * (d[None, :] / d[:, None])   # ratios of powers of 2 are exact; so is each product, if normal
+    nz = B != 0
+    if not (np.all(np.isfinite(B)) and np.array_equal(nz, A != 0)
+            and (not nz.any() or np.abs(B[nz]).min() >= np.finfo(float).tiny)):
+        return A
+    return B
+
+
+def lyapunov_certifies_stable(A: np.ndarray) -> bool:
+    """True only if a float64 Lyapunov matrix proves A Hurwitz beyond rounding (step 4 of the module docstring).
+
+    With B the exactly balanced A (:func:`_exact_balance`, same spectrum) and P = Pᵀ the
+    float solution of BᵀP + PB = −I: the computed X = fl(BᵀP + PB) differs from the exact
+    one entrywise by at most γ_{n+1}(|Bᵀ||P| + |P||B|) (Higham, *Accuracy and Stability of
+    Numerical Algorithms*, §3.5; taken here with γ = 2(n+2)·eps/(1 − (n+2)·eps), twice that,
+    which also covers the rounding of the bound itself and of X's symmetric part). Then
+    λ_max(BᵀP + PB) ≤ λ̂_max + ‖bound‖_F + BACKWARD_FACTOR·n·eps·‖X‖_F (Weyl, with the
+    eigensolver's backward-error allowance of the module docstring) and
+    λ_min(P) ≥ λ̂_min(P) − BACKWARD_FACTOR·n·eps·‖P‖_F. Both signs right is Lyapunov's
+    theorem: A is Hurwitz. False decides nothing.
+
+    Examples
+    --------
+    >>> A = np.array([[-1e-6, 1e8], [0.0, -1e-6]])     # a stiff Jordan-like block, abscissa -1e-6
+    >>> lyapunov_certifies_stable(A), lyapunov_certifies_stable(-A)
+    (True, False)
+    """
+    from scipy.linalg import solve_continuous_lyapunov
+
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    if n == 0 or not np.all(np.isfinite(A)):
+        return False
+    B = _exact_balance(A)
+    with np.errstate(all="ignore"):
+        try:
+            P = solve_continuous_lyapunov(B.T, -np.eye(n))
+        except (np.linalg.LinAlgError, ValueError):
+            return False
+        P = (P + P.T) / 2                       # exactly symmetric: fl(a + b) = fl(b + a)
+        if not np.all(np.isfinite(P)):
+            return False
+        X = B.T @ P + P @ B
+        Xs = (X + X.T) / 2
+        gam = 2 * (n + 2) * _EPS / (1 - (n + 2) * _EPS)
+        bound = gam * (np.abs(B.T) @ np.abs(P) + np.abs(P) @ np.abs(B)) + _EPS * np.abs(Xs)
+        if not (np.all(np.isfinite(bound)) and np.all(np.isfinite(Xs))):
+            return False
+        slack = 1.01                            # the float norms' own rounding (n·eps ≪ 0.01)
+        allow = BACKWARD_FACTOR * n * _EPS
+        x_max = np.linalg.eigvalsh(Xs)[-1] + slack * (np.linalg.norm(bound) + allow * np.linalg.norm(Xs))
+        p_min = np.linalg.eigvalsh(P)[0] - slack * allow * np.linalg.norm(P)
+    return bool(x_max < 0 and p_min > 0)
 
 
 def _extended_abscissa(A: np.ndarray, norm: float) -> tuple[float, bool]:

@@ -115,6 +115,9 @@ class SampledStability:
         Samples whose verdict needed the extended-precision recomputation.
     n_marginal : int
         Samples that neither float64 nor extended precision could resolve (counted as not stable).
+    n_lyapunov : int
+        Samples in doubt after the eigenvalue bounds that a verified Lyapunov certificate
+        proved stable, without the extended-precision recomputation.
     """
 
     stable_intervals: list
@@ -127,6 +130,7 @@ class SampledStability:
     n_tau_v: int
     n_extended: int = 0
     n_marginal: int = 0
+    n_lyapunov: int = 0
 
     @property
     def kind(self) -> str:
@@ -143,7 +147,7 @@ class SampledStability:
                          "witnesses": [w.to_dict() for w in self.witnesses], "tau_q_range": list(self.tau_q_range),
                          "tau_v_max": self.tau_v_max, "rtol": self.rtol, "n_spectra": self.n_spectra,
                          "n_plants": self.n_plants, "n_tau_v": self.n_tau_v, "n_extended": self.n_extended,
-                         "n_marginal": self.n_marginal})
+                         "n_marginal": self.n_marginal, "n_lyapunov": self.n_lyapunov})
 
     def __repr__(self) -> str:
         return (f"SampledStability(stable={format_intervals(self.stable_intervals)}, witnesses={len(self.witnesses)}, "
@@ -331,4 +335,4 @@ def sampled_stability(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 1
             witnesses.append(s.witness(t_w, region[t_w]))
     return SampledStability(stable_intervals=intervals, witnesses=witnesses, tau_q_range=(lo, hi), tau_v_max=tv,
                             rtol=float(rtol), n_spectra=s.n_spectra, n_plants=len(pts), n_tau_v=s.tau_vs.size,
-                            n_extended=s.n_extended, n_marginal=s.n_marginal)
+                            n_extended=s.n_extended, n_marginal=s.n_marginal, n_lyapunov=s.n_lyapunov)

@@ -72,6 +72,7 @@ class DescriptorSpectra:
         self.n_spectra = 0
         self.n_marginal = 0
         self.n_extended = 0
+        self.n_lyapunov = 0
 
     def abscissae(self, tau_qs) -> np.ndarray:
         """Resolved abscissas, shape (Q, T, P) for Q τ_q values, T τ_v values, P plants."""
@@ -92,6 +93,7 @@ class DescriptorSpectra:
             r = spectral_abscissae(A, inverse=inverse)                   # A⁻¹ = M⁻¹E: column j times e_j
             alpha[s:s + _CHUNK] = r.values
             self.n_extended += r.n_extended
+            self.n_lyapunov += r.n_lyapunov
             self.n_marginal += r.n_marginal
         self.n_spectra += e.shape[0]
         return alpha.reshape(Q, T, P)

@@ -16,12 +16,16 @@ import numpy as np
 import pytest
 from test_exact import exact_nonnormal_matrix
 
-from dobcert.core.spectra import lyapunov_certifies_stable, spectral_abscissae
+from dobcert.core.spectra import lyapunov_certifies_stable, lyapunov_inertia, spectral_abscissae
+
+
+def mp_real_parts(A: np.ndarray, dps: int = 50) -> list[float]:
+    with mpmath.workdps(dps):
+        return [float(mpmath.re(z)) for z in mpmath.eig(mpmath.matrix(A.tolist()), left=False, right=False)]
 
 
 def mp_abscissa(A: np.ndarray, dps: int = 50) -> float:
-    with mpmath.workdps(dps):
-        return max(float(mpmath.re(z)) for z in mpmath.eig(mpmath.matrix(A.tolist()), left=False, right=False))
+    return max(mp_real_parts(A, dps))
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -29,8 +33,9 @@ def test_exactly_known_unstable_defective_matrices_are_never_certified(seed):
     """Exact abscissa +2⁻²⁰ (a Jordan pair, integer couplings up to 64), and +2⁻²¹ after an
     exact shift: the certificate must fail on both, whatever float64's eigenvalues say."""
     A = exact_nonnormal_matrix(1, seed=seed)
-    assert not lyapunov_certifies_stable(A)
-    assert not lyapunov_certifies_stable(A - 2.0**-21 * np.eye(8))
+    for M in (A, A - 2.0**-21 * np.eye(8)):
+        assert not lyapunov_certifies_stable(M)
+        assert lyapunov_inertia(M) in (None, 2)   # the Jordan pair: two eigenvalues at +2⁻²⁰ (+2⁻²¹)
 
 
 def _near_marginal(rng, n, shift, coupling):
@@ -47,13 +52,18 @@ def _near_marginal(rng, n, shift, coupling):
 def test_never_certifies_an_unstable_matrix_against_mpmath(coupling, shifts):
     """200 seeded non-normal matrices with exact abscissa just either side of the axis: every
     certified one is Hurwitz in 50-digit arithmetic (the truth is taken on the float matrix
-    itself, after the shift's rounding), and the certificate is not vacuous."""
+    itself, after the shift's rounding), every inertia given is the exact count of right
+    half-plane eigenvalues, and the certificate is not vacuous."""
     rng = np.random.default_rng(20261218)
     certified = stable = 0
     for _ in range(200):
         A = _near_marginal(rng, int(rng.integers(3, 9)), float(rng.choice(shifts)), coupling)
-        truth = mp_abscissa(A)
+        re = mp_real_parts(A)
+        truth = max(re)
         stable += truth < 0
+        k = lyapunov_inertia(A)
+        if k is not None:   # a count, when given, is the exact one
+            assert k == sum(x > 0 for x in re), (k, re, A.tolist())
         if lyapunov_certifies_stable(A):
             certified += 1
             assert truth < 0, (truth, A.tolist())

@@ -29,15 +29,16 @@ has an exactly known 8×8 matrix, abscissa −2⁻²⁰, for which float64 retur
 3. eigenvalues still in doubt are looked up as μ = 1/λ in A⁻¹ = M⁻¹E (Re μ has the
    sign of Re λ; ‖M⁻¹E‖ does not grow like 1/τ_v, so the slow eigenvalues of stiff
    samples, τ_v ≪ τ_q, are accurate there), with the same bound;
-4. a matrix still in doubt whose float64 abscissa is negative gets a **Lyapunov
-   certificate** (:func:`lyapunov_certifies_stable`): on the exactly balanced matrix
-   B = D⁻¹AD (D a diagonal of powers of 2, so B has A's spectrum), P solves
-   BᵀP + PB = −I in float64, and P ≻ 0, BᵀP + PB ≺ 0 are checked against a
+4. a matrix still in doubt gets a **Lyapunov certificate** (:func:`lyapunov_inertia`):
+   on the exactly balanced matrix B = D⁻¹AD (D a diagonal of powers of 2, so B has A's
+   spectrum), P solves BᵀP + PB = −I in float64, and BᵀP + PB ≺ 0 is checked against a
    rigorous bound on the rounding of the products (Higham's γ_n) and the eigenvalue
-   allowance above. Both inequalities for a float P prove B, hence A, Hurwitz
-   (Lyapunov's theorem), whatever the conditioning of the eigenvalues: this settles the
-   stiff samples (τ_q ≪ τ_v, ‖A‖ ~ 1e10, slow eigenvalues ~ −0.1) in about a millisecond
-   where the recomputation takes about a second. A failed certificate decides nothing;
+   allowance above. Then the inertia theorem counts A's right half-plane eigenvalues as
+   P's negative ones (P ≻ 0: Hurwitz, Lyapunov's theorem), whatever the conditioning of
+   the eigenvalues: this settles the stiff samples (τ_q ≪ τ_v, ‖A‖ ~ 1e10, slow
+   eigenvalues ~ −0.1) in about a millisecond where the recomputation takes about a
+   second. The verdict is taken when float64's abscissa has the proved sign (its value
+   is then reported); otherwise, or when the certificate fails, nothing is decided;
 5. anything left is recomputed in :data:`MP_DPS`-digit arithmetic (mpmath); a sample
    still within √(10^−MP_DPS)·‖A‖_F of the axis is *marginal* and counted as **not
    stable** (a necessary condition must not call stable what it cannot resolve).
@@ -59,6 +60,7 @@ Examples
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +68,7 @@ import numpy as np
 from dobcert.core.exceptions import ModelError
 
 __all__ = ["Abscissae", "spectral_abscissae", "spectral_abscissa", "is_hurwitz", "lyapunov_certifies_stable",
+           "lyapunov_inertia",
            "AMBIGUOUS_FACTOR", "BACKWARD_FACTOR", "MP_DPS"]
 
 #: Eigenvalues with Re λ ≥ −AMBIGUOUS_FACTOR·‖A‖_F need an error bound before a verdict (√eps).
@@ -107,8 +110,8 @@ class Abscissae:
     n_marginal : int
         Matrices still unresolved there (their value is ≥ 0: counted as not stable).
     n_lyapunov : int
-        Matrices in doubt after the eigenvalue bounds that a verified Lyapunov certificate
-        proved Hurwitz (step 4 of the module docstring), so not recomputed.
+        Matrices in doubt after the eigenvalue bounds whose sign a verified Lyapunov
+        certificate settled (step 4 of the module docstring), so not recomputed.
     """
 
     values: np.ndarray
@@ -183,7 +186,8 @@ def spectral_abscissae(A: np.ndarray, inverse=None) -> Abscissae:
     vals = w.real.max(axis=1)
     n_ext = n_marg = n_lyap = 0
     for j in np.nonzero(und.any(axis=1) & ~pos.any(axis=1))[0]:
-        if vals[j] < 0 and lyapunov_certifies_stable(As[j]):
+        k = lyapunov_inertia(As[j])
+        if k is not None and (k == 0) == (vals[j] < 0):   # proved, and float64's value has the proved sign
             n_lyap += 1
             continue
         vals[j], marginal = _extended_abscissa(As[j], ns[j])
@@ -240,8 +244,8 @@ def _exact_balance(A: np.ndarray) -> np.ndarray:
     return B
 
 
-def lyapunov_certifies_stable(A: np.ndarray) -> bool:
-    """True only if a float64 Lyapunov matrix proves A Hurwitz beyond rounding (step 4 of the module docstring).
+def lyapunov_inertia(A: np.ndarray) -> int | None:
+    """How many eigenvalues of A lie in the open right half-plane, proved by a float64 Lyapunov matrix; None if not.
 
     With B the exactly balanced A (:func:`_exact_balance`, same spectrum) and P = Pᵀ the
     float solution of BᵀP + PB = −I: the computed X = fl(BᵀP + PB) differs from the exact
@@ -249,42 +253,59 @@ def lyapunov_certifies_stable(A: np.ndarray) -> bool:
     Numerical Algorithms*, §3.5; taken here with γ = 2(n+2)·eps/(1 − (n+2)·eps), twice that,
     which also covers the rounding of the bound itself and of X's symmetric part). Then
     λ_max(BᵀP + PB) ≤ λ̂_max + ‖bound‖_F + BACKWARD_FACTOR·n·eps·‖X‖_F (Weyl, with the
-    eigensolver's backward-error allowance of the module docstring) and
-    λ_min(P) ≥ λ̂_min(P) − BACKWARD_FACTOR·n·eps·‖P‖_F. Both signs right is Lyapunov's
-    theorem: A is Hurwitz. False decides nothing.
+    eigensolver's backward-error allowance of the module docstring). When that is < 0,
+    the inertia theorem (Ostrowski–Schneider) says A has no eigenvalue on the imaginary
+    axis and as many in the right half-plane as P has negative eigenvalues; each of P's
+    computed eigenvalues is within BACKWARD_FACTOR·n·eps·‖P‖_F of an exact one. The count
+    is returned only when every eigenvalue of P is that far from 0 (0: A is Hurwitz).
 
     Examples
     --------
     >>> A = np.array([[-1e-6, 1e8], [0.0, -1e-6]])     # a stiff Jordan-like block, abscissa -1e-6
-    >>> lyapunov_certifies_stable(A), lyapunov_certifies_stable(-A)
-    (True, False)
+    >>> lyapunov_inertia(A), lyapunov_inertia(-A), lyapunov_inertia(np.diag([1.0, -2.0]))
+    (0, 2, 1)
     """
     from scipy.linalg import solve_continuous_lyapunov
 
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
     if n == 0 or not np.all(np.isfinite(A)):
-        return False
+        return None
     B = _exact_balance(A)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # λ_i + λ_j ≈ 0: scipy perturbs; P is checked below anyway
         try:
             P = solve_continuous_lyapunov(B.T, -np.eye(n))
         except (np.linalg.LinAlgError, ValueError):
-            return False
+            return None
         P = (P + P.T) / 2                       # exactly symmetric: fl(a + b) = fl(b + a)
         if not np.all(np.isfinite(P)):
-            return False
+            return None
         X = B.T @ P + P @ B
         Xs = (X + X.T) / 2
         gam = 2 * (n + 2) * _EPS / (1 - (n + 2) * _EPS)
         bound = gam * (np.abs(B.T) @ np.abs(P) + np.abs(P) @ np.abs(B)) + _EPS * np.abs(Xs)
         if not (np.all(np.isfinite(bound)) and np.all(np.isfinite(Xs))):
-            return False
+            return None
         slack = 1.01                            # the float norms' own rounding (n·eps ≪ 0.01)
         allow = BACKWARD_FACTOR * n * _EPS
         x_max = np.linalg.eigvalsh(Xs)[-1] + slack * (np.linalg.norm(bound) + allow * np.linalg.norm(Xs))
-        p_min = np.linalg.eigvalsh(P)[0] - slack * allow * np.linalg.norm(P)
-    return bool(x_max < 0 and p_min > 0)
+        p_ev = np.linalg.eigvalsh(P)
+        p_tol = slack * allow * np.linalg.norm(P)
+    if not (x_max < 0 and np.all(np.abs(p_ev) > p_tol)):
+        return None
+    return int((p_ev < 0).sum())
+
+
+def lyapunov_certifies_stable(A: np.ndarray) -> bool:
+    """True only if :func:`lyapunov_inertia` proves A Hurwitz (step 4 of the module docstring); False decides nothing.
+
+    Examples
+    --------
+    >>> lyapunov_certifies_stable(np.array([[-1e-6, 1e8], [0.0, -1e-6]])), lyapunov_certifies_stable(np.eye(2))
+    (True, False)
+    """
+    return lyapunov_inertia(A) == 0
 
 
 def _extended_abscissa(A: np.ndarray, norm: float) -> tuple[float, bool]:

@@ -25,7 +25,6 @@ import numpy as np
 import pytest
 
 import dobcert
-from dobcert.model.loop import spectral_abscissa
 from dobcert.references.sampled import sampled_stability
 
 from soundness import unstable_samples

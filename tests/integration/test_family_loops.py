@@ -29,7 +29,7 @@ from dobcert.references.sampled import sampled_stability
 
 from soundness import unstable_samples
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
 sys.path.insert(0, str(BENCH))
 family = pytest.importorskip("family")
 pytest.importorskip("control")

@@ -74,7 +74,7 @@ def test_the_stiff_family_samples_no_longer_go_to_mpmath():
     """A 15-state family loop with 10 uncertain coefficients at τ_q = 1e-5 ≪ τ_v = 0.01
     (‖A‖ ~ 1e10, slow eigenvalues ~ −0.17): float64's bounds leave its spectra in doubt.
     The Lyapunov step settles them all as stable, as 50-digit mpmath agrees."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
     family = pytest.importorskip("family")
     family_gen = pytest.importorskip("family_gen")
     pytest.importorskip("control")

@@ -14,9 +14,10 @@ from pathlib import Path
 import mpmath
 import numpy as np
 import pytest
-from test_exact import exact_nonnormal_matrix
 
 from dobcert.core.spectra import lyapunov_certifies_stable, lyapunov_inertia, spectral_abscissae
+
+from ..references.test_sampled import exact_nonnormal_matrix
 
 
 def mp_real_parts(A: np.ndarray, dps: int = 50) -> list[float]:

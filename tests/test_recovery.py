@@ -231,7 +231,7 @@ def test_cli_json_keys(paper_result, capsys):
     assert main(["recovery", "--tau-q", *map(str, PAPER_CELL), "--json", "--samples", "0"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert {"status", "tau_q", "tau_v_max", "gains", "sampled", "norm"} <= set(d)
-    assert d["norm"] == "hinf" and set(d["gains"]) == set(d["sampled"]) == {"d_dot", "yr_dot"}
+    assert d["norm"] == "hinf" and set(d["gains"]) == set(d["sampled"]) == {"d_dot", "yr_dot", "n_y", "n_u"}
     assert d["gains"]["d_dot"] == pytest.approx(paper_result.gains["d_dot"], rel=1e-3)
 
 

@@ -150,7 +150,7 @@ MUTANTS = (
            (Patch("dobcert/search/intervals.py", "if self._open(cell) and self._budget_left():",
                   "if cell.solved and self._open(cell) and self._budget_left():"),)),
     Mutant("recovery-lambda-not-charged", "the gain check ignores the curvature matrices Λ_j it charges to stability",
-           (Patch(LMI + "recovery.py", "                F[:data.n, :data.n] += lam\n", ""),)),
+           (Patch(LMI + "recovery.py", "                    F[:data.n, :data.n] += lam\n", ""),)),
     Mutant("loop-data-rounding-not-charged", "the check leaves out the rounding of the loop data (data_bound is 0)",
            (Patch(LMI + "structure.py", "    return DATA_ROUNDING * float(np.linalg.norm(2 * abs_p @ abs_m))",
                   "    return 0.0"),)),
@@ -198,6 +198,21 @@ MUTANTS = (
     Mutant("effort-wrong-actuator-state", "u is read off the last actuator state instead of C_v v (loop break, effort)",
            (Patch("dobcert/systems/realizations.py", "    r[0, n - loop.unmodeled.m:] = loop.unmodeled.C",
                   "    r[0, n - 1] = 1.0"),)),
+    Mutant("noise-sigma-one-end", "the noise channels' σ_k = τ_q^-k box keeps only its lower end b^-k (program and check)",
+           (Patch(LMI + "recovery.py", "        out = [{**v, k: x} for v in out for x in (lo, hi)]",
+                  "        out = [{**v, k: x} for v in out for x in (lo, lo)]"),)),
+    Mutant("noise-feedthrough-dropped", "the feedthrough τ_q^-ν C_ξ A_ξ^(ν−1) B_ξ n/g_n of the DOB into u_v is left out "
+                                        "of the noise input",
+           (Patch("dobcert/systems/error.py", '    terms[nu][blocks.sl("zeta")] += sign * feed * Bxi\n', ""),)),
+    Mutant("noise-lifted-form-accepted", "the gain check accepts a noise channel's solution in the lifted form",
+           (Patch(LMI + "recovery.py", "(sol.form != want and (noise or want == \"lifted\"))",
+                  "(sol.form != want and want == \"lifted\")"),)),
+    Mutant("noise-input-rounding-not-charged", "the gain check leaves out the rounding of the noise input B_n",
+           (Patch(LMI + "recovery.py", "                              2 * float(np.linalg.norm(absP @ err)))",
+                  "                              0.0)"),)),
+    Mutant("recovery-partial-channels-verify", "verify accepts a recovery file with the noise channels alone",
+           (Patch(CERTIFY + "recovery_certificate.py", "COMPLETE = (CHANNEL_NAMES, CHANNEL_NAMES[:2])",
+                  "COMPLETE = (CHANNEL_NAMES, CHANNEL_NAMES[:2], CHANNEL_NAMES[2:])"),)),
 )
 
 

@@ -3,7 +3,8 @@
 A :class:`RecoveryCertificate` claims: for every plant in the box (constant parameters),
 every τ_v in (0, τ̄_v] and every τ_q in the cell [a, b], the DOB loop is exponentially
 stable and its error e = y − y_n obeys ``‖T_d‖∞ ≤ γ_d`` and ``‖T_r‖∞ ≤ γ_r``, where
-``e = T_d ḋ + T_r ẏ_r`` (``docs/recovery.md``). Each channel carries a bounded-real-lemma
+``e = T_d ḋ + T_r ẏ_r`` (``docs/recovery.md``), and, for measurement noise n added to the
+measured output, ``‖T_n→y‖∞ ≤ γ_n_y`` and ``‖T_n→u‖∞ ≤ γ_n_u`` (§8). Each channel carries a bounded-real-lemma
 solution (:mod:`dobcert.lmi.recovery`) and is
 
 * ``certified`` only when :func:`dobcert.lmi.recovery.check_channel` passed (numpy,
@@ -21,7 +22,7 @@ Examples
 >>> import dobcert
 >>> cert = certify_recovery(dobcert.examples.paper(), (0.1, 0.105))
 >>> cert.status.value, sorted(cert.gains)
-('certified', ['d_dot', 'yr_dot'])
+('certified', ['d_dot', 'n_u', 'n_y', 'yr_dot'])
 >>> verify_recovery(cert).ok
 True
 """
@@ -53,6 +54,7 @@ from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.serial import jsonable
 from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.recovery import (
+    RETRY_DECAY,
     GainSolution,
     NoGainSolution,
     certified_solution,
@@ -85,8 +87,11 @@ _KEYS = ("format", "loop", "status", "tau_q", "tau_v_max", "method", "fingerprin
          "channels", "digest")
 #: The norm certified (the JSON key ``norm``).
 NORM = "hinf"
-#: Channels in the order they are certified.
-CHANNEL_NAMES = ("d_dot", "yr_dot")
+#: Channels in the order they are certified: the recovery pair, then measurement noise n → y, n → u.
+CHANNEL_NAMES = ("d_dot", "yr_dot", "n_y", "n_u")
+#: The channel sets a complete certificate carries: all four, or the recovery pair alone (the
+#: files written before the noise channels existed; they still verify).
+COMPLETE = (CHANNEL_NAMES, CHANNEL_NAMES[:2])
 
 
 def claimed_gamma(gamma2: float) -> float:
@@ -267,6 +272,14 @@ def _certify_channel(es: ErrorSystem, name: str, tau_q: tuple[float, float], tv:
     t1 = time.perf_counter()
     try:
         sol, report = certified_solution(es, sol, tau_q, tv)
+        if not report.ok:  # the solver's point fails by more than rounding: once more with a wider margin
+            try:
+                retry, out2 = solve_channel(es, name, tau_q, tv, method, solver, decay=RETRY_DECAY)
+                retry, report2 = certified_solution(es, retry, tau_q, tv)
+                if report2.ok:
+                    sol, report, out = retry, report2, out2
+            except NoGainSolution:
+                pass
     except DobcertError as exc:
         return ChannelCertificate(name, CellStatus.INCONCLUSIVE, math.inf, sol, out.status, solve_time=t1 - t0,
                                   message=str(exc))
@@ -278,7 +291,7 @@ def _certify_channel(es: ErrorSystem, name: str, tau_q: tuple[float, float], tv:
 
 def certify_recovery(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
                      solver: Solver | None = None, channels: Sequence[str] = CHANNEL_NAMES) -> RecoveryCertificate:
-    """Minimise γ_d and γ_r over the cell (one BRL program each) and check both outside the solver.
+    """Minimise γ_d, γ_r, γ_n→y, γ_n→u over the cell (one BRL program each), check each outside the solver.
 
     Parameters
     ----------
@@ -292,8 +305,9 @@ def certify_recovery(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf"
     solver : Solver, optional
         Default Clarabel (:class:`~dobcert.lmi.solvers.CvxpySolver`).
     channels : sequence of str
-        Which of "d_dot", "yr_dot" to certify (default both; :func:`verify_recovery`
-        accepts only a certificate with both).
+        Which of "d_dot", "yr_dot", "n_y", "n_u" to certify (default all four;
+        :func:`verify_recovery` accepts only a certificate with all four, or with the
+        recovery pair alone).
 
     Returns
     -------
@@ -342,8 +356,8 @@ def verify_recovery(certificate: RecoveryCertificate, loop: DOBLoop | None = Non
     if certificate.norm != NORM:
         problems.append(f"norm: {certificate.norm!r} is not checked by this version (only {NORM!r})")
     names = tuple(c.channel for c in certificate.channels)
-    if sorted(names) != sorted(CHANNEL_NAMES):
-        problems.append(f"channels: expected {CHANNEL_NAMES}, the certificate has {names}")
+    if not any(sorted(names) == sorted(want) for want in COMPLETE):
+        problems.append(f"channels: expected {CHANNEL_NAMES} (or {CHANNEL_NAMES[:2]}), the certificate has {names}")
     es = error_system(loop)
     conds, reasons = [], []
     for c in certificate.channels:

@@ -87,6 +87,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--max-memory", type=positive_float, default=MAX_BYTES / 2**30, metavar="GIB",
                         help="cap on the memory of one run's trajectories in GiB (default 1)")
     parser.add_argument("--hold", choices=HOLDS, default="foh", help="input hold of the exact discretisation")
+    parser.add_argument("--noise", type=float, default=0.0, metavar="N",
+                        help="white measurement noise on the measured output: standard deviation of its samples "
+                             "(default 0)")
+    parser.add_argument("--noise-seed", type=int, default=0, metavar="S", help="seed of the noise (default 0)")
     parser.add_argument("--figure", type=int, choices=sorted(FIGURES), help="use the settings of the paper's Fig. N")
     parser.add_argument("--sweep", action="store_true", help="fit the tail error's log-log slope in tau_q")
     parser.add_argument("--sweep-points", type=positive_int, default=9, metavar="N", help="tau_q values in the sweep (default 9)")
@@ -96,7 +100,7 @@ def add_arguments(parser) -> None:
 
 #: simulate()'s keyword -> the flag that sets it, for error messages.
 _FLAGS = {"tau_q": "--tau-q", "tau_v": "--tau-v", "t_final": "--t-final", "dt": "--dt", "hold": "--hold",
-          "reference": "--reference", "disturbance": "--disturbance"}
+          "reference": "--reference", "disturbance": "--disturbance", "noise": "--noise"}
 
 
 def _plant(items: list[str]) -> dict:
@@ -189,7 +193,7 @@ def run(args) -> int:
     try:
         results = [simulate(loop, tq, tv, reference=s["reference"], disturbance=s["disturbance"], plant=plant,
                             t_final=args.t_final, dt=args.dt, hold=args.hold, max_steps=args.max_steps,
-                          max_bytes=args.max_memory * 2**30)
+                            max_bytes=args.max_memory * 2**30, noise=args.noise, seed=args.noise_seed)
                    for tv in s["tau_v"] for tq in s["tau_q"]]
     except ModelError as exc:  # name the flag, not the keyword
         raise ModelError(_FLAGS.get(exc.field, exc.field), exc.reason) from exc

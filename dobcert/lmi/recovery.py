@@ -46,6 +46,7 @@ from dobcert.lmi.check import Condition, VerificationReport, check_solution, fp_
 from dobcert.lmi.solvers import CvxpySolver
 from dobcert.lmi.structure import (
     BLOCKS,
+    EPS,
     SYMMETRIC,
     LoopData,
     LyapunovSolution,
@@ -67,6 +68,8 @@ FORMS = ("eliminated", "lifted")
 #: Relative margins of the program: F ⪯ −μ I with μ = DECAY × scale, Q ⪰ PE_MARGIN I.
 DECAY = 1e-9
 PE_MARGIN = 1e-8
+#: The larger margin of the second solve (:func:`certified_solution`'s caller retries once).
+RETRY_DECAY = 1e-6
 #: γ² inflations tried by the check when the solver's γ² fails by rounding.
 INFLATE = (1.0 + 1e-7, 1.0 + 1e-5, 1.0 + 1e-3, 1.01)
 
@@ -133,13 +136,25 @@ def _n_u(es, data: LoopData, col: int, u) -> np.ndarray:
     return es.descriptor.N(c + r * np.asarray(u, dtype=float))[:, col] if data.p else es.descriptor.N0[:, col]
 
 
+def brl_block(PM, PB, C, D, gamma2, bmat=np.block):
+    """The bounded real lemma of ``E Ż = M Z + B w``, ``z = C Z + D w`` with V = Zᵀ P E Z:
+
+        F = [[He(P M) + CᵀC, P B + CᵀD], [·, DᵀD − γ² I]],
+
+    (V̇ + |z|² − γ² |w|² = (Z, w)ᵀ F (Z, w)); one builder for every channel, which is data
+    (B, C, D): the recovery channels' eliminated form (B = −E Z_ss, D = 0) and the noise
+    channels (``docs/recovery.md`` §2, §8). Numpy or cvxpy via ``bmat``.
+    """
+    off = PB + C.T @ D
+    return bmat([[PM + PM.T + C.T @ C, off], [off.T, D.T @ D - gamma2 * np.eye(D.shape[1])]])
+
+
 def brl_matrix(P, M, E, C, z, n_k, gamma2, R1=None, R2=None, bmat=np.block):
     """F of the module docstring (numpy or cvxpy via ``bmat``); P = P(u, τ), E = diag(e)."""
     PM = P @ M
     CC = C.T @ C
     if R1 is None:
-        Pb = -(P @ (E @ z)[:, None])
-        return bmat([[PM + PM.T + CC, Pb], [Pb.T, -gamma2 * np.ones((1, 1))]])
+        return brl_block(PM, -(P @ (E @ z)[:, None]), C, np.zeros((C.shape[0], 1)), gamma2, bmat)
     A12 = -P @ E + R1 @ M
     b1 = R1 @ n_k[:, None]
     b2 = R2 @ n_k[:, None]
@@ -147,8 +162,65 @@ def brl_matrix(P, M, E, C, z, n_k, gamma2, R1=None, R2=None, bmat=np.block):
     return bmat([[PM + PM.T + CC, A12, b1], [A12.T, R2M + R2M.T, b2], [b1.T, b2.T, -gamma2 * np.ones((1, 1))]])
 
 
-def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf", solver=None):
+def is_noise(es, channel: str) -> bool:
+    """Whether ``channel`` is one of the error system's noise channels (n → y, n → u)."""
+    return any(c.name == channel for c in es.noise)
+
+
+def sigma_vertices(terms, a: float, b: float) -> list[dict]:
+    """The vertices of Π_k [b^-k, a^-k] for the powers k ≥ 1 of a noise channel's B (σ_0 = 1).
+
+    B(τ_q) = Σ_k τ_q^-k B_k is affine in σ_k = τ_q^-k; taking the σ_k as independent
+    parameters over this box (which contains the curve τ_q ↦ (τ_q^-1, …, τ_q^-ν), τ_q ∈
+    [a, b]) keeps F multi-affine in (τ_q, τ_v, σ), so its vertex values bound the cell
+    (``docs/recovery.md`` §8). Each end is rounded outwards by 8k ulps, so the float box
+    contains the exact one.
+    """
+    ks = [k for k, _ in terms if k > 0]
+    ends = [(b ** -k * (1 - 8 * k * EPS), a ** -k * (1 + 8 * k * EPS)) for k in ks]
+    out = [{0: 1.0}]
+    for k, (lo, hi) in zip(ks, ends):
+        out = [{**v, k: x} for v in out for x in (lo, hi)]
+    return out
+
+
+def _inputs(es, channel: str, cell, tq: float, tvv: float) -> list[tuple]:
+    """(B, |B|, rounding bound of B) at the vertex (τ_q, τ_v) of the cell, per σ-vertex.
+
+    The recovery channels' eliminated form has one: B = −E Z_ss (exact products with
+    E's entries 1, τ_q, τ_v are charged by fp_bound's |E||Z_ss|); a noise channel one per
+    :func:`sigma_vertices`.
+    """
+    if not is_noise(es, channel):
+        e = es.descriptor.e_diag(tq, tvv)
+        z = es.channel(channel).z_ss
+        return [(-(e * z)[:, None], (np.abs(e) * np.abs(z))[:, None], np.zeros((z.size, 1)))]
+    ch = es.noise_channel(channel)
+    err = dict(ch.errors)
+    out = []
+    for sig in sigma_vertices(ch.terms, *cell):
+        B = sum((sig[k] * bk for k, bk in ch.terms), np.zeros(es.C.shape[1]))
+        absB = sum((sig[k] * np.abs(bk) for k, bk in ch.terms), np.zeros(es.C.shape[1]))
+        bound = sum((sig[k] * err.get(k, 0.0) for k, _ in ch.terms), np.zeros(es.C.shape[1]))
+        out.append((B[:, None], absB[:, None], (bound + (len(ch.terms) + 1) * EPS * absB)[:, None]))
+    return out
+
+
+def _output(es, channel: str) -> tuple[np.ndarray, np.ndarray]:
+    """(C, D) of the channel's output: e = C_e Z (recovery) or y, u (noise)."""
+    if is_noise(es, channel):
+        ch = es.noise_channel(channel)
+        return ch.C, ch.D
+    return es.C, np.zeros((1, 1))
+
+
+def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf", solver=None,
+                  decay: float = DECAY):
     """Minimise γ² for one channel over the cell; returns (GainSolution, SolveOutcome).
+
+    ``decay`` is the relative margin μ/scale of F ⪯ −μ I (:data:`DECAY`; the certifier
+    retries with :data:`RETRY_DECAY` when the solver's point fails the check by more than
+    rounding, as it can on the noise channels, whose data reach 1/τ_q^ν).
 
     Raises
     ------
@@ -159,7 +231,8 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
     import cvxpy as cp
 
     structure = get_structure(method)
-    ch = es.channel(channel)
+    noise = is_noise(es, channel)
+    ch = None if noise else es.channel(channel)
     data = loop_data(es)
     a, b = (float(x) for x in tau_q)
     tv = float(tau_v_max)
@@ -167,23 +240,25 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
     shapes = data.block_shapes()
     K = structure.n_terms(p)
     terms = [{k: cp.Variable(s, symmetric=(k in SYMMETRIC)) for k, s in shapes.items()} for _ in range(K)]
-    lifted = not ch.theta_free
+    lifted = ch is not None and not ch.theta_free
     R1 = cp.Variable((n, n)) if lifted else None
     R2 = cp.Variable((n, n)) if lifted else None
     g2 = cp.Variable(nonneg=True)
-    mu = DECAY * data.scale
-    C = es.C
+    mu = decay * data.scale
+    C, D = _output(es, channel)
     sym = lambda A: (A + A.T) / 2
     cons = []
     for u in u_vertices(p):
         coef = structure.coefficients(u)
         M = data.M(u)
-        nk = _n_u(es, data, ch.column, u)
         for tq, tvv in tau_vertices(a, b, tv):
             P = structure.P(terms, u, tq, tvv, cp.bmat)
-            E = np.diag(es.descriptor.e_diag(tq, tvv))
-            F = brl_matrix(P, M, E, C, ch.z_ss, nk, g2, R1, R2, bmat=cp.bmat)
-            cons.append(sym(F) << -mu * np.eye(F.shape[0]))
+            if lifted and ch is not None:
+                E = np.diag(es.descriptor.e_diag(tq, tvv))
+                Fs = [brl_matrix(P, M, E, C, ch.z_ss, _n_u(es, data, ch.column, u), g2, R1, R2, bmat=cp.bmat)]
+            else:
+                Fs = [brl_block(P @ M, P @ B, C, D, g2, bmat=cp.bmat) for B, _, _ in _inputs(es, channel, (a, b), tq, tvv)]
+            cons += [sym(F) << -mu * np.eye(F.shape[0]) for F in Fs]
         for s in s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv)):
             Q = sym(sum(c * pe_scaled(t, s[0], s[1], s[2], bmat=cp.bmat) for c, t in zip(coef, terms)))
             cons.append(Q >> PE_MARGIN * np.eye(n))
@@ -234,19 +309,22 @@ def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> Verificatio
     back exactly).
     """
     data = loop_data(es)
-    ch = es.channel(sol.channel)
+    noise = is_noise(es, sol.channel)
+    ch = None if noise else es.channel(sol.channel)
     a, b = (float(x) for x in tau_q)
     tv = float(tau_v_max)
     base = check_solution(data, sol.lyapunov, (a, b), tv)
     problems = list(base.reasons)
-    want = "eliminated" if ch.theta_free else "lifted"
-    if sol.form not in FORMS or (sol.form == "eliminated" and want == "lifted"):
-        problems.append(f"{sol.channel}: form {sol.form!r} is not valid here (the steady state "
-                        f"{'does not depend' if ch.theta_free else 'depends'} on theta)")
+    free = ch is None or ch.theta_free
+    want = "eliminated" if free else "lifted"
+    if sol.form not in FORMS or (sol.form != want and (noise or want == "lifted")):
+        problems.append(f"{sol.channel}: form {sol.form!r} is not valid here (" + (
+            "a noise channel has no steady state to lift)" if noise else
+            f"the steady state {'does not depend' if free else 'depends'} on theta)"))
     if sol.form == "lifted" and (sol.R1 is None or sol.R2 is None or np.shape(sol.R1) != (data.n, data.n)
                                  or np.shape(sol.R2) != (data.n, data.n)):
         problems.append(f"{sol.channel}: the lifted form needs two {data.n}x{data.n} multipliers")
-    if ch.dc > ch.tol:
+    if ch is not None and ch.dc > ch.tol:
         problems.append(f"{sol.channel}: C Z_ss = {ch.dc:.3g} is not zero, so T has a pole at s = 0")
     if problems or not base.conditions:
         return replace(base, ok=False, reasons=tuple(problems))
@@ -255,29 +333,39 @@ def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> Verificatio
     lam, lam_abs = _curvature_charge(sol.lyapunov, data.n)
     structure = get_structure(sol.lyapunov.method)  # known: check_solution refused any other name
     K = len(sol.lyapunov.terms) + len(sol.lyapunov.curvature)
+    C, D = _output(es, sol.channel)
+    absR = [None if R is None else np.abs(R) for R in (sol.R1, sol.R2)]
     worst = (np.inf, 0.0, "")
     count = 0
     with np.errstate(over="raise", invalid="raise"):
         for u in u_vertices(data.p):
             M = data.M(u)
             absM = np.abs(data.Mc) + sum((np.abs(m) for m in data.Mt), np.zeros_like(M))
-            nk = _n_u(es, data, ch.column, u)
             for tq, tvv in tau_vertices(a, b, tv):
                 P = structure.P(sol.lyapunov.terms, u, tq, tvv)
                 absP = sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.lyapunov.terms)
-                E = np.diag(es.descriptor.e_diag(tq, tvv))
-                F = brl_matrix(P, M, E, es.C, ch.z_ss, nk, sol.gamma2, sol.R1, sol.R2)
-                F = (F + F.T) / 2
-                F[:data.n, :data.n] += lam
-                absR = [None if R is None else np.abs(R) for R in (sol.R1, sol.R2)]
-                Fabs = brl_matrix(absP, absM, E, np.abs(es.C), np.abs(ch.z_ss), np.abs(nk), -abs(sol.gamma2), *absR)
-                Fabs = np.abs(Fabs) + np.abs(Fabs).T
-                Fabs[:data.n, :data.n] += lam_abs
-                top = float(np.linalg.eigvalsh(F)[-1])
-                fp = fp_bound(F.shape[0], K + data.p + 3, Fabs, F) + deficit + _data_bound(absP, absM, absR)
-                count += 1
-                if -top - fp < worst[0] - worst[1] or not worst[2]:
-                    worst = (-top, fp, f"u={u}, tau=({tq:g}, {tvv:g})")
+                if sol.form == "lifted" and ch is not None:
+                    E = np.diag(es.descriptor.e_diag(tq, tvv))
+                    nk = _n_u(es, data, ch.column, u)
+                    pairs = [(brl_matrix(P, M, E, C, ch.z_ss, nk, sol.gamma2, sol.R1, sol.R2),
+                              brl_matrix(absP, absM, E, np.abs(C), np.abs(ch.z_ss), np.abs(nk), -abs(sol.gamma2),
+                                         *absR), 0.0)]
+                else:
+                    pairs = [(brl_block(P @ M, P @ B, C, D, sol.gamma2),
+                              brl_block(absP @ absM, absP @ absB, np.abs(C), np.abs(D), -abs(sol.gamma2)),
+                              2 * float(np.linalg.norm(absP @ err)))
+                             for B, absB, err in _inputs(es, sol.channel, (a, b), tq, tvv)]
+                for F, Fabs, b_err in pairs:
+                    F = (F + F.T) / 2
+                    F[:data.n, :data.n] += lam
+                    Fabs = np.abs(Fabs) + np.abs(Fabs).T
+                    Fabs[:data.n, :data.n] += lam_abs
+                    top = float(np.linalg.eigvalsh(F)[-1])
+                    fp = (fp_bound(F.shape[0], K + data.p + 3, Fabs, F) + deficit + _data_bound(absP, absM, absR)
+                          + b_err)
+                    count += 1
+                    if -top - fp < worst[0] - worst[1] or not worst[2]:
+                        worst = (-top, fp, f"u={u}, tau=({tq:g}, {tvv:g})")
     brl = Condition("brl", worst[0], worst[1], worst[0] / data.scale, count, worst[2])
     charged = (f" (F includes the curvature matrices Lambda_j, lambda_max(sum Lambda_j) = "
                f"{float(np.linalg.eigvalsh(lam)[-1]):.3g}, charged to the gain as to stability)"

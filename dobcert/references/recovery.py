@@ -23,7 +23,7 @@ Examples
 >>> import dobcert
 >>> s = sampled_gains(dobcert.examples.paper(), (0.1, 0.105), 0.02, n_random=0, n_tau_v=3, n_omega=200)
 >>> sorted(s), 0 < s["d_dot"].value < s["yr_dot"].value
-(['d_dot', 'yr_dot'], True)
+(['d_dot', 'n_u', 'n_y', 'yr_dot'], True)
 """
 
 from __future__ import annotations
@@ -39,12 +39,15 @@ from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop
 from dobcert.model.validate import check_cell
 from dobcert.references.sampled import plant_samples, tau_v_grid
-from dobcert.systems.realizations import closed_loop_system, nominal_closed_loop
+from dobcert.systems.realizations import closed_loop_system, effort_row, noise_input, nominal_closed_loop
 
-__all__ = ["CHANNEL_INPUT", "SampledGain", "error_transfer", "sampled_gains", "omega_grid"]
+__all__ = ["CHANNEL_INPUT", "NOISE_OUTPUTS", "SampledGain", "error_transfer", "noise_transfer", "sampled_gains",
+           "omega_grid"]
 
 #: Channel name -> column of the loop's input [y_r, d].
 CHANNEL_INPUT = {"d_dot": 1, "yr_dot": 0}
+#: Noise channel name -> what it measures: the plant output y or the plant input u = C_v v.
+NOISE_OUTPUTS = {"n_y": "y", "n_u": "u"}
 
 
 @dataclass(frozen=True)
@@ -114,6 +117,39 @@ def error_transfer(loop: DOBLoop, channel: str, tau_q: float, tau_v: float, plan
     return T
 
 
+def noise_transfer(loop: DOBLoop, channel: str, tau_q: float, tau_v: float, plant=None):
+    """ω ↦ T_n(jω) from measurement noise n to y (``n_y``) or u (``n_u``), implementable loop.
+
+    The loop of :func:`dobcert.closed_loop_system` with the controller and the DOB reading
+    y + n (:func:`dobcert.systems.realizations.noise_input`); no DC subtlety (T_n(0) is
+    −C A⁻¹ b_n).
+
+    >>> import dobcert
+    >>> T = noise_transfer(dobcert.examples.paper(), "n_y", 0.1, 0.02)
+    >>> bool(abs(abs(T([0.0])[0]) - 1) < 1e-9)     # at DC the loop follows y + n: y = −n
+    True
+    """
+    if channel not in NOISE_OUTPUTS:
+        raise ModelError("channel", f"must be one of {sorted(NOISE_OUTPUTS)}, got {channel!r}")
+    pt = loop.point(plant)
+    A, _, C = closed_loop_system(loop, tau_q, tau_v, pt)
+    b = noise_input(loop, tau_q, tau_v, pt)
+    if NOISE_OUTPUTS[channel] == "u":
+        C = effort_row(loop, A.shape[0])
+
+    def T(omega) -> np.ndarray:
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        out = np.empty(w.shape, dtype=complex)
+        pos = w > 0
+        if np.any(pos):
+            out[pos] = _freq(A, b, C, 1j * w[pos])
+        if np.any(~pos):
+            out[~pos] = -(C @ np.linalg.solve(A, b)).item()
+        return out
+
+    return T
+
+
 def _freq(A, b, C, s) -> np.ndarray:
     n = A.shape[0]
     M = s[:, None, None] * np.eye(n)[None] - A[None]
@@ -154,7 +190,7 @@ def sampled_gains(loop: DOBLoop, tau_q, tau_v_max: float, *, n_random: int = 4, 
     Returns
     -------
     dict
-        {"d_dot": SampledGain, "yr_dot": SampledGain}.
+        {"d_dot": …, "yr_dot": …, "n_y": …, "n_u": …} of SampledGain.
     """
     a, b = check_cell("tau_q", tau_q)
     plants = plant_samples(loop, n_random, seed)
@@ -162,14 +198,14 @@ def sampled_gains(loop: DOBLoop, tau_q, tau_v_max: float, *, n_random: int = 4, 
     taus_v = tau_v_grid(float(tau_v_max), n_tau_v)
     w = omega_grid(n_omega)
     out = {}
-    for name in CHANNEL_INPUT:
+    for name in (*CHANNEL_INPUT, *NOISE_OUTPUTS):
         best = (-1.0, 0.0, 0.0, 0.0)
         best_plant: dict = {}
         count = 0
         for pt in plants:
             for tq in taus_q:
                 for tv in taus_v:
-                    T = error_transfer(loop, name, tq, tv, pt)
+                    T = (noise_transfer if name in NOISE_OUTPUTS else error_transfer)(loop, name, tq, tv, pt)
                     mag = np.abs(T(w))
                     count += w.size
                     if not np.all(np.isfinite(mag)):

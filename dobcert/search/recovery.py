@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from dobcert.certificates.recovery_certificate import NORM, RecoveryCertificate, certify_recovery
+from dobcert.certificates.recovery_certificate import CHANNEL_NAMES, NORM, RecoveryCertificate, certify_recovery
 from dobcert.core.figures import new_axes
 from dobcert.core.html import html_table
 from dobcert.core.progress import ProgressCallback, report
@@ -54,14 +54,15 @@ class RecoveryResult:
     Attributes
     ----------
     status : CellStatus
-        ``certified`` only if both channels are certified and neither γ is below its
+        ``certified`` only if every channel is certified and neither γ is below its
         sampled value.
     tau_q : (a, b)
     tau_v_max : float
     gains : dict
-        {"d_dot": γ_d, "yr_dot": γ_r}; inf for a channel that is not certified.
+        {"d_dot": γ_d, "yr_dot": γ_r, "n_y": γ_n→y, "n_u": γ_n→u}; inf for a channel that
+        is not certified.
     sampled : dict
-        {"d_dot": SampledGain, "yr_dot": SampledGain}.
+        The same keys, each a SampledGain.
     certificate : RecoveryCertificate
     reasons : tuple of str
         Why the status is not certified (empty when it is).
@@ -122,7 +123,8 @@ class RecoveryResult:
 
 def recovery_gains(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
                    n_random: int = 4, n_tau_v: int = 6, n_omega: int = 400, seed: int = 0,
-                   solver: Solver | None = None, progress: ProgressCallback | None = None) -> RecoveryResult:
+                   solver: Solver | None = None, progress: ProgressCallback | None = None,
+                   channels: Sequence[str] = CHANNEL_NAMES) -> RecoveryResult:
     """Certified H∞ bounds γ_d, γ_r of e = T_d ḋ + T_r ẏ_r over a cell, and sampled lower bounds.
 
     Parameters
@@ -139,16 +141,19 @@ def recovery_gains(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", 
     progress : callable, optional
         ``progress(step)`` (:class:`~dobcert.core.progress.ProgressStep`) before the LMI
         solve and before the sampled lower bound (2 stages).
+    channels : sequence of str
+        Default all four: "d_dot", "yr_dot" (recovery) and "n_y", "n_u" (measurement
+        noise n → y, n → u, ``docs/recovery.md`` §8).
 
     Returns
     -------
     RecoveryResult
     """
     report(progress, "recovery cell", 0, total=2, info="solving the H-infinity LMIs")
-    cert = certify_recovery(loop, tau_q, method, tau_v_max=tau_v_max, solver=solver)
+    cert = certify_recovery(loop, tau_q, method, tau_v_max=tau_v_max, solver=solver, channels=channels)
     report(progress, "recovery cell", 1, total=2, info="sampling the lower bound max |T(jw)|")
-    sampled = sampled_gains(loop, cert.tau_q, cert.tau_v_max, n_random=n_random, n_tau_v=n_tau_v,
-                            n_omega=n_omega, seed=seed)
+    sampled = {k: v for k, v in sampled_gains(loop, cert.tau_q, cert.tau_v_max, n_random=n_random, n_tau_v=n_tau_v,
+                                              n_omega=n_omega, seed=seed).items() if k in cert.gains}
     reasons = [f"{c.channel}: {c.status.value} ({c.message or 'see the certificate'})"
                for c in cert.channels if c.status is not CellStatus.CERTIFIED]
     for k, g in cert.gains.items():

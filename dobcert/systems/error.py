@@ -33,10 +33,14 @@ import numpy as np
 from dobcert.model.normal_form import nominal_closed_loop
 from dobcert.systems.realizations import Blocks, Descriptor, descriptor, rational
 
-__all__ = ["CHANNELS", "Channel", "ErrorSystem", "error_system"]
+EPS = float(np.finfo(float).eps)
+
+__all__ = ["CHANNELS", "NOISE_CHANNELS", "Channel", "NoiseChannel", "ErrorSystem", "error_system"]
 
 #: (name, column of V = [y_r; d]) of the two exogenous derivatives.
 CHANNELS = (("d_dot", 1), ("yr_dot", 0))
+#: The measurement-noise channels: n → y (the plant output) and n → u (the plant input C_v v).
+NOISE_CHANNELS = ("n_y", "n_u")
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,6 +65,30 @@ class Channel:
 
 
 @dataclass(frozen=True, eq=False)
+class NoiseChannel:
+    """Measurement noise n → output z of the stacked system, as data (``docs/recovery.md`` §8).
+
+    ``E Ż = M(θ) Z + B(τ_q) n``, ``z = C Z + D n`` with ``B(τ_q) = Σ_k τ_q^-k B_k`` over
+    ``terms = ((k, B_k), …)`` (k = 0 … ν; B does not depend on θ). The powers 1/τ_q^k come
+    from the DOB's nominal inverse acting on the noise, P_n⁻¹ n, which needs n's first ν
+    derivatives: in the scaled filter coordinates, Q(s) s^k n enters the ξ rows as
+    τ_q^-k A_ξ^k B_ξ n (and, when l − k = ν, the feedthrough τ_q^-ν C_ξ A_ξ^(ν−1) B_ξ n/g_n
+    enters u_v). Only the k with B_k ≠ 0 are kept.
+    """
+
+    name: str
+    C: np.ndarray
+    D: np.ndarray
+    terms: tuple
+    #: ((k, e_k), …): entrywise bounds on the rounding error of each B_k.
+    errors: tuple = ()
+
+    def B(self, tau_q: float) -> np.ndarray:
+        """B(τ_q) = Σ_k τ_q^-k B_k, an (n, 1) column."""
+        return sum((float(tau_q) ** -k * b for k, b in self.terms), np.zeros_like(self.terms[0][1]))[:, None]
+
+
+@dataclass(frozen=True, eq=False)
 class ErrorSystem:
     """DOB loop (27) stacked with the nominal loop (4)+(5); output e = y − y_n.
 
@@ -74,6 +102,8 @@ class ErrorSystem:
         The box of θ.
     channels : tuple of Channel
         ḋ and ẏ_r.
+    noise : tuple of NoiseChannel
+        n → y and n → u (:data:`NOISE_CHANNELS`).
     """
 
     descriptor: Descriptor
@@ -81,12 +111,25 @@ class ErrorSystem:
     lo: tuple
     hi: tuple
     channels: tuple
+    noise: tuple = ()
 
     def centre(self) -> np.ndarray:
         return (np.asarray(self.lo) + np.asarray(self.hi)) / 2
 
     def channel(self, name: str) -> Channel:
         return next(c for c in self.channels if c.name == name)
+
+    def noise_channel(self, name: str) -> NoiseChannel:
+        return next(c for c in self.noise if c.name == name)
+
+    def noise_transfer(self, name: str, theta, tau_q: float, tau_v: float, omega) -> np.ndarray:
+        """C (jω E − M)⁻¹ B(τ_q) + D of a noise channel (the realization the LMI uses)."""
+        ch, d = self.noise_channel(name), self.descriptor
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        A = 1j * w[:, None, None] * np.diag(d.e_diag(tau_q, tau_v))[None] - d.M(theta)[None]
+        b = ch.B(tau_q)
+        x = np.linalg.solve(A, np.broadcast_to(b[None], (w.size, *b.shape)).astype(complex))
+        return (ch.C @ x)[:, 0, 0] + ch.D.item()
 
     def transfer(self, k: int, theta, tau_q: float, tau_v: float, omega) -> np.ndarray:
         """T_k(jω) = G_k(jω)/(jω) computed directly (ω > 0), and G_k'(0) at ω = 0.
@@ -139,6 +182,47 @@ def _stack(d: Descriptor, An, Bn, with_nominal: bool, M, N):
     return Ma, Na
 
 
+def _noise_terms(loop, blocks: Blocks, n: int, absolute: bool = False) -> dict:
+    """{k: B_k} of the noise input (``docs/recovery.md`` §8); with ``absolute``, every factor
+    replaced by its absolute value (the entrywise bound the rounding error is charged to)."""
+    nu, nb, ctl, qf, um = loop.plant.nu, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
+    f = np.abs if absolute else (lambda v: v)
+    Axi, Bxi, Cxi = f(qf.A(1.0)), f(qf.B().ravel()), f(qf.C(1.0).ravel())
+    power = lambda j: np.linalg.matrix_power(Axi, j) @ Bxi
+    sign = 1.0 if absolute else -1.0
+    feed = float(Cxi @ power(nu - 1)) / abs(nb.g)  # C_ξ A_ξ^(ν−1) B_ξ / g_n: 0 unless l − k = ν
+    terms = {k: np.zeros(n) for k in range(nu + 1)}
+    b0 = terms[0]
+    if ctl.h:
+        b0[blocks.sl("eta")] = sign * f(np.ravel(ctl.E))
+    if nb.nz:
+        b0[blocks.sl("zb")] = f(np.ravel(nb.G))
+    b0[blocks.sl("zeta")] = sign * f(ctl.H) * Bxi
+    b0[blocks.sl("v")] = sign * f(ctl.H) * f(np.ravel(um.B))
+    for j in range(nu):  # −F̄2[j] n^(j) / g_n through Q
+        terms[j][blocks.sl("xi")] += sign * f(float(np.ravel(nb.F2)[j])) / abs(nb.g) * power(j)
+    terms[nu][blocks.sl("xi")] += power(nu) / abs(nb.g)  # n^(ν) / g_n through Q
+    terms[nu][blocks.sl("zeta")] += sign * feed * Bxi
+    terms[nu][blocks.sl("v")] += sign * feed * f(np.ravel(um.B))
+    return terms
+
+
+def _noise_channels(loop, blocks: Blocks, n: int) -> tuple:
+    """n → y and n → u of the stacked system (:class:`NoiseChannel`; ``docs/recovery.md`` §8)."""
+    exact, absolute = _noise_terms(loop, blocks, n), _noise_terms(loop, blocks, n, absolute=True)
+    l = loop.qfilter.order
+    kept = tuple(k for k, b in exact.items() if np.any(b != 0))
+    # each entry is a product of at most k·l + 4 rounded factors summed over at most l terms
+    errs = tuple((k, 4 * (l * k + l + 4) * EPS * absolute[k]) for k in kept)
+    terms = tuple((k, exact[k]) for k in kept)
+    for _, b in (*terms, *errs):
+        b.setflags(write=False)
+    cy = np.zeros((1, n)); cy[0, blocks.start["x"]] = 1.0
+    cu = np.zeros((1, n)); cu[0, blocks.sl("v")] = np.ravel(loop.unmodeled.C)
+    return tuple(NoiseChannel(name=name, C=c, D=np.zeros((1, 1)), terms=terms, errors=errs)
+                 for name, c in zip(NOISE_CHANNELS, (cy, cu)))
+
+
 def error_system(loop) -> ErrorSystem:
     """Build the error system of a :class:`~dobcert.model.loop.DOBLoop` (module docstring).
 
@@ -181,4 +265,5 @@ def error_system(loop) -> ErrorSystem:
                      for Mj, Nj in zip(aug.Mj, aug.Nj)), default=0.0)
         channels.append(Channel(name=name, column=col, z_ss=z, residual=res,
                                 dc=float(abs((C @ z).item())), tol=64 * aug.M0.shape[0] * 2.2e-16 * max(scale, 1.0)))
-    return ErrorSystem(descriptor=aug, C=C, lo=lo, hi=hi, channels=tuple(channels))
+    return ErrorSystem(descriptor=aug, C=C, lo=lo, hi=hi, channels=tuple(channels),
+                       noise=_noise_channels(loop, blocks, M0.shape[0]))

@@ -43,6 +43,7 @@ __all__ = [
     "closed_loop_system",
     "without_dob_system",
     "effort_row",
+    "noise_input",
     "nominal_closed_loop",
     "Descriptor",
     "descriptor",
@@ -80,7 +81,8 @@ def _point(loop: DOBLoop, plant: Mapping | PlantPoint | None) -> PlantPoint:
 
 
 def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
-                       plant: Mapping | PlantPoint | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                       plant: Mapping | PlantPoint | None = None, *,
+                       noise: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Implementable closed loop (1)–(3), (5), (6)–(9) with inputs ``[y_r, d]`` and output y.
 
     States are ``[η, x, z, z̄, q, p, v]``. The DOB is realised as printed in (6)–(9):
@@ -97,11 +99,14 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
     plant : mapping or PlantPoint, optional
         Values for some of "g", "F1", "F2", "G"; missing keys take the actual plant's
         value (or the box centre when the loop has no actual plant).
+    noise : bool
+        Add a third input column: measurement noise n, read by the controller and the
+        DOB as y + n (:func:`noise_input`).
 
     Returns
     -------
     A, B, C : ndarray
-        ``(N, N)``, ``(N, 2)`` and ``(1, N)`` with N = ``loop.n_states``.
+        ``(N, N)``, ``(N, 2)`` (``(N, 3)`` with ``noise``) and ``(1, N)`` with N = ``loop.n_states``.
 
     Raises
     ------
@@ -115,14 +120,38 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
     >>> A.shape, B.shape, C.shape
     ((8, 8), (8, 2), (1, 8))
     """
+    A, B, C = _implementable(loop, tau_q, tau_v, plant)
+    return A, (B if noise else B[:, :2]), C
+
+
+def noise_input(loop: DOBLoop, tau_q: float, tau_v: float,
+                plant: Mapping | PlantPoint | None = None) -> np.ndarray:
+    """The column b_n (N,) of measurement noise n in :func:`closed_loop_system`'s realization.
+
+    The controller (5) and the DOB (7) read the measured output y_m = y + n instead of y
+    (``docs/recovery.md`` §8): n enters ``η̇`` as −E_η n, u_r as −H_η n, ``q̇`` as B_q n
+    and, when l − k = ν, w̄^(ν) through its feedthrough. The plant's output y stays C x.
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> noise_input(dobcert.examples.paper(), 0.1, 0.02).shape
+    (8,)
+    """
+    return _implementable(loop, tau_q, tau_v, plant)[1][:, 2]
+
+
+def _implementable(loop: DOBLoop, tau_q: float, tau_v: float,
+                   plant: Mapping | PlantPoint | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, [b_r, b_d, b_n], C) of the implementable loop, with y_m = y + n measured."""
     tau_q = check_positive("tau_q", tau_q)
     tau_v = check_positive("tau_v", tau_v)
     pt = _point(loop, plant)
     nu, nb, ctl, qf, um = loop.plant.nu, loop.nominal, loop.controller, loop.qfilter, loop.unmodeled
     l = qf.order
     bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("zb", nb.nz),
-                 ("q", l), ("p", l), ("v", um.m), ("yr", 1), ("d", 1)])
-    N = bl.n - 2
+                 ("q", l), ("p", l), ("v", um.m), ("yr", 1), ("d", 1), ("n", 1)])
+    N = bl.n - 3
     Ax, Bx, Cx = shift_matrices(nu)
     Aq, Bq, Cq = qf.A(tau_q), qf.B(), qf.C(tau_q)
 
@@ -135,12 +164,13 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
         return r
 
     y = sig(x=Cx)
-    u_r = sig(eta=row(ctl.C), yr=ctl.D) - ctl.H * y
+    ym = sig(x=Cx, n=1.0)  # what the controller and the DOB measure
+    u_r = sig(eta=row(ctl.C), yr=ctl.D) - ctl.H * ym
     # w̄ and its derivatives from the Q_q state (no differentiator: l − k ≥ ν)
     wvec = np.vstack([sig(q=Cq @ np.linalg.matrix_power(Aq, j)) for j in range(nu)])
     w_nu = sig(q=Cq @ np.linalg.matrix_power(Aq, nu))
     if qf.relative_degree == nu:
-        w_nu = w_nu + (Cq @ np.linalg.matrix_power(Aq, nu - 1) @ Bq).item() * y
+        w_nu = w_nu + (Cq @ np.linalg.matrix_power(Aq, nu - 1) @ Bq).item() * ym
     w = sig(zb=-row(nb.F1)) - row(nb.F2) @ wvec + w_nu
     w = w / nb.g
     u_v = u_r + sig(p=Cq) - w
@@ -152,13 +182,13 @@ def closed_loop_system(loop: DOBLoop, tau_q: float, tau_v: float,
         F[bl.sl(block), :] += rows
 
     if ctl.h:
-        put("eta", sig(eta=ctl.A, yr=col(ctl.B)) - col(ctl.E) @ y)
+        put("eta", sig(eta=ctl.A, yr=col(ctl.B)) - col(ctl.E) @ ym)
     put("x", sig(x=Ax + Bx @ row(pt.F2), z=Bx @ row(pt.F1)) + Bx @ (pt.g * u))
     if loop.plant.nz:
         put("z", sig(z=loop.plant.S) + col(pt.G) @ y)
     if nb.nz:
         put("zb", sig(zb=nb.S) + col(nb.G) @ sig(q=Cq))
-    put("q", sig(q=Aq) + Bq @ y)
+    put("q", sig(q=Aq) + Bq @ ym)
     put("p", sig(p=Aq) + Bq @ u_v)
     put("v", (sig(v=um.A) + col(um.B) @ u_v) / tau_v)
     C = y[:, :N]
@@ -189,10 +219,12 @@ def effort_row(loop: DOBLoop, n: int) -> np.ndarray:
 
 
 def without_dob_system(loop: DOBLoop, tau_v: float,
-                       plant: Mapping | PlantPoint | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                       plant: Mapping | PlantPoint | None = None, *,
+                       noise: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Real loop without DOB: plant (1)–(2), actuator (3) and controller (5) with u_v = u_r.
 
-    States ``[η, x, z, v]``, inputs ``[y_r, d]``, output y.
+    States ``[η, x, z, v]``, inputs ``[y_r, d]`` (with ``noise``, also n: the controller
+    reads y + n), output y.
 
     Examples
     --------
@@ -203,17 +235,18 @@ def without_dob_system(loop: DOBLoop, tau_v: float,
     tau_v = check_positive("tau_v", tau_v)
     pt = _point(loop, plant)
     nu, ctl, um = loop.plant.nu, loop.controller, loop.unmodeled
-    bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("v", um.m), ("yr", 1), ("d", 1)])
-    N = bl.n - 2
+    bl = Blocks([("eta", ctl.h), ("x", nu), ("z", loop.plant.nz), ("v", um.m), ("yr", 1), ("d", 1), ("n", 1)])
+    N = bl.n - 3
     Ax, Bx, Cx = shift_matrices(nu)
     F = np.zeros((N, bl.n))
     y = np.zeros((1, bl.n)); y[:, bl.sl("x")] = Cx
-    u_r = -ctl.H * y; u_r[:, bl.sl("eta")] += row(ctl.C); u_r[:, bl.sl("yr")] += ctl.D
+    ym = y.copy(); ym[:, bl.sl("n")] = 1.0  # what the controller measures
+    u_r = -ctl.H * ym; u_r[:, bl.sl("eta")] += row(ctl.C); u_r[:, bl.sl("yr")] += ctl.D
     u = np.zeros((1, bl.n)); u[:, bl.sl("v")] = row(um.C); u[:, bl.sl("d")] = 1.0
     if ctl.h:
         F[bl.sl("eta"), bl.sl("eta")] = ctl.A
         F[bl.sl("eta"), bl.sl("yr")] = col(ctl.B)
-        F[bl.sl("eta")] -= col(ctl.E) @ y
+        F[bl.sl("eta")] -= col(ctl.E) @ ym
     F[bl.sl("x"), bl.sl("x")] = Ax + Bx @ row(pt.F2)
     F[bl.sl("x"), bl.sl("z")] = Bx @ row(pt.F1)
     F[bl.sl("x")] += Bx @ (pt.g * u)
@@ -222,7 +255,7 @@ def without_dob_system(loop: DOBLoop, tau_v: float,
         F[bl.sl("z")] += col(pt.G) @ y
     F[bl.sl("v"), bl.sl("v")] = um.A / tau_v
     F[bl.sl("v")] += col(um.B) @ u_r / tau_v
-    return F[:, :N], F[:, N:], y[:, :N]
+    return F[:, :N], F[:, N:N + (3 if noise else 2)], y[:, :N]
 
 
 # --------------------------------------------------------------------------- descriptor form (27)

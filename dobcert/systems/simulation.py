@@ -234,6 +234,9 @@ class SimulationResult:
         Where the DOB run stopped (the horizon if it did not diverge).
     hold : str
         "foh" or "zoh".
+    noise_rms : float
+        RMS over the horizon of the measurement noise n the controller and the DOB read
+        as y + n, as the held continuous signal (``y`` is the plant's own output).
 
     Properties ``stable``, ``max_error_tail`` (max |e| over the last 20 % of the
     horizon), ``rms_error`` (over the whole horizon) and their ``_without_dob``
@@ -259,6 +262,8 @@ class SimulationResult:
     diverged_without_dob: bool
     t_stop: float
     hold: str = "foh"
+    #: RMS of the measurement noise as applied (the held signal between the samples; 0 without noise)
+    noise_rms: float = 0.0
 
     @property
     def stable(self) -> bool:
@@ -305,9 +310,17 @@ class SimulationResult:
     def rms_error_without_dob(self) -> float:
         return _rms(self.error_without_dob)
 
+    def error_rms_after(self, t0: float) -> float:
+        """RMS of the error y − y_n over t ≥ t0 (inf for a diverged run)."""
+        return _rms(self.error[self.t >= t0]) if not self.diverged else math.inf
+
+    def u_rms_after(self, t0: float) -> float:
+        """RMS of the control effort u = C_v v over t ≥ t0 (inf for a diverged run)."""
+        return _rms(self.u[self.t >= t0]) if not self.diverged else math.inf
+
     def to_dict(self) -> dict:
         """The run's numbers, JSON-ready (inf is written "inf"); the loop without DOB under ``without_dob``."""
-        return jsonable({"tau_q": self.tau_q, "tau_v": self.tau_v, "stable": self.stable,
+        return jsonable({"tau_q": self.tau_q, "tau_v": self.tau_v, "stable": self.stable, "noise_rms": self.noise_rms,
                          "spectral_abscissa": self.spectral_abscissa, "diverged": self.diverged,
                          "outcome": self.outcome.value,
                          "t_stop": self.t_stop, "max_error_tail": self.max_error_tail, "rms_error": self.rms_error,
@@ -382,7 +395,7 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
              reference: str | Signal = "tanh", disturbance: str | Signal = "1+0.5sin",
              plant: Mapping | PlantPoint | None = None, t_final: float = 20.0, dt: float = 1e-3,
              hold: str = "foh", bound: float = 1e6, max_steps: int = MAX_STEPS,
-             max_bytes: float = MAX_BYTES) -> SimulationResult:
+             max_bytes: float = MAX_BYTES, noise: float = 0.0, seed: int = 0) -> SimulationResult:
     """Simulate the DOB loop, the nominal loop and the loop without DOB from rest.
 
     Parameters
@@ -407,6 +420,12 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
         Cap on t_final/dt (default :data:`MAX_STEPS`).
     max_bytes : float
         Cap on the memory of the trajectories (default :data:`MAX_BYTES`, 1 GiB).
+    noise : float
+        Standard deviation of seeded Gaussian white noise samples n_k (one per grid point,
+        held like the other inputs) added to the output the controller and the DOB measure
+        (``docs/recovery.md`` §8); 0 for none. The applied RMS is ``noise_rms``.
+    seed : int
+        Seed of the noise (``numpy.random.default_rng``).
 
     Returns
     -------
@@ -436,10 +455,12 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
     steps = int(round(ratio))
     if steps < 10:
         raise ModelError("dt", f"must be at most t_final/10 = {t_final / 10:g}, got {dt:g}")
+    if not (math.isfinite(noise) and noise >= 0):
+        raise ModelError("noise", f"must be a finite number >= 0 (the noise's RMS), got {noise!r}")
     pt = loop.point(plant)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # checked just below
-        A, B, C = closed_loop_system(loop, tau_q, tau_v, pt)
-        Aw, Bw, Cw = without_dob_system(loop, tau_v, pt)
+        A, B, C = closed_loop_system(loop, tau_q, tau_v, pt, noise=True)
+        Aw, Bw, Cw = without_dob_system(loop, tau_v, pt, noise=True)
     An, Bn, Cn = nominal_closed_loop(loop)
     for name, value, mat in (("tau_v", tau_v, Aw), ("tau_q", tau_q, A)):
         if not (np.all(np.isfinite(mat)) and np.max(np.abs(mat), initial=0.0) <= MAX_ENTRY):
@@ -449,7 +470,8 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
     t = np.linspace(0.0, steps * dt, steps + 1)
     ref, dist = _signal(reference, "reference"), _signal(disturbance, "disturbance")
     r, d = ref(t), dist(t)
-    V = np.column_stack([r, d])
+    n = noise * np.random.default_rng(seed).standard_normal(t.size) if noise > 0 else np.zeros(t.size)
+    V = np.column_stack([r, d, n])
     dob = lsim(A, B, np.vstack([C, effort_row(loop, A.shape[0])]), V, dt, hold=hold, bound=bound)
     wo = lsim(Aw, Bw, np.vstack([Cw, effort_row(loop, Aw.shape[0])]), V, dt, hold=hold, bound=bound)
     nom = lsim(An, Bn, Cn, r[:, None], dt, hold=hold, bound=bound)
@@ -461,7 +483,16 @@ def simulate(loop: DOBLoop, tau_q: float, tau_v: float | None = None, *,
                             error=err, error_without_dob=err_wo, u=dob.outputs[:, 1], u_without_dob=wo.outputs[:, 1],
                             spectral_abscissa=spectral_abscissa(A),
                             spectral_abscissa_without_dob=spectral_abscissa(Aw), diverged=dob.diverged,
-                            diverged_without_dob=wo.diverged, t_stop=dob.t_stop, hold=hold)
+                            diverged_without_dob=wo.diverged, t_stop=dob.t_stop, hold=hold,
+                            noise_rms=_held_rms(n, hold))
+
+
+def _held_rms(n: np.ndarray, hold: str) -> float:
+    """RMS over the horizon of the held signal through the samples n_k: piecewise constant
+    (ZOH: mean of n_k², last sample excluded) or linear (FOH: mean of (n_k² + n_k n_k+1 + n_k+1²)/3)."""
+    if hold == "zoh":
+        return float(np.sqrt(np.mean(n[:-1] ** 2)))
+    return float(np.sqrt(np.mean((n[:-1] ** 2 + n[:-1] * n[1:] + n[1:] ** 2) / 3)))
 
 
 # --------------------------------------------------------------------------- stable range and sweep

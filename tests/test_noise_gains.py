@@ -1,0 +1,166 @@
+"""Certified measurement-noise gains n → y and n → u (issue 26, item 1; ``docs/recovery.md`` §8).
+
+Independent methods compared:
+
+* the noise input of the descriptor form the certificate uses (``NoiseChannel``: B(τ_q) =
+  Σ τ_q^-k B_k, derived in §8) against the implementable loop (1)–(3), (5)–(9) with the
+  controller and the DOB reading y + n (``noise_input``), at random plants, τ and ω;
+* the certified γ (numpy check of the bounded real lemma) against the sampled lower bound
+  max |T_n(jω)| of the implementable loop, and against python-control's exact H∞ norm;
+* the RMS of a white-noise simulation against γ · RMS(n) (the H∞ norm bounds the RMS gain).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import dobcert
+from dobcert.certificates.recovery_certificate import CHANNEL_NAMES, RecoveryCertificate, certify_recovery, verify_recovery
+from dobcert.lmi.recovery import check_channel, sigma_vertices
+from dobcert.references.recovery import noise_transfer, sampled_gains
+from dobcert.references.sampled import plant_samples
+from dobcert.systems.error import error_system
+from dobcert.systems.realizations import closed_loop_system, effort_row, noise_input
+from dobcert.systems.simulation import lsim
+
+#: The paper's cell used throughout (the DOB loop is certified stable there).
+CELL = (0.1, 0.105)
+NOISE = ("n_y", "n_u")
+
+
+@pytest.fixture(scope="module")
+def paper_noise():
+    loop = dobcert.examples.paper()
+    cert = certify_recovery(loop, CELL, channels=NOISE)
+    sampled = sampled_gains(loop, CELL, loop.tau_v_max, n_random=2, n_tau_v=4)
+    return loop, cert, sampled
+
+
+@pytest.mark.parametrize("name", ["paper", "zero_dynamics", "triple", "gap"])
+def test_descriptor_noise_input_is_the_implementable_one(name):
+    """Two realizations of y + n measured: the §8 derivation against the loop as built."""
+    loop = getattr(dobcert.examples, name)()
+    es = error_system(loop)
+    w = np.array([0.0, 0.07, 0.9, 11.0, 140.0, 2e3])
+    for pt in plant_samples(loop, 2, seed=3)[-3:]:
+        th = loop.plant.theta(pt)
+        for tq, tv in ((0.1, 0.02), (0.03, 0.05), (0.5, 0.001)):
+            for ch in NOISE:
+                ref = noise_transfer(loop, ch, tq, tv, pt)(w)
+                got = es.noise_transfer(ch, th, tq, tv, w)
+                # both are solves of well-conditioned (cond < 1e8) systems: 1e-7 relative is generous
+                np.testing.assert_allclose(got, ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max(), err_msg=f"{name} {ch}")
+
+
+def test_noise_at_dc_is_followed():
+    """At DC the loop makes y + n follow the reference (integral action of the DOB): y = −n."""
+    for name in ("paper", "zero_dynamics", "gap"):
+        loop = getattr(dobcert.examples, name)()
+        assert abs(noise_transfer(loop, "n_y", 0.2, 0.01)([0.0])[0] + 1) < 1e-9, name
+
+
+def test_sigma_box_contains_the_curve():
+    terms = ((0, None), (1, None), (2, None))
+    vs = sigma_vertices(terms, 0.1, 0.105)
+    assert len(vs) == 4 and all(v[0] == 1.0 for v in vs)
+    for t in np.linspace(0.1, 0.105, 11):
+        for k in (1, 2):
+            assert min(v[k] for v in vs) <= t ** -k <= max(v[k] for v in vs)
+
+
+def test_certified_noise_gains_bound_the_sampled_and_exact_norms(paper_noise):
+    import control
+
+    loop, cert, sampled = paper_noise
+    assert cert.status.value == "certified", [c.message for c in cert.channels]
+    for ch in NOISE:
+        g = cert.gains[ch]
+        assert g >= sampled[ch].value, ch
+        s = sampled[ch]
+        pt = loop.point(s.plant)
+        A, _, C = closed_loop_system(loop, s.tau_q, s.tau_v, pt)
+        if ch == "n_u":
+            C = effort_row(loop, A.shape[0])
+        exact = control.system_norm(control.ss(A, noise_input(loop, s.tau_q, s.tau_v, pt)[:, None], C, 0),
+                                    p="inf", method="scipy")
+        # the exact norm is a lower bound too (bisection tolerance 1e-8 relative)
+        assert g >= exact * (1 - 1e-6), ch
+        assert exact >= s.value * (1 - 1e-6), ch
+    # n → u is tight on this cell (the issue's 1.10 target); n → y is not (docs/recovery.md §8)
+    assert cert.gains["n_u"] <= 1.10 * sampled["n_u"].value
+
+
+def test_noise_certificate_file_verifies_and_fails_when_edited(paper_noise, tmp_path):
+    loop, cert, _ = paper_noise
+    four = certify_recovery(loop, CELL, channels=("d_dot", "yr_dot"))
+    whole = replace(cert, channels=four.channels + cert.channels).sealed()
+    path = whole.to_json(tmp_path / "c.json")
+    back = RecoveryCertificate.from_json(path)
+    assert sorted(back.gains) == sorted(CHANNEL_NAMES)
+    assert verify_recovery(back).ok
+    # a γ below the checked γ² of n_u: refused
+    d = json.loads(path.read_text())
+    i = [c["channel"] for c in d["channels"]].index("n_u")
+    d["channels"][i]["solution"]["gamma2"] *= 0.9
+    d["channels"][i]["gamma"] *= 0.95
+    d["gains"]["n_u"] = d["channels"][i]["gamma"]
+    bad = replace(RecoveryCertificate.from_dict(d), digest="").sealed()
+    assert not verify_recovery(bad).ok
+    # the noise channels alone are not a complete certificate
+    assert not verify_recovery(cert).ok
+    assert any("channels: expected" in r for r in verify_recovery(cert).reasons)
+
+
+def test_noise_check_refuses_a_lifted_form(paper_noise):
+    loop, cert, _ = paper_noise
+    es = error_system(loop)
+    sol = cert.channel("n_u").solution
+    n = sol.lyapunov.terms[0]["P11"].shape[0] + sol.lyapunov.terms[0]["P22"].shape[0] + sol.lyapunov.terms[0]["P33"].shape[0]
+    lifted = replace(sol, form="lifted", R1=np.zeros((n, n)), R2=np.zeros((n, n)))
+    rep = check_channel(es, lifted, CELL, loop.tau_v_max)
+    assert not rep.ok and any("no steady state" in r for r in rep.reasons)
+
+
+def test_noise_check_fails_below_the_sampled_gain(paper_noise):
+    loop, cert, sampled = paper_noise
+    es = error_system(loop)
+    sol = cert.channel("n_u").solution
+    low = replace(sol, gamma2=(0.99 * sampled["n_u"].value) ** 2)
+    assert not check_channel(es, low, CELL, loop.tau_v_max).ok
+
+
+def test_white_noise_rms_is_under_the_certified_gain(paper_noise):
+    """RMS(y), RMS(u) after the transient ≤ γ · RMS(n) for zero-order-held white noise.
+
+    Held noise is a power signal; for a stable LTI system the output's RMS is at most
+    ‖T‖∞ times the input's (Parseval). 20 s at dt = 1e-3 after a 5 s transient (the loop's
+    slowest mode decays in < 1 s at this τ_q).
+    """
+    loop, cert, _ = paper_noise
+    tq = CELL[0]
+    A, _, C = closed_loop_system(loop, tq, loop.tau_v_max)
+    b = noise_input(loop, tq, loop.tau_v_max)
+    n = 0.01 * np.random.default_rng(7).standard_normal(25001)
+    tr = lsim(A, b[:, None], np.vstack([C, effort_row(loop, A.shape[0])]), n[:, None], 1e-3, hold="zoh")
+    tail = slice(5000, None)
+    rms = lambda x: float(np.sqrt(np.mean(x[tail] ** 2)))
+    assert rms(tr.outputs[:, 0]) <= cert.gains["n_y"] * rms(n)
+    assert rms(tr.outputs[:, 1]) <= cert.gains["n_u"] * rms(n)
+
+
+def test_noise_check_charges_the_rounding_of_b(paper_noise, monkeypatch):
+    """The required brl margin includes 2‖|P| e_B‖_F: with e_B set to zero it is smaller."""
+    import dobcert.lmi.recovery as rec
+
+    loop, cert, _ = paper_noise
+    es = error_system(loop)
+    sol = cert.channel("n_u").solution
+    charged = next(c for c in check_channel(es, sol, CELL, loop.tau_v_max).conditions if c.name == "brl")
+    real = rec._inputs
+    monkeypatch.setattr(rec, "_inputs", lambda *a: [(B, absB, 0 * err) for B, absB, err in real(*a)])
+    free = next(c for c in check_channel(es, sol, CELL, loop.tau_v_max).conditions if c.name == "brl")
+    assert charged.required > free.required

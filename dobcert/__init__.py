@@ -37,6 +37,8 @@ from dobcert.core.exceptions import ConfigError, DobcertError, ModelError, Solve
 
 if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each is imported on first use;
     # "X as X" marks a re-export)
+    from dobcert.batch.design import DesignResult as DesignResult
+    from dobcert.batch.design import design as design
     from dobcert.batch.maps import MapResult as MapResult
     from dobcert.batch.maps import stability_map as stability_map
     from dobcert.batch.sweeps import SweepResult as SweepResult
@@ -113,6 +115,7 @@ _LAZY = {
     "from_control": "dobcert.systems.control", "to_control": "dobcert.systems.control",
     "UncertainTF": "dobcert.model.transfer", "AffinePlantBox": "dobcert.model.affine",
     "stability_margin": "dobcert.search.margin", "MarginResult": "dobcert.search.margin",
+    "design": "dobcert.batch.design", "DesignResult": "dobcert.batch.design",
     "recovery_gains": "dobcert.search.recovery", "RecoveryResult": "dobcert.search.recovery",
     "recovery_sweep": "dobcert.search.recovery", "RecoverySweep": "dobcert.search.recovery",
     "certify_recovery": "dobcert.certificates.recovery_certificate",

@@ -185,8 +185,9 @@ def test_moved_modules_keep_their_old_paths():
     left. A fresh interpreter, so that no earlier import has already placed the modules."""
     import dobcert
 
+    new = {"dobcert.batch.design"}  # written in these layers after the moves (issue 26): no old path
     moved = {f"dobcert.{layer}.{p.stem}" for layer in ("batch", "certificates")
-             for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__"}
+             for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__"} - new
     assert set(dobcert._MOVED.values()) == moved
     assert len(set(dobcert._MOVED.values())) == len(dobcert._MOVED)  # one old path per module
     assert not [old for old in dobcert._MOVED if (PACKAGE.parent / (old.replace(".", "/") + ".py")).exists()]

@@ -85,6 +85,8 @@ REGISTRY = {
                       "re-check a saved certificate outside the solver (exit 0 verified, 1 not, 2 bad input)"),
     "recovery": Command("dobcert.cli.recovery",
                         "certify H-infinity bounds on the recovery error y - y_n per unit rate of d and y_r"),
+    "design": Command("dobcert.cli.design",
+                      "which tau_q: certified disturbance-recovery and noise gains per cell, and the tau_q meeting the limits"),
     "analytic": Command("dobcert.cli.analytic",
                         "Theorem 2: the paper's analytic tau_q interval (gammas, delta, tau_lo, tau_hi) or why it is empty"),
     "af": Command("dobcert.cli.af",

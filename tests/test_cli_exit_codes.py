@@ -49,6 +49,8 @@ GOOD = [
     (["recovery", "--tau-q", "0.1", "0.105", "--samples", "0"], 0),
     (["loopshape", "--tau-q", "0.1"], 0),
     (["loopshape", "--tau-q", "0.05"], 1),  # Fig. 4: the loop with the DOB is unstable, its margins describe no stable loop
+    (["design", "--tau-q-range", "0.02", "0.03", "--cells", "1", "--width", "1", "--samples", "0", "--workers", "1"],
+     1),  # refuted (Fig. 4's fast Q-filter): no tau_q meets the limits
 ]
 #: (argv, what the one error line names): a missing config or file is bad input, exit 2.
 BAD = [
@@ -64,6 +66,7 @@ BAD = [
     (["sweep", "/nonexistent/loop.toml"], "loop.toml"),
     (["recovery", "/nonexistent/loop.toml", "--tau-q", "0.1", "0.105"], "loop.toml"),
     (["loopshape", "/nonexistent/loop.toml"], "loop.toml"),
+    (["design", "/nonexistent/loop.toml", "--tau-q-range", "0.1", "0.2"], "loop.toml"),
 ]
 
 

@@ -96,8 +96,9 @@ def test_certified_noise_gains_bound_the_sampled_and_exact_norms(paper_noise):
 
 def test_noise_certificate_file_verifies_and_fails_when_edited(paper_noise, tmp_path):
     loop, cert, _ = paper_noise
-    four = certify_recovery(loop, CELL, channels=("d_dot", "yr_dot"))
-    whole = replace(cert, channels=four.channels + cert.channels).sealed()
+    pair = certify_recovery(loop, CELL, channels=("d_dot", "yr_dot"))
+    assert verify_recovery(pair).ok  # the two-channel files of before the noise channels still verify
+    whole = replace(cert, channels=pair.channels + cert.channels).sealed()
     path = whole.to_json(tmp_path / "c.json")
     back = RecoveryCertificate.from_json(path)
     assert sorted(back.gains) == sorted(CHANNEL_NAMES)

@@ -18,6 +18,7 @@ from dobcert.cli.common import (
     MAX_SAMPLES,
     MAX_WORKERS,
     add_config_argument,
+    add_method_argument,
     check_output,
     count,
     executor_from_args,
@@ -53,7 +54,7 @@ def add_arguments(parser) -> None:
                         help="limit on the certified RMS output-error bound (default none)")
     parser.add_argument("--max-input", type=positive_float, default=math.inf, metavar="U",
                         help="limit on the certified RMS noise-induced input bound (default none)")
-    parser.add_argument("--method", choices=("pdlf", "common"), default="pdlf", help="Lyapunov structure (default pdlf)")
+    add_method_argument(parser)
     parser.add_argument("--tau-v-max", type=time_constant, default=None, metavar="T",
                         help="bound on tau_v (default: the loop's unmodeled.tau_max)")
     parser.add_argument("--samples", type=count(0, MAX_SAMPLES), default=2, metavar="N",

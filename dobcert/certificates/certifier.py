@@ -39,9 +39,10 @@ from dobcert.certificates.certificate import FORMAT, Certificate, _embedded, emb
 from dobcert.certificates.shortcuts import Shortcuts, screen_passes
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.log import get_logger
+from dobcert.lmi.budget import Budget, CostTable
 from dobcert.lmi.check import VerificationReport, check_solution
-from dobcert.lmi.plan import PlanStep, build_plan, dense_solvers, dense_suits, make_solvers
-from dobcert.lmi.solvers import Attempt, Solver, SolverStatus, as_solver
+from dobcert.lmi.plan import PlanStep, build_plan, dense_solvers, dense_suits, make_solvers, measured_order
+from dobcert.lmi.solvers import Attempt, Solver, SolverStatus, as_solver, with_stop
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData, LyapunovSolution
 from dobcert.lmi.structures import COMMON, get_structure, structure_names
@@ -98,11 +99,19 @@ class CertifyOptions:
         of at least this many rows and at most three blocks per row (:func:`~dobcert.lmi.plan.dense_suits`:
         few large blocks, where Clarabel's factorisation fills in). A huge number: never.
     box_from : int
-        From this many uncertain parameters on (default 6), each cell first tries the box program
-        (:mod:`dobcert.lmi.box_program`: one P, S-procedure multipliers, blocks of size
-        n + p, no box vertices) with the first conic solver. It is a sufficient condition
-        (more conservative than the vertex program, never less sound): when its P fails,
-        the vertex programs run as before. A huge number turns it off.
+        From this many uncertain parameters on (default 1: every loop with one), the box
+        program (:mod:`dobcert.lmi.box_program`: one P, S-procedure multipliers, blocks of
+        size n + p, no box vertices) is a candidate, tried first with the first conic solver
+        where the measured costs say it pays (:meth:`CostTable.stage_due
+        <dobcert.lmi.budget.CostTable.stage_due>`). It is a sufficient condition (more
+        conservative than the vertex program, never less sound): when its P fails, the
+        vertex programs run as before. A huge number turns it off.
+    measured : bool
+        Choose per loop from the measured solves (:mod:`dobcert.lmi.budget`): the conic
+        solver that runs first on each program, whether the box program and the common P
+        are tried first, and a time limit per solve from the longest certified one. Off:
+        the fixed order of ``dense_from`` and the common-first patience of
+        :mod:`dobcert.certificates.shortcuts`.
     """
 
     decay_margin: float = 1e-5
@@ -114,7 +123,8 @@ class CertifyOptions:
     cheap_first: bool = True
     reuse: bool = True
     dense_from: int = 12
-    box_from: int = 6
+    box_from: int = 1
+    measured: bool = True
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -172,6 +182,16 @@ class Certifier:
         self._fingerprint = loop.fingerprint()
         self._shortcuts = Shortcuts()
         self._loop_dict = _embedded(loop)
+        #: every solve of this certifier, for the choices of :mod:`dobcert.lmi.budget`
+        self.costs = CostTable()
+        self.budget = Budget()
+
+    def set_budget(self, budget: Budget) -> None:
+        """Solve within ``budget`` from now on (each solve's time limit: :meth:`Budget.solve_stop
+        <dobcert.lmi.budget.Budget.solve_stop>`); ``Budget()`` lifts it."""
+        if not isinstance(budget, Budget):
+            raise TypeError(f"budget must be a Budget, got {type(budget).__name__}")
+        self.budget = budget
 
     def program(self, formulation: str, solver_name: str = "CLARABEL", method: str | None = None) -> Program:
         """The (cached) cvxpy program for a formulation and solver.
@@ -247,13 +267,15 @@ class Certifier:
             cert = self._reuse(a, b, tv, earlier)
             if cert is not None:
                 return cert
-        if self._strategies and 0 < self.data.p and self.data.p >= self.options.box_from:
+        common_first = self._strategies and self.options.cheap_first and self.structure.parameter_dependent
+        if (self._strategies and 0 < self.data.p and self.data.p >= self.options.box_from
+                and self._due("box", COMMON.name if common_first else self.method)):
             cert = self._cheap(a, b, tv, earlier, box=True)
             if cert.status is CellStatus.CERTIFIED:
                 return self._remember(cert)
             earlier = list(cert.attempts)
-        if (self._strategies and self.options.cheap_first and self.structure.parameter_dependent
-                and self._shortcuts.common_due()):
+        if common_first and (self._due(COMMON.name, self.method) if self.options.measured
+                             else self._shortcuts.common_due()):
             cert = self._cheap(a, b, tv, earlier)
             self._shortcuts.common_result(cert.status is CellStatus.CERTIFIED)
             if cert.status is CellStatus.CERTIFIED:
@@ -266,8 +288,7 @@ class Certifier:
         vertex program (first solver); as the certifier's structure (for pdlf, P_j = 0).
         Only CERTIFIED counts: the cheap program failing proves nothing."""
         kind = "box" if box else COMMON.name
-        plan = [st for st in self._plan() if not box or st.solver.backend == "conic"]
-        plan = [st for st in plan if self._runs(st, COMMON.name, box)]
+        plan = self._ordered([st for st in self._plan() if not box or st.solver.backend == "conic"], COMMON.name, box)
         cert = self._solve(a, b, tv, COMMON.name, plan[:1], earlier, box)
         ours = [replace(x, formulation=f"{x.formulation}/{kind}") for x in cert.attempts[len(earlier):]]
         cert = replace(cert, attempts=tuple(earlier) + tuple(ours))
@@ -276,6 +297,20 @@ class Certifier:
         elif cert.status is CellStatus.CERTIFIED:
             cert = replace(cert, formulation=f"{cert.formulation}/{kind}")
         return cert
+
+    def _ordered(self, plan: Sequence[PlanStep], method: str, box: bool) -> list[PlanStep]:
+        """The steps that run on this program (a dense solver only where it suits, once), the
+        conic solvers in the measured order (:func:`~dobcert.lmi.plan.measured_order`)."""
+        steps = [st for st in plan if self._runs(st, method, box)]
+        if not (self._strategies and self.options.measured):
+            return steps
+        labels = tuple(dict.fromkeys(st.solver.label for st in steps if st.solver.backend == "conic"))
+        return measured_order(steps, self.costs.solver_order("box" if box else method, labels))
+
+    def _due(self, kind: str, then: str) -> bool:
+        """Whether the cheaper program ``kind`` runs before ``then`` on this cell (measured:
+        :meth:`CostTable.stage_due <dobcert.lmi.budget.CostTable.stage_due>`; else always)."""
+        return not self.options.measured or self.costs.stage_due(kind, then)
 
     def _remember(self, cert: Certificate) -> Certificate:
         if cert.status is CellStatus.CERTIFIED and self._strategies and cert.lyapunov is not None:
@@ -332,13 +367,26 @@ class Certifier:
         """Run ``plan`` on the ``method`` program (``box``: the box program) until a point passes the check."""
         attempts, decided = list(earlier), None
         infeasible = None
-        plan = list(plan)
+        kind = "box" if box else method
+        plan = self._ordered(plan, method, box)
+        first = True
         while plan:
             step = plan.pop(0)
             solver, formulation = step.solver, step.formulation
+            measured = self._strategies and self.options.measured
+            if measured and not first and not self.costs.step_due(kind, solver.label, formulation):
+                _log.debug("cell (%g, %g): %s (%s) skipped: it settled none of its last tries on this loop", a, b,
+                           solver.label, formulation)
+                continue
+            first = False
             prog = self._program_for(solver, formulation, method, box)
-            if not self._runs(step, method, box):
-                continue  # a dense solver where it does not suit, or a second time
+            now = time.perf_counter()
+            if self.budget.exhausted(now):
+                attempts.append(Attempt(solver.label, formulation, SolverStatus.USER_LIMIT, 0.0,
+                                        message="not run: the wall-clock budget is spent"))
+                break
+            cap = self.costs.step_cap(kind, solver.label) if measured else None
+            solver = with_stop(solver, self.budget.solve_stop(now, cap))
             prog.set_cell((a, b), tv, self.options.decay_margin)
             t0 = time.perf_counter()
             try:
@@ -356,6 +404,7 @@ class Certifier:
             if out.status.proves_infeasible:
                 attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time, None, out.message,
                                         out.output))
+                self.costs.record(kind, name, out.wall_time, out.iterations, False, formulation, infeasible=True)
                 infeasible = (name, formulation, out, prog.compile_time)
                 break
             sol, report, vt, msg = None, None, 0.0, out.message
@@ -370,6 +419,7 @@ class Certifier:
                     msg = str(exc)
             attempts.append(Attempt(name, formulation, out.status, out.wall_time, out.solve_time,
                                     None if report is None else report.ok, msg, out.output))
+            self.costs.record(kind, name, out.wall_time, out.iterations, report is not None and report.ok, formulation)
             if report is None or not report.ok:
                 _log.info("cell (%g, %g): %s (%s) gave %s, %s; falling back", a, b, name, formulation, out.status.value,
                           "no point to check" if report is None else "its point failed verification")

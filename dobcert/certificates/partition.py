@@ -59,6 +59,7 @@ from dobcert.certificates.certifier import Certifier, CertifyOptions
 from dobcert.certificates.files import Fields, read_json
 from dobcert.core.exceptions import ModelError, VerificationError
 from dobcert.core.progress import ProgressCallback, report
+from dobcert.lmi.budget import Budget
 from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.status import CellStatus
 
@@ -292,10 +293,19 @@ class PartitionCertifier:
         self.root_box = box = _box_of(loop)
         self._certifiers = {box: root or Certifier(loop, method, options=self.options)}
         self._data: dict = {}
+        self.budget = Budget()
+
+    def set_budget(self, budget: Budget) -> None:
+        """Solve within ``budget`` (:meth:`Certifier.set_budget`), in every sub-box; no sub-box
+        is split once it is spent."""
+        self.budget = budget
+        for c in self._certifiers.values():
+            c.set_budget(budget)
 
     def _certifier(self, box: Box) -> Certifier:
         if box not in self._certifiers:
             self._certifiers[box] = Certifier(narrowed_loop(self.loop, box), self.method, options=self.options)
+            self._certifiers[box].set_budget(self.budget)
         return self._certifiers[box]
 
     def _direction(self, box: Box, cert, split: Sequence[str] | None) -> int:
@@ -340,7 +350,7 @@ class PartitionCertifier:
         tree: dict = {}
         while True:
             failing = [bx for bx, c in leaves.items() if c.status is not CellStatus.CERTIFIED]
-            if not failing or len(leaves) >= self.max_boxes or not root_box:
+            if not failing or len(leaves) >= self.max_boxes or not root_box or self.budget.exhausted(time.perf_counter()):
                 break
             bx = max(failing, key=lambda x: np.prod([(hi - lo) for _, lo, hi in x]))  # widest first
             j = self._direction(bx, leaves[bx], split)

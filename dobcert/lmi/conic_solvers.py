@@ -21,6 +21,8 @@ from dobcert.lmi.solvers import (
     SolveOutcome,
     SolverStatus,
     captured_output,
+    check_stop,
+    seconds_left,
 )
 
 __all__ = ["ConicProblem", "ClarabelSolver", "CvxoptSolver", "cvxopt_available", "CVXOPT_MAXITERS"]
@@ -68,6 +70,8 @@ class ClarabelSolver:
     name: str = "CLARABEL"
     options: tuple = ()
     variant: str = ""
+    #: time.perf_counter() reading the solve must end by (Clarabel's ``time_limit``); None: no limit
+    stop_at: float | None = None
     backend: ClassVar[str] = "conic"  # what the Certifier hands it: a ConicProblem, not a cvxpy problem
     #: Clarabel's own statuses (clarabel.SolverStatus names).
     STATUS_MAP: ClassVar[dict] = CLARABEL_STATUS_MAP
@@ -76,6 +80,9 @@ class ClarabelSolver:
     #: (variant, settings) tried on the same program after a solver_error; the same as through cvxpy.
     RETRIES: ClassVar[tuple] = SOLVER_RETRIES["CLARABEL"]
 
+    def __post_init__(self) -> None:
+        check_stop(self.stop_at)
+
     @property
     def label(self) -> str:
         return f"{self.name}[{self.variant}]" if self.variant else self.name
@@ -83,7 +90,7 @@ class ClarabelSolver:
     def retries(self) -> tuple:
         if self.variant:
             return ()
-        return tuple(ClarabelSolver(self.name, tuple(self.options) + tuple(extra), variant)
+        return tuple(ClarabelSolver(self.name, tuple(self.options) + tuple(extra), variant, self.stop_at)
                      for variant, extra in self.RETRIES)
 
     def solve(self, problem: ConicProblem) -> SolveOutcome:
@@ -93,11 +100,16 @@ class ClarabelSolver:
 
         kinds = {"psd": clarabel.PSDTriangleConeT, "zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT}
         t0 = time.perf_counter()
+        left = seconds_left(self.stop_at)
+        if left is not None and left <= 0:
+            return SolveOutcome(SolverStatus.USER_LIMIT, 0.0, 0.0, "time limit reached before the solve")
         try:
             settings = clarabel.DefaultSettings()
             settings.verbose = False
             for key, value in (*self.DEFAULTS, *self.options):
                 setattr(settings, key, value)
+            if left is not None:
+                settings.time_limit = min(float(settings.time_limit), left)
             cones = [kinds[k](int(n)) for k, n in problem.cones]
             with captured_output() as out:  # Clarabel prints from Rust when verbose: never on our stdout
                 sol = clarabel.DefaultSolver(sp.csc_matrix(problem.P), np.asarray(problem.q, float),
@@ -152,11 +164,16 @@ class CvxoptSolver:
 
     name: str = "CVXOPT"
     options: tuple = ()
+    #: time.perf_counter() reading the solve must end by; None: no limit (see :meth:`solve`)
+    stop_at: float | None = None
     backend: ClassVar[str] = "conic"
     #: CVXOPT's conelp statuses.
     STATUS_MAP: ClassVar[dict] = CVXOPT_STATUS_MAP
     #: cvxopt.solvers.options under ``options``.
     DEFAULTS: ClassVar[tuple] = (("show_progress", False), ("maxiters", CVXOPT_MAXITERS))
+
+    def __post_init__(self) -> None:
+        check_stop(self.stop_at)
 
     @property
     def label(self) -> str:
@@ -166,24 +183,52 @@ class CvxoptSolver:
         return ()
 
     def solve(self, problem: ConicProblem) -> SolveOutcome:
+        """Solve with ``conelp``; with ``stop_at``, the solve ends with ``user_limit`` at the
+        first factorisation after it.
+
+        CVXOPT has no time limit of its own. Its interior-point loop factors the KKT system
+        once per iteration through the ``kktsolver`` it is given: here its own default for
+        cone programs (``misc.kkt_qr``, what ``conelp`` builds when none is given), wrapped
+        so that it raises :class:`_TimeUp` once the clock is past ``stop_at``. The limit is
+        kept to within one iteration.
+        """
         import numpy as np
         import scipy.sparse as sp
 
         t0 = time.perf_counter()
+        left = seconds_left(self.stop_at)
+        if left is not None and left <= 0:
+            return SolveOutcome(SolverStatus.USER_LIMIT, 0.0, 0.0, "time limit reached before the solve")
         out: list = []
+        factored = [0]
         try:
             import cvxopt
-            from cvxopt import solvers
+            from cvxopt import misc, solvers
 
             if sp.csc_matrix(problem.P).nnz:
                 raise ValueError("CVXOPT's conelp takes a linear objective only (P must be zero)")
             G, h, A, b, dims = _cvxopt_form(problem)
             spm = lambda M: cvxopt.spmatrix(M.data.tolist(), M.row.tolist(), M.col.tolist(), size=M.shape)
             opts = {**dict(self.DEFAULTS), **dict(self.options)}
-            extra = {} if A is None else {"A": spm(A), "b": cvxopt.matrix(b)}
+            Gc = spm(G)
+            Ac = spm(A) if A is not None else cvxopt.spmatrix([], [], [], (0, G.shape[1]))
+            bc = cvxopt.matrix(b) if A is not None else cvxopt.matrix(0.0, (0, 1))
+            factor = misc.kkt_qr(Gc, dims, Ac)
+            stop = self.stop_at
+
+            def kktsolver(W):
+                if stop is not None and time.perf_counter() >= stop:
+                    raise _TimeUp(factored[0])
+                factored[0] += 1
+                return factor(W)
+
             with captured_output() as out:
-                sol = solvers.conelp(cvxopt.matrix(np.asarray(problem.q, float)), spm(G), cvxopt.matrix(h), dims,
-                                     options=opts, **extra)
+                sol = solvers.conelp(cvxopt.matrix(np.asarray(problem.q, float)), Gc, cvxopt.matrix(h), dims,
+                                     Ac, bc, options=opts, kktsolver=kktsolver)
+        except _TimeUp as exc:
+            wall = time.perf_counter() - t0
+            return SolveOutcome(SolverStatus.USER_LIMIT, wall, wall, f"time limit: stopped after {exc} factorisations",
+                                "".join(out), iterations=int(exc.args[0]))
         except (ArithmeticError, ValueError, RuntimeError, TypeError, ImportError) as exc:
             return SolveOutcome(SolverStatus.RAISED, None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}",
                                 "".join(out))
@@ -192,6 +237,11 @@ class CvxoptSolver:
         x = np.asarray(sol["x"], dtype=float).ravel() if status.has_solution and sol["x"] is not None else None
         return SolveOutcome(status, wall, wall, str(sol["status"]), "".join(out),
                             iterations=int(sol.get("iterations") or 0), x=x)
+
+
+class _TimeUp(Exception):
+    """Raised inside CVXOPT's iteration by the wrapped KKT factorisation once ``stop_at`` has passed
+    (internal: :meth:`CvxoptSolver.solve` turns it into ``user_limit``)."""
 
 
 def _cvxopt_form(problem: ConicProblem):

@@ -36,7 +36,7 @@ from dobcert.lmi.conic_solvers import ClarabelSolver, CvxoptSolver, cvxopt_avail
 from dobcert.lmi.solvers import CvxpySolver, Solver, as_solver
 
 __all__ = ["Run", "PlanStep", "SolverEntry", "register_solver", "unregister_solver", "solver_entry", "solver_entries",
-           "make_solvers", "dense_solvers", "build_plan", "dense_suits"]
+           "make_solvers", "dense_solvers", "build_plan", "dense_suits", "measured_order"]
 
 
 class Run(str, Enum):
@@ -190,6 +190,29 @@ def build_plan(solvers: Sequence[Solver], formulations: Sequence[str], dense: Se
     ahead = [PlanStep(d, f, Run.WHERE_SUITS) for d in dense for f in formulations]
     fallback = [PlanStep(d, formulations[0], Run.WHERE_UNSUITED) for d in dense]
     return tuple(ahead + first[:1] + fallback + first[1:] + rest)
+
+
+def measured_order(steps: Sequence[PlanStep], order: Sequence[str]) -> list[PlanStep]:
+    """``steps`` with those of the solvers named in ``order`` (labels) in that order within
+    each formulation, formulations in the order they first appear; the other steps keep
+    their places. ``order`` comes from :meth:`CostTable.solver_order
+    <dobcert.lmi.budget.CostTable.solver_order>`; in the order the steps already have, nothing moves.
+
+    Examples
+    --------
+    >>> from dobcert.lmi.conic_solvers import ClarabelSolver, CvxoptSolver
+    >>> cl, cv, scs = ClarabelSolver(), CvxoptSolver(), CvxpySolver("SCS")
+    >>> steps = [PlanStep(cl, "balanced"), PlanStep(cv, "balanced"), PlanStep(cl, "plain"), PlanStep(scs, "balanced")]
+    >>> [(s.solver.label, s.formulation) for s in measured_order(steps, ("CVXOPT", "CLARABEL"))]
+    [('CVXOPT', 'balanced'), ('CLARABEL', 'balanced'), ('CLARABEL', 'plain'), ('SCS', 'balanced')]
+    """
+    rank = {label: i for i, label in enumerate(order)}
+    moving = [s for s in steps if s.solver.label in rank]
+    if tuple(dict.fromkeys(s.solver.label for s in moving)) == tuple(x for x in order if x in rank):
+        return list(steps)  # the solvers already come first in this order
+    forms = list(dict.fromkeys(s.formulation for s in moving))
+    ordered = iter(sorted(moving, key=lambda s: (forms.index(s.formulation), rank[s.solver.label])))
+    return [next(ordered) if s.solver.label in rank else s for s in steps]
 
 
 register_solver(SolverEntry("CLARABEL", native=ClarabelSolver))

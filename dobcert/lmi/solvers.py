@@ -37,7 +37,8 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 from dobcert.core.exceptions import SolverFailure
 
 __all__ = ["SolverStatus", "STATUS_MAP", "CLARABEL_STATUS_MAP", "map_status", "SolveOutcome", "Attempt", "Solver",
-           "CvxpySolver", "CVXOPT_STATUS_MAP", "SOLVER_DEFAULTS", "SOLVER_RETRIES", "captured_output", "as_solver"]
+           "CvxpySolver", "CVXOPT_STATUS_MAP", "SOLVER_DEFAULTS", "SOLVER_RETRIES", "captured_output", "as_solver",
+           "with_stop", "seconds_left", "check_stop", "TIME_LIMIT_OPTIONS"]
 
 
 class SolverStatus(str, Enum):
@@ -318,6 +319,48 @@ def as_solver(solver: Any) -> Solver:
     return solver if isinstance(solver, Solver) else _Completed(solver)
 
 
+def check_stop(stop_at: float | None) -> None:
+    """A solver's ``stop_at`` is ``None`` or a finite :func:`time.perf_counter` reading.
+
+    Raises
+    ------
+    ValueError
+        Otherwise.
+    """
+    if stop_at is not None and (isinstance(stop_at, bool) or not isinstance(stop_at, (int, float))
+                                or stop_at != stop_at or stop_at in (float("inf"), float("-inf"))):
+        raise ValueError(f"stop_at must be None or a finite time.perf_counter() reading, got {stop_at!r}")
+
+
+def seconds_left(stop_at: float | None) -> float | None:
+    """Seconds until ``stop_at`` (a :func:`time.perf_counter` reading; never negative), ``None`` for no limit."""
+    return None if stop_at is None else max(0.0, float(stop_at) - time.perf_counter())
+
+
+def with_stop(solver: Any, stop_at: float | None) -> Any:
+    """``solver`` with its time limit set to end at ``stop_at`` (a :func:`time.perf_counter`
+    reading), when it has a ``stop_at`` field (the built-in solvers); else ``solver`` itself
+    (an injected double: it is never slow on purpose).
+
+    Examples
+    --------
+    >>> s = with_stop(CvxpySolver("SCS"), 5.0)
+    >>> s.stop_at, s.name
+    (5.0, 'SCS')
+    >>> with_stop(s, None).stop_at is None
+    True
+    """
+    if not hasattr(solver, "stop_at") or not hasattr(solver, "__dataclass_fields__"):
+        return solver
+    from dataclasses import replace
+
+    return replace(solver, stop_at=stop_at)
+
+
+#: How a time limit in seconds is passed to each cvxpy solver (its own option name).
+TIME_LIMIT_OPTIONS = {"CLARABEL": "time_limit", "SCS": "time_limit_secs"}
+
+
 @dataclass(frozen=True)
 class CvxpySolver:
     """An installed cvxpy solver by name (``"CLARABEL"``, ``"SCS"``, ...), with options.
@@ -331,6 +374,7 @@ class CvxpySolver:
     name: str = "CLARABEL"
     options: tuple | None = None  # (key, value) pairs for problem.solve; None: SOLVER_DEFAULTS
     variant: str = ""  # names a retry of SOLVER_RETRIES; "" for the default settings
+    stop_at: float | None = None  # time.perf_counter() reading the solve must end by (TIME_LIMIT_OPTIONS)
     backend: ClassVar[str] = "cvxpy"
     #: cvxpy's status strings (every solver through cvxpy reports them).
     STATUS_MAP: ClassVar[dict] = STATUS_MAP
@@ -341,6 +385,7 @@ class CvxpySolver:
     def __post_init__(self):
         if self.options is None:
             object.__setattr__(self, "options", self.DEFAULTS.get(self.name.upper(), ()))
+        check_stop(self.stop_at)
 
     @property
     def label(self) -> str:
@@ -359,7 +404,7 @@ class CvxpySolver:
         """
         if self.variant:
             return ()
-        return tuple(CvxpySolver(self.name, tuple(self.options or ()) + tuple(extra), variant)
+        return tuple(CvxpySolver(self.name, tuple(self.options or ()) + tuple(extra), variant, self.stop_at)
                      for variant, extra in self.RETRIES.get(self.name.upper(), ()))
 
     def solve(self, problem) -> SolveOutcome:
@@ -367,10 +412,16 @@ class CvxpySolver:
 
         t0 = time.perf_counter()
         out: list = []
+        opts = dict(self.options or ())  # never None: __post_init__ fills it
+        left, key = seconds_left(self.stop_at), TIME_LIMIT_OPTIONS.get(self.name.upper())
+        if left is not None and left <= 0:
+            return SolveOutcome(SolverStatus.USER_LIMIT, 0.0, 0.0, "time limit reached before the solve")
+        if left is not None and key is not None:
+            opts[key] = left
         try:
             with captured_output() as out, warnings.catch_warnings():  # "inaccurate": the status says so
                 warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=self.name, **dict(self.options or ()))  # never None: __post_init__ fills it
+                problem.solve(solver=self.name, **opts)
         except cp.error.SolverError as exc:
             return SolveOutcome(SolverStatus.SOLVER_ERROR, None, time.perf_counter() - t0,
                                 (str(exc).splitlines() or [""])[0], "".join(out))

@@ -420,8 +420,19 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
     build_time = time.perf_counter() - t0
     search = _CellSearch(certifier, loop.tau_v_max, rtol, options, refuter, int(max_cells),
                          None if deadline is None else t_start + float(deadline), progress)
-    search.bracket(_coarse(lo, hi, options.cells_per_decade))
-    search.refine_edges()
+    limit = getattr(certifier, "set_budget", None) if deadline is not None else None
+    if limit is not None and deadline is not None:  # every solve ends before the deadline (dobcert.lmi.budget)
+        from dobcert.lmi.budget import Budget
+
+        limit(Budget(t_start + float(deadline), float(deadline)))
+    try:
+        search.bracket(_coarse(lo, hi, options.cells_per_decade))
+        search.refine_edges()
+    finally:
+        if limit is not None:
+            from dobcert.lmi.budget import Budget
+
+            limit(Budget())
     intervals = merge(search.leaves)
     return BisectionResult(
         loop_name=loop.name, method=str(getattr(certifier, "method", method)), tau_q_range=(lo, hi),

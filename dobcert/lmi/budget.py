@@ -125,16 +125,15 @@ class CostTable:
 
     def step_due(self, kind: str, solver: str, formulation: str) -> bool:
         """Whether a fallback step runs on the next cell (module docstring)."""
-        key = (kind, solver, formulation)
         last = [m for m in self._of(kind, solver) if m.formulation == formulation][-WINDOW:]
-        if len(last) < WINDOW or any(m.settled for m in last):
-            self.skipped[key] = 0
-            return True
-        self.skipped[key] = self.skipped.get(key, 0) + 1
+        return self._due((kind, solver, formulation), len(last) < WINDOW or any(m.settled for m in last))
+
+    def _due(self, key, worth: bool) -> bool:
+        """``worth``, or else True once every RETRY_EVERY + 1 calls for ``key`` (the retry that re-measures)."""
+        self.skipped[key] = 0 if worth else self.skipped.get(key, 0) + 1
         if self.skipped[key] > RETRY_EVERY:
             self.skipped[key] = 0
-            return True
-        return False
+        return self.skipped[key] == 0
 
     def _of(self, kind: str, solver: str | None = None) -> list:
         return [m for m in self.measurements if m.kind == kind and (solver is None or m.solver == solver)]
@@ -187,14 +186,7 @@ class CostTable:
     def stage_due(self, kind: str, then: str) -> bool:
         """Whether the cheaper ``kind`` runs before ``then`` on the next cell (module docstring)."""
         cheap, rest = self.cost(kind), self.cost(then)
-        if cheap is None or rest is None or cheap < self.success_rate(kind) * rest:
-            self.skipped[kind] = 0
-            return True
-        self.skipped[kind] = self.skipped.get(kind, 0) + 1
-        if self.skipped[kind] > RETRY_EVERY:
-            self.skipped[kind] = 0
-            return True
-        return False
+        return self._due(kind, cheap is None or rest is None or cheap < self.success_rate(kind) * rest)
 
 
 def _median(xs: Sequence[float]) -> float:

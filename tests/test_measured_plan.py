@@ -45,12 +45,13 @@ def test_solver_order_is_per_kind_and_unmeasured_kind_keeps_the_given_order():
 
 
 def test_an_unmeasured_solver_is_measured_next_only_where_solves_are_expensive():
-    slow = _table([("pdlf", "CLARABEL", 2 * bmod.EXPLORE_FROM, 20, True)])
+    slow = _table([("pdlf", "CLARABEL", 2 * bmod.STEP_FLOOR, 20, True)])
     fast = _table([("pdlf", "CLARABEL", bmod.EXPLORE_FROM / 4, 20, True)])
     assert slow.solver_order("pdlf", ("CLARABEL", "CVXOPT")) == ("CVXOPT", "CLARABEL")
     assert fast.solver_order("pdlf", ("CLARABEL", "CVXOPT")) == ("CLARABEL", "CVXOPT")
     # the measuring solve is capped at EXPLORE_FACTOR times the measured one's typical solve
-    assert slow.step_cap("pdlf", "CVXOPT") == pytest.approx(bmod.EXPLORE_FACTOR * 2 * bmod.EXPLORE_FROM)
+    assert slow.step_cap("pdlf", "CVXOPT") == pytest.approx(bmod.EXPLORE_FACTOR * 2 * bmod.STEP_FLOOR)
+    assert fast.step_cap("pdlf", "CVXOPT") == pytest.approx(bmod.STEP_FLOOR)  # never below the floor
 
 
 def test_measured_order_moves_only_the_named_solvers_within_each_formulation():
@@ -166,15 +167,20 @@ def test_bisect_hands_the_deadline_to_the_certifier_and_lifts_it():
 
 
 def test_the_certifier_orders_its_plan_from_an_injected_table():
-    loop = dobcert.examples.gap()  # 10 states: no dense solver first by dense_from
-    c = Certifier(loop, "pdlf")
+    loop = dobcert.examples.gap()  # 11 states: no dense solver first by dense_from = 12 ...
+    small = Certifier(loop, "pdlf")
+    small.costs = _table([("pdlf", "CLARABEL", 10.0, 10, True), ("pdlf", "CVXOPT", 1.0, 10, True)])
+    assert small._ordered(small._plan(), "pdlf", False)[0].solver.label == "CLARABEL"  # ... nor measured
+    c = Certifier(loop, "pdlf", options=CertifyOptions(dense_from=11))
     labels = lambda: [(s.solver.label, s.formulation) for s in c._ordered(c._plan(), "pdlf", False)]
     before = labels()
-    assert before[0] == ("CLARABEL", "balanced") and ("CVXOPT", "balanced") in before
-    c.costs = _table([("pdlf", "CLARABEL", 10.0, 10, True), ("pdlf", "CVXOPT", 1.0, 10, True)])
+    first = before[0][0]
+    other = "CVXOPT" if first == "CLARABEL" else "CLARABEL"
+    assert before[0][1] == "balanced" and (other, "balanced") in before
+    c.costs = _table([("pdlf", first, 10.0, 10, True), ("pdlf", other, 1.0, 10, True)])
     after = labels()
-    assert after[0] == ("CVXOPT", "balanced") and sorted(after) == sorted(before)
-    off = Certifier(loop, "pdlf", options=CertifyOptions(measured=False))
+    assert after[0] == (other, "balanced") and sorted(after) == sorted(before)
+    off = Certifier(loop, "pdlf", options=CertifyOptions(measured=False, dense_from=11))
     off.costs = c.costs
     assert [(s.solver.label, s.formulation) for s in off._ordered(off._plan(), "pdlf", False)] == before
 
@@ -251,15 +257,15 @@ def test_with_stop_and_retries_keep_the_limit():
 
 def test_step_due_skips_a_fallback_that_settled_nothing_and_retries_it():
     t = CostTable()
-    for _ in range(bmod.WINDOW - 1):
+    for _ in range(bmod.FALLBACK_WINDOW - 1):
         t.record("pdlf", "SCS", 5.0, 2000, False, "balanced")
-    assert t.step_due("pdlf", "SCS", "balanced")  # fewer than WINDOW tries: still measured
+    assert t.step_due("pdlf", "SCS", "balanced")  # fewer than FALLBACK_WINDOW tries: still measured
     t.record("pdlf", "SCS", 5.0, 2000, False, "balanced")
     due = [t.step_due("pdlf", "SCS", "balanced") for _ in range(bmod.RETRY_EVERY + 1)]
     assert due == [False] * bmod.RETRY_EVERY + [True]
     assert t.step_due("pdlf", "SCS", "plain") and t.step_due("common", "SCS", "balanced")  # other keys
     # a proof of infeasibility settles a cell (it ends the plan): such a step stays
     proof = CostTable()
-    for i in range(2 * bmod.WINDOW):
-        proof.record("pdlf", "CVXOPT", 0.3, 12, False, "balanced", infeasible=(i == bmod.WINDOW))
+    for i in range(2 * bmod.FALLBACK_WINDOW):
+        proof.record("pdlf", "CVXOPT", 0.3, 12, False, "balanced", infeasible=(i == bmod.FALLBACK_WINDOW))
     assert all(proof.step_due("pdlf", "CVXOPT", "balanced") for _ in range(3))

@@ -99,19 +99,24 @@ class CertifyOptions:
         of at least this many rows and at most three blocks per row (:func:`~dobcert.lmi.plan.dense_suits`:
         few large blocks, where Clarabel's factorisation fills in). A huge number: never.
     box_from : int
-        From this many uncertain parameters on (default 1: every loop with one), the box
+        From this many uncertain parameters on (default 4), the box
         program (:mod:`dobcert.lmi.box_program`: one P, S-procedure multipliers, blocks of
         size n + p, no box vertices) is a candidate, tried first with the first conic solver
         where the measured costs say it pays (:meth:`CostTable.stage_due
         <dobcert.lmi.budget.CostTable.stage_due>`). It is a sufficient condition (more
         conservative than the vertex program, never less sound): when its P fails, the
-        vertex programs run as before. A huge number turns it off.
+        vertex programs run as before. A huge number turns it off. Below 4 parameters the
+        vertex programs have at most 8 box vertices; the default keeps the built-in
+        examples (p ≤ 3) on them, as their documented certificates are.
     measured : bool
-        Choose per loop from the measured solves (:mod:`dobcert.lmi.budget`): the conic
-        solver that runs first on each program, whether the box program and the common P
-        are tried first, and a time limit per solve from the longest certified one. Off:
-        the fixed order of ``dense_from`` and the common-first patience of
-        :mod:`dobcert.certificates.shortcuts`.
+        On loops of ``dense_from`` closed-loop states or more, choose from the measured
+        solves (:mod:`dobcert.lmi.budget`): the conic solver that runs first on each
+        program, whether the box program and the common P are tried first, which
+        fallbacks still run, and a time limit per solve from the longest certified one.
+        Off, and on smaller loops (whose solves take milliseconds to a second, and whose
+        plan should not depend on the machine's load): the fixed order of ``dense_from``
+        and the common-first patience of :mod:`dobcert.certificates.shortcuts`. A
+        wall-clock budget (:meth:`Certifier.set_budget`) limits every solve either way.
     """
 
     decay_margin: float = 1e-5
@@ -123,7 +128,7 @@ class CertifyOptions:
     cheap_first: bool = True
     reuse: bool = True
     dense_from: int = 12
-    box_from: int = 1
+    box_from: int = 4
     measured: bool = True
 
     def __post_init__(self) -> None:
@@ -185,6 +190,10 @@ class Certifier:
         #: every solve of this certifier, for the choices of :mod:`dobcert.lmi.budget`
         self.costs = CostTable()
         self.budget = Budget()
+        # measured choices only with the certifier's own solvers, and only on programs of
+        # dense_from states or more: below, solves take milliseconds to a second, the fixed
+        # plan is as cheap, and it does not depend on the machine's load
+        self._measured = self._strategies and self.options.measured and self.data.n >= self.options.dense_from
 
     def set_budget(self, budget: Budget) -> None:
         """Solve within ``budget`` from now on (each solve's time limit: :meth:`Budget.solve_stop
@@ -274,7 +283,7 @@ class Certifier:
             if cert.status is CellStatus.CERTIFIED:
                 return self._remember(cert)
             earlier = list(cert.attempts)
-        if common_first and (self._due(COMMON.name, self.method) if self.options.measured
+        if common_first and (self._due(COMMON.name, self.method) if self._measured
                              else self._shortcuts.common_due()):
             cert = self._cheap(a, b, tv, earlier)
             self._shortcuts.common_result(cert.status is CellStatus.CERTIFIED)
@@ -302,7 +311,7 @@ class Certifier:
         """The steps that run on this program (a dense solver only where it suits, once), the
         conic solvers in the measured order (:func:`~dobcert.lmi.plan.measured_order`)."""
         steps = [st for st in plan if self._runs(st, method, box)]
-        if not (self._strategies and self.options.measured):
+        if not self._measured:
             return steps
         labels = tuple(dict.fromkeys(st.solver.label for st in steps if st.solver.backend == "conic"))
         return measured_order(steps, self.costs.solver_order("box" if box else method, labels))
@@ -310,7 +319,7 @@ class Certifier:
     def _due(self, kind: str, then: str) -> bool:
         """Whether the cheaper program ``kind`` runs before ``then`` on this cell (measured:
         :meth:`CostTable.stage_due <dobcert.lmi.budget.CostTable.stage_due>`; else always)."""
-        return not self.options.measured or self.costs.stage_due(kind, then)
+        return not self._measured or self.costs.stage_due(kind, then)
 
     def _remember(self, cert: Certificate) -> Certificate:
         if cert.status is CellStatus.CERTIFIED and self._strategies and cert.lyapunov is not None:
@@ -373,7 +382,7 @@ class Certifier:
         while plan:
             step = plan.pop(0)
             solver, formulation = step.solver, step.formulation
-            measured = self._strategies and self.options.measured
+            measured = self._measured
             if measured and not first and not self.costs.step_due(kind, solver.label, formulation):
                 _log.debug("cell (%g, %g): %s (%s) skipped: it settled none of its last tries on this loop", a, b,
                            solver.label, formulation)

@@ -17,7 +17,7 @@ the check) and asks it, cell by cell:
   the measurement follows the cells as they change.
 * :meth:`CostTable.step_due`: a fallback step (not the first of a cell's plan) that
   settled nothing — no verified point, no proof of infeasibility — on its last
-  :data:`WINDOW` tries on this loop is skipped, and tried again every :data:`RETRY_EVERY`
+  :data:`FALLBACK_WINDOW` tries on this loop is skipped, and tried again every :data:`RETRY_EVERY`
   cells: a refused cell then costs its first solves, not the whole chain of fallbacks.
 * :meth:`CostTable.step_cap`: a solve of a program and solver that have certified before
   is stopped after :data:`STEP_FACTOR` times the longest certified solve (plus
@@ -53,12 +53,14 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 __all__ = ["Measurement", "CostTable", "Budget", "KINDS", "WINDOW", "RETRY_EVERY", "EXPLORE_FACTOR", "STEP_FACTOR",
-           "STEP_FLOOR", "RESERVE_FRACTION", "EXPLORE_FROM"]
+           "STEP_FLOOR", "RESERVE_FRACTION", "EXPLORE_FROM", "FALLBACK_WINDOW"]
 
 #: The program kinds, cheapest and most conservative first.
 KINDS = ("box", "common", "pdlf")
 #: Success rates are read over this many of a kind's latest tries.
 WINDOW = 6
+#: A fallback step that settled none of its last this many tries is skipped.
+FALLBACK_WINDOW = 3
 #: A skipped cheap stage is tried again after this many skipped cells.
 RETRY_EVERY = 8
 #: Another solver is measured on a kind only where the measured one's typical solve takes this many seconds.
@@ -68,7 +70,7 @@ EXPLORE_FACTOR = 3.0
 #: A solve of a kind and solver that certified before is stopped after this many times its longest certified solve ...
 STEP_FACTOR = 5.0
 #: ... plus this many seconds (a floor for cells that certify in milliseconds).
-STEP_FLOOR = 2.0
+STEP_FLOOR = 10.0
 #: The share of a wall-clock budget kept back from the solves, for the last check and the report.
 RESERVE_FRACTION = 0.05
 
@@ -125,8 +127,8 @@ class CostTable:
 
     def step_due(self, kind: str, solver: str, formulation: str) -> bool:
         """Whether a fallback step runs on the next cell (module docstring)."""
-        last = [m for m in self._of(kind, solver) if m.formulation == formulation][-WINDOW:]
-        return self._due((kind, solver, formulation), len(last) < WINDOW or any(m.settled for m in last))
+        last = [m for m in self._of(kind, solver) if m.formulation == formulation][-FALLBACK_WINDOW:]
+        return self._due((kind, solver, formulation), len(last) < FALLBACK_WINDOW or any(m.settled for m in last))
 
     def _due(self, key, worth: bool) -> bool:
         """``worth``, or else True once every RETRY_EVERY + 1 calls for ``key`` (the retry that re-measures)."""

@@ -8,7 +8,8 @@ Public API (each name is imported lazily from the module of its pipeline stage):
 
 * model and assembly: :func:`load`, :mod:`examples`, :func:`closed_loop`, :func:`descriptor`,
   :func:`reduced`;
-* references: :func:`af_exact` (Lemma 1), :func:`sampled_stability`, :func:`analytic_bounds`
+* references: :func:`af_symbolic` (Lemma 1; :func:`af_exact` is its older name),
+  :func:`sampled_stability`, :func:`analytic_bounds`
   (Theorem 2);
 * certificates: :func:`certify`, :func:`verify`, :class:`Certificate`;
 * the main job: :func:`bisect`; many of them, on local processes or a Dask cluster:
@@ -64,7 +65,9 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.model.loop import Unmodeled as Unmodeled
     from dobcert.model.transfer import UncertainTF as UncertainTF
     from dobcert.references.lemma1 import AfExact as AfExact
+    from dobcert.references.lemma1 import AfSymbolic as AfSymbolic
     from dobcert.references.lemma1 import af_exact as af_exact
+    from dobcert.references.lemma1 import af_symbolic as af_symbolic
     from dobcert.references.sampled import SampledStability as SampledStability
     from dobcert.references.sampled import sampled_stability as sampled_stability
     from dobcert.references.theorem2 import AnalyticBounds as AnalyticBounds
@@ -81,24 +84,25 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers (at run time each i
     from dobcert.search.tau_v import bisect_tau_v as bisect_tau_v
     from dobcert.systems.control import from_control as from_control
     from dobcert.systems.control import to_control as to_control
+    from dobcert.systems.descriptor import descriptor as descriptor
     from dobcert.systems.realizations import closed_loop as closed_loop
     from dobcert.systems.realizations import closed_loop_system as closed_loop_system
-    from dobcert.systems.realizations import descriptor as descriptor
     from dobcert.systems.realizations import reduced as reduced
     from dobcert.systems.simulation import SimulationResult as SimulationResult
     from dobcert.systems.simulation import simulate as simulate
 
 # name -> module of the pipeline stage that defines it. Nothing heavy is imported by
 # ``import dobcert`` (not even numpy), so the command line starts fast
-# (benchmarks/startup.py, tests/test_startup.py).
+# (benchmarks/startup.py, tests/cli/test_startup.py).
 _LAZY = {
     "load": "dobcert.model.config",
     "DOBLoop": "dobcert.model.loop", "PlantBox": "dobcert.model.loop", "PlantPoint": "dobcert.model.loop",
     "NominalModel": "dobcert.model.loop", "Controller": "dobcert.model.loop", "QFilter": "dobcert.model.loop",
     "Unmodeled": "dobcert.model.loop",
     "closed_loop": "dobcert.systems.realizations", "closed_loop_system": "dobcert.systems.realizations",
-    "descriptor": "dobcert.systems.realizations", "reduced": "dobcert.systems.realizations",
-    "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",
+    "descriptor": "dobcert.systems.descriptor", "reduced": "dobcert.systems.realizations",
+    "af_symbolic": "dobcert.references.lemma1", "AfSymbolic": "dobcert.references.lemma1",
+    "af_exact": "dobcert.references.lemma1", "AfExact": "dobcert.references.lemma1",  # older names of the two above
     "sampled_stability": "dobcert.references.sampled", "SampledStability": "dobcert.references.sampled",
     "analytic_bounds": "dobcert.references.theorem2", "AnalyticBounds": "dobcert.references.theorem2",
     "certify": "dobcert.certificates.certifier", "verify": "dobcert.certificates.verify",
@@ -148,8 +152,9 @@ def __dir__() -> list[str]:
     return sorted(__all__)
 
 
-#: Modules that moved up a layer, by old dotted path (issue 27: the batch runner left
-#: ``search/`` for ``batch/``; the certificate modules left ``lmi/`` for ``certificates/``). The
+#: Modules that moved to another layer, by old dotted path (issue 27: the batch runner left
+#: ``search/`` for ``batch/``; the certificate modules left ``lmi/`` for ``certificates/``; the
+#: argument checks left ``model/`` for ``core/``, since every layer reads them). The
 #: old paths keep working, on first use, as the very same module object, so that
 #: ``from dobcert.search.maps import stability_map`` or ``from dobcert.lmi.certificate import
 #: Certifier`` and a monkeypatch of either path agree. An old path names the module that holds
@@ -158,7 +163,7 @@ def __dir__() -> list[str]:
 #: ``dobcert.certificates.certificate``. The alias lives here, in the facade that sits above
 #: every layer (Python imports it before any ``dobcert.search.*`` or ``dobcert.lmi.*``), and not
 #: in the lower package: a layer imports nothing of the layers above it, not even lazily
-#: (tests/test_layers.py). New code uses the new paths.
+#: (tests/integration/test_layers.py). New code uses the new paths.
 _MOVED = {
     **{f"dobcert.search.{name}": f"dobcert.batch.{name}"
        for name in ("checkpoints", "executors", "jobs", "maps", "records", "scheduler", "sweeps")},
@@ -166,6 +171,7 @@ _MOVED = {
        for old, new in (("certificate", "certifier"), ("record", "certificate"), ("certfile", "files"),
                         ("verification", "verify"), ("partition", "partition"),
                         ("recovery_certificate", "recovery_certificate"), ("shortcuts", "shortcuts"))},
+    "dobcert.model.validate": "dobcert.core.validate",  # read by every layer, so it sits in the lowest
 }
 
 

@@ -418,20 +418,21 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
         certifier = base if boxes == 1 else PartitionCertifier(loop, method, max_boxes=boxes, root=base,
                                                                partition_ratio=options.partition_ratio)
     build_time = time.perf_counter() - t0
-    search = _CellSearch(certifier, loop.tau_v_max, rtol, options, refuter, int(max_cells),
-                         None if deadline is None else t_start + float(deadline), progress)
-    limit = getattr(certifier, "set_budget", None) if deadline is not None else None
-    if limit is not None and deadline is not None:  # every solve ends before the deadline (dobcert.lmi.budget)
-        from dobcert.lmi.budget import Budget
+    from dobcert.lmi.budget import Budget
 
-        limit(Budget(t_start + float(deadline), float(deadline)))
+    budget = Budget() if deadline is None else Budget(t_start + float(deadline), float(deadline))
+    # the search stops asking where the certifier's solves stop (the deadline less its reserve),
+    # so that no cell is answered "inconclusive" unsolved: the cells left are "unresolved"
+    search = _CellSearch(certifier, loop.tau_v_max, rtol, options, refuter, int(max_cells),
+                         budget.solve_stop(t_start), progress)
+    limit = getattr(certifier, "set_budget", None) if budget.limited else None
+    if limit is not None:  # every solve ends before the deadline (dobcert.lmi.budget)
+        limit(budget)
     try:
         search.bracket(_coarse(lo, hi, options.cells_per_decade))
         search.refine_edges()
     finally:
         if limit is not None:
-            from dobcert.lmi.budget import Budget
-
             limit(Budget())
     intervals = merge(search.leaves)
     return BisectionResult(

@@ -269,3 +269,28 @@ def test_step_due_skips_a_fallback_that_settled_nothing_and_retries_it():
     for i in range(2 * bmod.FALLBACK_WINDOW):
         proof.record("pdlf", "CVXOPT", 0.3, 12, False, "balanced", infeasible=(i == bmod.FALLBACK_WINDOW))
     assert all(proof.step_due("pdlf", "CVXOPT", "balanced") for _ in range(3))
+
+
+def test_the_search_stops_where_the_solves_stop_so_no_cell_is_answered_unsolved():
+    """With a deadline, the search asks no cell once the certifier's solve budget (the
+    deadline less its reserve) is spent: cells left are 'unresolved', never answered
+    'inconclusive' without a solve. The assertion is the ordering, not a duration."""
+    from types import SimpleNamespace
+
+    class Slow:
+        method = "double"
+        budget = None
+        late = 0
+
+        def set_budget(self, b):
+            self.budget = self.budget or b  # the run's budget (the second call lifts it)
+
+        def certify(self, tau_q, tau_v_max=None):
+            self.late += self.budget.exhausted(time.perf_counter())
+            time.sleep(0.02)  # something to spend the budget on
+            return SimpleNamespace(tau_q=tau_q, status=CellStatus.INCONCLUSIVE)
+
+    d = Slow()
+    # a reserve of 50 ms: without the search stopping there, two or so calls would come late
+    r = dobcert.bisect(dobcert.examples.paper(), (0.01, 10.0), certifier=d, compare=False, deadline=1.0)
+    assert r.stop_reason == "deadline" and d.late == 0

@@ -55,7 +55,7 @@ from typing import Sequence
 __all__ = ["Measurement", "CostTable", "Budget", "KINDS", "WINDOW", "RETRY_EVERY", "EXPLORE_FACTOR", "STEP_FACTOR",
            "STEP_FLOOR", "RESERVE_FRACTION", "EXPLORE_FROM", "FALLBACK_WINDOW"]
 
-#: The program kinds, cheapest and most conservative first.
+#: The built-in program kinds, cheapest and most conservative first (a registered structure adds its name).
 KINDS = ("box", "common", "pdlf")
 #: Success rates are read over this many of a kind's latest tries.
 WINDOW = 6
@@ -88,8 +88,8 @@ class Measurement:
     settled: bool = False  # certified, or the solver proved the program infeasible
 
     def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        if not isinstance(self.kind, str) or not self.kind:
+            raise ValueError(f"kind must name a program ('box' or a structure's name), got {self.kind!r}")
         if not (math.isfinite(self.wall) and self.wall >= 0):
             raise ValueError(f"wall must be a non-negative number of seconds, got {self.wall!r}")
         if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 0:

@@ -92,7 +92,8 @@ def test_step_cap_from_the_longest_certified_solve():
 
 def test_measurement_checks_itself():
     with pytest.raises(ValueError, match="kind"):
-        Measurement("vertex", "CLARABEL", 1.0, 1, True)
+        Measurement("", "CLARABEL", 1.0, 1, True)
+    assert Measurement("affine-test", "CLARABEL", 1.0, 1, True).kind == "affine-test"  # a registered structure
     with pytest.raises(ValueError, match="wall"):
         Measurement("box", "CLARABEL", float("nan"), 1, True)
     with pytest.raises(ValueError, match="iterations"):

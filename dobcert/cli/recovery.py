@@ -10,7 +10,7 @@ Exit status 0 when every cell is certified, 1 when not, 2 on bad input.
 Examples
 --------
 >>> from dobcert.cli import main
->>> main(["recovery", "--tau-q", "0.1", "0.105", "--samples", "0"])  # doctest: +ELLIPSIS
+>>> main(["recovery", "--tau-q", "0.1", "0.105", "--samples", "0", "--channels", "recovery"])  # doctest: +ELLIPSIS
 status          certified
 ...
 0
@@ -36,6 +36,11 @@ from dobcert.cli.progress import ProgressLine
 from dobcert.core.exceptions import ModelError
 from dobcert.core.text import format_plant
 
+#: ``--channels`` names the channel sets a complete recovery certificate may carry
+#: (:data:`dobcert.certificates.recovery_certificate.COMPLETE`); written out here so that
+#: ``dobcert recovery --help`` loads no numpy.
+CHANNEL_SETS = {"all": ("d_dot", "yr_dot", "n_y", "n_u"), "recovery": ("d_dot", "yr_dot")}
+
 HELP = "certify H-infinity bounds on the recovery error y - y_n per unit rate of d and y_r"
 
 
@@ -46,6 +51,9 @@ def add_arguments(parser) -> None:
     add_method_argument(parser)
     parser.add_argument("--tau-v-max", type=time_constant, default=None, metavar="T",
                         help="bound on tau_v (default: the loop's unmodeled.tau_max)")
+    parser.add_argument("--channels", choices=tuple(CHANNEL_SETS), default="all",
+                        help="all: d_dot, yr_dot and the noise gains n_y, n_u (default); recovery: d_dot and yr_dot "
+                             "alone (half the solves; the file is of the older two-channel kind, which verifies)")
     parser.add_argument("--sweep", action="store_true", help="certify geometric cells across [A, B] and fit slopes")
     parser.add_argument("--cells", type=count(2, MAX_CELLS), default=6, metavar="N",
                         help=f"cells of the sweep, 2 to {MAX_CELLS} (default 6)")
@@ -86,7 +94,7 @@ def run(args) -> int:
     if args.sweep:
         with ProgressLine(args) as line:
             sw = recovery_sweep(loop, (a, b), n=args.cells, method=args.method, tau_v_max=args.tau_v_max,
-                                n_random=args.samples, progress=line)
+                                n_random=args.samples, progress=line, channels=CHANNEL_SETS[args.channels])
         ok = all(r.status.value == "certified" for r in sw.results)
         if args.plot:
             with output_errors("--plot", args.plot):
@@ -106,7 +114,8 @@ def run(args) -> int:
             print(f"figure written to {args.plot}")
         return 0 if ok else 1
     with ProgressLine(args) as line:
-        r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples, progress=line)
+        r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples, progress=line,
+                          channels=CHANNEL_SETS[args.channels])
     if args.out:
         with output_errors("--out", args.out):
             r.certificate.to_json(args.out)

@@ -13,7 +13,8 @@ divided by the disturbance's derivative bound (|ḋ| ≤ 0.5 for d = 1 + 0.5 sin
 Examples
 --------
 >>> import dobcert
->>> r = dobcert.recovery_gains(dobcert.examples.paper(), tau_q=(0.1, 0.105), n_random=0, n_tau_v=3)
+>>> r = dobcert.recovery_gains(dobcert.examples.paper(), tau_q=(0.1, 0.105), n_random=0, n_tau_v=3,
+...                            channels=("d_dot", "yr_dot"))
 >>> r.status.value, all(r.gains[k] >= r.sampled[k].value for k in r.gains)
 ('certified', True)
 """

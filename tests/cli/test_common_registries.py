@@ -54,3 +54,11 @@ def test_no_literal_list_of_structure_names(path):
         if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
             strings = {e.value for e in node.elts if isinstance(e, ast.Constant) and isinstance(e.value, str)}
             assert not names <= strings, f"{path.name}:{node.lineno}: a literal list of structure names"
+
+
+def test_recovery_channel_sets_are_the_complete_sets_a_certificate_may_carry():
+    """``dobcert recovery --channels`` lists the sets verify accepts, spelled out so --help loads no numpy."""
+    from dobcert.certificates.recovery_certificate import COMPLETE
+    from dobcert.cli.recovery import CHANNEL_SETS
+
+    assert sorted(CHANNEL_SETS.values()) == sorted(COMPLETE)

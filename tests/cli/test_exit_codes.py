@@ -46,7 +46,7 @@ GOOD = [
       "--workers", "1"], 0),
     (["margin", "--tau-q", "0.1", "0.12", "--rtol", "0.5", "--max-solves", "4"], 0),
     (["sweep", str(config_path("paper")), "--tau-q-range", "0.1", "0.2", "--rtol", "0.5", "--workers", "1"], 0),
-    (["recovery", "--tau-q", "0.1", "0.105", "--samples", "0"], 0),
+    (["recovery", "--tau-q", "0.1", "0.105", "--samples", "0", "--channels", "recovery"], 0),
     (["loopshape", "--tau-q", "0.1"], 0),
     (["loopshape", "--tau-q", "0.05"], 1),  # Fig. 4: the loop with the DOB is unstable, its margins describe no stable loop
     (["design", "--tau-q-range", "0.02", "0.03", "--cells", "1", "--width", "1", "--samples", "0", "--workers", "1"],

@@ -60,7 +60,10 @@ def _exact_max(loop, cell, tau_vs=(1e-4, 0.005, 0.02)):
 
 @pytest.fixture(scope="module")
 def paper_result():
-    return dobcert.recovery_gains(dobcert.examples.paper(), PAPER_CELL, n_random=2, n_tau_v=4)
+    """The recovery pair alone: these tests are about d_dot and yr_dot (the noise channels have
+    tests/lmi/test_recovery_noise.py), and the pair is half the solves."""
+    return dobcert.recovery_gains(dobcert.examples.paper(), PAPER_CELL, n_random=2, n_tau_v=4,
+                                  channels=("d_dot", "yr_dot"))
 
 
 # ----------------------------------------------------------------------------- the error system

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Any, Sequence, cast
 
 import numpy as np
 
@@ -107,9 +107,9 @@ def _check(Ac: np.ndarray, Ar: np.ndarray, P: Sequence[np.ndarray], structure: S
     n = Ac.shape[0]
     us = (-1.0, 1.0)
     curv = structure.curvature_terms(1)
-    at = lambda terms, u: sum(c * Pk for c, Pk in zip(structure.coefficients((u,)), terms))
+    at = lambda terms, u: cast(np.ndarray, sum(c * Pk for c, Pk in zip(structure.coefficients((u,)), terms)))
     Ps = [at(P, u) for u in us]
-    absP = sum(np.abs(Pk) for Pk in P)
+    absP = cast(np.ndarray, sum(np.abs(Pk) for Pk in P))
     absA = np.abs(Ac) + np.abs(Ar)
     deficit = 0.0
     for k, _ in curv:  # multiconvexity along u: He(P_k A_r) ⪰ 0, its deficit charged to the ends
@@ -184,7 +184,7 @@ def certify_af(loop: DOBLoop, method: str = "common", *, g_range: tuple[float, f
     sym = lambda A: (A + A.T) / 2
     cons = []
     for u in (-1.0, 1.0):
-        Pu = sum(c * Pk for c, Pk in zip(structure.coefficients((u,)), Pv))
+        Pu = cast(Any, sum(c * Pk for c, Pk in zip(structure.coefficients((u,)), Pv)))   # a cvxpy expression
         cons += [sym(Pu @ (Ac + u * Ar) + (Pu @ (Ac + u * Ar)).T) << -mu * np.eye(n), Pu >> np.eye(n), Pu << t * np.eye(n)]
     for k, _ in structure.curvature_terms(1):
         cons.append(sym(Pv[k] @ Ar + (Pv[k] @ Ar).T) >> 0)

@@ -97,7 +97,7 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterator, Sequence
+from typing import Iterator, Sequence, cast
 
 import numpy as np
 
@@ -402,7 +402,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
     structure = get_structure(sol.method)  # known: _shape_problems refused any other name
     K = len(sol.terms)
     absM = np.abs(data.Mc) + sum((np.abs(m) for m in data.Mt), np.zeros_like(data.Mc))
-    abs_terms = lambda tq, tvv: sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.terms)
+    abs_terms = lambda tq, tvv: cast(np.ndarray, sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.terms))
     conds = []
     deficits = []
     lam_abs = np.zeros((n, n))
@@ -462,7 +462,7 @@ def _check(data: LoopData, sol: LyapunovSolution, a: float, b: float, tv: float)
     sq_lo, sq_hi, sv = np.sqrt(a), np.sqrt(b), np.sqrt(tv)
     for s in s_vertices(sq_lo, sq_hi, sv):
         Qk = np.array([pe_scaled(t, *s) for t in sol.terms])
-        fp0 = fp_bound(n, K + 2, sum(np.abs(pe_scaled(t, *s)) for t in sol.terms), np.zeros((n, n)))
+        fp0 = fp_bound(n, K + 2, cast(np.ndarray, sum(np.abs(pe_scaled(t, *s)) for t in sol.terms)), np.zeros((n, n)))
         for U in (_vertex_batches(p) if K > 1 else [np.full((1, p), -1.0)]):
             Q = np.einsum("vk,kab->vab", structure.coefficient_matrix(U), Qk)
             Q = (Q + Q.transpose(0, 2, 1)) / 2

@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Sequence
+from typing import Sequence, cast
 
 import numpy as np
 
@@ -155,7 +155,7 @@ def curvature_deficit(mats: list) -> Fraction:
     ok = lambda d: all(is_positive_definite((A + d * eye).tolist()) for A in mats)
     if ok(Fraction(0)):
         return Fraction(0)
-    size = max(max((sum(abs(x) for x in row) for row in A.tolist()), default=Fraction(0)) for A in mats)
+    size = Fraction(max(max((sum(abs(x) for x in row) for row in A.tolist()), default=Fraction(0)) for A in mats))
     tol = max(size, Fraction(1, 1 << 1074)) / (1 << DEFICIT_BITS)
     # a float estimate brackets the answer tightly; it is only a starting point
     worst = min(float(np.linalg.eigvalsh(np.array(A, dtype=float))[0]) for A in mats)
@@ -249,7 +249,7 @@ def rational_check(data: LoopData, sol: LyapunovSolution, tau_q: Sequence[float]
     for u in u_vertices(p):
         coef = structure.coefficients([Fraction(int(x)) for x in u])
         for s in s_vertices(s_lo, s_hi, s_v):
-            Q = sum(cf * pe_scaled(t, *s, bmat=_obmat) for cf, t in zip(coef, terms))
+            Q = cast(np.ndarray, sum(cf * pe_scaled(t, *s, bmat=_obmat) for cf, t in zip(coef, terms)))
             need_pd((Q + Q.T) / 2, f"pe at u={u}, s=({float(s[0]):.6g}, {float(s[1]):.6g})")
     return RationalReport(ok=not failures, checked=checked, failures=tuple(failures))
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass, replace
+from typing import cast
 
 import numpy as np
 
@@ -343,7 +344,7 @@ def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> Verificatio
             absM = np.abs(data.Mc) + sum((np.abs(m) for m in data.Mt), np.zeros_like(M))
             for tq, tvv in tau_vertices(a, b, tv):
                 P = structure.P(sol.lyapunov.terms, u, tq, tvv)
-                absP = sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.lyapunov.terms)
+                absP = cast(np.ndarray, sum(np.abs(p_matrix(t, tq, tvv)) for t in sol.lyapunov.terms))
                 if sol.form == "lifted" and ch is not None:
                     E = np.diag(es.descriptor.e_diag(tq, tvv))
                     nk = _n_u(es, data, ch.column, u)

@@ -40,7 +40,7 @@ import itertools
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
-from typing import Callable, Sequence, TypeVar
+from typing import Callable, Sequence, TypeVar, cast
 
 import numpy as np
 
@@ -304,4 +304,4 @@ class LyapunovSolution:
     def P(self, u: Sequence[float], tau_q: float, tau_v: float) -> np.ndarray:
         """P(u, τ) = P_0(τ) + Σ u_j P_j(τ)."""
         coef = (1.0, *u)[: len(self.terms)]
-        return sum(c * p_matrix(t, tau_q, tau_v) for c, t in zip(coef, self.terms))
+        return cast(np.ndarray, sum(c * p_matrix(t, tau_q, tau_v) for c, t in zip(coef, self.terms)))

@@ -225,15 +225,26 @@ def _edge(intervals) -> float | None:
     return intervals[0][0] if intervals else None
 
 
+def _children_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes so far: the main job's own
+    cost, whatever else the shared machine runs (wall times under load are several times it)."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def _measure(cmd: list[str], cap: float, code: Path) -> dict:
     t0 = time.perf_counter()
+    c0 = _children_cpu()
     env = dict(os.environ, PYTHONPATH=str(code), FAMILY_CODE=str(code))
     try:
         p = subprocess.run(["nice", "-n", "5", *cmd], capture_output=True, text=True, timeout=cap, env=env, cwd=code)
     except subprocess.TimeoutExpired:
         return {"finished": False, "wall": time.perf_counter() - t0, "outcome": f"did not finish ({cap:g} s cap)",
-                "cap": cap}
+                "cap": cap, "load_average": os.getloadavg()[0]}
     wall = time.perf_counter() - t0
+    cpu = _children_cpu() - c0
     try:
         d = json.loads(p.stdout)
     except json.JSONDecodeError:
@@ -241,14 +252,14 @@ def _measure(cmd: list[str], cap: float, code: Path) -> dict:
     t = d["timing"]
     counts = d["status_counts"]
     cert, samp = _edge(d["certified"]), _edge(d["sampled_stable"])
-    return {"finished": bool(d["finished"]), "wall": wall, "cap": cap, "exit": p.returncode, "outcome": d["stop_reason"],
+    return {"finished": bool(d["finished"]), "wall": wall, "cpu": cpu, "cap": cap, "exit": p.returncode, "outcome": d["stop_reason"],
             "certify": t["certify"], "sampled": t["sampled"], "analytic": t["analytic"], "compile": t["compile"],
             "ratio": t["certify"] / t["sampled"] if t["sampled"] else None,
             "solves": d["n_solves"], "refusals": counts.get("inconclusive", 0), "refuted": counts.get("refuted", 0),
             "certified_cells": counts.get("certified", 0), "partitioned": d["n_partitioned"],
             "certified": d["certified"], "sampled_stable": d["sampled_stable"],
             "certified_lower": cert, "sampled_lower": samp,
-            "edge_ratio": cert / samp if cert is not None and samp else None}
+            "edge_ratio": cert / samp if cert is not None and samp else None, "load_average": os.getloadavg()[0]}
 
 
 def _shape_of(name: str, specs: dict) -> dict:
@@ -280,7 +291,7 @@ def run(args) -> int:
                                         Path(args.code))
         out["loops"][name] = row
         r = row["toml"]
-        print(f"{name}: p={row['p']} N={row['n_states']} {r['outcome']} wall={r['wall']:.1f} s "
+        print(f"{name}: p={row['p']} N={row['n_states']} {r['outcome']} wall={r['wall']:.1f} s cpu={r.get('cpu', 0):.1f} s "
               f"certify/sampled={_fmt(r.get('ratio'))} analytic={_fmt(r.get('analytic'))} solves={r.get('solves')}"
               + (f" twin wall={row['from_control']['wall']:.1f} s" if args.twin else ""), flush=True)
         if args.out:

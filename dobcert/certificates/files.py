@@ -334,8 +334,8 @@ def _physical_coverage(c, u) -> str | None:
     if not is_physical(u):
         return ("plant: the certificate's plant is in physical parameters "
                 f"({', '.join(p.name for p in c.declared)}); the loop's is not: give the same plant expressions")
-    if [str(e) for e in c.num] != [str(e) for e in u.num] or [str(e) for e in c.den] != [str(e) for e in u.den]:
-        return "plant: the loop's plant expressions (num, den) differ from the certificate's"
+    if type(c.form) is not type(u.form) or c.form.text() != u.form.text() or not np.array_equal(c.S, u.S):
+        return "plant: the loop's plant expressions (num, den or g, F1, F2, G) differ from the certificate's"
     cp = {p.name: p for p in c.declared}
     if set(cp) != {p.name for p in u.declared}:
         return "parameters: the loop declares other parameters than the certificate"

@@ -224,6 +224,27 @@ def _check_tf_plant(table: Mapping) -> Mapping:
     return table
 
 
+def _expressions_need_parameters(table: Any) -> None:
+    """A string entry in ``[plant]`` (num, den, g, F1, F2, G) without ``[parameters]``: say what it needs."""
+    if not isinstance(table, Mapping):
+        return
+    for key in ("num", "den", "g", "F1", "F2", "G"):
+        v = table.get(key)
+        for i, x in enumerate(v if isinstance(v, list) else [v]):
+            if isinstance(x, str) and not _is_number_text(x):   # "14" is a quoted number: _number says so
+                at = f"plant.{key}" if key == "g" else f"plant.{key}[{i}]"
+                raise ModelError(at, f"the expression {safe(repr(x), 40)} needs a [parameters] table declaring its "
+                                     "names (e.g. J = [0.8, 1.2])")
+
+
+def _is_number_text(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _fixed(section: str, key: str, value: _T) -> _T:
     """Reject intervals where only numbers are allowed (nominal model)."""
     for i, v in enumerate(np.atleast_1d(np.asarray(value, dtype=object))):
@@ -251,6 +272,7 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     if "parameters" in data:  # a plant in physical parameters (dobcert.model.physical_config)
         return _physical_loop(data, data["plant"], _controller(data["controller"]), _check_keys("qfilter", data["qfilter"]),
                               _check_keys("unmodeled", data["unmodeled"]), source)
+    _expressions_need_parameters(data["plant"])
     p = _check_tf_plant(data["plant"]) if _is_tf_plant(data["plant"]) else _check_keys("plant", data["plant"])
     n = _check_keys("nominal", data["nominal"])
     controller = _controller(data["controller"])
@@ -258,11 +280,6 @@ def loop_from_dict(data: Mapping, source: str = "python") -> DOBLoop:
     u = _check_keys("unmodeled", data["unmodeled"])
     plant: PlantBox | AffinePlantBox
     if _is_tf_plant(p):
-        for key in ("num", "den"):
-            for i, v in enumerate(p[key] if isinstance(p[key], list) else []):
-                if isinstance(v, str):
-                    raise ModelError(f"plant.{key}[{i}]", f"the expression {safe(repr(v), 40)} needs a [parameters] table "
-                                                          "declaring its names (e.g. J = [0.8, 1.2])")
         plant = UncertainTF(num=p["num"], den=p["den"]).to_box()
     else:
         plant = PlantBox(nu=p["nu"], g=p["g"], F1=p.get("F1", []), F2=p["F2"], G=p.get("G", []), S=p.get("S", []))

@@ -20,6 +20,7 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.validate import MAX_MAGNITUDE
+from dobcert.model.physical import is_physical
 
 __all__ = ["loop_to_dict", "dumps"]
 
@@ -29,9 +30,8 @@ def _bounds_out(arr: np.ndarray) -> list:
 
 
 def _plant_to_dict(pl) -> dict:
-    if hasattr(pl, "declared"):   # a PhysicalPlant: [parameters] and num/den as expressions (written apart)
-        cfg = pl.to_config()
-        return {"num": cfg["num"], "den": cfg["den"]}
+    if is_physical(pl):   # [parameters] (written apart) and num/den or g, F1, F2, G as expressions
+        return {k: v for k, v in pl.to_config().items() if k != "parameters"}
     if hasattr(pl, "directions"):   # an AffinePlantBox: only its transfer function has a config form
         origin = getattr(pl, "origin", None)
         if origin is None or not hasattr(origin, "to_config"):
@@ -54,10 +54,10 @@ def loop_to_dict(loop) -> dict:
         "qfilter": {"a": qf.a.tolist(), "c": qf.c.tolist()},
         "unmodeled": {"A": um.A.tolist(), "B": um.B.tolist(), "C": um.C.tolist(), "tau_max": um.tau_max},
     }
-    if hasattr(pl, "declared"):
+    if is_physical(pl):
         out = {"name": loop.name, "parameters": pl.to_config()["parameters"], **{k: v for k, v in out.items() if k != "name"}}
     if loop.actual is not None:
-        out["plant"]["actual"] = dict(loop.actual.values) if hasattr(pl, "declared") else loop.actual.to_dict()
+        out["plant"]["actual"] = dict(loop.actual.values) if is_physical(pl) else loop.actual.to_dict()
     return out
 
 

@@ -1,4 +1,4 @@
-"""A plant whose transfer-function coefficients are expressions in physical parameters.
+"""A plant whose coefficients are expressions in physical parameters.
 
 For 1/(J s² + b s) with J ∈ [0.8, 1.2], b ∈ [0.05, 0.2] the normal form (1)–(2) is
 g = 1/J, F2 = [0, −b/J]: rational in (J, b), so the image of the physical box in the
@@ -10,19 +10,19 @@ holds plants that do not exist. :class:`PhysicalPlant` keeps the physical box:
   its J and b), and ``narrowed``/``scaled`` act on the physical box;
 * :meth:`PhysicalPlant.enclosure` is a normal-form :class:`~dobcert.model.plant.PlantBox`
   that contains the image of the physical box, computed rigorously: exact interval
-  arithmetic in rationals over the expression trees (:mod:`dobcert.model.expressions`),
-  then a map that is linear in the normalised denominator (polynomial division by the
-  fixed numerator, exact), then one outward rounding to floats (docs/theory.md,
-  §"Physical parameters", (P1)–(P3)).
+  arithmetic in rationals over the expression trees (:mod:`dobcert.model.expressions`)
+  on each cell of a grid of the box, through the map of the plant's form
+  (:mod:`dobcert.model.physical_forms`: num/den, linear in the normalised denominator,
+  or normal-form entries written as expressions), the hull over the cells, then one
+  outward rounding to floats (docs/theory.md, §"Physical parameters", (P1)–(P3)).
 
 The LMI machinery never sees the curved set: it certifies enclosures
 (:func:`coefficient_loop`), and the box partition splits the *physical* box, so the
 union of the enclosures of the leaves covers the image and shrinks towards it as the
 leaves shrink (:mod:`dobcert.certificates.partition`).
 
-The numerator is k·n(s) with n fixed (the zeros do not vary, S is fixed): either every
-numerator entry is a number, or the numerator is a single entry (a gain) that may be an
-expression.
+The zeros do not vary (S is fixed): a numerator k·n(s) with every entry a number, or a
+single entry (a gain) that may be an expression; in the normal form, S of numbers.
 
 Examples
 --------
@@ -35,6 +35,9 @@ Examples
 ([[0.8333333333333333, 1.25]], [[-0.0, 0.0], [-0.25, -0.041666666666666664]])
 >>> p.make_point({"J": 1.0, "b": 0.1}).F2.tolist()
 [-0.0, -0.1]
+>>> q = PhysicalPlant.from_normal_form(nu=2, g=1 / J, F2=[0.0, -b / J])   # the same plant, in normal form
+>>> q.enclosure().g.tolist() == p.enclosure().g.tolist(), q.make_point({"J": 1.0, "b": 0.1}).F2.tolist()
+(True, [0.0, -0.1])
 """
 
 from __future__ import annotations
@@ -43,17 +46,16 @@ import dataclasses
 import itertools
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, TypeGuard
 
 import numpy as np
 
 from dobcert.core.exceptions import ModelError
-from dobcert.core.text import format_number as _fmt
-from dobcert.core.validate import check_hurwitz, companion_matrix
-from dobcert.model.expressions import Expr, Real, as_expr, outward
+from dobcert.model.expressions import Real, outward
+from dobcert.model.physical_forms import NormalFormExprs, TransferExprs
 from dobcert.model.plant import PlantBox, PlantPoint, UncertainParameter
 
-__all__ = ["PhysicalPlant", "PhysicalPoint", "coefficient_loop", "is_physical"]
+__all__ = ["PhysicalPlant", "PhysicalPoint", "coefficient_loop", "is_physical", "enclosure_text"]
 
 #: Most cells of the grid on which an enclosure is evaluated (docs/theory.md (P2)): N^p <= this.
 ENCLOSURE_CELLS = 81
@@ -72,16 +74,36 @@ class PhysicalPoint(PlantPoint):
         return {**dict(self.values), **super().to_dict()}
 
 
-def is_physical(plant: Any) -> bool:
-    """Is ``plant`` a :class:`PhysicalPlant`?"""
+def is_physical(plant: Any) -> TypeGuard["PhysicalPlant"]:
+    """Is ``plant`` a :class:`PhysicalPlant`? (The one test of the plant's kind for physical
+    parameters; a type guard, so the checker knows the plant's methods after it.)"""
     return isinstance(plant, PhysicalPlant)
+
+
+def enclosure_text(plant: "PhysicalPlant") -> str:
+    """One line saying which normal-form box stands for the physical box (for outputs computed over it).
+
+    Examples
+    --------
+    >>> from dobcert.model.expressions import Real
+    >>> enclosure_text(PhysicalPlant.from_coefficients([1.0], [Real("J", 0.8, 1.2), Real("b", 0.05, 0.2), 0.0]))
+    'g in [0.833333, 1.25], F2[1] in [-0.25, -0.0416667] (the rigorous enclosure of J in [0.8, 1.2], b in [0.05, 0.2])'
+    """
+    enc = ", ".join(f"{p.name} in [{p.lo:.6g}, {p.hi:.6g}]" for p in plant.enclosure().parameters)
+    box = ", ".join(f"{p.name} in [{p.lo:.6g}, {p.hi:.6g}]" for p in plant.declared)
+    return f"{enc or 'no uncertain entry'} (the rigorous enclosure of {box})"
 
 
 def coefficient_loop(loop):
     """``loop`` with a physical plant replaced by its normal-form enclosure (else ``loop`` itself).
 
     The enclosure contains every plant of the physical box (:meth:`PhysicalPlant.enclosure`),
-    so a certificate for the returned loop covers the physical loop."""
+    so a certificate for the returned loop covers the physical loop. This is the one way
+    the layers above the model see a physical plant in normal-form coordinates: every
+    function that builds the descriptor form (27), its θ box or vertex data from a loop
+    calls it first (:func:`dobcert.systems.descriptor.descriptor`,
+    :func:`dobcert.systems.error.error_system`, :meth:`dobcert.lmi.structure.LoopData.from_loop`,
+    the certifier, the samplers' θ maps); the physical names stay on the loop itself."""
     if not is_physical(loop.plant):
         return loop
     box = loop.plant.enclosure()
@@ -89,108 +111,76 @@ def coefficient_loop(loop):
     return dataclasses.replace(loop, plant=box, actual=actual)
 
 
-def _divide(a: list, b: list) -> tuple[list, list]:
-    """Quotient and remainder of a / b, b monic, ascending coefficients, exact (Fractions or intervals' ends)."""
-    a = list(a)
-    m = len(b) - 1
-    nq = max(len(a) - m, 0)
-    q = [Fraction(0)] * nq
-    for k in range(nq - 1, -1, -1):
-        q[k] = a[k + m]
-        for i in range(m + 1):
-            a[k + i] -= q[k] * b[i]
-    r = (a[:m] + [Fraction(0)] * m)[:m]
-    return q, r
-
-
-def _strip(key: str, entries: list) -> tuple[list, int]:
-    k = 0
-    while k < len(entries) and entries[k].op == "const" and entries[k].args[0] == 0:
-        k += 1
-    if k == len(entries):
-        raise ModelError(key, "must have a nonzero coefficient")
-    return entries[k:], k
-
-
 @dataclass(frozen=True, eq=False)
 class PhysicalPlant:
-    """The plant num(s)/den(s) whose coefficients are expressions in physical parameters.
+    """The plant whose coefficients are expressions in physical parameters, over their box.
 
-    Build it with :meth:`from_coefficients` (from numbers, :class:`~dobcert.model.expressions.Real`
-    and :class:`~dobcert.model.expressions.Expr`), or as ``UncertainTF(num, den).to_box()``
-    with such entries.
+    Build it with :meth:`from_coefficients` (num/den of numbers, :class:`~dobcert.model.expressions.Real`
+    and :class:`~dobcert.model.expressions.Expr`; also ``UncertainTF(num, den).to_box()``
+    with such entries) or :meth:`from_normal_form` (g, F1, F2, G of such entries, S fixed).
 
     Parameters
     ----------
-    num, den : tuple of Expr
-        Coefficients, highest power first.
+    form : TransferExprs or NormalFormExprs
+        The map from the parameters to the normal form (:mod:`dobcert.model.physical_forms`).
     declared : tuple of Real
         The physical parameters with their current intervals (the physical box).
 
     Raises
     ------
     ModelError
-        Naming ``plant.num``/``plant.den``: zeros that vary, a non-minimum-phase zero, a
-        relative degree below 1, a leading denominator coefficient whose enclosure
-        contains 0, a gain g that is not positive over the box; ``parameters.NAME`` for
-        a parameter used but not declared.
+        Naming the ``plant.*`` entry: zeros that vary, a non-minimum-phase zero, a relative
+        degree below 1, a leading denominator coefficient or a divisor whose enclosure
+        contains 0, a gain g that is not positive over the box; ``parameters.NAME`` for a
+        parameter used but not declared.
     """
 
-    num: tuple
-    den: tuple
+    form: TransferExprs | NormalFormExprs
     declared: tuple
     _enclosure: PlantBox = field(init=False, repr=False)
-    _n_asc: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.form, (TransferExprs, NormalFormExprs)):
+            raise ModelError("plant", f"form must be TransferExprs or NormalFormExprs, got {type(self.form).__name__}")
         names = [p.name for p in self.declared]
         if len(set(names)) != len(names):
             raise ModelError("parameters", f"parameter names must be distinct, got {names}")
-        for key, entries in (("plant.num", self.num), ("plant.den", self.den)):
-            for i, e in enumerate(entries):
-                for used in e.names():
-                    if used not in names:
-                        raise ModelError(f"{key}[{i}]", f"uses the parameter {used!r}, which is not declared "
-                                                        f"(declared: {', '.join(names) or 'none'})")
-        num, koff = _strip("plant.num", list(self.num))
-        den, doff = _strip("plant.den", list(self.den))
-        if len(num) > 1 and not all(e.is_constant for e in num):
-            bad = next(i for i, e in enumerate(num) if not e.is_constant)
-            raise ModelError(f"plant.num[{koff + bad}]", "the zeros must be fixed: give the numerator as numbers, or "
-                                                         "as a single entry (a gain, which may be an expression)")
-        nu = len(den) - len(num)
-        if nu < 1:
-            raise ModelError("plant.num", f"the plant must be strictly proper (relative degree nu >= 1); numerator "
-                                          f"degree {len(num) - 1} >= denominator degree {len(den) - 1}")
-        n_asc = [Fraction(1)]
-        if len(num) > 1:  # every entry a number: n = num / num[0], monic, ascending
-            lead = num[0].value({})
-            n_asc = [e.value({}) / lead for e in num][::-1]
-        object.__setattr__(self, "_n_asc", tuple(n_asc))
-        object.__setattr__(self, "_k", num[0])
-        object.__setattr__(self, "_den_stripped", tuple(den))
-        object.__setattr__(self, "_nu", nu)
-        nz = len(n_asc) - 1
-        if nz:
-            zeros = np.roots([float(c) for c in n_asc[::-1]])
-            bad_z = [z for z in zeros if z.real >= -1e-10]
-            if bad_z:
-                raise ModelError("plant.num", f"non-minimum-phase zero at s = {max(bad_z, key=lambda w: w.real):.6g}: "
-                                              "the zeros must lie in the open left half-plane (S Hurwitz, Assumption 1)")
-        object.__setattr__(self, "_enclosure", self._enclose(self.box_exact(), f"plant.den[{doff}]", f"plant.num[{koff}]"))
+        for key, e in self.form.entries():
+            for used in e.names():
+                if used not in names:
+                    raise ModelError(key, f"uses the parameter {used!r}, which is not declared "
+                                          f"(declared: {', '.join(names) or 'none'})")
+        object.__setattr__(self, "_enclosure", self._enclose(self.box_exact()))
 
     # ---- construction
+    @classmethod
+    def _collect(cls, form, parameters: Sequence[Real]) -> "PhysicalPlant":
+        found: dict[str, Real] = {p.name: p for p in parameters}
+        for _, e in form.entries():
+            for p in e.parameters():
+                found.setdefault(p.name, p)
+        return cls(form=form, declared=tuple(found.values()))
+
     @classmethod
     def from_coefficients(cls, num: Sequence, den: Sequence, parameters: Sequence[Real] = ()) -> "PhysicalPlant":
         """From coefficient lists of numbers, Reals and Exprs (highest power first); the
         parameters are those the entries use, plus ``parameters`` (e.g. narrowed ones)."""
-        ex_num = tuple(_entry("plant.num", i, v) for i, v in enumerate(num))
-        ex_den = tuple(_entry("plant.den", i, v) for i, v in enumerate(den))
-        found: dict[str, Real] = {p.name: p for p in parameters}
-        for e in (*ex_num, *ex_den):
-            for p in e.parameters():
-                found.setdefault(p.name, p)
-        return cls(num=ex_num, den=ex_den, declared=tuple(found.values()))
+        return cls._collect(TransferExprs.build(num, den), parameters)
+
+    @classmethod
+    def from_normal_form(cls, nu: int, g: Any, F1: Sequence = (), F2: Sequence = (), G: Sequence = (), S: Any = (),
+                         parameters: Sequence[Real] = ()) -> "PhysicalPlant":
+        """From the normal form (1)–(2) with entries numbers, Reals or Exprs (S numbers).
+
+        Examples
+        --------
+        >>> from dobcert.model.expressions import Real
+        >>> J, b = Real("J", 0.8, 1.2), Real("b", 0.05, 0.2)
+        >>> p = PhysicalPlant.from_normal_form(nu=2, g=1 / J, F2=[0.0, -b / J])
+        >>> p.enclosure().F2.tolist() == PhysicalPlant.from_coefficients([1.0], [J, b, 0.0]).enclosure().F2.tolist()
+        True
+        """
+        return cls._collect(NormalFormExprs.build(nu, g, F1, F2, G, S), parameters)
 
     # ---- the box
     def box_exact(self) -> dict:
@@ -204,11 +194,11 @@ class PhysicalPlant:
 
     @property
     def nu(self) -> int:
-        return self._nu  # type: ignore[attr-defined]
+        return self.form.nu
 
     @property
     def nz(self) -> int:
-        return len(self._n_asc) - 1
+        return self.form.nz
 
     @property
     def n(self) -> int:
@@ -216,7 +206,7 @@ class PhysicalPlant:
 
     @property
     def S(self) -> np.ndarray:
-        return self._enclosure.S
+        return self.form.S
 
     g = property(lambda self: self._enclosure.g, doc="g's interval in the enclosure (contains g over the box).")
     F1 = property(lambda self: self._enclosure.F1, doc="F1's intervals in the enclosure.")
@@ -225,54 +215,11 @@ class PhysicalPlant:
 
     def __repr__(self) -> str:
         box = ", ".join(f"{p.name} in [{p.lo:g}, {p.hi:g}]" for p in self.declared)
-        return f"PhysicalPlant(num={[str(e) for e in self.num]}, den={[str(e) for e in self.den]}, {box})"
+        shown = ", ".join(f"{k}={v}" for k, v in self.form.to_config().items() if k != "S")
+        return f"PhysicalPlant({shown}, {box})"
 
-    # ---- the normal form, exactly and over boxes
-    def _normal_form(self, k, d_asc: list) -> tuple:
-        """(g, F1, F2, G) from the gain k and the normalised denominator (ascending, monic);
-        entries are Fractions, or (lo, hi) pairs of Fractions when the inputs are intervals."""
-        nz, n_asc = self.nz, list(self._n_asc)
-        if isinstance(k, tuple):  # intervals: the map is linear in d_asc, so sum each coefficient's exact range
-            const = [Fraction(0)] * len(d_asc)
-            const[-1] = Fraction(1)
-            F1c, F2c = self._linear(const, n_asc)
-            lo1, hi1, lo2, hi2 = list(F1c), list(F1c), list(F2c), list(F2c)
-            for i, (a, b) in enumerate(d_asc[:-1]):
-                e = [Fraction(0)] * len(d_asc)
-                e[i] = Fraction(1)
-                F1e, F2e = self._linear(e, n_asc, constant=False)
-                for lo_, hi_, dv in ((lo1, hi1, F1e), (lo2, hi2, F2e)):
-                    for j, c in enumerate(dv):
-                        lo_[j] += min(c * a, c * b)
-                        hi_[j] += max(c * a, c * b)
-            return k, list(zip(lo1, hi1)), list(zip(lo2, hi2)), [Fraction(int(i == nz - 1)) for i in range(nz)]
-        F1, F2 = self._linear(d_asc, n_asc)
-        return k, F1, F2, [Fraction(int(i == nz - 1)) for i in range(nz)]
-
-    def _linear(self, d_asc: list, n_asc: list, constant: bool = True) -> tuple[list, list]:
-        """(F1, F2) = (−remainder, −quotient[:ν]) of d / n (the coordinates of :mod:`dobcert.model.transfer`)."""
-        q, r = _divide(d_asc, n_asc)
-        q = q + [Fraction(0)] * max(self.nu + 1 - len(q), 0)
-        return [-x for x in r], [-x for x in q[:self.nu]]
-
-    def _naive(self, box: dict, den_key: str, num_key: str) -> list:
-        """[g, F1..., F2...] as rational intervals over ``box`` by (P1)-(P2), one evaluation."""
-        den = self._den_stripped  # type: ignore[attr-defined]
-        d0 = den[0].enclose(box)
-        if d0[0] <= 0 <= d0[1]:
-            raise ModelError(den_key, f"the leading denominator coefficient {den[0]} ranges over "
-                                      f"[{_fmt(float(d0[0]))}, {_fmt(float(d0[1]))}] on the box, which contains 0; "
-                                      "narrow the parameters so that its sign is fixed")
-        g = Expr("/", (self._k, den[0])).enclose(box)  # type: ignore[attr-defined]
-        if not g[0] > 0:
-            raise ModelError(num_key, f"the high-frequency gain g = num/den leading coefficients must be positive over "
-                                      f"the box (Assumption 1), but it ranges over [{_fmt(float(g[0]))}, "
-                                      f"{_fmt(float(g[1]))}]; flip the sign of the plant's input")
-        a = [Expr("/", (e, den[0])).enclose(box) for e in den[1:]][::-1]  # ascending, without the leading 1
-        gi, F1, F2, _ = self._normal_form(g, a + [(Fraction(1), Fraction(1))])
-        return [gi, *F1, *F2]
-
-    def _enclose(self, box: dict, den_key: str = "plant.den", num_key: str = "plant.num") -> PlantBox:
+    # ---- the enclosure
+    def _enclose(self, box: dict) -> PlantBox:
         """A PlantBox containing the image of ``box`` (module docstring; docs/theory.md (P1)–(P3)):
         the hull of the (P1)-(P2) enclosures of the N^p congruent cells of ``box``
         (N^p <= :data:`ENCLOSURE_CELLS`; each point of the box lies in a cell), rounded outward."""
@@ -281,30 +228,19 @@ class PhysicalPlant:
         edges = {k: [box[k][0] + (box[k][1] - box[k][0]) * Fraction(i, n) for i in range(n + 1)] for k in names}
         cells = [{k: (edges[k][i], edges[k][i + 1]) for k, i in zip(names, idx)}
                  for idx in itertools.product(range(n), repeat=len(names))]
-        lead = self._den_stripped[0]  # type: ignore[attr-defined]
-        signs = {(lo > 0) - (hi < 0) for lo, hi in (lead.enclose(c) for c in cells)}
-        if len(signs) > 1 or 0 in signs:  # the sign of the leading coefficient is not fixed on the box
-            self._naive(box, den_key, num_key)
-            d0 = lead.enclose(box)
-            raise ModelError(den_key, f"the leading denominator coefficient {lead} ranges over "
-                                      f"[{_fmt(float(d0[0]))}, {_fmt(float(d0[1]))}] on the box, which contains 0; "
-                                      "narrow the parameters so that its sign is fixed")
+        self.form.check_cells(box, cells)
         hull: list = []
         for cell in cells:
-            ivs = self._naive(cell, den_key, num_key)
+            ivs = self.form.naive(cell)
             hull = ivs if not hull else [(min(a, c), max(b, d)) for (a, b), (c, d) in zip(hull, ivs)]
-        nz = self.nz
-        G = [float(int(i == nz - 1)) for i in range(nz)]
 
         def rnd(ivs: list) -> list:
             return [a if a == b else (a, b) for a, b in (outward(iv) for iv in ivs)]
 
-        S = companion_matrix(np.array([float(c) for c in self._n_asc[:-1]])) if self.nz else np.zeros((0, 0))
-        if self.nz:
-            check_hurwitz("plant.num", S, "the zero dynamics S (minimum phase, Assumption 1)")
+        nz, nu = self.nz, self.nu
         ge = outward(hull[0])
-        return PlantBox(nu=self.nu, g=ge if ge[0] < ge[1] else ge[0], F1=rnd(hull[1:1 + nz]),  # type: ignore[arg-type]
-                        F2=rnd(hull[1 + nz:]), G=np.array(G), S=S)  # type: ignore[arg-type]
+        return PlantBox(nu=nu, g=ge if ge[0] < ge[1] else ge[0], F1=rnd(hull[1:1 + nz]),  # type: ignore[arg-type]
+                        F2=rnd(hull[1 + nz:1 + nz + nu]), G=rnd(hull[1 + nz + nu:]), S=self.S)  # type: ignore[arg-type]
 
     def enclosure(self, box: Mapping[str, tuple[float, float]] | None = None) -> PlantBox:
         """A normal-form box containing every plant of the physical box (or of ``box``, a
@@ -326,15 +262,10 @@ class PhysicalPlant:
     def point(self, values: Mapping[str, Any] | None = None) -> PhysicalPoint:
         """The exact image of a physical point (missing names at their nominal values), rounded once."""
         v = self.values_of(values)
-        den = self._den_stripped  # type: ignore[attr-defined]
-        d0 = den[0].value(v)
-        if d0 == 0:
-            raise ModelError("plant.den", f"the leading denominator coefficient is 0 at {v}")
-        g = self._k.value(v) / d0  # type: ignore[attr-defined]
-        d_asc = [e.value(v) / d0 for e in den[1:]][::-1] + [Fraction(1)]
-        g, F1, F2, G = self._normal_form(g, d_asc)
-        return PhysicalPoint(g=float(g), F1=np.array([float(x) for x in F1]), F2=np.array([float(x) for x in F2]),
-                             G=np.array([float(x) for x in G]), values=tuple(v.items()))
+        nz, nu = self.nz, self.nu
+        x = [float(c) for c in self.form.exact(v)]
+        return PhysicalPoint(g=x[0], F1=np.array(x[1:1 + nz]), F2=np.array(x[1 + nz:1 + nz + nu]),
+                             G=np.array(x[1 + nz + nu:]), values=tuple(v.items()))
 
     def point_from_fraction(self, frac: Mapping[str, float] | None = None) -> PhysicalPoint:
         """The plant at fractions in [0, 1] of each parameter's range (missing → the nominal value)."""
@@ -417,7 +348,7 @@ class PhysicalPlant:
 
     # ---- sub-boxes and scaling
     def _with(self, declared: Sequence[Real]) -> "PhysicalPlant":
-        return PhysicalPlant(num=self.num, den=self.den, declared=tuple(declared))
+        return PhysicalPlant(form=self.form, declared=tuple(declared))
 
     def narrowed(self, box: Mapping[str, tuple[float, float]]) -> "PhysicalPlant":
         """The plant over the physical sub-box ``box`` (name → (lo, hi), inside the current box)."""
@@ -480,22 +411,12 @@ class PhysicalPlant:
 
     def fingerprint_arrays(self) -> tuple:
         """Every array that defines the plant: the enclosure, the physical box and the expressions' text."""
-        text = ";".join([",".join(str(e) for e in self.num), ",".join(str(e) for e in self.den),
-                         ",".join(p.name for p in self.declared)]).encode()
+        text = ";".join([self.form.text(), ",".join(p.name for p in self.declared)]).encode()
         box = np.array([[p.lo, p.hi, p.nominal, np.nan if p.min is None else p.min, np.nan if p.max is None else p.max]
                         for p in self.declared])
         e = self._enclosure
         return (e.g, e.F1, e.F2, e.G, e.S, np.nan_to_num(box, nan=-1e308), np.frombuffer(text, dtype=np.uint8))
 
     def to_config(self) -> dict:
-        """``{"parameters": ..., "num": ..., "den": ...}`` in the TOML layout (expressions as strings)."""
-        out = lambda es: [float(e.value({})) if e.is_constant and Fraction(float(e.value({}))) == e.value({})
-                          else str(e) for e in es]
-        return {"parameters": {p.name: p.to_config() for p in self.declared}, "num": out(self.num), "den": out(self.den)}
-
-
-def _entry(key: str, i: int, v: Any) -> Expr:
-    if isinstance(v, (list, tuple)):
-        raise ModelError(f"{key}[{i}]", "an interval coefficient cannot be mixed with physical parameters; declare a "
-                                        "parameter (dobcert.Real) for it")
-    return as_expr(v)
+        """``{"parameters": ..., "num": ..., "den": ...}`` (or the normal-form keys) in the TOML layout."""
+        return {"parameters": {p.name: p.to_config() for p in self.declared}, **self.form.to_config()}

@@ -14,6 +14,14 @@ Layout (README, "Physical parameters")::
     J = 1.0
     b = 0.1
 
+or the same plant in the normal form (1)–(2), each entry of g, F1, F2, G a number or an
+expression, S numbers (the zeros do not move)::
+
+    [plant]
+    nu = 2
+    g = "1/J"
+    F2 = [0.0, "-b/J"]
+
 A nominal point also sets the parameters' nominal values (the centre ``dobcert margin``
 scales the box about), unless a parameter declares its own. ``[plant.actual]`` may be a
 point of the parameters too. Expressions are read by
@@ -43,6 +51,8 @@ __all__ = ["physical_parts", "parameters_from_table"]
 
 _PARAM_KEYS = {"interval", "nominal", "min", "max"}
 _NOMINAL_FIELDS = {"g", "F1", "F2", "G", "S"}
+_TF_KEYS = {"num", "den"}
+_NF_KEYS = {"nu", "g", "F1", "F2", "G", "S"}
 
 
 def parameters_from_table(table: Any, number: Callable[[str, Any], float]) -> dict[str, Real]:
@@ -72,18 +82,21 @@ def parameters_from_table(table: Any, number: Callable[[str, Any], float]) -> di
     return out
 
 
-def _entries(key: str, v: Any, params: Mapping[str, Real], number: Callable[[str, Any], float]) -> list:
+def _entries(key: str, v: Any, params: Mapping[str, Real], number: Callable[[str, Any], float],
+             scalar: bool = False) -> list:
+    """Numbers and expressions; ``scalar``: ``v`` is the one-element list of a scalar entry (keyed without [0])."""
     if not isinstance(v, (list, tuple)):
-        raise ModelError(key, "must be a list of coefficients (numbers or expressions in the parameters)")
+        raise ModelError(key, "must be a list of entries (numbers or expressions in the parameters)")
     out: list = []
     for i, x in enumerate(v):
+        at = key if scalar else f"{key}[{i}]"
         if isinstance(x, str):
-            out.append(parse_expression(x, params, f"{key}[{i}]"))
+            out.append(parse_expression(x, params, at))
         elif isinstance(x, (list, tuple)):
-            raise ModelError(f"{key}[{i}]", "an interval coefficient cannot be mixed with [parameters]; declare a "
-                                            "parameter for it and write its name here")
+            raise ModelError(at, "an interval cannot be mixed with [parameters]; declare a parameter for it and "
+                                 "write its name here")
         else:
-            out.append(number(f"{key}[{i}]", x))
+            out.append(number(at, x))
     return out
 
 
@@ -95,6 +108,50 @@ def _point(section: str, table: Any, params: Mapping[str, Real], number) -> dict
     return {k: number(f"{section}.{k}", v) for k, v in table.items()}
 
 
+def _form(plant: Mapping, params: Mapping[str, Real], number: Callable[[str, Any], float]):
+    """The plant's constructor: num/den (a transfer function) or nu, g, F1, F2, G, S (the normal form)."""
+    tf, nf = set(plant) & _TF_KEYS, set(plant) & _NF_KEYS
+    unknown = set(plant) - _TF_KEYS - _NF_KEYS - {"actual"}
+    if unknown:
+        raise ModelError(f"plant.{sorted(unknown)[0]}", "unknown key; with [parameters], the plant is num, den (a "
+                                                        "transfer function) or nu, g, F1, F2, G, S (the normal form)")
+    if tf and nf:
+        raise ModelError(f"plant.{sorted(nf)[0]}", "the normal-form keys nu, g, F1, F2, G, S cannot be mixed with num, "
+                                                   "den (a transfer function); give the plant one way")
+    if tf or not nf:
+        for k in ("num", "den"):
+            if k not in plant:
+                raise ModelError(f"plant.{k}", "required key is missing from plant (a transfer-function plant needs "
+                                               "both num and den)")
+        num = _entries("plant.num", plant["num"], params, number)
+        den = _entries("plant.den", plant["den"], params, number)
+        return lambda: PhysicalPlant.from_coefficients(num, den)
+    for k in ("nu", "g", "F2"):
+        if k not in plant:
+            raise ModelError(f"plant.{k}", "required key is missing from plant (a normal-form plant needs nu, g and F2)")
+    nu = plant["nu"]
+    if isinstance(nu, bool) or not isinstance(nu, int):
+        raise ModelError("plant.nu", f"must be an integer, got {type(nu).__name__}")
+    g = _entries("plant.g", [plant["g"]], params, number, scalar=True)[0]
+    vec = {k: _entries(f"plant.{k}", plant.get(k, []), params, number) for k in ("F1", "F2", "G")}
+    S = _matrix("plant.S", plant.get("S", []), number)
+    return lambda: PhysicalPlant.from_normal_form(nu, g, S=S, **vec)
+
+
+def _matrix(key: str, v: Any, number: Callable[[str, Any], float]) -> list:
+    if not isinstance(v, (list, tuple)) or not all(isinstance(r, (list, tuple)) for r in v):
+        raise ModelError(key, "must be a matrix: a list of equally long rows of numbers")
+    out = []
+    for i, r in enumerate(v):
+        for j, x in enumerate(r):
+            if isinstance(x, str):
+                raise ModelError(f"{key}[{i}][{j}]", "the zero dynamics S must be numbers with [parameters] (the zeros "
+                                                     "may not depend on the parameters); put the uncertainty in g, F1, "
+                                                     "F2 or G")
+        out.append([number(f"{key}[{i}][{j}]", x) for j, x in enumerate(r)])
+    return out
+
+
 def physical_parts(ptable: Any, plant: Any, nominal: Any, number: Callable[[str, Any], float]):
     """(PhysicalPlant, NominalModel or None, actual plant or None) of a config with ``[parameters]``.
 
@@ -104,24 +161,17 @@ def physical_parts(ptable: Any, plant: Any, nominal: Any, number: Callable[[str,
     Raises
     ------
     ModelError
-        Naming the key: a plant that is not num/den, an expression that does not parse or
+        Naming the key: a plant that is neither num/den nor the normal form, an interval
+        entry, an expression in S, an expression that does not parse or
         names an undeclared parameter, a declared parameter the plant does not use, a
         nominal point outside the box, ...
     """
     params = parameters_from_table(ptable, number)
     if not isinstance(plant, Mapping):
         raise ModelError("plant", "must be a table")
-    unknown = set(plant) - {"num", "den", "actual"}
-    if unknown:
-        raise ModelError(f"plant.{sorted(unknown)[0]}", "with [parameters], the plant is a transfer function: give "
-                                                        "num and den (and optionally actual)")
-    for k in ("num", "den"):
-        if k not in plant:
-            raise ModelError(f"plant.{k}", "required key is missing from plant (a transfer-function plant needs both "
-                                           "num and den)")
     if not isinstance(nominal, Mapping):
         raise ModelError("nominal", "must be a table")
-    num, den = _entries("plant.num", plant["num"], params, number), _entries("plant.den", plant["den"], params, number)
+    form = _form(plant, params, number)
     point = None
     if set(nominal) & set(params) or not set(nominal) & _NOMINAL_FIELDS:
         point = _point("nominal", nominal, params, number)
@@ -134,7 +184,7 @@ def physical_parts(ptable: Any, plant: Any, nominal: Any, number: Callable[[str,
                 raise ModelError(f"nominal.{name}", f"{x:g} lies outside the parameter's interval [{p.lo:g}, {p.hi:g}]")
             if (p.lo + p.hi) / 2 == p.nominal:  # no nominal of its own declared: take the point's
                 params[name] = p.with_interval(p.lo, p.hi, x)
-    phys = PhysicalPlant.from_coefficients(num, den)
+    phys = form()
     unused = sorted(set(params) - {p.name for p in phys.parameters})
     if unused:
         raise ModelError(f"parameters.{unused[0]}", "is declared but the plant does not use it; remove it or use it")

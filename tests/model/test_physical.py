@@ -216,7 +216,7 @@ def test_check_lists_the_physical_names(capsys):
     assert "J in [0.8, 1.2], b in [0.05, 0.2]" in out and "enclosure       g in [0.833333, 1.25]" in out
 
 
-# ---------------------------------------------------------------- configs: bad input is one line, exit 2
+# ---------------------------------------------------------------- configs (the bad ones: test_physical_config.py)
 
 GOOD = """
 [parameters]
@@ -257,17 +257,6 @@ BAD = [
     ("J = 1.0\nb = 0.1", "J = 1.0", "nominal.b", "every parameter"),
     ('den = ["J", "b", 0.0]', 'den = ["J", "b", 0.0]\nnu = 2', "plant.nu", "transfer function"),
 ]
-
-
-@pytest.mark.parametrize("old,new,field,words", BAD)
-def test_bad_physical_configs_are_one_line_exit_2(tmp_path, capsys, old, new, field, words):
-    assert old in GOOD
-    path = tmp_path / "motor.toml"
-    path.write_text(GOOD.replace(old, new, 1))
-    assert main(["check", str(path)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.count(f"{path}: {field}:") == 1, err
-    assert words in err
 
 
 def test_good_physical_config_and_expressions_without_parameters(tmp_path, capsys):

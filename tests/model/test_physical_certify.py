@@ -118,3 +118,38 @@ def test_cli_certify_writes_a_cover_that_verify_accepts(tmp_path, capsys):
     assert "J in [0.8, 1.2], b in [0.05, 0.2]: certified" in capsys.readouterr().out
     assert main(["verify", str(out)]) == 0
     assert read_certificate(out).leaves[0].certificate.loop["plant"]["g"][0] <= 1 / 1.2
+
+
+@pytest.fixture(scope="module")
+def nf_cover(motor):
+    """The same motor with its plant written in normal form (g = "1/J", F2 = [0, "-b/J"])."""
+    from dobcert.model.config import loads
+    from dobcert.model.examples import config_path
+
+    text = config_path("dc_motor").read_text().replace('num = [1.0]\nden = ["J", "b", 0.0]',
+                                                       'nu = 2\ng = "1/J"\nF2 = [0.0, "-b/J"]')
+    loop = loads(text)
+    return loop, PartitionCertifier(loop, "pdlf", max_boxes=8).partition(CELL)
+
+
+def test_the_normal_form_twin_gets_the_same_cover(cover, nf_cover):
+    """Written in normal form with expressions, the motor gets the same answer on the cell as its
+    num/den twin: the same status, the same sub-boxes, each certified over the same enclosure."""
+    loop, nf = nf_cover
+    assert nf.status is cover.status is CellStatus.CERTIFIED
+    assert [leaf.box for leaf in nf.leaves] == [leaf.box for leaf in cover.leaves]
+    for a, b in zip(nf.leaves, cover.leaves):
+        assert {k: a.certificate.loop["plant"][k] for k in ("g", "F2")} == \
+               {k: b.certificate.loop["plant"][k] for k in ("g", "F2")}
+    assert verify_partition(nf).ok and verify_partition(nf, loop).ok
+
+
+def test_a_hand_shrunk_enclosure_of_the_normal_form_twin_is_rejected(nf_cover):
+    """verify re-derives each leaf's enclosure from the normal-form expressions: a leaf whose
+    certified F2[1] interval is shrunk below it fails."""
+    def shrink(d):
+        lo, hi = d["plant"]["F2"][1]
+        d["plant"]["F2"][1] = [lo, hi - 1e-3 * (hi - lo)]
+
+    report = verify_partition(_leaf_tampered(nf_cover[1], shrink))
+    assert not report.ok and any("covers" in r and "plant.F2[1]" in r for r in report.reasons), report.reasons

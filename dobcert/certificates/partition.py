@@ -62,6 +62,7 @@ from dobcert.core.progress import ProgressCallback, report
 from dobcert.lmi.budget import Budget
 from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.status import CellStatus
+from dobcert.model.physical import is_physical
 
 __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",
            "PartitionCertifier", "narrowed_loop", "verify_partition", "read_certificate", "verify_any"]
@@ -315,7 +316,7 @@ class PartitionCertifier:
         if not allowed:
             raise ModelError("split", f"none of {split} is an uncertain parameter of the box")
         plant = narrowed_loop(self.loop, box).plant
-        if hasattr(plant, "split_index"):  # physical parameters: the half whose enclosure shrinks most
+        if is_physical(plant):  # physical parameters: the half whose enclosure shrinks most
             return plant.split_index(allowed)
         report = getattr(cert, "verification", None)
         deficit = tuple(getattr(report, "curvature_deficit", ()) or ())

@@ -73,6 +73,8 @@ def run(args) -> int:
     if args.max_boxes < 1:
         raise ModelError("--max-boxes", f"must be at least 1, got {args.max_boxes}")
     check_output("--out", args.out)  # before the solve
+    from dobcert.model.physical import is_physical
+
     loop = load_loop(args)
     with ProgressLine(args) as line:
         if not args.no_refute:
@@ -82,7 +84,7 @@ def run(args) -> int:
             witness = refute_cell(loop, (a, b), args.tau_v_max)
             if witness is not None:
                 return _refuted(loop, (a, b), args, witness)
-        if hasattr(loop.plant, "declared"):  # physical parameters: always a cover of the physical box (one file)
+        if is_physical(loop.plant):  # physical parameters: always a cover of the physical box (one file)
             line.stage("solving the LMI over the enclosures of the physical box")
             cert = _partition(loop, (a, b), args, None, line)
         else:

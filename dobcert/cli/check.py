@@ -22,6 +22,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from dobcert.model.physical import is_physical
+
     loop = load_loop(args)
     s = loop.to_dict()
     if args.json:
@@ -33,7 +35,7 @@ def run(args) -> int:
           f"m={d['m']}  ({d['states']} closed-loop states)")
     unc = ", ".join(f"{p['name']} in [{p['lo']:g}, {p['hi']:g}]" for p in s["uncertain"]) or "none"
     print(f"uncertain       {unc}  ({s['vertices']} vertices)")
-    if hasattr(loop.plant, "enclosure"):  # physical parameters: the normal-form box that encloses their image
+    if is_physical(loop.plant):  # physical parameters: the normal-form box that encloses their image
         enc = ", ".join(f"{p.name} in [{p.lo:.6g}, {p.hi:.6g}]" for p in loop.plant.enclosure().parameters)
         print(f"enclosure       {enc}  (normal form, rigorous; certificates split the physical box)")
     print(f"tau_v_max       {s['tau_v_max']:g} s")

@@ -49,6 +49,7 @@ from dobcert.core.spectra import AMBIGUOUS_FACTOR, BACKWARD_FACTOR, MP_DPS, Absc
 from dobcert.core.text import format_intervals
 from dobcert.core.validate import check_count, check_fraction, check_positive, check_range
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max
+from dobcert.model.physical import is_physical
 from dobcert.systems.scan import DescriptorSpectra, scan_tau_q
 
 __all__ = [
@@ -187,7 +188,7 @@ def plant_samples(loop: DOBLoop, n_random: int = 16, seed: int = 0) -> list[Plan
     n_random = check_count("n_random", n_random, 0)
     box = loop.plant
     pts = list(box.vertices())
-    if hasattr(box, "edge_points"):  # physical parameters: the midpoints of the box's edges too
+    if is_physical(box):  # physical parameters: the midpoints of the box's edges too
         pts += box.edge_points()
     names = [p.name for p in box.parameters]
     if names:

@@ -21,6 +21,7 @@ import numpy as np
 
 from dobcert.core.spectra import spectral_abscissae
 from dobcert.model.loop import DOBLoop
+from dobcert.model.physical import coefficient_loop
 
 if TYPE_CHECKING:
     from dobcert.systems.descriptor import Descriptor
@@ -87,7 +88,6 @@ class _Refuter:
         implementable loop's (tests/systems/test_realizations.py) and whose entries stay ~1/τ: the
         implementable realization has entries ~1/τ_q^(l+ν) and loses digits for small τ_q.
         """
-        from dobcert.model.physical import coefficient_loop
         from dobcert.systems.descriptor import descriptor
 
         if not (0 < w.tau_v <= self.tau_v_max * (1 + 1e-12) and w.tau_q > 0):

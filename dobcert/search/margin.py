@@ -279,7 +279,7 @@ def stability_margin(loop: DOBLoop, tau_q: tuple[float, float], method: str = "p
     # ---- the structural limit
     limit = MarginLimit(loop.plant.scale_limit(), LimitKind.G_POSITIVE,
                         "g's lower end over the scaled box reaches 0 (Assumption 1: 0 < g)")
-    if hasattr(loop.plant, "scale_limit_reason"):  # physical parameters: scaled about the nominal point
+    if is_physical(loop.plant):  # physical parameters: scaled about the nominal point
         limit = MarginLimit(limit.scale, LimitKind.DECLARED_BOUND, loop.plant.scale_limit_reason)
     if not math.isfinite(limit.scale):
         limit = MarginLimit(float(k_max), LimitKind.SEARCH_CAP, f"no instability sampled up to k_max = {k_max:g}")

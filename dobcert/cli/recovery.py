@@ -65,9 +65,19 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _cell_lines(r) -> list[str]:
+def _plant_line(loop) -> list[str]:
+    """For a plant in physical parameters: the box the gains are certified over (its enclosure)."""
+    from dobcert.model.physical import enclosure_text, is_physical
+
+    if not is_physical(loop.plant):
+        return []
+    return [f"plant set       certified over {enclosure_text(loop.plant)}; sampled at points of the physical box"]
+
+
+def _cell_lines(r, loop) -> list[str]:
     lines = [f"status          {r.status.value}",
-             f"cell            tau_q in [{r.tau_q[0]:g}, {r.tau_q[1]:g}] s, tau_v in (0, {r.tau_v_max:g}] s, norm {r.norm}"]
+             f"cell            tau_q in [{r.tau_q[0]:g}, {r.tau_q[1]:g}] s, tau_v in (0, {r.tau_v_max:g}] s, norm {r.norm}",
+             *_plant_line(loop)]
     for k, g in r.gains.items():
         s = r.sampled[k]
         lines.append(f"gain {k:<10} certified {g:.6g}, sampled {s.value:.6g}, ratio {r.ratios()[k]:.4f} "
@@ -102,6 +112,8 @@ def run(args) -> int:
         if args.json:
             print_json(sw.to_dict())
             return 0 if ok else 1
+        for text in _plant_line(loop):
+            print(text)
         print(f"{'tau_q cell (s)':<22}{'status':<14}{'gamma_d':>10}{'sampled':>10}{'ratio':>8}"
               f"{'gamma_r':>10}{'sampled':>10}{'ratio':>8}{'sim/0.5':>10}")
         for r, sim in zip(sw.results, sw.simulated):
@@ -125,7 +137,7 @@ def run(args) -> int:
     if args.json:
         print_json(r.to_dict())
     else:
-        print("\n".join(_cell_lines(r)))
+        print("\n".join(_cell_lines(r, loop)))
         if args.out:
             print(f"written         {args.out}")
         if args.plot:

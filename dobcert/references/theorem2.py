@@ -57,7 +57,11 @@ The γ's depend on the plant, and so do P_s, P_f, P_v: each plant has its own V2
 intersection of their intervals for one common δ. With ``plant=None`` the points are
 the box's vertices and a tensor grid of ``n_grid`` (≥ 5) points per uncertain
 parameter (the vertices are on it). This is a sampled robust bound: it holds at the
-evaluated points, not provably between them. More points can only narrow the
+evaluated points, not provably between them. For a plant in physical parameters the box
+is its rigorous normal-form enclosure (:func:`~dobcert.model.physical.coefficient_loop`),
+which holds every plant of the physical box, so the answer is the one for that box
+(``over`` says so): a grid of the physical box alone would say nothing between its
+points either, and Theorem 2 has no cover of sub-boxes. More points can only narrow the
 intersection, so the evaluation stops once the answer is empty or Theorem 2 fails at a
 point (:func:`_points`): p = 10 has 5^10 grid points, and an empty answer is usually
 settled by the first 25.
@@ -97,6 +101,7 @@ import numpy as np
 from dobcert.core.exceptions import ModelError
 from dobcert.core.serial import jsonable
 from dobcert.model.loop import DOBLoop, PlantPoint, resolve_tau_v_max
+from dobcert.model.physical import coefficient_loop, enclosure_text, is_physical
 from dobcert.references.gammas import PointGammas, analytic_points, gammas_at, spread_points
 
 __all__ = ["AnalyticBounds", "PointGammas", "analytic_bounds", "gammas_at", "analytic_points", "tau_v_threshold",
@@ -235,6 +240,9 @@ class AnalyticBounds:
         True when evaluated over the box (``plant=None``).
     theta_sup : float
         The signal bound used for γ6 and γ12.
+    over : str
+        The plant set the points are a grid of: ``"box"``, ``"one plant"``, or, for a plant
+        in physical parameters, its normal-form enclosure (named with its intervals).
     """
 
     gammas: dict
@@ -258,6 +266,7 @@ class AnalyticBounds:
     points: tuple = field(repr=False)
     robust: bool = False
     theta_sup: float = 0.0
+    over: str = "box"
 
     def to_dict(self) -> dict:
         """JSON-ready (inf written "inf")."""
@@ -268,7 +277,7 @@ class AnalyticBounds:
                 "tau_lo_active": list(self.tau_lo_active), "tau_hi_active": list(self.tau_hi_active),
                 "active_plants": dict(self.active_plants),
                 "tau_v_max": self.tau_v_max, "gamma11_bound": self.gamma11_bound, "robust": self.robust,
-                "n_points": len(self.points), "theta_sup": self.theta_sup})
+                "n_points": len(self.points), "theta_sup": self.theta_sup, "over": self.over})
 
     def __repr__(self) -> str:
         iv = "empty" if self.interval is None else f"[{self.interval[0]:.4g}, {self.interval[1]:.4g}]"
@@ -330,8 +339,9 @@ def _points(loop: DOBLoop, plant: Mapping | PlantPoint | None, theta_sup: float,
     """
     if plant is not None:
         pts: Iterable[PlantPoint] = [loop.point(plant)]
-    else:
-        pts = spread_points(loop, n_grid, small=FIRST_CHUNK) if tau_v_max is not None else analytic_points(loop, n_grid)
+    else:  # a physical plant: the grid of its enclosure, a normal-form box that holds every plant of it
+        box = coefficient_loop(loop)
+        pts = spread_points(box, n_grid, small=FIRST_CHUNK) if tau_v_max is not None else analytic_points(box, n_grid)
     ok: list[PointGammas] = []
     failed: list[str] = []
 
@@ -405,6 +415,8 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
     tv = resolve_tau_v_max(loop, tau_v_max)
     th = _theta_sup(signal_bounds)
     points, failed, robust = _points(loop, plant, th, n_grid, tv)
+    over = "one plant" if not robust else \
+        f"normal-form box {enclosure_text(loop.plant)}" if is_physical(loop.plant) else "box"
     n = len(points) + len(failed)
     if not points:
         nan, empty = math.nan, np.zeros((0, 0))
@@ -413,7 +425,7 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
                               tau_hi=nan, tau_lo_terms={k: nan for k in TAU_LO_TERMS},
                               tau_hi_terms={k: nan for k in TAU_HI_TERMS}, tau_lo_active=(), tau_hi_active=(),
                               tau_v_max=tv, gamma11_bound=nan, P_s=empty, P_f=empty, P_v=empty, active_plants={},
-                              points=(), robust=robust, theta_sup=th)
+                              points=(), robust=robust, theta_sup=th, over=over)
     ev = _evaluate(_constants(points), tv)
     if failed:  # the interval over the points where it applies is for information only
         ev["violations"] = (_not_applicable(failed, n),) + ev["violations"]
@@ -429,7 +441,7 @@ def analytic_bounds(loop: DOBLoop, tau_v_max: float | None = None, plant: Mappin
     reason = "; ".join(ev["violations"]) or "all conditions hold"
     return AnalyticBounds(gammas=gam, reason=reason,
                           tau_v_max=tv, P_s=ref.P_s, P_f=ref.P_f, P_v=ref.P_v, points=tuple(points), robust=robust,
-                          theta_sup=th, **ev)
+                          theta_sup=th, over=over, **ev)
 
 
 def tau_v_threshold(loop: DOBLoop, plant: Mapping | PlantPoint | None = None, *, n_grid: int = 5,

@@ -18,7 +18,8 @@ def analytic_table(bounds, threshold: float, loop_name: str):
     from rich.table import Table
 
     b = bounds
-    where = f"robust over {len(b.points)} box points" if b.robust else "at one plant"
+    where = "at one plant" if not b.robust else f"robust over {len(b.points)} box points" if b.over == "box" else \
+        f"robust over {len(b.points)} points of the {b.over}"
     table = Table(title=f"{loop_name}: Theorem 2 at tau_v_max = {b.tau_v_max:g} ({where})")
     table.add_column("quantity")
     table.add_column("value", justify="right")

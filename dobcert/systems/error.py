@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dobcert.model.normal_form import nominal_closed_loop
+from dobcert.model.physical import coefficient_loop
 from dobcert.systems.descriptor import Blocks, Descriptor, descriptor, rational
 
 EPS = float(np.finfo(float).eps)
@@ -233,6 +234,7 @@ def error_system(loop) -> ErrorSystem:
     >>> es.channel("d_dot").theta_free, es.channel("yr_dot").theta_free
     (True, False)
     """
+    loop = coefficient_loop(loop)  # a physical plant: its enclosure, whose θ the descriptor and the box below are in
     d = descriptor(loop)
     An, Bn, Cn = nominal_closed_loop(loop)
     nn = An.shape[0]

@@ -59,6 +59,19 @@ def test_analytic_text_table(capsys):
         assert word in out
 
 
+def test_analytic_on_a_physical_loop_says_it_is_over_the_enclosure(capsys):
+    """The DC motor in (J, b): the points are those of its rigorous enclosure, and both the
+    JSON and the table's title say so."""
+    path = str(dobcert.examples.config_path("dc_motor"))
+    code, out, _ = run(capsys, "analytic", path, "--json")
+    d = json.loads(out)
+    b = dobcert.analytic_bounds(dobcert.examples.dc_motor())
+    assert code == 0 and d["over"] == b.over and d["over"].startswith("normal-form box g in [0.833333, 1.25]")
+    assert d["n_points"] == 25 and d["reason"] == b.reason
+    code, out, _ = run(capsys, "analytic", path)
+    assert code == 0 and "robust over 25 points of the normal-form box" in " ".join(out.split())
+
+
 @pytest.mark.parametrize("argv", [["analytic", "--tau-v-max", "0"], ["analytic", "missing.toml"],
                                   ["af", "missing.toml"]])
 def test_bad_input_is_one_line_and_status_2(capsys, argv):

@@ -250,3 +250,26 @@ def test_terms_equal_to_rounding_are_reported_as_a_tie(paper_loop):
     assert _attaining([0.0, x, x * (1 + 4 * TIE_RTOL)], largest=True) == (2,)   # a real difference is no tie
     assert _attaining([x, x * (1 + TIE_RTOL / 2), math.inf], largest=False) == (0, 1)
     assert _attaining([math.inf, math.inf], largest=False) == (0, 1)           # two removed terms
+
+
+def test_a_physical_loop_is_evaluated_over_its_enclosure():
+    """Theorem 2 on loops in physical parameters: the points are the grid of the rigorous
+    enclosure (a normal-form box holding every plant of the physical box), so the answer is
+    the enclosure's, and ``over`` says so (empty on the DC motor at its tau_v_max, non-empty
+    on the two-mass drive below its threshold)."""
+    from dobcert.model.physical import coefficient_loop
+
+    for loop, tv, n_grid in ((dobcert.examples.dc_motor(), None, 5), (dobcert.examples.two_mass(), 1e-9, 2)):
+        box = coefficient_loop(loop)
+        phys, coef = analytic_bounds(loop, tau_v_max=tv, n_grid=n_grid), analytic_bounds(box, tau_v_max=tv, n_grid=n_grid)
+        assert phys.gammas == coef.gammas and phys.interval == coef.interval and phys.reason == coef.reason
+        assert [p.plant for p in phys.points] == [p.plant for p in coef.points]
+        enc = box.plant
+        assert phys.over.startswith(f"normal-form box g in [{enc.g[0, 0]:.6g}, {enc.g[0, 1]:.6g}]")
+        assert f"{loop.plant.declared[0].name} in [" in phys.over
+        assert coef.over == "box" and phys.to_dict()["over"] == phys.over
+        gs = {p.plant["g"] for p in phys.points}
+        assert min(gs) == enc.g[0, 0] and max(gs) == enc.g[0, 1]   # the enclosure's corners
+        assert tau_v_threshold(loop, n_grid=n_grid) == tau_v_threshold(box, n_grid=n_grid)
+    assert phys.interval is not None
+    assert analytic_bounds(loop, plant={"J1": 1.0}).over == "one plant"

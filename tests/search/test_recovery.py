@@ -182,6 +182,29 @@ def test_hypothesis_loops_never_below_sampled(loop):
         assert r.gains[k] >= max(r.sampled[k].value, exact[k] * (1 - 1e-8)), k
 
 
+@pytest.mark.slow
+def test_a_physical_loop_is_certified_over_its_enclosure():
+    """The DC motor in (J, b): the gains are certified over the rigorous enclosure (before,
+    the error system took the (J, b) box for its (g, F2[1]) box), so they lie above the exact
+    H-infinity norms at the enclosure's vertices (python-control, another realization) and
+    above the sampled ones at points of the physical box; the certificate verifies against
+    the loop, and the command line says which box the gains are over."""
+    from dobcert.certificates.recovery_certificate import verify_recovery
+    from dobcert.cli.recovery import _plant_line
+    from dobcert.model.physical import coefficient_loop
+
+    motor = dobcert.examples.dc_motor()
+    r = dobcert.recovery_gains(motor, PAPER_CELL, n_random=2, n_tau_v=4, channels=("d_dot", "yr_dot"))
+    assert r.status is CellStatus.CERTIFIED
+    exact = _exact_max(coefficient_loop(motor), PAPER_CELL, (1e-4, 0.005, motor.tau_v_max))
+    for k in ("d_dot", "yr_dot"):
+        assert r.gains[k] >= max(r.sampled[k].value, exact[k] * (1 - 1e-8)), k
+    assert all("J" in r.sampled[k].plant for k in r.sampled)   # sampled at physical points
+    assert verify_recovery(r.certificate, motor).ok
+    assert _plant_line(motor)[0].startswith("plant set       certified over g in [0.833333, 1.25], F2[1] in [-0.25,")
+    assert _plant_line(dobcert.examples.paper()) == []
+
+
 # ----------------------------------------------------------------------------- verification
 
 

@@ -57,11 +57,9 @@ The γ's depend on the plant, and so do P_s, P_f, P_v: each plant has its own V2
 intersection of their intervals for one common δ. With ``plant=None`` the points are
 the box's vertices and a tensor grid of ``n_grid`` (≥ 5) points per uncertain
 parameter (the vertices are on it). This is a sampled robust bound: it holds at the
-evaluated points, not provably between them. For a plant in physical parameters the box
-is its rigorous normal-form enclosure (:func:`~dobcert.model.physical.coefficient_loop`),
-which holds every plant of the physical box, so the answer is the one for that box
-(``over`` says so): a grid of the physical box alone would say nothing between its
-points either, and Theorem 2 has no cover of sub-boxes. More points can only narrow the
+evaluated points, not provably between them. A plant in physical parameters is evaluated
+on the grid of its rigorous enclosure (:func:`~dobcert.model.physical.coefficient_loop`), a
+box holding every physical plant, and ``over`` says so. More points can only narrow the
 intersection, so the evaluation stops once the answer is empty or Theorem 2 fails at a
 point (:func:`_points`): p = 10 has 5^10 grid points, and an empty answer is usually
 settled by the first 25.
@@ -241,8 +239,7 @@ class AnalyticBounds:
     theta_sup : float
         The signal bound used for γ6 and γ12.
     over : str
-        The plant set the points are a grid of: ``"box"``, ``"one plant"``, or, for a plant
-        in physical parameters, its normal-form enclosure (named with its intervals).
+        What the points are a grid of: ``"box"``, ``"one plant"``, or a physical plant's enclosure.
     """
 
     gammas: dict
@@ -339,8 +336,8 @@ def _points(loop: DOBLoop, plant: Mapping | PlantPoint | None, theta_sup: float,
     """
     if plant is not None:
         pts: Iterable[PlantPoint] = [loop.point(plant)]
-    else:  # a physical plant: the grid of its enclosure, a normal-form box that holds every plant of it
-        box = coefficient_loop(loop)
+    else:
+        box = coefficient_loop(loop)  # a physical plant: its enclosure
         pts = spread_points(box, n_grid, small=FIRST_CHUNK) if tau_v_max is not None else analytic_points(box, n_grid)
     ok: list[PointGammas] = []
     failed: list[str] = []

@@ -137,3 +137,22 @@ def test_coverage_compares_the_form_and_rejects_a_shrunk_enclosure(motors):
     assert "differ" in plant_coverage(tf.plant, nf.plant) and "differ" in plant_coverage(nf.plant, tf.plant)
     assert plant_coverage(nf.plant, nf.plant.narrowed({"b": (0.1, 0.2)})) is None
     assert coefficient_loop(nf).plant.g.tolist() == enc.g.tolist()
+
+
+def test_the_normal_form_twin_speaks_the_physical_names(motors):
+    """Samples, witnesses, the scaled box of margin and to_control are those of the num/den twin."""
+    from dobcert.references.sampled import plant_samples
+    from dobcert.search.comparison import refute_cell
+
+    tf, nf = motors
+    assert [p.to_dict() for p in plant_samples(nf, n_random=3)] == [p.to_dict() for p in plant_samples(tf, n_random=3)]
+    assert nf.plant.scale_limit() == tf.plant.scale_limit() == 2.0
+    assert nf.plant.scale_limit_reason == tf.plant.scale_limit_reason
+    _same_box(nf.plant.scaled(1.5).enclosure(), tf.plant.scaled(1.5).enclosure())
+    cell = (0.03, 0.031)   # below the physical box's sampled edge (README: 0.038572)
+    w_nf, w_tf = refute_cell(nf, cell, None), refute_cell(tf, cell, None)
+    assert w_nf is not None and w_tf is not None and w_nf.plant == w_tf.plant and {"J", "b"} <= set(w_nf.plant)
+    pytest.importorskip("control")
+    a = dobcert.to_control(nf, {"J": 1.2, "b": 0.2}, tau_q=0.1, tau_v=0.01)
+    b = dobcert.to_control(tf, {"J": 1.2, "b": 0.2}, tau_q=0.1, tau_v=0.01)
+    assert np.array_equal(a.A, b.A) and np.array_equal(a.B, b.B)

@@ -145,9 +145,9 @@ def _matrix(key: str, v: Any, number: Callable[[str, Any], float]) -> list:
     for i, r in enumerate(v):
         for j, x in enumerate(r):
             if isinstance(x, str):
-                raise ModelError(f"{key}[{i}][{j}]", "the zero dynamics S must be numbers with [parameters] (the zeros "
-                                                     "may not depend on the parameters); put the uncertainty in g, F1, "
-                                                     "F2 or G")
+                raise ModelError(f"{key}[{i}][{j}]", "the zero dynamics S must be numbers: zeros that depend on the "
+                                                     "parameters are not supported (g, F1, F2, G may depend on them); "
+                                                     "write S with numbers")
         out.append([number(f"{key}[{i}][{j}]", x) for j, x in enumerate(r)])
     return out
 

@@ -272,8 +272,9 @@ class NormalFormExprs:
         object.__setattr__(self, "nu", int(self.nu))
         S = self.S
         if _has_expression(S):
-            raise ModelError("plant.S", "the zero dynamics S must be numbers (the zeros may not depend on the "
-                                        "parameters); put the uncertainty in g, F1, F2 or G")
+            raise ModelError("plant.S", "the zero dynamics S must be numbers: zeros that depend on the "
+                                        "parameters are not supported (g, F1, F2, G may depend on them); write S "
+                                        "with numbers")
         S = finite_array("plant.S", S, 2)
         nz = S.shape[0]
         if S.shape != (nz, nz):

@@ -24,6 +24,7 @@ import numpy as np
 from dobcert.core.exceptions import ModelError
 from dobcert.core.text import format_number
 from dobcert.core.validate import check_hurwitz, check_number, finite_array, parse_bounds, parse_bounds_vector
+from dobcert.model.expressions import is_expression
 
 __all__ = ["PlantPoint", "PlantBox", "UncertainParameter", "split_by_parameter"]
 
@@ -184,6 +185,13 @@ class PlantBox:
         if isinstance(self.nu, bool) or not isinstance(self.nu, (int, np.integer)) or self.nu < 1:
             raise ModelError("plant.nu", f"relative degree must be an integer >= 1, got {self.nu!r}")
         object.__setattr__(self, "nu", int(self.nu))
+        for key in ("g", "F1", "F2", "G"):
+            v = getattr(self, key)
+            for i, x in enumerate([v] if key == "g" or not isinstance(v, (list, tuple)) else v):
+                if is_expression(x):
+                    raise ModelError("plant.g" if key == "g" else f"plant.{key}[{i}]", "is an expression in physical "
+                                     "parameters: build the plant with dobcert.PhysicalPlant.from_normal_form(nu, g, "
+                                     "F1, F2, G, S), which certifies over the physical box")
         glo, ghi = parse_bounds("plant.g", self.g)
         if glo <= 0:
             raise ModelError("plant.g", f"must be positive (Assumption 1: 0 < g_lo), got lower end {format_number(glo)}")

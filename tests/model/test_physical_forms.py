@@ -156,3 +156,13 @@ def test_the_normal_form_twin_speaks_the_physical_names(motors):
     a = dobcert.to_control(nf, {"J": 1.2, "b": 0.2}, tau_q=0.1, tau_v=0.01)
     b = dobcert.to_control(tf, {"J": 1.2, "b": 0.2}, tau_q=0.1, tau_v=0.01)
     assert np.array_equal(a.A, b.A) and np.array_equal(a.B, b.B)
+
+
+def test_a_plant_box_with_an_expression_says_what_to_build():
+    """PlantBox takes numbers and intervals; an expression entry is one error naming the entry
+    and the constructor that takes it."""
+    J = Real("J", 0.8, 1.2)
+    for kwargs, field in ((dict(g=1 / J, F2=[0.0, 0.0]), "plant.g"), (dict(g=1.0, F2=[0.0, -J]), "plant.F2[1]")):
+        with pytest.raises(ModelError) as info:
+            PlantBox(nu=2, **kwargs)
+        assert info.value.field == field and "PhysicalPlant.from_normal_form" in info.value.reason

@@ -45,8 +45,8 @@ def test_the_family_spans_what_issue_23_asks():
     """The shapes span p from 2 to 10, 8 to 30 states, ν = 1, 2, 3, with and without zero
     dynamics, Q orders up to 4, first- and second-order unmodeled dynamics; the generated
     loops have the dimensions of their shape and a sampled lower edge inside [1e-3, 10]
-    (recorded when the family was generated). 27 of the 34 shapes are generated so far
-    (``family.py generate --resume`` adds f10, f20, f27-f30, f34), plus the DC motor."""
+    (recorded when the family was generated). 32 of the 34 shapes are generated so far
+    (``family.py generate --resume`` adds f10 and f29), plus the DC motor."""
     from family_gen import SHAPES
 
     assert len(SHAPES) >= 30
@@ -54,7 +54,8 @@ def test_the_family_spans_what_issue_23_asks():
     assert min(s.n_states for s in SHAPES) == 8 and max(s.n_states for s in SHAPES) == 30
     assert {s.nu for s in SHAPES} == {1, 2, 3} and {s.m for s in SHAPES} == {1, 2}
     assert {s.nz > 0 for s in SHAPES} == {True, False} and max(s.l for s in SHAPES) == 4
-    assert len(SPECS) >= 28 and {s["p"] for s in SPECS.values()} >= {2, 3, 4, 5, 6, 7, 9, 10}   # p = 8: f29, f34
+    assert len(SPECS) >= 33 and {s["p"] for s in SPECS.values()} >= set(range(2, 11))
+    assert max(s["n_states"] for s in SPECS.values()) == 30   # f30: the issue's 2-parameter, 30-state loop
     for shape in SHAPES:
         if shape.name in SPECS:
             spec = SPECS[shape.name]

@@ -316,7 +316,9 @@ def _summary(run: dict) -> str:
     done = [r["toml"] for r in rows if r["toml"]["finished"]]
     ratios = [r["ratio"] for r in done if r.get("ratio") is not None]
     analytic = [r["analytic"] for r in rows if r["toml"].get("analytic") is not None for r in [r["toml"]]]
-    return (f"{len(done)} of {len(run['loops'])} main jobs finished within {run['cap']:g} s; "
+    cpu = [r["cpu"] for r in done if "cpu" in r]
+    return (f"{len(done)} of {len(run['loops'])} main jobs finished within {run['cap']:g} s wall"
+            + (f" ({sum(c <= 120 for c in cpu)} within 120 s of CPU)" if cpu else "") + "; "
             f"certify/sampled over the finished ones (min / median / max): {_stats(ratios)}; "
             f"timing.analytic (min / median / max): {_stats(analytic)} s")
 
@@ -327,7 +329,7 @@ def table(args) -> int:
     head = ["loop", "p", "N", "ν", "n_z"]
     for lab in labels:
         sfx = f" {lab}" if lab else ""
-        head += [f"wall{sfx}", f"certify/sampled{sfx}", f"analytic{sfx}", f"solves{sfx}", f"refusals{sfx}",
+        head += [f"wall{sfx}", f"CPU{sfx}", f"certify/sampled{sfx}", f"analytic{sfx}", f"solves{sfx}", f"refusals{sfx}",
                  f"partitioned{sfx}", f"certified / sampled lower edge{sfx}"]
     twin = any("from_control" in r for run in runs for r in run["loops"].values())
     if twin:
@@ -338,14 +340,14 @@ def table(args) -> int:
         for run in runs:
             r = run["loops"].get(name, {}).get("toml")
             if r is None:
-                cells += ["–"] * 7
+                cells += ["–"] * 8
             elif "certify" not in r:
-                cells += [r["outcome"]] + ["–"] * 6
+                cells += [r["outcome"]] + ["–"] * 7
             else:
                 mark = "" if r["finished"] else f" ({r['outcome']})"
                 edge = (f"{_fmt(r['certified_lower'], 4)} / {_fmt(r['sampled_lower'], 4)}"
                         + (f" ({r['edge_ratio']:.4f})" if r.get("edge_ratio") else ""))
-                cells += [f"{r['wall']:.1f} s{mark}", _fmt(r["ratio"]), f"{r['analytic']:.2f} s", str(r["solves"]),
+                cells += [f"{r['wall']:.1f} s{mark}", f"{r['cpu']:.1f} s" if "cpu" in r else "–", _fmt(r["ratio"]), f"{r['analytic']:.2f} s", str(r["solves"]),
                           str(r["refusals"]), str(r["partitioned"]), edge]
         if twin:
             rr = runs[-1]["loops"].get(name, {})

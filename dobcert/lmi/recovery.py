@@ -214,6 +214,65 @@ def _output(es, channel: str) -> tuple[np.ndarray, np.ndarray]:
     return es.C, np.zeros((1, 1))
 
 
+def _program(es, channel: str, cell, tv: float, structure, terms, R1, R2, g2, mu: float, bmat) -> list:
+    """The BRL program's matrices G ⪰ 0 (module docstring): −F − μ I at every vertex, Q − PE_MARGIN I,
+    and the curvature conditions; ``bmat`` is cvxpy's or :func:`dobcert.lmi.linear_forms.bmat`, so the
+    cvxpy program and the conic one are built by the same code (and the check evaluates the same F)."""
+    data = loop_data(es)
+    ch = None if is_noise(es, channel) else es.channel(channel)
+    a, b = cell
+    n, p = data.n, data.p
+    C, D = _output(es, channel)
+    out = []
+    for u in u_vertices(p):
+        coef = structure.coefficients(u)
+        M = data.M(u)
+        for tq, tvv in tau_vertices(a, b, tv):
+            P = structure.P(terms, u, tq, tvv, bmat)
+            if R1 is not None and ch is not None:
+                E = np.diag(es.descriptor.e_diag(tq, tvv))
+                Fs = [brl_matrix(P, M, E, C, ch.z_ss, _n_u(es, data, ch.column, u), g2, R1, R2, bmat=bmat)]
+            else:
+                Fs = [brl_block(P @ M, P @ B, C, D, g2, bmat=bmat) for B, _, _ in _inputs(es, channel, (a, b), tq, tvv)]
+            out += [-sym(F) - mu * np.eye(F.shape[0]) for F in Fs]
+        for s in s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv)):
+            Q = sym(sum(c * pe_scaled(t, s[0], s[1], s[2], bmat=bmat) for c, t in zip(coef, terms)))
+            out.append(Q - PE_MARGIN * np.eye(n))
+    for k, j in structure.curvature_terms(p):  # multiconvexity along u_j of the term P_k
+        for tq, tvv in tau_vertices(a, b, tv):
+            H = p_matrix(terms[k], tq, tvv, bmat) @ data.Mt[j]
+            out.append(sym(H + H.T))
+    return out
+
+
+def _solve_conic(es, channel: str, cell, tv: float, structure, lifted: bool, mu: float, solver):
+    """The program as conic data (:mod:`dobcert.lmi.linear_forms`), solved by Clarabel's own API:
+    (term blocks, R1, R2, γ², outcome); no cvxpy compile."""
+    from dobcert.lmi.linear_forms import bmat, conic_problem, variables
+
+    data = loop_data(es)
+    n = data.n
+    shapes = data.block_shapes()
+    K = structure.n_terms(data.p)
+    spec = [(*shapes[k], k in SYMMETRIC) for _ in range(K) for k in BLOCKS] + ([(n, n, False)] * 2 if lifted else [])
+    vs = variables(spec, extra=1)
+    terms = [dict(zip(BLOCKS, vs[i * len(BLOCKS):(i + 1) * len(BLOCKS)])) for i in range(K)]
+    R1, R2 = (vs[K * len(BLOCKS)], vs[K * len(BLOCKS) + 1]) if lifted else (None, None)
+    g2 = vs[-1]
+    nv = g2.coef.shape[0] - 1
+    objective = np.zeros(nv)
+    objective[nv - 1] = 1.0
+    prob = conic_problem(_program(es, channel, cell, tv, structure, terms, R1, R2, g2, mu, bmat), objective,
+                         nonneg=(nv - 1,))
+    out = solver.solve(prob)
+    if not out.status.has_solution or out.x is None:
+        return None, None, None, None, out
+    x = np.asarray(out.x, dtype=float)
+    blocks = [{k: t[k].value(x) for k in BLOCKS} for t in terms]
+    mats = [None if R is None else R.value(x) for R in (R1, R2)]
+    return blocks, mats[0], mats[1], float(g2.value(x)[0, 0]), out
+
+
 def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf", solver=None,
                   decay: float = DECAY):
     """Minimise γ² for one channel over the cell; returns (GainSolution, SolveOutcome).
@@ -222,50 +281,59 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
     retries with :data:`RETRY_DECAY` when the solver's point fails the check by more than
     rounding, as it can on the noise channels, whose data reach 1/τ_q^ν).
 
+    With no ``solver`` (or a conic one, :class:`~dobcert.lmi.conic_solvers.ClarabelSolver`)
+    the program is assembled as conic data directly (:mod:`dobcert.lmi.linear_forms`, the
+    same constraints from the same builders) and solved by Clarabel's own API; any other
+    solver gets the cvxpy program (:class:`~dobcert.lmi.solvers.CvxpySolver`).
+
     Raises
     ------
     NoGainSolution
         If the solver returns no finite point; its ``outcome`` says whether the solver
         proved the program infeasible (the caller records infeasible or inconclusive).
     """
-    import cvxpy as cp
+    from dobcert.lmi.conic_solvers import ClarabelSolver
 
     structure = get_structure(method)
     noise = is_noise(es, channel)
     ch = None if noise else es.channel(channel)
     data = loop_data(es)
-    a, b = (float(x) for x in tau_q)
+    cell = tuple(float(x) for x in tau_q)
     tv = float(tau_v_max)
-    n, p = data.n, data.p
-    shapes = data.block_shapes()
-    K = structure.n_terms(p)
-    terms = [{k: cp.Variable(s, symmetric=(k in SYMMETRIC)) for k, s in shapes.items()} for _ in range(K)]
     lifted = ch is not None and not ch.theta_free
+    mu = decay * data.scale
+    if solver is None or getattr(solver, "backend", "") == "conic":
+        blocks_, R1v, R2v, g2v, out = _solve_conic(es, channel, cell, tv, structure, lifted, mu,
+                                                   solver or ClarabelSolver())
+        if blocks_ is None:
+            raise NoGainSolution(f"{channel}: the solver returned {out.status.value} ({out.message})", out)
+        values = [{k: (v + v.T) / 2 if k in SYMMETRIC else v for k, v in blk.items()} for blk in blocks_]
+    else:
+        values, R1v, R2v, g2v, out = _solve_cvxpy(es, channel, cell, tv, structure, lifted, mu, solver)
+    for blk in values:
+        if not all(np.all(np.isfinite(v)) for v in blk.values()):
+            raise NoGainSolution(f"{channel}: the solver left a P block without a finite value", out)
+    if g2v is None or not np.isfinite(g2v) or any(m is not None and not np.all(np.isfinite(m)) for m in (R1v, R2v)):
+        raise NoGainSolution(f"{channel}: the solver left gamma^2 or a multiplier without a finite value", out)
+    sol = GainSolution(channel=channel, form="lifted" if lifted else "eliminated",
+                       lyapunov=LyapunovSolution(method=method, terms=tuple(values)),
+                       gamma2=max(float(g2v), 0.0), R1=R1v, R2=R2v)
+    return sol, out
+
+
+def _solve_cvxpy(es, channel: str, cell, tv: float, structure, lifted: bool, mu: float, solver):
+    """The same program through cvxpy (an injected solver); (term blocks, R1, R2, γ², outcome)."""
+    import cvxpy as cp
+
+    data = loop_data(es)
+    n = data.n
+    shapes = data.block_shapes()
+    K = structure.n_terms(data.p)
+    terms = [{k: cp.Variable(s, symmetric=(k in SYMMETRIC)) for k, s in shapes.items()} for _ in range(K)]
     R1 = cp.Variable((n, n)) if lifted else None
     R2 = cp.Variable((n, n)) if lifted else None
     g2 = cp.Variable(nonneg=True)
-    mu = decay * data.scale
-    C, D = _output(es, channel)
-    sym = lambda A: (A + A.T) / 2
-    cons = []
-    for u in u_vertices(p):
-        coef = structure.coefficients(u)
-        M = data.M(u)
-        for tq, tvv in tau_vertices(a, b, tv):
-            P = structure.P(terms, u, tq, tvv, cp.bmat)
-            if lifted and ch is not None:
-                E = np.diag(es.descriptor.e_diag(tq, tvv))
-                Fs = [brl_matrix(P, M, E, C, ch.z_ss, _n_u(es, data, ch.column, u), g2, R1, R2, bmat=cp.bmat)]
-            else:
-                Fs = [brl_block(P @ M, P @ B, C, D, g2, bmat=cp.bmat) for B, _, _ in _inputs(es, channel, (a, b), tq, tvv)]
-            cons += [sym(F) << -mu * np.eye(F.shape[0]) for F in Fs]
-        for s in s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv)):
-            Q = sym(sum(c * pe_scaled(t, s[0], s[1], s[2], bmat=cp.bmat) for c, t in zip(coef, terms)))
-            cons.append(Q >> PE_MARGIN * np.eye(n))
-    for k, j in structure.curvature_terms(p):  # multiconvexity along u_j of the term P_k
-        for tq, tvv in tau_vertices(a, b, tv):
-            H = p_matrix(terms[k], tq, tvv, cp.bmat) @ data.Mt[j]
-            cons.append(sym(H + H.T) >> 0)
+    cons = [G >> 0 for G in _program(es, channel, cell, tv, structure, terms, R1, R2, g2, mu, cp.bmat)]
     problem = cp.Problem(cp.Minimize(g2), cons)
     out = (solver or CvxpySolver("CLARABEL")).solve(problem)
     if not out.status.has_solution:
@@ -280,13 +348,10 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
             v = np.asarray(v, dtype=float)
             blk[k] = (v + v.T) / 2 if k in SYMMETRIC else v
         blocks.append(blk)
-    mats = [None if R is None else np.asarray(R.value, dtype=float) for R in (R1, R2)]
-    if g2.value is None or any(m is not None and not np.all(np.isfinite(m)) for m in mats):
-        raise NoGainSolution(f"{channel}: the solver left gamma^2 or a multiplier without a finite value", out)
-    sol = GainSolution(channel=channel, form="lifted" if lifted else "eliminated",
-                       lyapunov=LyapunovSolution(method=method, terms=tuple(blocks)),
-                       gamma2=float(g2.value), R1=mats[0], R2=mats[1])
-    return sol, out
+    mats = [None if R is None or R.value is None else np.asarray(R.value, dtype=float) for R in (R1, R2)]
+    if lifted and any(m is None for m in mats):
+        raise NoGainSolution(f"{channel}: the solver left a multiplier without a value", out)
+    return blocks, mats[0], mats[1], None if g2.value is None else float(g2.value), out
 
 
 def check_channel(es, sol: GainSolution, tau_q, tau_v_max: float) -> VerificationReport:

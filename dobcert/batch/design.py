@@ -207,9 +207,9 @@ def _witness(job: _CellJob) -> str:
     """An unstable sample at the cell's ends or centre that survives the re-check, described
     (empty when there is none: the cell may still be unstable between the samples)."""
     from dobcert.references.sampled import worst_abscissa
-    from dobcert.search.comparison import _Refuter
+    from dobcert.search.comparison import Refuter
 
-    check = _Refuter(job.loop, job.tau_v_max, stable=())
+    check = Refuter(job.loop, job.tau_v_max, stable=())
     a, b = job.tau_q
     for t in (a, math.sqrt(a * b), b):
         w = worst_abscissa(job.loop, t, tau_v_max=job.tau_v_max, n_random=job.n_random)

@@ -21,7 +21,7 @@ What it claims is then re-derived on the client. Each certified cell's certifica
 verified again (:func:`dobcert.certificates.verify.verify`, numpy, every vertex; each
 certificate at most once) and must cover the cell for the job's method and τ̄_v. Each
 refuted cell's witness must lie in the cell and be unstable when recomputed from the
-descriptor form (the driver's own re-check, :class:`dobcert.search.comparison._Refuter`).
+descriptor form (the driver's own re-check, :class:`dobcert.search.comparison.Refuter`).
 A cell that fails is *demoted* (``inconclusive``, with the reason). Theorem 2's interval
 is recomputed (a closed form, well under a second) and shown instead of the record's.
 
@@ -278,9 +278,9 @@ class _Witnesses:
     """Refuted cells' witnesses, re-checked as the driver re-checks them, each distinct one once."""
 
     def __init__(self, job: Job):
-        from dobcert.search.comparison import _Refuter
+        from dobcert.search.comparison import Refuter
 
-        self.refuter = _Refuter(job.loop.with_tau_v_max(job.tv), job.tv, ())
+        self.refuter = Refuter(job.loop.with_tau_v_max(job.tv), job.tv, ())
         self._seen: dict[tuple, bool] = {}
 
     def _unstable(self, tq: float, tv: float, plant: dict) -> bool:

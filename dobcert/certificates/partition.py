@@ -63,8 +63,8 @@ from dobcert.lmi.budget import Budget
 from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.status import CellStatus
 
-__all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "PartitionCertificate", "PartitionReport",
-           "PartitionCertifier", "narrowed_loop", "verify_partition", "read_certificate", "verify_any"]
+__all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "box_of", "cover_problems", "halves", "PartitionCertificate",
+           "PartitionReport", "PartitionCertifier", "narrowed_loop", "verify_partition", "read_certificate", "verify_any"]
 
 #: File format tag of saved partition certificates.
 FORMAT = "dobcert-partition/2"
@@ -77,7 +77,8 @@ DEFAULT_MAX_BOXES = 8
 Box = tuple  # ((name, lo, hi), ...) in the order of loop.plant.parameters
 
 
-def _box_of(loop) -> Box:
+def box_of(loop) -> Box:
+    """The loop's plant box as ((name, lo, hi), ...) in the order of its parameters."""
     return tuple((p.name, float(p.lo), float(p.hi)) for p in loop.plant.parameters)
 
 
@@ -100,7 +101,7 @@ def narrowed_loop(loop, box: Mapping[str, tuple[float, float]] | Box):
     return replace(loop, plant=plant, actual=actual)
 
 
-def _halves(loop, bx: Box, j: int) -> tuple[float, tuple] | None:
+def halves(loop, bx: Box, j: int) -> tuple[float, tuple] | None:
     """(split point, the two halves) of sub-box ``bx`` along parameter ``j``: at the midpoint,
     or the nearest float to it whose halves narrow the loop exactly (a transfer function's
     numerator, :meth:`~dobcert.model.transfer.UncertainTF.narrowed`); None if none is found."""
@@ -290,7 +291,7 @@ class PartitionCertifier:
         if not self.partition_ratio > 1:
             raise ModelError("partition_ratio", f"must be a number above 1, got {partition_ratio!r}")
         self.options = options or CertifyOptions()
-        self.root_box = box = _box_of(loop)
+        self.root_box = box = box_of(loop)
         self._certifiers = {box: root or Certifier(loop, method, options=self.options)}
         self._data: dict = {}
         self.budget = Budget()
@@ -346,7 +347,7 @@ class PartitionCertifier:
             report(progress, "sub-box solves", n_solves, budget=2 * self.max_boxes - 1, info=f"last {c.status.value}")
             return c
 
-        root_box = _box_of(self.loop)
+        root_box = box_of(self.loop)
         first = first if first is not None else solve(root_box)
         # leaves: box -> certificate; tree: box -> (param, at, left, right)
         leaves: dict = {root_box: first}
@@ -357,10 +358,10 @@ class PartitionCertifier:
                 break
             bx = max(failing, key=lambda x: np.prod([(hi - lo) for _, lo, hi in x]))  # widest first
             j = self._direction(bx, leaves[bx], split)
-            halves = _halves(self.loop, bx, j)
-            if halves is None:  # cannot halve (in floating point, or exactly in the loop's own form)
+            split_at = halves(self.loop, bx, j)
+            if split_at is None:  # cannot halve (in floating point, or exactly in the loop's own form)
                 break
-            m, kids = halves
+            m, kids = split_at
             del leaves[bx]
             tree[bx] = (bx[j][0], m, kids)
             for k in kids:
@@ -415,10 +416,31 @@ def _time(f: Fields, d: dict, key: str) -> float:
     return t
 
 
-def _cover_problems(node: BoxNode, path: str = "tree") -> list[str]:
+def _has_certificate(node) -> bool:
+    return node.certificate is not None
+
+
+def cover_problems(root, box: Box, path: str = "tree", has_leaf=_has_certificate) -> list[str]:
+    """Why the tree ``root`` is not an exact cover of ``box`` (empty when it is).
+
+    Exact (rational, :class:`fractions.Fraction` of the stored floats): the root's box is
+    ``box``, every split node's two children are its two halves at the stored split point
+    (a guillotine partition), and every leaf holds its answer (``has_leaf``). Shared by
+    the stability partitions and the gain covers (:mod:`dobcert.certificates.gain_cover`);
+    ``root`` is any node with ``box``, ``split``, ``at``, ``children``.
+    """
+    rb = root.box
+    out = []
+    if len(rb) != len(box) or not all(r[0] == x[0] and Fraction(r[1]) == Fraction(x[1]) and Fraction(r[2]) == Fraction(x[2])
+                                      for r, x in zip(rb, box)):
+        out.append(f"{path}: the root box {rb} is not the loop's box {box}")
+    return out + _cover_problems(root, path, has_leaf)
+
+
+def _cover_problems(node, path: str = "tree", has_leaf=_has_certificate) -> list[str]:
     """Exact (rational) check that every split node's children are its two halves."""
     if not node.children:
-        return [] if node.certificate is not None else [f"{path}: a leaf without a certificate"]
+        return [] if has_leaf(node) else [f"{path}: a leaf without a certificate"]
     names = [n for n, _, _ in node.box]
     if len(node.children) != 2 or node.split not in names:
         return [f"{path}: a split node needs two children and a parameter of its box (got {len(node.children)}, "
@@ -436,7 +458,7 @@ def _cover_problems(node: BoxNode, path: str = "tree") -> list[str]:
                 for c, x in zip(child.box, w)]
         if len(child.box) != len(w) or not all(same):
             out.append(f"{path}.{k}: box {child.box} is not the half {w}")
-        out += _cover_problems(child, f"{path}.{k}")
+        out += _cover_problems(child, f"{path}.{k}", has_leaf)
     return out
 
 
@@ -456,12 +478,7 @@ def verify_partition(cert: PartitionCertificate, loop=None, *, rational: bool = 
     own, problems = binding(cert, loop, _digest(cert._payload()))  # the loop the file carries
     problems = [*cert.inconsistent, *problems]
     loop = own
-    box = _box_of(loop)
-    rb = cert.root.box
-    if len(rb) != len(box) or not all(r[0] == x[0] and Fraction(r[1]) == Fraction(x[1]) and Fraction(r[2]) == Fraction(x[2])
-                                      for r, x in zip(rb, box)):
-        problems.append(f"tree: the root box {rb} is not the loop's box {box}")
-    problems += _cover_problems(cert.root)
+    problems += cover_problems(cert.root, box_of(loop))
     reports = []
     for i, leaf in enumerate(cert.leaves):
         c = leaf.certificate

@@ -34,9 +34,7 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable, Sequence
-
-import numpy as np
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 from dobcert.certificates.certificate import (
     _digest,
@@ -50,11 +48,21 @@ from dobcert.certificates.certificate import (
     write_json,
 )
 from dobcert.certificates.files import Fields, read_json
+from dobcert.certificates.gain_cover import (
+    MAX_GAMMA2,
+    GainNode,
+    RefineOptions,
+    claimed_gamma,
+    read_solution,
+    refine_channel,
+    verify_cover,
+)
 from dobcert.core.exceptions import DobcertError, ModelError
 from dobcert.core.serial import jsonable
 from dobcert.core.validate import check_cell, check_positive
 from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.recovery import (
+    DECAY,
     RETRY_DECAY,
     GainSolution,
     NoGainSolution,
@@ -72,16 +80,12 @@ if TYPE_CHECKING:
     from dobcert.systems.error import ErrorSystem
 
 __all__ = ["FORMAT", "NORM", "ChannelCertificate", "RecoveryCertificate", "certify_recovery", "verify_recovery",
-           "claimed_gamma"]
+           "claimed_gamma", "RefineOptions", "MAX_GAMMA2"]
 
 #: File format tag of saved recovery certificates.
 FORMAT = "dobcert-recovery/2"
 
 
-#: Largest γ² a file may state. The check forms γ² I beside P M and C^T C (lmi/recovery.py),
-#: so a γ² of 1e300 overflows it; within 1e150 (γ ≤ 1e75, far above any bound of use) the
-#: products with the loop data's entries (≤ 1e6) stay inside the float range.
-MAX_GAMMA2 = 1e150
 #: Every top-level key of the format (anything else is refused when read).
 _KEYS = ("format", "loop", "status", "tau_q", "tau_v_max", "method", "fingerprint", "source", "norm", "gains",
          "channels", "digest")
@@ -94,14 +98,13 @@ CHANNEL_NAMES = ("d_dot", "yr_dot", "n_y", "n_u")
 COMPLETE = (CHANNEL_NAMES, CHANNEL_NAMES[:2])
 
 
-def claimed_gamma(gamma2: float) -> float:
-    """The γ a certificate states for a checked γ²: √γ² rounded up by one ulp (never below)."""
-    return float(np.nextafter(math.sqrt(gamma2), math.inf))
-
-
 @dataclass(frozen=True, eq=False)
 class ChannelCertificate:
-    """One channel's answer: status, γ (inf unless certified), the BRL solution and its check."""
+    """One channel's answer: status, γ (inf unless certified), the BRL solution and its check.
+
+    A refined channel (``cover``, :mod:`dobcert.certificates.gain_cover`) has no single
+    ``solution``: its γ is certified by the cover's leaves, each with its own solution.
+    """
 
     channel: str
     status: CellStatus
@@ -112,13 +115,17 @@ class ChannelCertificate:
     solve_time: float = 0.0
     verify_time: float = 0.0
     message: str = ""
+    cover: GainNode | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
-        return jsonable({"channel": self.channel, "status": self.status.value, "gamma": self.gamma,
-                         "solver_status": self.solver_status.value, "solve_time": self.solve_time,
-                         "verify_time": self.verify_time, "message": self.message,
-                         "verification": None if self.verification is None else self.verification.to_dict(),
-                         "solution": None if self.solution is None else self.solution.to_dict()})
+        d = {"channel": self.channel, "status": self.status.value, "gamma": self.gamma,
+             "solver_status": self.solver_status.value, "solve_time": self.solve_time,
+             "verify_time": self.verify_time, "message": self.message,
+             "verification": None if self.verification is None else self.verification.to_dict(),
+             "solution": None if self.solution is None else self.solution.to_dict()}
+        if self.cover is not None:  # only refined channels carry the key: older files are unchanged
+            d["cover"] = self.cover.to_dict()
+        return jsonable(d)
 
     @classmethod
     def from_dict(cls, d: dict, f: Fields | None = None, at: str = "channels[0]") -> "ChannelCertificate":
@@ -129,7 +136,8 @@ class ChannelCertificate:
         if not isinstance(d, dict):
             raise f.fail(at, "must be an object")
         strict_keys(f, d, ("channel", "status", "gamma", "solver_status", "solve_time", "verify_time", "message",
-                           "verification", "solution"), at)
+                           "verification", "solution", "cover"), at)
+        cover = f.get(d, "cover", f"{at}.cover", default=None)
         ver = f.get(d, "verification", f"{at}.verification", default=None)
         report = None if ver is None else read_report(f, f.obj(d, "verification", f"{at}.verification"),
                                                       f"{at}.verification")
@@ -139,31 +147,13 @@ class ChannelCertificate:
             raise f.fail(f"{at}.gamma", f"a gain must lie in [0, {math.sqrt(MAX_GAMMA2):g}] (or be \"inf\"), got {gamma:g}")
         return cls(channel=f.text(d, "channel", f"{at}.channel"),
                    status=_enum(f, CellStatus, f.text(d, "status", f"{at}.status"), f"{at}.status"),
-                   gamma=gamma, solution=None if sol is None else _solution(f, sol, f"{at}.solution"),
+                   gamma=gamma, solution=None if sol is None else read_solution(f, sol, f"{at}.solution"),
                    solver_status=_enum(f, SolverStatus, f.text(d, "solver_status", f"{at}.solver_status"),
                                        f"{at}.solver_status"),
                    verification=report, solve_time=f.number(d, "solve_time", f"{at}.solve_time", default=0.0),
                    verify_time=f.number(d, "verify_time", f"{at}.verify_time", default=0.0),
-                   message=f.text(d, "message", f"{at}.message", default=""))
-
-
-def _solution(f: Fields, d: Any, at: str) -> GainSolution:
-    """A stored BRL solution, read strictly (γ² a finite number ≥ 0, R1/R2 matrices or null)."""
-    if not isinstance(d, dict):
-        raise f.fail(at, "must be an object or null")
-    strict_keys(f, d, ("channel", "form", "gamma2", "lyapunov", "R1", "R2"), at)
-    gamma2 = f.number(d, "gamma2", f"{at}.gamma2")
-    if not 0 <= gamma2 <= MAX_GAMMA2:
-        raise f.fail(f"{at}.gamma2", f"must lie in [0, {MAX_GAMMA2:g}] (beyond it the check's matrices overflow), "
-                                     f"got {gamma2:g}")
-
-    def mat(key: str) -> np.ndarray | None:
-        v = f.get(d, key, f"{at}.{key}", default=None)
-        return None if v is None else f.matrix(v, f"{at}.{key}")
-
-    return GainSolution(channel=f.text(d, "channel", f"{at}.channel"), form=f.text(d, "form", f"{at}.form"),
-                        gamma2=gamma2, lyapunov=f.lyapunov(f.obj(d, "lyapunov", f"{at}.lyapunov"), f"{at}.lyapunov"),
-                        R1=mat("R1"), R2=mat("R2"))
+                   message=f.text(d, "message", f"{at}.message", default=""),
+                   cover=None if cover is None else GainNode.from_dict(cover, f, f"{at}.cover"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,8 +250,11 @@ def _overall(statuses: Iterable[CellStatus]) -> CellStatus:
 def _certify_channel(es: ErrorSystem, name: str, tau_q: tuple[float, float], tv: float, method: str,
                      solver: Solver | None) -> ChannelCertificate:
     t0 = time.perf_counter()
+    # the noise channels' data reach 1/τ_q^ν: their first solve at DECAY failed the check by more than rounding on
+    # the paper example's cells (80 interior-point iterations, then the retry), so they start at RETRY_DECAY
+    first, second = (RETRY_DECAY, DECAY) if name in CHANNEL_NAMES[2:] else (DECAY, RETRY_DECAY)
     try:
-        sol, out = solve_channel(es, name, tau_q, tv, method, solver)
+        sol, out = solve_channel(es, name, tau_q, tv, method, solver, decay=first)
     except NoGainSolution as exc:
         st = CellStatus.INFEASIBLE if exc.outcome.status.proves_infeasible else CellStatus.INCONCLUSIVE
         return ChannelCertificate(name, st, math.inf, None, exc.outcome.status, solve_time=time.perf_counter() - t0,
@@ -274,7 +267,7 @@ def _certify_channel(es: ErrorSystem, name: str, tau_q: tuple[float, float], tv:
         sol, report = certified_solution(es, sol, tau_q, tv)
         if not report.ok:  # the solver's point fails by more than rounding: once more with a wider margin
             try:
-                retry, out2 = solve_channel(es, name, tau_q, tv, method, solver, decay=RETRY_DECAY)
+                retry, out2 = solve_channel(es, name, tau_q, tv, method, solver, decay=second)
                 retry, report2 = certified_solution(es, retry, tau_q, tv)
                 if report2.ok:
                     sol, report, out = retry, report2, out2
@@ -289,8 +282,29 @@ def _certify_channel(es: ErrorSystem, name: str, tau_q: tuple[float, float], tv:
                               solve_time=t1 - t0, verify_time=time.perf_counter() - t1, message=out.message)
 
 
+def _refined(loop: DOBLoop, first: ChannelCertificate, cell: tuple[float, float], tv: float, method: str,
+             solver: Solver | None, refine: RefineOptions) -> ChannelCertificate:
+    """The channel refined over a cover (:func:`dobcert.certificates.gain_cover.refine_channel`);
+    ``first`` itself when no split lowered its γ."""
+    t0 = time.perf_counter()
+    name = first.channel
+    cover, worst, solves = refine_channel(loop, name, cell, tv, first,
+                                          lambda es, tq: _certify_channel(es, name, tq, tv, method, solver), refine)
+    if cover is None:
+        return first
+    ok = math.isfinite(cover.gamma2)
+    n = len(cover.leaves())
+    return ChannelCertificate(name, CellStatus.CERTIFIED if ok else CellStatus.INCONCLUSIVE,
+                              claimed_gamma(cover.gamma2) if ok else math.inf, None, worst.solver_status,
+                              worst.verification, solve_time=first.solve_time + time.perf_counter() - t0,
+                              verify_time=first.verify_time,
+                              message=f"cover of {n} sub-boxes ({solves} leaf solves); the largest leaf gamma is the "
+                                      f"bound" + ("" if ok else ", and a leaf is not certified"), cover=cover)
+
+
 def certify_recovery(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
-                     solver: Solver | None = None, channels: Sequence[str] = CHANNEL_NAMES) -> RecoveryCertificate:
+                     solver: Solver | None = None, channels: Sequence[str] = CHANNEL_NAMES,
+                     refine: RefineOptions | None = None) -> RecoveryCertificate:
     """Minimise γ_d, γ_r, γ_n→y, γ_n→u over the cell (one BRL program each), check each outside the solver.
 
     Parameters
@@ -308,6 +322,10 @@ def certify_recovery(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf"
         Which of "d_dot", "yr_dot", "n_y", "n_u" to certify (default all four;
         :func:`verify_recovery` accepts only a certificate with all four, or with the
         recovery pair alone).
+    refine : RefineOptions, optional
+        Refine the channels ``refine.channels`` by a cover of the plant box × cell
+        (:func:`dobcert.certificates.gain_cover.refine_channel`, up to ``refine.max_boxes``
+        leaves each); default none: one solution per channel for the whole box and cell.
 
     Returns
     -------
@@ -326,10 +344,19 @@ def certify_recovery(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf"
         raise ModelError("method", f"must be one of {structure_names()}, got {method!r}")
     if not channels or any(c not in CHANNEL_NAMES for c in channels):
         raise ModelError("channels", f"must be a non-empty subset of {CHANNEL_NAMES}, got {tuple(channels)!r}")
+    if refine is not None and not isinstance(refine, RefineOptions):
+        raise ModelError("refine", f"must be a RefineOptions, got {type(refine).__name__}")
+    if refine is not None and any(c not in CHANNEL_NAMES for c in refine.channels):
+        raise ModelError("refine.channels", f"must be names of {CHANNEL_NAMES}, got {refine.channels!r}")
     es = error_system(loop)
-    chans = tuple(_certify_channel(es, name, (a, b), tv, method, solver) for name in channels)
+    chans = []
+    for name in channels:
+        c = _certify_channel(es, name, (a, b), tv, method, solver)
+        if refine is not None and refine.max_boxes > 1 and name in refine.channels:
+            c = _refined(loop, c, (a, b), tv, method, solver, refine)
+        chans.append(c)
     return RecoveryCertificate(status=_overall(c.status for c in chans), tau_q=(a, b), tau_v_max=tv, method=method,
-                               fingerprint=loop.fingerprint(), source=loop.source, channels=chans,
+                               fingerprint=loop.fingerprint(), source=loop.source, channels=tuple(chans),
                                loop=_embedded(loop)).sealed()
 
 
@@ -361,6 +388,20 @@ def verify_recovery(certificate: RecoveryCertificate, loop: DOBLoop | None = Non
     es = error_system(loop)
     conds, reasons = [], []
     for c in certificate.channels:
+        if c.cover is not None and c.channel in CHANNEL_NAMES:
+            if c.solution is not None:
+                problems.append(f"{c.channel}: a refined channel carries a cover, not a single solution")
+                continue
+            cc, bad, gammas = verify_cover(loop, c.cover, c.channel, certificate.method, certificate.tau_q,
+                                           certificate.tau_v_max)
+            conds += cc
+            reasons += bad
+            if not bad and not (gammas and c.gamma >= claimed_gamma(max(gammas))):
+                problems.append(f"{c.channel}: gamma {c.gamma:.6g} is below sqrt of the cover's largest checked gamma^2 "
+                                f"{max(gammas, default=math.inf):.6g}")
+            if not bad and c.status is not CellStatus.CERTIFIED:
+                problems.append(f"{c.channel}: recorded {c.status.value}, the cover checks but the file does not claim it")
+            continue
         if c.solution is None or c.channel not in CHANNEL_NAMES:
             problems.append(f"{c.channel}: no BRL solution to verify (status {c.status.value})")
             continue

@@ -30,7 +30,6 @@ from dobcert.cli.common import (
     time_constant,
 )
 from dobcert.core.exceptions import ModelError
-from dobcert.report.batch_tables import union_text as fmt_intervals
 
 HELP = "which tau_q: certified disturbance-recovery and noise gains per cell, and the tau_q meeting the limits"
 
@@ -71,6 +70,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from dobcert.batch.design import design
     from dobcert.core.figures import save
+    from dobcert.report.recovery_tables import design_lines
 
     a, b = args.tau_q_range
     if not (math.isfinite(a) and math.isfinite(b) and 0 < a < b):
@@ -87,18 +87,7 @@ def run(args) -> int:
     if args.json:
         print_json(r.to_dict())
         return 0 if r.chosen_tau_q else 1
-    lim = r.limits
-    print(f"bounds          rms(e) <= gamma_d*{lim.disturbance_rate:g} + gamma_ny*{lim.noise:g}, "
-          f"rms(u_n) <= gamma_nu*{lim.noise:g}  (tau_v <= {r.tau_v_max:g} s, every plant of the box)")
-    head = f"{'tau_q cell (s)':<22}{'status':<14}" + "".join(f"{k:>11}{'sampled':>10}" for k in ("d_dot", "yr_dot", "n_y", "n_u"))
-    print(head + f"{'error':>11}{'input':>11}")
-    for c in r.cells:
-        row = f"[{c.tau_q[0]:.4g}, {c.tau_q[1]:.4g}]".ljust(22) + f"{c.status.value:<14}"
-        row += "".join(f"{c.gains[k]:>11.4g}{c.sampled[k]:>10.4g}" for k in ("d_dot", "yr_dot", "n_y", "n_u"))
-        print(row + f"{c.error_bound(lim):>11.4g}{c.input_bound(lim):>11.4g}")
-    print(f"feasible        {fmt_intervals(r.feasible) if r.feasible else 'none'} "
-          f"(max error {lim.max_error:g}, max input {lim.max_input:g})")
-    print("chosen tau_q    " + (f"[{r.chosen_tau_q[0]:.4g}, {r.chosen_tau_q[1]:.4g}] s" if r.chosen_tau_q else "none"))
+    print("\n".join(design_lines(r)))
     if args.plot:
         print(f"figure written to {args.plot}")
     return 0 if r.chosen_tau_q else 1

@@ -34,12 +34,14 @@ from dobcert.cli.common import (
 )
 from dobcert.cli.progress import ProgressLine
 from dobcert.core.exceptions import ModelError
-from dobcert.core.text import format_plant
 
 #: ``--channels`` names the channel sets a complete recovery certificate may carry
 #: (:data:`dobcert.certificates.recovery_certificate.COMPLETE`); written out here so that
 #: ``dobcert recovery --help`` loads no numpy.
 CHANNEL_SETS = {"all": ("d_dot", "yr_dot", "n_y", "n_u"), "recovery": ("d_dot", "yr_dot")}
+
+#: Most sub-boxes per noise channel (``--refine``).
+MAX_REFINE = 256
 
 HELP = "certify H-infinity bounds on the recovery error y - y_n per unit rate of d and y_r"
 
@@ -54,6 +56,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--channels", choices=tuple(CHANNEL_SETS), default="all",
                         help="all: d_dot, yr_dot and the noise gains n_y, n_u (default); recovery: d_dot and yr_dot "
                              "alone (half the solves; the file is of the older two-channel kind, which verifies)")
+    parser.add_argument("--refine", type=count(1, MAX_REFINE), default=1, metavar="N",
+                        help="certify the noise gains n_y, n_u over a cover of the plant box x cell of up to N sub-boxes "
+                             "each, refining the sub-box of the largest gain (default 1: one solve, the whole box; "
+                             "docs/recovery.md section 10)")
+    parser.add_argument("--target", type=_ratio, default=1.10, metavar="R",
+                        help="with --refine: stop when the largest sub-box gain is within R x its sampled lower bound "
+                             "(default 1.10)")
     parser.add_argument("--sweep", action="store_true", help="certify geometric cells across [A, B] and fit slopes")
     parser.add_argument("--cells", type=count(2, MAX_CELLS), default=6, metavar="N",
                         help=f"cells of the sweep, 2 to {MAX_CELLS} (default 6)")
@@ -65,20 +74,21 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _cell_lines(r) -> list[str]:
-    lines = [f"status          {r.status.value}",
-             f"cell            tau_q in [{r.tau_q[0]:g}, {r.tau_q[1]:g}] s, tau_v in (0, {r.tau_v_max:g}] s, norm {r.norm}"]
-    for k, g in r.gains.items():
-        s = r.sampled[k]
-        lines.append(f"gain {k:<10} certified {g:.6g}, sampled {s.value:.6g}, ratio {r.ratios()[k]:.4f} "
-                     f"(argmax tau_q {s.tau_q:.4g} s, tau_v {s.tau_v:.3g} s, omega {s.omega:.4g} rad/s, "
-                     f"plant {format_plant(s.plant)})")
-    lines += [f"reason          {x}" for x in r.reasons]
-    return lines
+def _ratio(text: str) -> float:
+    import argparse
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number above 1, got {text!r}") from None
+    if not (math.isfinite(v) and v > 1):
+        raise argparse.ArgumentTypeError(f"expected a number above 1, got {text!r}")
+    return v
 
 
 def run(args) -> int:
     from dobcert.core.figures import save
+    from dobcert.report.recovery_tables import cell_lines, sweep_lines
     from dobcert.search.recovery import recovery_gains, recovery_sweep
 
     a, b = args.tau_q
@@ -86,6 +96,8 @@ def run(args) -> int:
         raise ModelError("--tau-q", f"need 0 < A <= B, got {a:g} {b:g}")
     if args.sweep and a == b:
         raise ModelError("--sweep", "needs a range A < B")
+    if args.sweep and args.refine > 1:
+        raise ModelError("--refine", "refines one cell; drop --sweep or --refine")
     if args.sweep and args.out:
         raise ModelError("--out", "writes one cell's certificate; drop --sweep or --out")
     check_output("--plot", args.plot, figure=True)  # fail before solving, with one line
@@ -102,20 +114,18 @@ def run(args) -> int:
         if args.json:
             print_json(sw.to_dict())
             return 0 if ok else 1
-        print(f"{'tau_q cell (s)':<22}{'status':<14}{'gamma_d':>10}{'sampled':>10}{'ratio':>8}"
-              f"{'gamma_r':>10}{'sampled':>10}{'ratio':>8}{'sim/0.5':>10}")
-        for r, sim in zip(sw.results, sw.simulated):
-            q = r.ratios()
-            print(f"[{r.tau_q[0]:.4g}, {r.tau_q[1]:.4g}]".ljust(22) + f"{r.status.value:<14}"
-                  f"{r.gains['d_dot']:>10.4g}{r.sampled['d_dot'].value:>10.4g}{q['d_dot']:>8.4f}"
-                  f"{r.gains['yr_dot']:>10.4g}{r.sampled['yr_dot'].value:>10.4g}{q['yr_dot']:>8.4f}{sim:>10.4g}")
-        print("slopes          " + ", ".join(f"{k} {v:.3f}" for k, v in sw.slopes.items()) + " (paper's bound: 0.5)")
+        print("\n".join(sweep_lines(sw)))
         if args.plot:
             print(f"figure written to {args.plot}")
         return 0 if ok else 1
+    refine = None
+    if args.refine > 1:
+        from dobcert.certificates.gain_cover import RefineOptions
+
+        refine = RefineOptions(max_boxes=args.refine, target=args.target, n_random=min(args.samples, 2))
     with ProgressLine(args) as line:
         r = recovery_gains(loop, (a, b), args.method, tau_v_max=args.tau_v_max, n_random=args.samples, progress=line,
-                          channels=CHANNEL_SETS[args.channels])
+                          channels=CHANNEL_SETS[args.channels], refine=refine)
     if args.out:
         with output_errors("--out", args.out):
             r.certificate.to_json(args.out)
@@ -125,7 +135,7 @@ def run(args) -> int:
     if args.json:
         print_json(r.to_dict())
     else:
-        print("\n".join(_cell_lines(r)))
+        print("\n".join(cell_lines(r)))
         if args.out:
             print(f"written         {args.out}")
         if args.plot:

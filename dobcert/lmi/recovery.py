@@ -167,21 +167,32 @@ def is_noise(es, channel: str) -> bool:
     return any(c.name == channel for c in es.noise)
 
 
-def sigma_vertices(terms, a: float, b: float) -> list[dict]:
-    """The vertices of Π_k [b^-k, a^-k] for the powers k ≥ 1 of a noise channel's B (σ_0 = 1).
+def bernstein_weights(terms, a: float, b: float) -> tuple[float, float, np.ndarray]:
+    """(l, h, W): B(τ_q) = Σ_k σ^k B_k, σ = 1/τ_q ∈ [l, h], lies in the convex hull of the
+    control points c_i = Σ_k W[i, k] B_k, i = 0 … ν (``docs/recovery.md`` §8).
 
-    B(τ_q) = Σ_k τ_q^-k B_k is affine in σ_k = τ_q^-k; taking the σ_k as independent
-    parameters over this box (which contains the curve τ_q ↦ (τ_q^-1, …, τ_q^-ν), τ_q ∈
-    [a, b]) keeps F multi-affine in (τ_q, τ_v, σ), so its vertex values bound the cell
-    (``docs/recovery.md`` §8). Each end is rounded outwards by 8k ulps, so the float box
-    contains the exact one.
+    With σ = l + (h − l) t, t ∈ [0, 1], B is a polynomial of degree ν in t, and a
+    polynomial curve lies in the convex hull of its Bernstein coefficients: the weights
+    β_i(t) = C(ν, i) tⁱ (1 − t)^(ν−i) are ≥ 0 and sum to 1. W[i, k] = Σ_{j ≤ min(i, k)}
+    C(k, j) l^(k−j) (h − l)^j C(i, j)/C(ν, j) ≥ 0 is computed in rationals from the floats
+    l, h and rounded once (relative error ≤ EPS/2 each). l = (1/b)(1 − 4 EPS) and
+    h = (1/a)(1 + 4 EPS) in floats, so [l, h] contains the exact [1/b, 1/a]. F is affine in B,
+    so F ⪯ −μ I at the ν + 1 control points gives it for every τ_q of the cell; the control
+    points lie in the σ box Π_k [b^-k, a^-k] of the earlier program (products of k numbers of
+    [l, h], averaged), and converge to the curve as the cell narrows, where that box did not.
     """
-    ks = [k for k, _ in terms if k > 0]
-    ends = [(b ** -k * (1 - 8 * k * EPS), a ** -k * (1 + 8 * k * EPS)) for k in ks]
-    out = [{0: 1.0}]
-    for k, (lo, hi) in zip(ks, ends):
-        out = [{**v, k: x} for v in out for x in (lo, hi)]
-    return out
+    from fractions import Fraction
+    from math import comb
+
+    ks = [k for k, _ in terms]
+    nu = max(ks)
+    lo = (1.0 / b) * (1 - 4 * EPS)
+    hi = (1.0 / a) * (1 + 4 * EPS)
+    L, Wd = Fraction(lo), Fraction(hi) - Fraction(lo)
+    W = np.array([[float(sum((comb(k, j) * L ** (k - j) * Wd ** j * Fraction(comb(i, j), comb(nu, j))
+                              for j in range(min(i, k) + 1)), Fraction(0)))
+                   for k in ks] for i in range(nu + 1)])
+    return lo, hi, W
 
 
 def _inputs(es, channel: str, cell, tq: float, tvv: float) -> list[tuple]:
@@ -189,7 +200,8 @@ def _inputs(es, channel: str, cell, tq: float, tvv: float) -> list[tuple]:
 
     The recovery channels' eliminated form has one: B = −E Z_ss (exact products with
     E's entries 1, τ_q, τ_v are charged by fp_bound's |E||Z_ss|); a noise channel one per
-    :func:`sigma_vertices`.
+    control point of :func:`bernstein_weights` (the rounding of Σ_k W[i, k] B_k, of W's
+    entries and the stored bounds on B_k's own rounding are charged).
     """
     if not is_noise(es, channel):
         e = es.descriptor.e_diag(tq, tvv)
@@ -198,11 +210,12 @@ def _inputs(es, channel: str, cell, tq: float, tvv: float) -> list[tuple]:
     ch = es.noise_channel(channel)
     err = dict(ch.errors)
     out = []
-    for sig in sigma_vertices(ch.terms, *cell):
-        B = sum((sig[k] * bk for k, bk in ch.terms), np.zeros(es.C.shape[1]))
-        absB = sum((sig[k] * np.abs(bk) for k, bk in ch.terms), np.zeros(es.C.shape[1]))
-        bound = sum((sig[k] * err.get(k, 0.0) for k, _ in ch.terms), np.zeros(es.C.shape[1]))
-        out.append((B[:, None], absB[:, None], (bound + (len(ch.terms) + 1) * EPS * absB)[:, None]))
+    _, _, W = bernstein_weights(ch.terms, *cell)
+    for w in W:
+        B = sum((wk * bk for wk, (k, bk) in zip(w, ch.terms)), np.zeros(es.C.shape[1]))
+        absB = sum((wk * np.abs(bk) for wk, (k, bk) in zip(w, ch.terms)), np.zeros(es.C.shape[1]))
+        bound = sum((wk * err.get(k, 0.0) for wk, (k, _) in zip(w, ch.terms)), np.zeros(es.C.shape[1]))
+        out.append((B[:, None], absB[:, None], ((1 + EPS) * bound + (len(ch.terms) + 2) * EPS * absB)[:, None]))
     return out
 
 

@@ -172,7 +172,7 @@ def _refine(T, w: np.ndarray, mag: np.ndarray) -> tuple[float, float]:
 
 
 def sampled_gains(loop: DOBLoop, tau_q, tau_v_max: float, *, n_random: int = 4, n_tau_v: int = 6,
-                  n_omega: int = 400, seed: int = 0) -> dict:
+                  n_omega: int = 400, seed: int = 0, channels=None) -> dict:
     """Max of |T_k(jω)| over plants, τ (cell ends and midpoint, τ_v grid) and ω; per channel.
 
     Parameters
@@ -186,11 +186,13 @@ def sampled_gains(loop: DOBLoop, tau_q, tau_v_max: float, *, n_random: int = 4, 
         τ_v samples (geometric, up to τ̄_v).
     n_omega : int
         Frequencies (ω = 0 included), :func:`omega_grid`.
+    channels : sequence of str, optional
+        The channels sampled (default all four).
 
     Returns
     -------
     dict
-        {"d_dot": …, "yr_dot": …, "n_y": …, "n_u": …} of SampledGain.
+        {"d_dot": …, "yr_dot": …, "n_y": …, "n_u": …} of SampledGain (the ``channels`` asked).
     """
     a, b = check_cell("tau_q", tau_q)
     plants = plant_samples(loop, n_random, seed)
@@ -199,6 +201,8 @@ def sampled_gains(loop: DOBLoop, tau_q, tau_v_max: float, *, n_random: int = 4, 
     w = omega_grid(n_omega)
     out = {}
     for name in (*CHANNEL_INPUT, *NOISE_OUTPUTS):
+        if channels is not None and name not in channels:
+            continue
         best = (-1.0, 0.0, 0.0, 0.0)
         best_plant: dict = {}
         count = 0

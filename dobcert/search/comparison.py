@@ -25,7 +25,7 @@ from dobcert.model.loop import DOBLoop
 if TYPE_CHECKING:
     from dobcert.systems.descriptor import Descriptor
 
-__all__ = ["Comparison", "reference_answers", "conservatism", "interval_ratios", "refute_cell"]
+__all__ = ["Comparison", "reference_answers", "conservatism", "interval_ratios", "refute_cell", "Refuter"]
 
 
 @dataclass(frozen=True)
@@ -50,9 +50,34 @@ class Comparison:
     sampled_seeded: tuple = ()
 
 
-class _Refuter:
+class Refuter:
     """Cheap answers from the sampled set: may a cell hold stable τ_q, and a witness
-    that it holds an unstable one. Witnesses are re-checked before they are used."""
+    that it holds an unstable one. Witnesses are re-checked before they are used.
+
+    Used by the bisection driver (:func:`dobcert.search.intervals.bisect`), the batch
+    records' re-check and :func:`dobcert.batch.design.design`'s refuted cells: a witness
+    (:meth:`confirms`) is an unstable sample whose spectral abscissa is re-computed on the
+    descriptor form (27) before a cell is called refuted.
+
+    Parameters
+    ----------
+    loop : DOBLoop
+    tau_v_max : float
+    stable : sequence of (lo, hi)
+        The sampled stable τ_q set (widened by 2 ``sampled_rtol`` on each side).
+    witnesses : sequence, optional
+        Known unstable samples; only those that re-check are kept (``known``).
+    sampled_rtol : float
+    find : callable, optional
+        ``find(tau_q)`` → a sample (default: the worst sampled abscissa at τ_q).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> r = Refuter(dobcert.examples.paper(), 0.02, [(0.05, 1.0)])
+    >>> r.may_be_stable(0.1, 0.2), r.may_be_stable(2.0, 3.0)
+    (True, False)
+    """
 
     def __init__(self, loop: DOBLoop, tau_v_max: float, stable: Sequence[tuple[float, float]],
                  witnesses: Sequence = (), sampled_rtol: float = 1e-3, find: Callable | None = None):
@@ -179,7 +204,7 @@ def interval_ratios(intervals, comparison: Comparison | None) -> tuple[tuple[flo
 def refute_cell(loop: DOBLoop, cell: tuple[float, float], tau_v_max: float | None = None, *, seed: int = 0):
     """A re-checked unstable sampled plant in one τ_q cell, or ``None`` when sampling finds none.
 
-    The driver's refuter (:class:`_Refuter`, as :func:`dobcert.search.intervals.bisect`
+    The driver's refuter (:class:`Refuter`, as :func:`dobcert.search.intervals.bisect`
     uses it) on the sampled set over the cell itself: box vertices, seeded random
     points and the actual plant, τ_v up to τ̄_v. A returned witness is re-checked from
     the descriptor form (27) beyond eigenvalue rounding, so no certificate can exist for
@@ -200,10 +225,10 @@ def refute_cell(loop: DOBLoop, cell: tuple[float, float], tau_v_max: float | Non
         loop = loop.with_tau_v_max(tau_v_max)
     a, b = (float(cell[0]), float(cell[1]))
     if a == b:   # a point cell: its worst sample is the only candidate
-        w = _Refuter(loop, loop.tau_v_max, ()).find(a)
-        return w if _Refuter(loop, loop.tau_v_max, (), witnesses=[w]).known else None
+        w = Refuter(loop, loop.tau_v_max, ()).find(a)
+        return w if Refuter(loop, loop.tau_v_max, (), witnesses=[w]).known else None
     ss = sampled_stability(loop, (a, b), tau_v_max=loop.tau_v_max, seed=seed)
-    return _Refuter(loop, loop.tau_v_max, ss.stable_intervals, ss.witnesses).witness(a, b)
+    return Refuter(loop, loop.tau_v_max, ss.stable_intervals, ss.witnesses).witness(a, b)
 
 
 def conservatism(intervals, comparison: Comparison | None) -> dict:

@@ -51,7 +51,7 @@ from dobcert.core.exceptions import ModelError
 from dobcert.core.log import get_logger
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, CellCertifier, ask, check_range, check_rtol, default_certifier
-from dobcert.search.comparison import Comparison, _Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
+from dobcert.search.comparison import Comparison, Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
 from dobcert.search.results import BisectionResult, Cell, NotSolved, _cell_dict, merge  # noqa: F401 (re-exported)
 
 if TYPE_CHECKING:
@@ -151,7 +151,7 @@ class _CellSearch:
     """The leaf partition and the two refinement phases of :func:`bisect`."""
 
     def __init__(self, certifier: CellCertifier, tau_v_max: float, rtol: float, options: BisectOptions,
-                 refuter: _Refuter | None, max_cells: int, deadline: float | None,
+                 refuter: Refuter | None, max_cells: int, deadline: float | None,
                  progress: Callable[[Cell, int], None] | None) -> None:
         self.certifier, self.tau_v_max, self.rtol, self.options = certifier, tau_v_max, rtol, options
         self.refuter, self.max_cells, self.deadline, self.progress = refuter, max_cells, deadline, progress
@@ -405,7 +405,7 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
     if compare:
         comparison, sampled = reference_answers(loop, (lo, hi), options)
         if options.refute:
-            refuter = _Refuter(loop, loop.tau_v_max, comparison.sampled_stable, getattr(sampled, "witnesses", ()),
+            refuter = Refuter(loop, loop.tau_v_max, comparison.sampled_stable, getattr(sampled, "witnesses", ()),
                                float(getattr(sampled, "rtol", 1e-3)))
     t0 = time.perf_counter()
     if certifier is None:

@@ -27,7 +27,13 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from dobcert.certificates.recovery_certificate import CHANNEL_NAMES, NORM, RecoveryCertificate, certify_recovery
+from dobcert.certificates.recovery_certificate import (
+    CHANNEL_NAMES,
+    NORM,
+    RecoveryCertificate,
+    RefineOptions,
+    certify_recovery,
+)
 from dobcert.core.figures import new_axes
 from dobcert.core.html import html_table
 from dobcert.core.progress import ProgressCallback, report
@@ -125,7 +131,7 @@ class RecoveryResult:
 def recovery_gains(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", *, tau_v_max: float | None = None,
                    n_random: int = 4, n_tau_v: int = 6, n_omega: int = 400, seed: int = 0,
                    solver: Solver | None = None, progress: ProgressCallback | None = None,
-                   channels: Sequence[str] = CHANNEL_NAMES) -> RecoveryResult:
+                   channels: Sequence[str] = CHANNEL_NAMES, refine: RefineOptions | None = None) -> RecoveryResult:
     """Certified H∞ bounds γ_d, γ_r of e = T_d ḋ + T_r ẏ_r over a cell, and sampled lower bounds.
 
     Parameters
@@ -145,13 +151,18 @@ def recovery_gains(loop: DOBLoop, tau_q: Sequence[float], method: str = "pdlf", 
     channels : sequence of str
         Default all four: "d_dot", "yr_dot" (recovery) and "n_y", "n_u" (measurement
         noise n → y, n → u, ``docs/recovery.md`` §8).
+    refine : RefineOptions, optional
+        Refine the noise gains (or ``refine.channels``) over a cover of the plant box × cell
+        until each is within ``refine.target`` of the sampled bound in its worst leaf, or
+        ``refine.max_boxes`` leaves (:mod:`dobcert.certificates.gain_cover`,
+        ``docs/recovery.md`` §10); default none (one solve per channel).
 
     Returns
     -------
     RecoveryResult
     """
     report(progress, "recovery cell", 0, total=2, info="solving the H-infinity LMIs")
-    cert = certify_recovery(loop, tau_q, method, tau_v_max=tau_v_max, solver=solver, channels=channels)
+    cert = certify_recovery(loop, tau_q, method, tau_v_max=tau_v_max, solver=solver, channels=channels, refine=refine)
     report(progress, "recovery cell", 1, total=2, info="sampling the lower bound max |T(jw)|")
     sampled = {k: v for k, v in sampled_gains(loop, cert.tau_q, cert.tau_v_max, n_random=n_random, n_tau_v=n_tau_v,
                                               n_omega=n_omega, seed=seed).items() if k in cert.gains}

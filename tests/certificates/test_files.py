@@ -20,7 +20,7 @@ from dobcert.batch.jobs import BisectJob, accept
 from dobcert.certificates.certificate import _embedded, verify
 from dobcert.certificates.certifier import certify
 from dobcert.certificates.files import coverage, plant_coverage
-from dobcert.certificates.partition import BoxNode, PartitionCertificate, _box_of, narrowed_loop, verify_partition
+from dobcert.certificates.partition import BoxNode, PartitionCertificate, box_of, narrowed_loop, verify_partition
 from dobcert.cli import main
 from dobcert.core.spectra import spectral_abscissa
 from dobcert.lmi.status import CellStatus
@@ -112,7 +112,7 @@ def test_a_partition_whose_embedded_loop_is_the_hull_is_refused(cert, hull):
     """Forged: the hull's box as one leaf holding the family's certificate; digest recomputed."""
     forged = PartitionCertificate(status=CellStatus.CERTIFIED, tau_q=CELL, tau_v_max=cert.tau_v_max,
                                   method=cert.method, fingerprint=hull.fingerprint(), source="forged",
-                                  root=BoxNode(_box_of(hull), certificate=cert), n_solves=1,
+                                  root=BoxNode(box_of(hull), certificate=cert), n_solves=1,
                                   loop=_embedded(hull)).sealed()
     r = verify_partition(forged)
     assert not r.ok
@@ -121,7 +121,7 @@ def test_a_partition_whose_embedded_loop_is_the_hull_is_refused(cert, hull):
 
 def test_a_split_forged_partition_on_the_hull_is_refused(cert, hull):
     """The same with a real split of the hull's box (the cover is exact, the leaves are the family's)."""
-    box = _box_of(hull)
+    box = box_of(hull)
     name, lo, hi = box[0]
     at = (lo + hi) / 2
     kids = tuple(BoxNode(box[:0] + ((name, a, b),) + box[1:], certificate=cert) for a, b in ((lo, at), (at, hi)))

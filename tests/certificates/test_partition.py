@@ -18,7 +18,7 @@ from dobcert.certificates.partition import (
     BoxNode,
     PartitionCertificate,
     PartitionCertifier,
-    _box_of,
+    box_of,
     narrowed_loop,
     read_certificate,
     verify_partition,
@@ -107,7 +107,7 @@ def test_a_child_shrunk_in_a_coordinate_it_was_not_split_on_is_refused(loop, pc)
 @pytest.fixture(scope="module")
 def last_split(loop):
     """A partition split on the last parameter, F2[1] at -2.5, one verified pdlf certificate per half."""
-    box = _box_of(loop)
+    box = box_of(loop)
     kids = tuple(box[:-1] + (("F2[1]", lo, hi),) for lo, hi in ((-3.0, -2.5), (-2.5, -2.0)))
     leaves = tuple(BoxNode(k, certificate=certify(narrowed_loop(loop, k), CELL, method="pdlf")) for k in kids)
     assert all(leaf.certificate.status is CellStatus.CERTIFIED for leaf in leaves)
@@ -282,14 +282,14 @@ def test_narrowing_a_transfer_function_keeps_its_family_and_config_form():
 def test_a_numerator_split_moves_off_a_midpoint_it_cannot_write_exactly():
     """num = k (s + 0.7), k in [1, 2]: at k = 1.5, fl(0.7 * 1.5) / 1.5 != 0.7, so the narrowed
     function would have another zero; the split moves to the nearest float that works."""
-    from dobcert.certificates.partition import _halves
+    from dobcert.certificates.partition import halves
 
     loop = with_zero("[[1.0, 2.0], [0.7, 1.4]]")
     assert (0.7 * 1.5) / 1.5 != 0.7
     with pytest.raises(dobcert.ModelError, match="box.num"):
         narrowed_loop(loop, {"num[0]": (1.5, 2.0)})   # its lower end is the one the zero is read from
-    box = _box_of(loop)
-    at, kids = _halves(loop, box, 0)
+    box = box_of(loop)
+    at, kids = halves(loop, box, 0)
     assert at != 1.5 and abs(at - 1.5) < 1e-14 and kids[0][0] == ("num[0]", 1.0, at)
     for k in kids:
         assert np.array_equal(narrowed_loop(loop, k).plant.S, loop.plant.S)

@@ -20,7 +20,7 @@ import pytest
 
 import dobcert
 from dobcert.certificates.recovery_certificate import CHANNEL_NAMES, RecoveryCertificate, certify_recovery, verify_recovery
-from dobcert.lmi.recovery import check_channel, sigma_vertices
+from dobcert.lmi.recovery import bernstein_weights, check_channel
 from dobcert.references.recovery import noise_transfer, sampled_gains
 from dobcert.references.sampled import plant_samples
 from dobcert.systems.error import error_system
@@ -63,13 +63,27 @@ def test_noise_at_dc_is_followed():
         assert abs(noise_transfer(loop, "n_y", 0.2, 0.01)([0.0])[0] + 1) < 1e-9, name
 
 
-def test_sigma_box_contains_the_curve():
-    terms = ((0, None), (1, None), (2, None))
-    vs = sigma_vertices(terms, 0.1, 0.105)
-    assert len(vs) == 4 and all(v[0] == 1.0 for v in vs)
-    for t in np.linspace(0.1, 0.105, 11):
-        for k in (1, 2):
-            assert min(v[k] for v in vs) <= t ** -k <= max(v[k] for v in vs)
+def test_bernstein_control_points_hold_the_curve():
+    """B(τ_q) = Σ_k τ_q^-k B_k is the Bernstein combination of the control points for every τ_q of
+    the cell (weights ≥ 0 summing to 1), and the points lie in the σ box Π_k [b^-k, a^-k]."""
+    from math import comb
+
+    rng = np.random.default_rng(3)
+    for ks, (a, b) in (((0, 1, 2), (0.1, 0.105)), ((0, 1, 2, 3), (0.05, 0.0525)), ((0, 1), (0.2, 0.21))):
+        terms = tuple((k, rng.normal(size=5)) for k in ks)
+        lo, hi, W = bernstein_weights(terms, a, b)
+        nu = max(ks)
+        assert W.shape == (nu + 1, len(ks)) and np.all(W >= 0) and lo <= 1 / b and hi >= 1 / a
+        pts = W @ np.array([bk for _, bk in terms])
+        for tau in np.linspace(a, b, 7):
+            t = (1 / tau - lo) / (hi - lo)
+            beta = np.array([comb(nu, i) * t ** i * (1 - t) ** (nu - i) for i in range(nu + 1)])
+            exact = sum(tau ** -k * bk for k, bk in terms)
+            assert 0 <= t <= 1
+            np.testing.assert_allclose(beta @ pts, exact, rtol=1e-12, atol=1e-12 * np.abs(pts).max())
+        for i in range(nu + 1):  # inside the σ box of the earlier program: old certificates still verify
+            for j, k in enumerate(ks):
+                assert b ** -k * (1 - 1e-12) <= W[i, j] <= a ** -k * (1 + 1e-12)
 
 
 def test_certified_noise_gains_bound_the_sampled_and_exact_norms(paper_noise):

@@ -25,12 +25,11 @@ stored tree from the loop alone.
 Examples
 --------
 >>> import dobcert
->>> from dobcert.certificates.recovery_certificate import certify_recovery, verify_recovery
->>> cert = certify_recovery(dobcert.examples.paper(), (0.4, 0.42), channels=("d_dot", "yr_dot", "n_y", "n_u"),
-...                         refine=RefineOptions(max_boxes=3, n_random=0))
->>> cover = cert.channel("n_y").cover
->>> len(cover.leaves()) > 1, verify_recovery(cert).ok
-(True, True)
+>>> root_box(dobcert.examples.paper(), (0.1, 0.105))   # what a cover of this cell must cover
+(('g', 1.0, 4.0), ('F2[1]', -3.0, -2.0), ('@tau_q', 0.1, 0.105))
+>>> opts = RefineOptions(max_boxes=16)   # certify_recovery(loop, cell, refine=opts): n_y, n_u refined
+>>> opts.target, opts.channels
+(1.1, ('n_y', 'n_u'))
 """
 
 from __future__ import annotations
@@ -51,7 +50,7 @@ from dobcert.lmi.recovery import GainSolution, check_channel
 from dobcert.lmi.status import CellStatus
 
 __all__ = ["TAU_Q", "MAX_GAMMA2", "RefineOptions", "GainNode", "claimed_gamma", "read_solution", "refine_channel",
-           "verify_cover"]
+           "verify_cover", "root_box"]
 
 #: The name of the τ_q entry of a cover's boxes (not a valid parameter name, so it cannot clash).
 TAU_Q = "@tau_q"
@@ -276,7 +275,7 @@ def refine_channel(loop, name: str, tau_q, tau_v_max: float, first, certify_leaf
         where = where if where is not None and len(where) == len(worst) else None
         # per direction, the half holding the sampled worst point: the split that lowers it most is kept
         trials = []
-        for j in range(len(worst)):
+        for j in sorted(range(len(worst)), key=lambda i: -rel(worst, i)):  # widest (relative to the root) first
             halves_ = _split(loop, worst, j) if rel(worst, j) > 0 else None
             if halves_ is None:
                 continue
@@ -284,7 +283,7 @@ def refine_channel(loop, name: str, tau_q, tau_v_max: float, first, certify_leaf
             side = 0 if where is None or where[j] <= m else 1
             out = solve(kids[side])
             trials.append((g2_of(out), j, m, kids, side, out))
-            if where is None:  # no argmax to follow: the first direction that halves
+            if where is None:  # no argmax to follow: the widest direction that halves
                 break
         if not trials:
             break

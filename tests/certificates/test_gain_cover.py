@@ -74,8 +74,8 @@ def test_shrunk_sub_box_is_refused(refined):
 
 
 def _rebox(node: GainNode, box) -> GainNode:
-    """The node (a leaf) with another box, its solution kept."""
-    return replace(node, box=tuple(box)) if not node.children else replace(node, box=tuple(box))
+    """The node with another box (its solution or children kept)."""
+    return replace(node, box=tuple(box))
 
 
 def test_cover_of_part_of_the_box_is_refused(refined):
@@ -89,8 +89,6 @@ def test_cover_of_part_of_the_box_is_refused(refined):
         box = ((name, lo, min(hi, 4.5)), *rest)
         return replace(node, box=box, children=tuple(narrow(c) for c in node.children))
 
-    if cover.split != "g":
-        pytest.skip("the root split is along tau_q: narrowing g keeps every half consistent anyway")
     rep = verify_recovery(_with_cover(cert, narrow(cover)))
     assert not rep.ok and any("is not the loop's box" in r for r in rep.reasons), rep.reasons
 

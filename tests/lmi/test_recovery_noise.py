@@ -179,3 +179,35 @@ def test_noise_check_charges_the_rounding_of_b(paper_noise, monkeypatch):
     monkeypatch.setattr(rec, "_inputs", lambda *a: [(B, absB, 0 * err) for B, absB, err in real(*a)])
     free = next(c for c in check_channel(es, sol, CELL, loop.tau_v_max).conditions if c.name == "brl")
     assert charged.required > free.required
+
+
+def test_a_solution_of_the_sigma_box_program_passes_the_bernstein_check(monkeypatch):
+    """Files written before the Bernstein points were solved with B_n at the 2^ν corners of the
+    σ_k = τ_q^-k box; the control points lie in that box and F is affine in B_n, so such a P
+    passes today's check (old four-channel files still verify)."""
+    import itertools
+
+    from dobcert.lmi import recovery as rec
+    from dobcert.systems.error import error_system
+
+    loop = dobcert.examples.paper()
+    es = error_system(loop)
+    cell, tv = (0.4, 0.42), loop.tau_v_max
+
+    def corners(es_, channel, cell_, tq, tvv):
+        ch = es_.noise_channel(channel)
+        a, b = cell_
+        ks = [k for k, _ in ch.terms if k > 0]
+        out = []
+        for ends in itertools.product(*[(b ** -k, a ** -k) for k in ks]):
+            sig = {0: 1.0, **dict(zip(ks, ends))}
+            B = sum(sig[k] * bk for k, bk in ch.terms)
+            out.append((B[:, None], np.abs(B)[:, None], np.zeros((B.size, 1))))
+        return out
+
+    with monkeypatch.context() as m:
+        m.setattr(rec, "_inputs", corners)
+        sol, _ = rec.solve_channel(es, "n_u", cell, tv, "pdlf", decay=rec.RETRY_DECAY)
+    assert len(rec._inputs(es, "n_u", cell, 0.4, tv)) == 3  # today's check: ν + 1 = 3 control points
+    sol, report = rec.certified_solution(es, sol, cell, tv)
+    assert report.ok, report.reasons

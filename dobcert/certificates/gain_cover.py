@@ -43,7 +43,7 @@ import numpy as np
 
 from dobcert.certificates.certificate import strict_keys
 from dobcert.certificates.files import Fields
-from dobcert.certificates.partition import Box, box_of, cover_problems, halves, narrowed_loop
+from dobcert.certificates.partition import Box, box_of, cover_problems, halves, narrowed_loop, read_box
 from dobcert.core.exceptions import ModelError, VerificationError
 from dobcert.lmi.check import Condition
 from dobcert.lmi.recovery import GainSolution, check_channel
@@ -146,17 +146,7 @@ class GainNode:
     def from_dict(cls, d: Any, f: Fields, at: str = "cover") -> "GainNode":
         """Read a node strictly: a box of [name, lo, hi] entries (JSON numbers, lo ≤ hi), and
         either ``split``, ``at`` and ``children`` or a leaf ``solution`` (object or null)."""
-        if not isinstance(d, dict):
-            raise f.fail(at, "must be an object")
-        box = []
-        for i, e in enumerate(f.array(d, "box", f"{at}.box")):
-            ei = f"{at}.box[{i}]"
-            if not isinstance(e, list) or len(e) != 3:
-                raise f.fail(ei, "must be [name, lo, hi]")
-            lo, hi = f.to_number(e[1], f"{ei}[1]"), f.to_number(e[2], f"{ei}[2]")
-            if not lo <= hi:
-                raise f.fail(ei, f"lower end {lo!r} exceeds upper end {hi!r}")
-            box.append((f.text({"n": e[0]}, "n", f"{ei}[0]"), lo, hi))
+        box = read_box(f, d, at)
         if "children" in d:
             strict_keys(f, d, ("box", "split", "at", "children"), at)
             kids = f.array(d, "children", f"{at}.children")

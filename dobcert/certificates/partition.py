@@ -63,7 +63,7 @@ from dobcert.lmi.budget import Budget
 from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.status import CellStatus
 
-__all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "box_of", "cover_problems", "halves", "PartitionCertificate",
+__all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "box_of", "cover_problems", "halves", "read_box", "PartitionCertificate",
            "PartitionReport", "PartitionCertifier", "narrowed_loop", "verify_partition", "read_certificate", "verify_any"]
 
 #: File format tag of saved partition certificates.
@@ -124,6 +124,23 @@ def halves(loop, bx: Box, j: int) -> tuple[float, tuple] | None:
     return None
 
 
+def read_box(f: Fields, d, at: str) -> list:
+    """A tree node's ``box``, read strictly: [name, lo, hi] entries with JSON numbers, lo ≤ hi
+    (shared by the partitions' and the gain covers' nodes)."""
+    if not isinstance(d, dict):
+        raise f.fail(at, "must be an object")
+    box = []
+    for i, e in enumerate(f.array(d, "box", f"{at}.box")):
+        ei = f"{at}.box[{i}]"
+        if not isinstance(e, list) or len(e) != 3:
+            raise f.fail(ei, "must be [name, lo, hi]")
+        lo, hi = f.to_number(e[1], f"{ei}[1]"), f.to_number(e[2], f"{ei}[2]")
+        if not lo <= hi:
+            raise f.fail(ei, f"lower end {lo!r} exceeds upper end {hi!r}")
+        box.append((f.text({"n": e[0]}, "n", f"{ei}[0]"), lo, hi))
+    return box
+
+
 @dataclass(frozen=True, eq=False)
 class BoxNode:
     """A node of the split tree: a sub-box, and either two children (``split`` names the
@@ -152,17 +169,7 @@ class BoxNode:
         entries with JSON numbers, and either ``split``, ``at`` and two children, or a leaf
         ``certificate`` (an object or null). Errors name the node's path (``tree.children[1].at``)."""
         f = f or Fields("partition")
-        if not isinstance(d, dict):
-            raise f.fail(at, "must be an object")
-        box = []
-        for i, e in enumerate(f.array(d, "box", f"{at}.box")):
-            ei = f"{at}.box[{i}]"
-            if not isinstance(e, list) or len(e) != 3:
-                raise f.fail(ei, "must be [name, lo, hi]")
-            lo, hi = f.to_number(e[1], f"{ei}[1]"), f.to_number(e[2], f"{ei}[2]")
-            if not lo <= hi:
-                raise f.fail(ei, f"lower end {lo!r} exceeds upper end {hi!r}")
-            box.append((f.text({"n": e[0]}, "n", f"{ei}[0]"), lo, hi))
+        box = read_box(f, d, at)
         if "children" in d:
             strict_keys(f, d, ("box", "split", "at", "children"), at)
             kids = f.array(d, "children", f"{at}.children")

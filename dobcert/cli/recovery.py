@@ -29,6 +29,7 @@ from dobcert.cli.common import (
     count,
     load_loop,
     output_errors,
+    positive_float,
     print_json,
     time_constant,
 )
@@ -75,14 +76,12 @@ def add_arguments(parser) -> None:
 
 
 def _ratio(text: str) -> float:
+    """argparse ``type`` of ``--target``: a finite number above 1 (through :func:`positive_float`)."""
     import argparse
 
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number above 1, got {text!r}") from None
-    if not (math.isfinite(v) and v > 1):
-        raise argparse.ArgumentTypeError(f"expected a number above 1, got {text!r}")
+    v = positive_float(text)
+    if not v > 1:
+        raise argparse.ArgumentTypeError(f"must be a number above 1, got {text!r}")
     return v
 
 

@@ -28,7 +28,7 @@ def refined():
     loop = dobcert.examples.gap()
     single = certify_recovery(loop, CELL, channels=PAIR)
     cert = certify_recovery(loop, CELL, channels=PAIR,
-                            refine=RefineOptions(max_boxes=3, target=1.01, channels=("d_dot",), n_random=0))
+                            refine=RefineOptions(max_boxes=2, target=1.01, channels=("d_dot",), n_random=0))
     sampled = sampled_gains(loop, CELL, loop.tau_v_max, n_random=4, n_tau_v=6, channels=("d_dot",))["d_dot"]
     return loop, single, cert, sampled
 

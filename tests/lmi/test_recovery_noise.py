@@ -20,7 +20,7 @@ import pytest
 
 import dobcert
 from dobcert.certificates.recovery_certificate import CHANNEL_NAMES, RecoveryCertificate, certify_recovery, verify_recovery
-from dobcert.lmi.recovery import check_channel, sigma_vertices
+from dobcert.lmi.recovery import bernstein_weights, check_channel
 from dobcert.references.recovery import noise_transfer, sampled_gains
 from dobcert.references.sampled import plant_samples
 from dobcert.systems.error import error_system
@@ -63,13 +63,27 @@ def test_noise_at_dc_is_followed():
         assert abs(noise_transfer(loop, "n_y", 0.2, 0.01)([0.0])[0] + 1) < 1e-9, name
 
 
-def test_sigma_box_contains_the_curve():
-    terms = ((0, None), (1, None), (2, None))
-    vs = sigma_vertices(terms, 0.1, 0.105)
-    assert len(vs) == 4 and all(v[0] == 1.0 for v in vs)
-    for t in np.linspace(0.1, 0.105, 11):
-        for k in (1, 2):
-            assert min(v[k] for v in vs) <= t ** -k <= max(v[k] for v in vs)
+def test_bernstein_control_points_hold_the_curve():
+    """B(τ_q) = Σ_k τ_q^-k B_k is the Bernstein combination of the control points for every τ_q of
+    the cell (weights ≥ 0 summing to 1), and the points lie in the σ box Π_k [b^-k, a^-k]."""
+    from math import comb
+
+    rng = np.random.default_rng(3)
+    for ks, (a, b) in (((0, 1, 2), (0.1, 0.105)), ((0, 1, 2, 3), (0.05, 0.0525)), ((0, 1), (0.2, 0.21))):
+        terms = tuple((k, rng.normal(size=5)) for k in ks)
+        lo, hi, W = bernstein_weights(terms, a, b)
+        nu = max(ks)
+        assert W.shape == (nu + 1, len(ks)) and np.all(W >= 0) and lo <= 1 / b and hi >= 1 / a
+        pts = W @ np.array([bk for _, bk in terms])
+        for tau in np.linspace(a, b, 7):
+            t = (1 / tau - lo) / (hi - lo)
+            beta = np.array([comb(nu, i) * t ** i * (1 - t) ** (nu - i) for i in range(nu + 1)])
+            exact = sum(tau ** -k * bk for k, bk in terms)
+            assert 0 <= t <= 1
+            np.testing.assert_allclose(beta @ pts, exact, rtol=1e-12, atol=1e-12 * np.abs(pts).max())
+        for i in range(nu + 1):  # inside the σ box of the earlier program: old certificates still verify
+            for j, k in enumerate(ks):
+                assert b ** -k * (1 - 1e-12) <= W[i, j] <= a ** -k * (1 + 1e-12)
 
 
 def test_certified_noise_gains_bound_the_sampled_and_exact_norms(paper_noise):
@@ -165,3 +179,35 @@ def test_noise_check_charges_the_rounding_of_b(paper_noise, monkeypatch):
     monkeypatch.setattr(rec, "_inputs", lambda *a: [(B, absB, 0 * err) for B, absB, err in real(*a)])
     free = next(c for c in check_channel(es, sol, CELL, loop.tau_v_max).conditions if c.name == "brl")
     assert charged.required > free.required
+
+
+def test_a_solution_of_the_sigma_box_program_passes_the_bernstein_check(monkeypatch):
+    """Files written before the Bernstein points were solved with B_n at the 2^ν corners of the
+    σ_k = τ_q^-k box; the control points lie in that box and F is affine in B_n, so such a P
+    passes today's check (old four-channel files still verify)."""
+    import itertools
+
+    from dobcert.lmi import recovery as rec
+    from dobcert.systems.error import error_system
+
+    loop = dobcert.examples.paper()
+    es = error_system(loop)
+    cell, tv = (0.4, 0.42), loop.tau_v_max
+
+    def corners(es_, channel, cell_, tq, tvv):
+        ch = es_.noise_channel(channel)
+        a, b = cell_
+        ks = [k for k, _ in ch.terms if k > 0]
+        out = []
+        for ends in itertools.product(*[(b ** -k, a ** -k) for k in ks]):
+            sig = {0: 1.0, **dict(zip(ks, ends))}
+            B = sum(sig[k] * bk for k, bk in ch.terms)
+            out.append((B[:, None], np.abs(B)[:, None], np.zeros((B.size, 1))))
+        return out
+
+    with monkeypatch.context() as m:
+        m.setattr(rec, "_inputs", corners)
+        sol, _ = rec.solve_channel(es, "n_u", cell, tv, "pdlf", decay=rec.RETRY_DECAY)
+    assert len(rec._inputs(es, "n_u", cell, 0.4, tv)) == 3  # today's check: ν + 1 = 3 control points
+    sol, report = rec.certified_solution(es, sol, cell, tv)
+    assert report.ok, report.reasons

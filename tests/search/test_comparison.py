@@ -10,7 +10,7 @@ from dobcert.lmi.check import check_solution
 from dobcert.lmi.status import CellStatus
 from dobcert.lmi.structure import LoopData
 from dobcert.references.sampled import Witness
-from dobcert.search.comparison import _Refuter
+from dobcert.search.comparison import Refuter
 from dobcert.search.tau_v import bisect_tau_v
 
 from soundness import abscissa, band_loop, boundary, unstable_samples
@@ -29,7 +29,7 @@ def edge(paper_loop):
 
 def refuter_with(loop, witness):
     """A refuter whose sampled set says nothing is stable and whose sampler returns ``witness``."""
-    return _Refuter(loop, loop.tau_v_max, [], (), find=lambda tq: witness)
+    return Refuter(loop, loop.tau_v_max, [], (), find=lambda tq: witness)
 
 
 def test_a_real_witness_refutes(paper_loop):
@@ -48,7 +48,7 @@ def test_a_witness_beyond_tau_v_max_is_refused(paper_loop):
     r = refuter_with(paper_loop, w)
     assert r.witness(0.09, 0.11) is None
     # and as a recorded witness of the sampled analysis it is dropped, not trusted
-    assert _Refuter(paper_loop, 0.02, [], [w]).known == []
+    assert Refuter(paper_loop, 0.02, [], [w]).known == []
 
 
 def test_a_witness_near_the_axis_is_refused(paper_loop, edge):
@@ -75,7 +75,7 @@ def test_a_stable_witness_is_refused(paper_loop):
     assert abscissa(paper_loop, 0.1, 0.02, paper_loop.point(VERTEX)) < 0
     lying = Witness(0.1, 0.02, VERTEX, abscissa=5.0)
     assert refuter_with(paper_loop, lying).witness(0.09, 0.11) is None
-    assert _Refuter(paper_loop, 0.02, [], [lying]).known == []
+    assert Refuter(paper_loop, 0.02, [], [lying]).known == []
 
 
 # ------------------------------------------------------------------ the dual τ̄_v search, by brute force

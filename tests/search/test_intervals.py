@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 import dobcert
 from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
 from dobcert.lmi.status import CellStatus
-from dobcert.search.intervals import BisectOptions, Cell, NotSolved, _CellSearch, _coarse, _Refuter, bisect, merge
+from dobcert.search.intervals import BisectOptions, Cell, NotSolved, Refuter, _CellSearch, _coarse, bisect, merge
 from dobcert.search.tau_v import bisect_tau_v
 
 from doubles import SimpleCertificate
@@ -264,7 +264,7 @@ def test_refuted_cells_are_not_solved_and_keep_their_label(loop):
     stable = [(0.0545, 10.0)]  # roughly the sampled set of the paper example
     true_plant = {"g": 4.0, "F2": [0.0, -2.0]}
     # Stand-in for dobcert.references.sampled.worst_abscissa: the true plant at tau_v = 0.02.
-    refuter = _Refuter(loop, 0.02, stable, [Witness(0.05, 0.02, true_plant)],
+    refuter = Refuter(loop, 0.02, stable, [Witness(0.05, 0.02, true_plant)],
                        find=lambda tq: Witness(tq, 0.02, true_plant))
     assert refuter.known  # the witness is re-checked with closed_loop eigenvalues
     double = TruthDouble(certifiable=((0.0545, 10.0),))
@@ -280,7 +280,7 @@ def test_refuted_cells_are_not_solved_and_keep_their_label(loop):
 
 def test_a_stable_point_is_no_witness(loop):
     # tau_q = 0.2 is stable (Fig. 2): the re-check rejects it as a witness.
-    refuter = _Refuter(loop, 0.02, [(0.0545, 10.0)], [Witness(0.2, 0.02, {"g": 4.0, "F2": [0.0, -2.0]})])
+    refuter = Refuter(loop, 0.02, [(0.0545, 10.0)], [Witness(0.2, 0.02, {"g": 4.0, "F2": [0.0, -2.0]})])
     assert refuter.known == []
 
 
@@ -445,7 +445,7 @@ def test_presplit_solves_the_whole_cell_when_a_half_fails_and_then_stops(loop):
     assert runs[True].intervals == runs[False].intervals == ((0.01, 10.0),)
 
 
-class StandInRefuter(_Refuter):
+class StandInRefuter(Refuter):
     """The refuter's bookkeeping (may_be_stable, witness, known) over a given stable set,
     with a stand-in for the sampled search and its re-check: a point is a witness iff it
     lies in one of the bands ``unstable`` (which may cover only parts of the gaps, so that

@@ -37,13 +37,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
 from dobcert.certificates.certificate import strict_keys
 from dobcert.certificates.files import Fields
-from dobcert.certificates.partition import Box, box_of, cover_problems, halves, narrowed_loop, read_box
+from dobcert.certificates.partition import Box, TreeNode, box_of, cover_problems, halves, narrowed_loop
 from dobcert.core.exceptions import ModelError, VerificationError
 from dobcert.lmi.check import Condition
 from dobcert.lmi.recovery import GainSolution, check_channel
@@ -116,45 +116,30 @@ class RefineOptions:
 
 
 @dataclass(frozen=True, eq=False)
-class GainNode:
-    """A node of a gain cover: a box (plant entries, then ``(TAU_Q, a, b)``), and either two
-    children (``split`` halved at ``at``) or a leaf ``solution`` (a :class:`GainSolution`)."""
+class GainNode(TreeNode):
+    """A node of a gain cover (:class:`~dobcert.certificates.partition.TreeNode`): a box (plant
+    entries, then ``(TAU_Q, a, b)``) whose leaves hold a ``solution`` (a :class:`GainSolution`)."""
 
-    box: Box
-    split: str = ""
-    at: float = float("nan")
-    children: tuple = ()
     solution: GainSolution | None = field(default=None, repr=False)
-
-    def leaves(self) -> list["GainNode"]:
-        return [self] if not self.children else [leaf for c in self.children for leaf in c.leaves()]
+    LEAF: ClassVar[str] = "solution"
 
     @property
     def gamma2(self) -> float:
         """The largest γ² of the leaves (inf when a leaf has no solution)."""
         return max((math.inf if x.solution is None else x.solution.gamma2 for x in self.leaves()), default=math.inf)
 
-    def to_dict(self) -> dict:
-        d: dict = {"box": [[n, lo, hi] for n, lo, hi in self.box]}
-        if self.children:
-            d.update(split=self.split, at=self.at, children=[c.to_dict() for c in self.children])
-        else:
-            d["solution"] = None if self.solution is None else self.solution.to_dict()
-        return d
+    def payload(self) -> GainSolution | None:
+        return self.solution
+
+    @classmethod
+    def leaf(cls, box: Box, value: Any, f: Fields, at: str) -> "GainNode":
+        return cls(box, solution=None if value is None else read_solution(f, value, at))
 
     @classmethod
     def from_dict(cls, d: Any, f: Fields, at: str = "cover") -> "GainNode":
-        """Read a node strictly: a box of [name, lo, hi] entries (JSON numbers, lo ≤ hi), and
-        either ``split``, ``at`` and ``children`` or a leaf ``solution`` (object or null)."""
-        box = read_box(f, d, at)
-        if "children" in d:
-            strict_keys(f, d, ("box", "split", "at", "children"), at)
-            kids = f.array(d, "children", f"{at}.children")
-            return cls(tuple(box), f.text(d, "split", f"{at}.split"), f.number(d, "at", f"{at}.at"),
-                       tuple(cls.from_dict(c, f, f"{at}.children[{k}]") for k, c in enumerate(kids)))
-        strict_keys(f, d, ("box", "solution"), at)
-        sol = f.get(d, "solution", f"{at}.solution")
-        return cls(tuple(box), solution=None if sol is None else read_solution(f, sol, f"{at}.solution"))
+        """Read a node strictly (:meth:`~dobcert.certificates.partition.TreeNode.read`); leaves as
+        :func:`read_solution`."""
+        return cls.read(d, f, at)
 
 
 def read_solution(f: Fields, d: Any, at: str) -> GainSolution:

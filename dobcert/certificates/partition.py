@@ -38,7 +38,7 @@ import time
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 
@@ -143,45 +143,75 @@ def read_box(f: Fields, d, at: str) -> list:
 
 
 @dataclass(frozen=True, eq=False)
-class BoxNode:
-    """A node of the split tree: a sub-box, and either two children (``split`` names the
-    parameter halved at ``at``) or a leaf ``certificate``."""
+class TreeNode:
+    """A node of a split tree over a box: the box, and either two children (``split`` names
+    the entry halved at ``at``) or a leaf payload, stored in JSON under :attr:`LEAF`. The
+    stability partitions (:class:`BoxNode`) and the gain covers
+    (:class:`dobcert.certificates.gain_cover.GainNode`) differ only in that payload."""
 
     box: Box
     split: str = ""
     at: float = float("nan")
     children: tuple = ()
-    certificate: Certificate | None = field(default=None, repr=False)
+    #: The JSON key of a leaf's payload.
+    LEAF: ClassVar[str] = ""
 
-    def leaves(self) -> list["BoxNode"]:
+    def leaves(self) -> list:
         return [self] if not self.children else [leaf for c in self.children for leaf in c.leaves()]
+
+    def payload(self) -> Any:
+        """A leaf's payload (an object with ``to_dict``), or None."""
+        raise NotImplementedError
+
+    @classmethod
+    def leaf(cls, box: Box, value: Any, f: Fields, at: str) -> "TreeNode":
+        """A leaf node read from its JSON payload ``value`` (an object or null) at ``at``."""
+        raise NotImplementedError
 
     def to_dict(self) -> dict:
         d: dict = {"box": [[n, lo, hi] for n, lo, hi in self.box]}
         if self.children:
             d.update(split=self.split, at=self.at, children=[c.to_dict() for c in self.children])
         else:
-            d["certificate"] = None if self.certificate is None else self.certificate.to_dict()
+            value = self.payload()
+            d[self.LEAF] = None if value is None else value.to_dict()
         return d
 
     @classmethod
-    def from_dict(cls, d: dict, f: Fields | None = None, at: str = "tree") -> "BoxNode":
+    def read(cls, d: Any, f: Fields, at: str) -> Any:
         """Read a node strictly (:class:`~dobcert.certificates.files.Fields`): a box of [name, lo, hi]
-        entries with JSON numbers, and either ``split``, ``at`` and two children, or a leaf
-        ``certificate`` (an object or null). Errors name the node's path (``tree.children[1].at``)."""
-        f = f or Fields("partition")
-        box = read_box(f, d, at)
+        entries with JSON numbers, and either ``split``, ``at`` and children, or a leaf payload
+        (an object or null). Errors name the node's path (``tree.children[1].at``)."""
+        box = tuple(read_box(f, d, at))
         if "children" in d:
             strict_keys(f, d, ("box", "split", "at", "children"), at)
             kids = f.array(d, "children", f"{at}.children")
-            return cls(tuple(box), f.text(d, "split", f"{at}.split"), f.number(d, "at", f"{at}.at"),
-                       tuple(cls.from_dict(c, f, f"{at}.children[{k}]") for k, c in enumerate(kids)))
-        strict_keys(f, d, ("box", "certificate"), at)
-        cert = f.get(d, "certificate", f"{at}.certificate")
-        if cert is not None and not isinstance(cert, dict):
-            raise f.fail(f"{at}.certificate", "must be an object or null")
-        return cls(tuple(box), certificate=None if cert is None else
-                   Certificate.from_dict(cert, where=f"{f.where}: {at}.certificate"))
+            return cls(box, f.text(d, "split", f"{at}.split"), f.number(d, "at", f"{at}.at"),
+                       tuple(cls.read(c, f, f"{at}.children[{k}]") for k, c in enumerate(kids)))
+        strict_keys(f, d, ("box", cls.LEAF), at)
+        return cls.leaf(box, f.get(d, cls.LEAF, f"{at}.{cls.LEAF}"), f, f"{at}.{cls.LEAF}")
+
+
+@dataclass(frozen=True, eq=False)
+class BoxNode(TreeNode):
+    """A node of the stability split tree (:class:`TreeNode`) whose leaves hold a ``certificate``."""
+
+    certificate: Certificate | None = field(default=None, repr=False)
+    LEAF: ClassVar[str] = "certificate"
+
+    def payload(self) -> Certificate | None:
+        return self.certificate
+
+    @classmethod
+    def leaf(cls, box: Box, value: Any, f: Fields, at: str) -> "BoxNode":
+        if value is not None and not isinstance(value, dict):
+            raise f.fail(at, "must be an object or null")
+        return cls(box, certificate=None if value is None else Certificate.from_dict(value, where=f"{f.where}: {at}"))
+
+    @classmethod
+    def from_dict(cls, d: dict, f: Fields | None = None, at: str = "tree") -> "BoxNode":
+        """Read a node strictly (:meth:`TreeNode.read`); the leaves' certificates as :class:`Certificate`."""
+        return cls.read(d, f or Fields("partition"), at)
 
 
 @dataclass(frozen=True, eq=False)

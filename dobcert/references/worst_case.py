@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from dobcert.model.physical import coefficient_loop
 from dobcert.references.sampled import TAU_V_MIN_RATIO, SampledStability, Witness, _Sampler, plant_samples, tau_v_grid
 from dobcert.systems.descriptor import descriptor
 
-__all__ = ["worst_case", "search_edges", "EdgeMove", "KIND"]
+__all__ = ["worst_case", "worst_case_finder", "search_edges", "EdgeMove", "KIND"]
 
 #: Label of every answer of this module.
 KIND = "worst-case search (necessary condition, not a certificate)"
@@ -144,6 +145,23 @@ def worst_case(loop: DOBLoop, tau_q: float, *, tau_v_max: float | None = None, n
     (True, True)
     """
     return _Searcher(loop, tau_v_max, n_starts, n_random, n_tau_v, seed, maxiter).at(tau_q)
+
+
+def worst_case_finder(loop: DOBLoop, *, tau_v_max: float | None = None, seed: int = 0) -> Callable[[float], Witness]:
+    """:func:`worst_case` at many τ_q of one loop, its samples and descriptor built once.
+
+    Returns ``find(tau_q) -> Witness`` (the default settings of :func:`worst_case`).
+    The driver's refuter probes with it the cells that reach past an end of the sampled set
+    (:class:`dobcert.search.comparison.Refuter`).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> find = worst_case_finder(dobcert.examples.paper())
+    >>> find(0.04).abscissa > 0, find(0.2).abscissa < 0     # the sampled lower end is about 0.0536
+    (True, True)
+    """
+    return _Searcher(loop, tau_v_max, seed=seed).at
 
 
 def _move(find, end: float, limit: float, rtol: float) -> tuple[float, Witness | None]:

@@ -71,6 +71,14 @@ class Refuter:
     sampled_rtol : float
     find : callable, optional
         ``find(tau_q)`` → a sample (default: the worst sampled abscissa at τ_q).
+    probe : callable, optional
+        ``probe(tau_q)`` → a sample, for a cell that reaches past an end of the sampled set
+        by less than the widening (so no part of it lies outside the widened set): the
+        cell's end beyond the sampled end is searched, and an unstable answer refutes the
+        cell. Default: the worst-case search (:func:`~dobcert.references.worst_case.worst_case_finder`),
+        built on first use. Such a cell holds τ_q the sampled analysis did not find stable;
+        without the probe it would be solved, and a solver spends its whole plan and the box
+        partition on a cell that holds an unstable plant.
 
     Examples
     --------
@@ -78,12 +86,23 @@ class Refuter:
     >>> r = Refuter(dobcert.examples.paper(), 0.02, [(0.05, 1.0)])
     >>> r.may_be_stable(0.1, 0.2), r.may_be_stable(2.0, 3.0)
     (True, False)
+
+    A cell reaching 0.05 % past the paper example's sampled lower end (0.05356), inside the
+    widening, is refuted by the probe at its lower end:
+
+    >>> r = Refuter(dobcert.examples.paper(), 0.02, [(0.05356, 10.0)])
+    >>> w = r.witness(0.05353, 0.056)
+    >>> w.tau_q, w.abscissa > 0
+    (0.05353, True)
     """
 
     def __init__(self, loop: DOBLoop, tau_v_max: float, stable: Sequence[tuple[float, float]],
-                 witnesses: Sequence = (), sampled_rtol: float = 1e-3, find: Callable | None = None):
+                 witnesses: Sequence = (), sampled_rtol: float = 1e-3, find: Callable | None = None,
+                 probe: Callable | None = None):
         self.loop, self.tau_v_max = loop, tau_v_max
         self.find = find or self._worst
+        self._probe = probe
+        self.sampled = [(float(lo), float(hi)) for lo, hi in stable]
         self._descriptor: Descriptor | None = None  # built on the first recheck
         # Each sampled end is known to sampled_rtol; widen the stable set by twice that so
         # that "outside" means unstable at a sample, not merely near the boundary.
@@ -139,18 +158,44 @@ class Refuter:
 
         return worst_abscissa(self.loop, tau_q, tau_v_max=self.tau_v_max)
 
+    def probe(self, tau_q: float):
+        """The probe's sample at ``tau_q`` (the worst-case search unless one was given)."""
+        if self._probe is None:
+            from dobcert.references.worst_case import worst_case_finder
+
+            self._probe = worst_case_finder(self.loop, tau_v_max=self.tau_v_max)
+        return self._probe(tau_q)
+
+    def _past_ends(self, a: float, b: float) -> list[float]:
+        """The ends of [a, b] that lie past an end of the (unwidened) sampled set, on a side
+        where the cell overlaps that interval: a below its lower end, b above its upper end."""
+        out = []
+        for lo, hi in self.sampled:
+            if lo < b and hi > a:
+                out += [a] if a < lo else []
+                out += [b] if b > hi else []
+        return sorted(set(out))
+
     def witness(self, a: float, b: float):
+        """A re-checked unstable sample with τ_q in [a, b], or ``None`` (proves nothing).
+
+        In order: a known witness in the cell; the sample ``find`` gives at the middle of
+        the widest part of the cell outside the widened sampled set; the probe at the
+        cell's ends past the sampled ends (when no part lies outside the widened set)."""
         for w in self.known:
             if a <= w.tau_q <= b:
                 return w
         parts = self._unstable_parts(a, b)
-        if not parts:
-            return None
-        lo, hi = max(parts, key=lambda p: p[1] / p[0])
-        w = self.find(math.sqrt(lo * hi))
-        if self._recheck(w):
-            self.known.append(w)
-            return w
+        if parts:
+            lo, hi = max(parts, key=lambda p: p[1] / p[0])
+            candidates = [lambda: self.find(math.sqrt(lo * hi))]
+        else:
+            candidates = [lambda t=t: self.probe(t) for t in self._past_ends(a, b)]
+        for get in candidates:
+            w = get()
+            if self._recheck(w):
+                self.known.append(w)
+                return w
         return None
 
 

@@ -78,6 +78,33 @@ def test_a_stable_witness_is_refused(paper_loop):
     assert Refuter(paper_loop, 0.02, [], [lying]).known == []
 
 
+def test_the_probe_refutes_a_cell_reaching_just_past_the_sampled_end(paper_loop, edge):
+    """A cell that reaches 0.1 % below the sampled lower end lies inside the widened set (2 ×
+    sampled rtol), so no part of it is "outside"; the probe (the worst-case search) at its
+    lower end finds the unstable plant, and the exact abscissa at the witness agrees."""
+    vertex = paper_loop.point(VERTEX)
+    root = brentq(lambda t: abscissa(paper_loop, t, 0.02, vertex), *edge, xtol=1e-15, rtol=1e-13)
+    r = Refuter(paper_loop, 0.02, [(root, 10.0)])
+    a, b = root * (1 - 1e-3), root * 1.05
+    assert not r._unstable_parts(a, b)            # nothing outside the widened set
+    w = r.witness(a, b)
+    assert w is not None and w.tau_q == a
+    assert abscissa(paper_loop, w.tau_q, w.tau_v, paper_loop.point(w.plant)) > 0
+
+
+def test_the_probe_runs_only_past_a_sampled_end(paper_loop):
+    """Inside the sampled set the probe is never asked (it would raise here), and a probe that
+    claims instability where the loop is stable is refused by the re-check."""
+    def never(tq):
+        raise AssertionError(f"probed at {tq}")
+
+    assert Refuter(paper_loop, 0.02, [(0.0536, 10.0)], probe=never).witness(0.1, 0.12) is None
+    assert abscissa(paper_loop, 0.0537, 0.02, paper_loop.point(VERTEX)) < 0   # stable there, independently
+    lying = Witness(0.0537, 0.02, VERTEX, abscissa=5.0)
+    r = Refuter(paper_loop, 0.02, [(0.05375, 10.0)], probe=lambda tq: lying)
+    assert r.witness(0.0537, 0.06) is None and r.known == []
+
+
 # ------------------------------------------------------------------ the dual τ̄_v search, by brute force
 
 

@@ -38,7 +38,7 @@ import time
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, ClassVar, Mapping, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 
 import numpy as np
 
@@ -57,12 +57,17 @@ from dobcert.certificates.certificate import (
 from dobcert.certificates.certifier import FORMAT as CELL_FORMAT
 from dobcert.certificates.certifier import Certifier, CertifyOptions
 from dobcert.certificates.files import Fields, read_json
+from dobcert.certificates.screen import WorstPlantScreen
+from dobcert.certificates.subbox import Box, box_of, halves, narrowed_loop
 from dobcert.core.exceptions import ModelError, VerificationError
+from dobcert.core.log import get_logger
 from dobcert.core.progress import ProgressCallback, report
 from dobcert.lmi.budget import Budget
 from dobcert.lmi.check import VerificationReport
 from dobcert.lmi.status import CellStatus
 from dobcert.model.physical import is_physical
+
+_log = get_logger(__name__)
 
 __all__ = ["FORMAT", "DEFAULT_MAX_BOXES", "BoxNode", "box_of", "cover_problems", "halves", "read_box", "PartitionCertificate",
            "PartitionReport", "PartitionCertifier", "narrowed_loop", "verify_partition", "read_certificate", "verify_any"]
@@ -75,54 +80,6 @@ _KEYS = ("format", "loop", "status", "tau_q", "tau_v_max", "method", "fingerprin
 #: Default budget of sub-boxes per τ_q cell (``--max-boxes``).
 DEFAULT_MAX_BOXES = 8
 
-Box = tuple  # ((name, lo, hi), ...) in the order of loop.plant.parameters
-
-
-def box_of(loop) -> Box:
-    """The loop's plant box as ((name, lo, hi), ...) in the order of its parameters."""
-    return tuple((p.name, float(p.lo), float(p.hi)) for p in loop.plant.parameters)
-
-
-def narrowed_loop(loop, box: Mapping[str, tuple[float, float]] | Box):
-    """The loop with its plant box narrowed to ``box`` (name → (lo, hi); others unchanged).
-
-    Works on every plant kind: a normal-form box narrows its entries
-    (:meth:`~dobcert.model.plant.PlantBox.narrowed`), an affine family (a transfer
-    function) its θ, with the same base and directions
-    (:meth:`~dobcert.model.affine.AffinePlantBox.narrowed`).
-
-    Raises
-    ------
-    ModelError
-        If a name is not an uncertain parameter or an interval leaves the loop's box.
-    """
-    box = {n: (lo, hi) for n, lo, hi in box} if not isinstance(box, Mapping) else dict(box)
-    plant = loop.plant.narrowed(box)
-    actual = loop.actual if loop.actual is not None and plant.contains(loop.actual, rtol=0.0) is None else None
-    return replace(loop, plant=plant, actual=actual)
-
-
-def halves(loop, bx: Box, j: int) -> tuple[float, tuple] | None:
-    """(split point, the two halves) of sub-box ``bx`` along parameter ``j``: at the midpoint,
-    or the nearest float to it whose halves narrow the loop exactly (a transfer function's
-    numerator, :meth:`~dobcert.model.transfer.UncertainTF.narrowed`); None if none is found."""
-    name, lo, hi = bx[j]
-    m = (lo + hi) / 2
-    candidates, up, down = [m], m, m
-    for _ in range(16):
-        up, down = float(np.nextafter(up, np.inf)), float(np.nextafter(down, -np.inf))
-        candidates += [up, down]
-    for at in candidates:
-        if not (lo < at < hi):  # cannot halve in floating point
-            continue
-        kids = (bx[:j] + ((name, lo, at),) + bx[j + 1:], bx[:j] + ((name, at, hi),) + bx[j + 1:])
-        try:
-            for k in kids:
-                narrowed_loop(loop, k)
-        except ModelError:
-            continue
-        return at, kids
-    return None
 
 
 def read_box(f: Fields, d, at: str) -> list:
@@ -315,13 +272,22 @@ class PartitionCertifier:
     root : Certifier, optional
         The certifier of the whole box (shared with a driver so its program is compiled once).
 
+    partition_ratio : float
+        :meth:`certify` partitions only cells no wider than b/a ≤ ``partition_ratio``.
+    screen : bool or callable
+        Before :meth:`certify` partitions a cell, ask ``screen(tau_q, tau_v_max)`` (a
+        :class:`~dobcert.certificates.screen.ScreenAnswer`) whether a partition can pay,
+        and return the whole box's answer when it cannot. ``True`` (default): the worst
+        plant's own cell (:class:`~dobcert.certificates.screen.WorstPlantScreen`); ``False``:
+        always partition. :meth:`partition` itself never screens.
+
     Sub-box certifiers are cached by sub-box: splits are at midpoints, so the same
     sub-boxes recur from cell to cell and each program is compiled once.
     """
 
     def __init__(self, loop, method: str = "pdlf", *, max_boxes: int = DEFAULT_MAX_BOXES,
                  options: CertifyOptions | None = None, root: Certifier | None = None,
-                 partition_ratio: float = math.inf):
+                 partition_ratio: float = math.inf, screen: bool | Callable = True):
         from dobcert.core.validate import check_count, check_positive
 
         self.loop, self.method, self.max_boxes = loop, method, check_count("max_boxes", max_boxes, 1)
@@ -333,6 +299,9 @@ class PartitionCertifier:
         self._certifiers = {box: root or Certifier(loop, method, options=self.options)}
         self._data: dict = {}
         self.budget = Budget()
+        self.screen = (WorstPlantScreen(loop, method, self.options) if screen is True else screen or None)
+        #: the screens run by :meth:`certify` (a :class:`ScreenAnswer` each), in order
+        self.screened: list = []
 
     def set_budget(self, budget: Budget) -> None:
         """Solve within ``budget`` (:meth:`Certifier.set_budget`), in every sub-box; no sub-box
@@ -420,10 +389,18 @@ class PartitionCertifier:
 
     def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None):
         """The whole box's certificate if it certifies, else :meth:`partition`'s answer
-        (only for cells no wider than b/a ≤ ``partition_ratio``: wider cells are split in τ_q first)."""
+        (only for cells no wider than b/a ≤ ``partition_ratio``: wider cells are split in τ_q
+        first; and only where the screen says a partition can pay)."""
         first = self._certifiers[self.root_box].certify(tau_q, tau_v_max)
         if first.status is CellStatus.CERTIFIED or self.max_boxes < 2 or tau_q[1] / tau_q[0] > self.partition_ratio:
             return first
+        if self.screen is not None and not self.budget.exhausted(time.perf_counter()):
+            answer = self.screen(tau_q, tau_v_max)
+            self.screened.append(answer)
+            if not answer.pays:
+                _log.info("cell (%g, %g): not partitioned: the worst plant alone is %s (%s, %.2g s)", tau_q[0], tau_q[1],
+                          answer.status.value, answer.plant, answer.time)
+                return first
         return self.partition(tau_q, tau_v_max, first=first)
 
 

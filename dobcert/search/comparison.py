@@ -188,11 +188,11 @@ class Refuter:
         parts = self._unstable_parts(a, b)
         if parts:
             lo, hi = max(parts, key=lambda p: p[1] / p[0])
-            candidates = [lambda: self.find(math.sqrt(lo * hi))]
+            asks: list[tuple[Callable, float]] = [(self.find, math.sqrt(lo * hi))]
         else:
-            candidates = [lambda t=t: self.probe(t) for t in self._past_ends(a, b)]
-        for get in candidates:
-            w = get()
+            asks = [(self.probe, t) for t in self._past_ends(a, b)]
+        for ask, tau_q in asks:
+            w = ask(tau_q)
             if self._recheck(w):
                 self.known.append(w)
                 return w

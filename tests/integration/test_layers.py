@@ -185,7 +185,8 @@ def test_moved_modules_keep_their_old_paths():
     left. A fresh interpreter, so that no earlier import has already placed the modules."""
     import dobcert
 
-    new = {"dobcert.batch.design", "dobcert.certificates.gain_cover"}  # written after the moves (issue 26): no old path
+    new = {"dobcert.batch.design", "dobcert.certificates.gain_cover",  # written after the moves (issues 23, 26): no old path
+           "dobcert.certificates.screen", "dobcert.certificates.subbox"}
     moved = {f"dobcert.{layer}.{p.stem}" for layer in ("batch", "certificates")
              for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__"} - new | {"dobcert.core.validate"}
     assert set(dobcert._MOVED.values()) == moved

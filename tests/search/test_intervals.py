@@ -454,6 +454,7 @@ class StandInRefuter(Refuter):
     def __init__(self, stable, unstable):
         self.unstable, self.stable, self.known = list(unstable), list(stable), []
         self.find = lambda tq: SimpleNamespace(tau_q=tq)
+        self.sampled, self._probe = list(stable), self.find  # no widening here: the probe never runs
 
     def _recheck(self, w) -> bool:
         return any(lo <= w.tau_q <= hi for lo, hi in self.unstable)

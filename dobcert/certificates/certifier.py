@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, ClassVar, Sequence
 
 import numpy as np
 
@@ -269,14 +269,20 @@ class Certifier:
         return step.runs(lambda: self._program_for(step.solver, step.formulation, method, box).size_hint(),
                          self.options.dense_from)
 
-    def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
+    #: :meth:`certify` takes ``quick`` (the search asks for it on cells it splits anyway on failure).
+    supports_quick: ClassVar[bool] = True
+
+    def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None, *, quick: bool = False) -> Certificate:
         """Certify the cell ``tau_q = (a, b)``; the certificate embeds the loop and is sealed (digest).
 
+        ``quick`` cuts the plan after its first step (and that step's retries after a
+        solver error): for a cell that the caller splits anyway when it fails, the rest of
+        the plan would only decide whether to split. What is certified is checked as always.
         See :meth:`_certify_cell` for the returns and errors.
         """
-        return self._certify_cell(tau_q, tau_v_max).sealed()
+        return self._certify_cell(tau_q, tau_v_max, quick=quick).sealed()
 
-    def _certify_cell(self, tau_q: Sequence[float], tau_v_max: float | None = None) -> Certificate:
+    def _certify_cell(self, tau_q: Sequence[float], tau_v_max: float | None = None, quick: bool = False) -> Certificate:
         """Certify the cell ``tau_q = (a, b)`` for τ_v in (0, τ̄_v] (default: the loop's τ̄_v).
 
         In order, cheapest first (each only with the certifier's own solvers and when
@@ -316,7 +322,7 @@ class Certifier:
             if cert.status is CellStatus.CERTIFIED:
                 return self._remember(cert)
             earlier = list(cert.attempts)  # then the pdlf plan, never less than without the common try
-        return self._remember(self._solve(a, b, tv, self.method, self._plan(), earlier))
+        return self._remember(self._solve(a, b, tv, self.method, self._plan(), earlier, steps=1 if quick else None))
 
     def _cheap(self, a: float, b: float, tv: float, earlier: list, box: bool = False) -> Certificate:
         """One P for the box, by the box program (``box``, first conic solver) or the common
@@ -398,12 +404,13 @@ class Certifier:
         return report
 
     def _solve(self, a: float, b: float, tv: float, method: str, plan: list, earlier: list,
-               box: bool = False) -> Certificate:
-        """Run ``plan`` on the ``method`` program (``box``: the box program) until a point passes the check."""
+               box: bool = False, steps: int | None = None) -> Certificate:
+        """Run ``plan`` on the ``method`` program (``box``: the box program) until a point passes
+        the check; ``steps``: only the first so many steps of the ordered plan (with their retries)."""
         attempts, decided = list(earlier), None
         infeasible = None
         kind = "box" if box else method
-        plan = self._ordered(plan, method, box)
+        plan = self._ordered(plan, method, box)[:steps]
         first = True
         while plan:
             step = plan.pop(0)

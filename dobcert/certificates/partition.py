@@ -387,12 +387,16 @@ class PartitionCertifier:
                                     compile_time=compile_time, solve_time=time.perf_counter() - t0,
                                     loop=_embedded(self.loop)).sealed()
 
-    def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None):
+    supports_quick: ClassVar[bool] = True
+
+    def certify(self, tau_q: Sequence[float], tau_v_max: float | None = None, *, quick: bool = False):
         """The whole box's certificate if it certifies, else :meth:`partition`'s answer
         (only for cells no wider than b/a ≤ ``partition_ratio``: wider cells are split in τ_q
-        first; and only where the screen says a partition can pay)."""
-        first = self._certifiers[self.root_box].certify(tau_q, tau_v_max)
-        if first.status is CellStatus.CERTIFIED or self.max_boxes < 2 or tau_q[1] / tau_q[0] > self.partition_ratio:
+        first; and only where the screen says a partition can pay). ``quick``: the whole
+        box's quick answer (:meth:`Certifier.certify`), never a partition."""
+        first = self._certifiers[self.root_box].certify(tau_q, tau_v_max, quick=quick)
+        if (quick or first.status is CellStatus.CERTIFIED or self.max_boxes < 2
+                or tau_q[1] / tau_q[0] > self.partition_ratio):
             return first
         if self.screen is not None and not self.budget.exhausted(time.perf_counter()):
             answer = self.screen(tau_q, tau_v_max)

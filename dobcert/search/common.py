@@ -10,14 +10,15 @@ The argument checks are :mod:`dobcert.core.validate`'s (``check_range``, ``check
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Protocol, cast, runtime_checkable
 
 from dobcert.core.exceptions import ModelError, SolverFailure, VerificationError
 from dobcert.core.validate import check_range, check_rtol  # the one set of checks, re-exported for the searches
 from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 
-__all__ = ["CellCertifier", "DEFAULT_RTOL", "DEFAULT_MAX_CELLS", "check_range", "check_rtol", "default_certifier", "ask"]
+__all__ = ["CellCertifier", "QuickCellCertifier", "DEFAULT_RTOL", "DEFAULT_MAX_CELLS", "check_range", "check_rtol",
+           "default_certifier", "ask"]
 
 #: Default relative tolerance on the edges of the certified set (b/a − 1 of the last cell).
 DEFAULT_RTOL = 0.01
@@ -39,6 +40,15 @@ class CellCertifier(Protocol):
     def certify(self, tau_q: tuple[float, float], tau_v_max: float | None = None): ...
 
 
+class QuickCellCertifier(Protocol):
+    """A certifier that also has a quick plan (``certify(..., quick=True)``, see :func:`ask`)."""
+
+    method: str
+    supports_quick: bool
+
+    def certify(self, tau_q: tuple[float, float], tau_v_max: float | None = None, *, quick: bool = False): ...
+
+
 def default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
     from dobcert.certificates.certifier import Certifier
     from dobcert.lmi.structures import structure_names
@@ -48,11 +58,16 @@ def default_certifier(loop: DOBLoop, method: str) -> CellCertifier:
     return Certifier(loop, method)
 
 
-def ask(certifier: CellCertifier, cell: tuple[float, float], tau_v_max: float):
+def ask(certifier: CellCertifier, cell: tuple[float, float], tau_v_max: float, quick: bool = False):
     """One certifier call; returns (status, certificate, note). Only a CERTIFIED answer for a
-    cell covering the one asked (at least the asked τ̄_v) counts as certified."""
+    cell covering the one asked (at least the asked τ̄_v) counts as certified. ``quick`` is
+    passed on to a certifier that declares ``supports_quick`` (the first step of its plan
+    only, :meth:`dobcert.certificates.certifier.Certifier.certify`); others get the plain call."""
     try:
-        cert = certifier.certify(cell, tau_v_max=tau_v_max)
+        if quick and getattr(certifier, "supports_quick", False) is True:
+            cert = cast(QuickCellCertifier, certifier).certify(cell, tau_v_max=tau_v_max, quick=True)
+        else:
+            cert = certifier.certify(cell, tau_v_max=tau_v_max)
     except SolverFailure as exc:  # a solver failure is inconclusive (status.py), not a crash
         return CellStatus.INCONCLUSIVE, None, f"solver failure: {exc}"
     status = getattr(cert, "status", None)

@@ -49,6 +49,7 @@ import numpy as np
 
 from dobcert.core.exceptions import ModelError
 from dobcert.core.log import get_logger
+from dobcert.lmi.status import CellStatus
 from dobcert.model.loop import DOBLoop
 from dobcert.search.common import DEFAULT_MAX_CELLS, DEFAULT_RTOL, CellCertifier, ask, check_range, check_rtol, default_certifier
 from dobcert.search.comparison import Comparison, Refuter, conservatism, reference_answers  # noqa: F401 (Comparison re-exported)
@@ -114,6 +115,12 @@ class BisectOptions:
         certify again further up, each then costs two solves instead of one. When
         ``max_cells`` or the deadline stops the run, the cells solved first differ: the
         coarse pass goes depth-first, one level, instead of breadth-first.
+    quick : bool
+        On a cell the search splits anyway when it fails (beside a certified cell, or wider
+        than ``finest_ratio`` with the sampled set), ask the certifier for its quick plan: the
+        first step only, no box partition (default on). Every cell the quick plan failed and
+        the search left unsplit is solved again with the whole plan before the run ends, so
+        the certified set is that of the whole plan on the cells that remain.
     n_random, n_tau_v, n_grid, seed : int
         Passed to :func:`dobcert.references.sampled.sampled_stability` (``None``: its defaults).
     """
@@ -126,6 +133,7 @@ class BisectOptions:
     refute: bool = True
     worst_case: bool = True
     presplit: bool = True
+    quick: bool = True
     n_random: int | None = None
     n_tau_v: int | None = None
     n_grid: int | None = None
@@ -157,6 +165,8 @@ class _CellSearch:
         self.refuter, self.max_cells, self.deadline, self.progress = refuter, max_cells, deadline, progress
         self.leaves: list[Cell] = []
         self.n_solves, self.solve_time, self.compile_time, self.stop_reason = 0, 0.0, 0.0, "complete"
+        #: cells answered by the quick plan that failed; :meth:`full_pass` re-solves those left as leaves
+        self.quick_failed: set[tuple[float, float]] = set()
 
     # ---- one cell
     def _budget_left(self) -> bool:
@@ -170,7 +180,17 @@ class _CellSearch:
                              self.n_solves)
         return self.stop_reason == "complete"
 
-    def _evaluate(self, a: float, b: float) -> Cell:
+    def _splits_on_failure(self, a: float, b: float, beside: bool) -> bool:
+        """Whether the search splits the cell [a, b] if it fails: wider than rtol, may hold
+        stable τ_q, and either beside a certified cell (the edge bisection splits it) or,
+        with the sampled set, wider than ``finest_ratio`` (the bracket search or the finish
+        splits it). On such a cell the certifier's quick plan is enough: the rest of its plan
+        would only decide whether to split (:meth:`full_pass` re-solves any that stay leaves)."""
+        if b / a - 1.0 <= self.rtol or not self._may_be_stable(a, b):
+            return False
+        return beside or (self.refuter is not None and b / a > self.options.finest_ratio)
+
+    def _evaluate(self, a: float, b: float, beside: bool = False, full: bool = False) -> Cell:
         w = None if self.refuter is None else self.refuter.witness(a, b)
         if w is not None:
             cell = Cell(a, b, NotSolved.REFUTED, witness=w)
@@ -178,11 +198,15 @@ class _CellSearch:
         elif not self._budget_left():
             return Cell(a, b, NotSolved.UNRESOLVED)
         else:
+            quick = self.options.quick and not full and self._splits_on_failure(a, b, beside)
             t0 = time.perf_counter()
-            status, cert, note = ask(self.certifier, (a, b), self.tau_v_max)
+            status, cert, note = ask(self.certifier, (a, b), self.tau_v_max, quick=quick)
             self.solve_time += time.perf_counter() - t0
             self.compile_time += float(getattr(cert, "compile_time", 0.0) or 0.0)
             self.n_solves += 1
+            if quick and status is not CellStatus.CERTIFIED:
+                self.quick_failed.add((a, b))
+                note = note or "quick plan (its first step) only: the search splits this cell"
             cell = Cell(a, b, status, certificate=cert, note=note)
             _log.debug("cell (%g, %g): %s", a, b, getattr(status, "value", status))
         if self.progress is not None:
@@ -193,10 +217,18 @@ class _CellSearch:
         """Replace leaf i by its two geometric halves, evaluating the one beside a certified cell first."""
         c = self.leaves[i]
         m = math.sqrt(c.lo * c.hi)
-        upper_first = i + 1 < len(self.leaves) and self.leaves[i + 1].certified
-        halves = [(m, c.hi), (c.lo, m)] if upper_first else [(c.lo, m), (m, c.hi)]
-        done = {h: self._evaluate(*h) for h in halves}
-        self.leaves[i:i + 1] = [done[(c.lo, m)], done[(m, c.hi)]]
+        left = i > 0 and self.leaves[i - 1].certified
+        right = i + 1 < len(self.leaves) and self.leaves[i + 1].certified
+        # the halves of a cell the quick plan failed get the whole plan: a quick plan that
+        # fails everywhere then costs one solve per split, never a cascade of splits
+        full = (c.lo, c.hi) in self.quick_failed
+        if right:
+            upper = self._evaluate(m, c.hi, beside=True, full=full)
+            lower = self._evaluate(c.lo, m, beside=left or upper.certified, full=full)
+        else:
+            lower = self._evaluate(c.lo, m, beside=left, full=full)
+            upper = self._evaluate(m, c.hi, beside=lower.certified, full=full)
+        self.leaves[i:i + 1] = [lower, upper]
 
     # ---- which leaves still need work
     def _open(self, c: Cell) -> bool:
@@ -241,7 +273,8 @@ class _CellSearch:
 
     def _halves(self, a: float, b: float) -> list[Cell]:
         m = math.sqrt(a * b)
-        return [self._evaluate(a, m), self._evaluate(m, b)]
+        full = (a, b) in self.quick_failed  # as in _split
+        return [self._evaluate(a, m, full=full), self._evaluate(m, b, full=full)]
 
     def _presplit(self, a: float, b: float) -> tuple[list[Cell], bool]:
         """A coarse cell solved as its halves, and as a whole too if a half fails. Returns
@@ -310,6 +343,20 @@ class _CellSearch:
             if not todo:
                 return
             self._split(max(todo, key=lambda i: self.leaves[i].ratio))
+
+    def full_pass(self) -> bool:
+        """Re-solve with the whole plan every leaf the quick plan failed that may still hold
+        stable τ_q (the search did not split it, e.g. a neighbour's status changed);
+        returns whether one of them is now certified (then the edges are refined again)."""
+        found = False
+        for i, c in enumerate(self.leaves):
+            if (c.lo, c.hi) in self.quick_failed and c.solved and self._may_be_stable(c.lo, c.hi):
+                if not self._budget_left():
+                    break
+                self.quick_failed.discard((c.lo, c.hi))
+                self.leaves[i] = self._evaluate(c.lo, c.hi, full=True)
+                found = found or self.leaves[i].certified
+        return found
 
     def stranded(self) -> list[int]:
         """Solved, not certified cells that may hold stable τ_q and that no certified cell
@@ -431,6 +478,8 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
     try:
         search.bracket(_coarse(lo, hi, options.cells_per_decade))
         search.refine_edges()
+        while search.full_pass():
+            search.refine_edges()
     finally:
         if limit is not None:
             limit(Budget())

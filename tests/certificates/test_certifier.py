@@ -123,6 +123,21 @@ def test_a_raising_first_solver_falls_back_and_records_attempts(paper_loop):
     assert cert.solver == "CLARABEL"
 
 
+def test_the_quick_plan_stops_after_its_first_step(paper_loop):
+    """``quick=True`` runs the plan's first step only: the raising solver, then no fallback;
+    the whole plan falls back to Clarabel and certifies (the numpy check decides, as always)."""
+    from dobcert.lmi.solvers import CvxpySolver
+
+    def certifier():
+        return Certifier(paper_loop, "pdlf", solver=[Raising(), CvxpySolver("CLARABEL")],
+                         options=CertifyOptions(formulations=("plain",)))
+
+    quick = certifier().certify((0.1, 0.12), quick=True)
+    assert quick.status is CellStatus.INCONCLUSIVE and [a.status for a in quick.attempts] == [SolverStatus.RAISED]
+    full = certifier().certify((0.1, 0.12))
+    assert full.status is CellStatus.CERTIFIED and full.verification.ok
+
+
 def test_certificate_fields_and_json_roundtrip(tmp_path, paper_loop, pdlf):
     cert = pdlf.certify((0.1, 0.12))
     assert cert.fingerprint == paper_loop.fingerprint() and cert.source == "builtin:paper"

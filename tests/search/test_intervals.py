@@ -460,6 +460,46 @@ class StandInRefuter(Refuter):
         return any(lo <= w.tau_q <= hi for lo, hi in self.unstable)
 
 
+class QuickDouble(TruthDouble):
+    """TruthDouble with a quick plan that never certifies (the worst a quick plan can do)."""
+
+    supports_quick = True
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.quick_calls = []
+
+    def certify(self, tau_q, tau_v_max=None, *, quick=False):
+        if quick:
+            self.quick_calls.append(tuple(tau_q))
+            return SimpleCertificate(tuple(tau_q), CellStatus.INCONCLUSIVE, tau_v_max)
+        return super().certify(tau_q, tau_v_max)
+
+
+@pytest.mark.parametrize("kw", [{}, {"certifiable": ((0.05, 0.3), (0.5, 10.0))}, {"max_ratio": 1.5}])
+@pytest.mark.parametrize("compare", [True, False])
+def test_a_failing_quick_plan_costs_no_certified_cell(loop, kw, compare):
+    """Even with a quick plan that never certifies, every leaf left failing got the whole plan
+    (the full pass), every certified cell is certifiable, and each edge of the certified set
+    is within one rtol of the edge of the run without the quick plan."""
+    plain = bisect(loop, (0.01, 10.0), certifier=TruthDouble(**kw), compare=compare,
+                   options=BisectOptions(quick=False))
+    double = QuickDouble(**kw)
+    quick = bisect(loop, (0.01, 10.0), certifier=double, compare=compare)
+    check_partition(quick)
+    assert double.quick_calls  # the quick plan was asked for
+    full = {cell for cell, _ in double.calls}
+    stable = quick.comparison.sampled_stable if compare else ((0.0, math.inf),)
+    for c in quick.cells:
+        if c.certified:
+            assert double.truth(c.tau_q, loop.tau_v_max) is CellStatus.CERTIFIED
+        elif c.solved and any(lo < c.hi * 1.01 and hi * 1.01 > c.lo for lo, hi in stable):
+            assert c.tau_q in full   # a failing leaf that may hold stable tau_q got the whole plan
+    assert len(quick.intervals) == len(plain.intervals)
+    for (a, b), (c, d) in zip(quick.intervals, plain.intervals):
+        assert max(a, c) / min(a, c) <= 1 + quick.rtol and max(b, d) / min(b, d) <= 1 + quick.rtol
+
+
 class QuirkyDouble(TruthDouble):
     """TruthDouble that answers INCONCLUSIVE on a fixed pseudo-random subset of the cells it
     would certify (``quirk``: one in that many, 0 for none). It still answers from the cell

@@ -257,6 +257,7 @@ def _measure(cmd: list[str], cap: float, code: Path) -> dict:
             "ratio": t["certify"] / t["sampled"] if t["sampled"] else None,
             "solves": d["n_solves"], "refusals": counts.get("inconclusive", 0), "refuted": counts.get("refuted", 0),
             "certified_cells": counts.get("certified", 0), "partitioned": d["n_partitioned"],
+            "partition_solves": d.get("n_partition_solves"),
             "certified": d["certified"], "sampled_stable": d["sampled_stable"],
             "certified_lower": cert, "sampled_lower": samp,
             "edge_ratio": cert / samp if cert is not None and samp else None, "load_average": os.getloadavg()[0]}
@@ -330,7 +331,7 @@ def table(args) -> int:
     for lab in labels:
         sfx = f" {lab}" if lab else ""
         head += [f"wall{sfx}", f"CPU{sfx}", f"certify/sampled{sfx}", f"analytic{sfx}", f"solves{sfx}", f"refusals{sfx}",
-                 f"partitioned{sfx}", f"certified / sampled lower edge{sfx}"]
+                 f"partitioned (sub-box solves){sfx}", f"certified / sampled lower edge{sfx}"]
     twin = any("from_control" in r for run in runs for r in run["loops"].values())
     if twin:
         head += ["from_control / TOML wall"]
@@ -348,7 +349,8 @@ def table(args) -> int:
                 edge = (f"{_fmt(r['certified_lower'], 4)} / {_fmt(r['sampled_lower'], 4)}"
                         + (f" ({r['edge_ratio']:.4f})" if r.get("edge_ratio") else ""))
                 cells += [f"{r['wall']:.1f} s{mark}", f"{r['cpu']:.1f} s" if "cpu" in r else "–", _fmt(r["ratio"]), f"{r['analytic']:.2f} s", str(r["solves"]),
-                          str(r["refusals"]), str(r["partitioned"]), edge]
+                          str(r["refusals"]), str(r["partitioned"])
+                          + (f" ({r['partition_solves']})" if r.get("partition_solves") is not None else ""), edge]
         if twin:
             rr = runs[-1]["loops"].get(name, {})
             a, b = rr.get("toml"), rr.get("from_control")

@@ -171,6 +171,9 @@ class BisectionResult:
             "unfinished": [_cell_dict(c) for c in result.unfinished],
             "stranded": [_cell_dict(c) for c in result.stranded],
             "n_partitioned": sum(1 for c in result.cells if c.certified and hasattr(c.certificate, "n_boxes")),
+            # sub-box solves of the partitions the leaves hold, certified or not (issue 23's "partition solves")
+            "n_partition_solves": sum(int(getattr(c.certificate, "n_solves", 0)) for c in result.cells
+                                      if hasattr(c.certificate, "n_boxes")),
             "stop_reason": result.stop_reason,
             "finished": result.finished,
             "n_solves": result.n_solves,

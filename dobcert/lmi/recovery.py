@@ -62,7 +62,7 @@ from dobcert.lmi.structure import (
 from dobcert.lmi.structures import get_structure
 
 __all__ = ["FORMS", "GainSolution", "NoGainSolution", "solve_channel", "check_channel", "certified_solution",
-           "brl_matrix", "loop_data"]
+           "brl_matrix", "loop_data", "input_scale"]
 
 #: How the steady state enters: eliminated (θ-free Z_ss) or lifted (ψ with multipliers).
 FORMS = ("eliminated", "lifted")
@@ -220,6 +220,36 @@ def _inputs(es, channel: str, cell, tq: float, tvv: float) -> list[tuple]:
     return out
 
 
+def input_scale(es, channel: str, cell) -> float:
+    """s = 2^e ≥ 1, the smallest power of two ≥ max |B| over the control points of a noise
+    channel's input (1 for the recovery channels): the program is solved for the input w/s.
+
+    With T = diag(I, 1/s), Tᵀ F(B, γ²) T = F(B/s, γ²/s²) (:func:`brl_block`), so the program
+    asks F(B/s, g) ⪯ −μ Tᵀ T (:func:`margin_weights`), which is F(B, s² g) ⪯ −μ I: the same
+    feasible set and the same optimal γ² = s² g as unscaled, only better conditioned. A
+    power of two makes B/s and s² g exact, and :func:`check_channel` re-checks F(B, γ²)
+    itself, never the scaled matrix. Why: on the paper example's cell [0.0649, 0.0682], B
+    reaches ≈ 712, P B ≈ 2e4 and γ² ≈ 3.1e6 (the largest entry of the solver's vector)
+    against a margin μ ≈ 8e-6, and Clarabel's feasibility test is relative
+    (tol_feas × max(1, ‖b‖ + ‖x‖ + ‖s‖)): the unscaled point violated its own F ⪯ −μ I by
+    3.6e-5 in the state block, which the check rightly refused; scaled (s = 1024), it meets
+    it to 1e-9 in 20 iterations instead of 36 (``docs/recovery.md`` §8).
+
+    Examples
+    --------
+    >>> import dobcert
+    >>> from dobcert.systems.error import error_system
+    >>> es = error_system(dobcert.examples.paper())
+    >>> input_scale(es, "n_u", (0.0649, 0.0682)), input_scale(es, "d_dot", (0.0649, 0.0682))
+    (1024.0, 1.0)
+    """
+    if not is_noise(es, channel):
+        return 1.0
+    a, b = (float(x) for x in cell)
+    m = max(float(np.max(np.abs(B))) for B, _, _ in _inputs(es, channel, (a, b), a, 0.0))
+    return float(np.ldexp(1.0, np.frexp(m)[1])) if m >= 1 else 1.0
+
+
 def _output(es, channel: str) -> tuple[np.ndarray, np.ndarray]:
     """(C, D) of the channel's output: e = C_e Z (recovery) or y, u (noise)."""
     if is_noise(es, channel):
@@ -228,10 +258,24 @@ def _output(es, channel: str) -> tuple[np.ndarray, np.ndarray]:
     return es.C, np.zeros((1, 1))
 
 
-def _program(es, channel: str, cell, tv: float, structure, terms, R1, R2, g2, mu: float, bmat) -> list:
+def margin_weights(size: int, n: int, w_scale: float) -> np.ndarray:
+    """The diagonal of Tᵀ T = diag(I_n, s⁻² I) (:func:`input_scale`): F(B/s, g) ⪯ −μ Tᵀ T is F ⪯ −μ I.
+
+    Examples
+    --------
+    >>> margin_weights(3, 2, 4.0)
+    array([1.    , 1.    , 0.0625])
+    """
+    return np.concatenate([np.ones(n), np.full(size - n, 1.0 / (w_scale * w_scale))])
+
+
+def _program(es, channel: str, cell, tv: float, structure, terms, R1, R2, g2, mu: float, bmat,
+             w_scale: float = 1.0) -> list:
     """The BRL program's matrices G ⪰ 0 (module docstring): −F − μ I at every vertex, Q − PE_MARGIN I,
     and the curvature conditions; ``bmat`` is cvxpy's or :func:`dobcert.lmi.linear_forms.bmat`, so the
-    cvxpy program and the conic one are built by the same code (and the check evaluates the same F)."""
+    cvxpy program and the conic one are built by the same code (and the check evaluates the same F).
+    ``w_scale`` s (:func:`input_scale`) divides the input, ``g2`` stands for γ²/s² and the margin is
+    −μ Tᵀ T: the congruent form Tᵀ F T of the same condition (s = 1: F itself)."""
     data = loop_data(es)
     ch = None if is_noise(es, channel) else es.channel(channel)
     a, b = cell
@@ -247,8 +291,9 @@ def _program(es, channel: str, cell, tv: float, structure, terms, R1, R2, g2, mu
                 E = np.diag(es.descriptor.e_diag(tq, tvv))
                 Fs = [brl_matrix(P, M, E, C, ch.z_ss, _n_u(es, data, ch.column, u), g2, R1, R2, bmat=bmat)]
             else:
-                Fs = [brl_block(P @ M, P @ B, C, D, g2, bmat=bmat) for B, _, _ in _inputs(es, channel, (a, b), tq, tvv)]
-            out += [-sym(F) - mu * np.eye(F.shape[0]) for F in Fs]
+                Fs = [brl_block(P @ M, P @ (B / w_scale), C, D / w_scale, g2, bmat=bmat)
+                      for B, _, _ in _inputs(es, channel, (a, b), tq, tvv)]
+            out += [-sym(F) - np.diag(mu * margin_weights(F.shape[0], n, w_scale)) for F in Fs]
         for s in s_vertices(np.sqrt(a), np.sqrt(b), np.sqrt(tv)):
             Q = sym(sum(c * pe_scaled(t, s[0], s[1], s[2], bmat=bmat) for c, t in zip(coef, terms)))
             out.append(Q - PE_MARGIN * np.eye(n))
@@ -259,7 +304,7 @@ def _program(es, channel: str, cell, tv: float, structure, terms, R1, R2, g2, mu
     return out
 
 
-def _solve_conic(es, channel: str, cell, tv: float, structure, lifted: bool, mu: float, solver):
+def _solve_conic(es, channel: str, cell, tv: float, structure, lifted: bool, mu: float, solver, w_scale: float):
     """The program as conic data (:mod:`dobcert.lmi.linear_forms`), solved by Clarabel's own API:
     (term blocks, R1, R2, γ², outcome); no cvxpy compile."""
     from dobcert.lmi.linear_forms import bmat, conic_problem, variables
@@ -276,8 +321,8 @@ def _solve_conic(es, channel: str, cell, tv: float, structure, lifted: bool, mu:
     nv = g2.coef.shape[0] - 1
     objective = np.zeros(nv)
     objective[nv - 1] = 1.0
-    prob = conic_problem(_program(es, channel, cell, tv, structure, terms, R1, R2, g2, mu, bmat), objective,
-                         nonneg=(nv - 1,))
+    prob = conic_problem(_program(es, channel, cell, tv, structure, terms, R1, R2, g2, mu, bmat, w_scale),
+                         objective, nonneg=(nv - 1,))
     out = solver.solve(prob)
     if not out.status.has_solution or out.x is None:
         return None, None, None, None, out
@@ -294,6 +339,9 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
     ``decay`` is the relative margin μ/scale of F ⪯ −μ I (:data:`DECAY`; the certifier
     retries with :data:`RETRY_DECAY` when the solver's point fails the check by more than
     rounding, as it can on the noise channels, whose data reach 1/τ_q^ν).
+
+    A noise channel's program is solved for the input scaled by :func:`input_scale` (s, a
+    power of two) and γ² = s² × the solver's value, exactly; the check is of F itself.
 
     With no ``solver`` (or a conic one, :class:`~dobcert.lmi.conic_solvers.ClarabelSolver`)
     the program is assembled as conic data directly (:mod:`dobcert.lmi.linear_forms`, the
@@ -316,14 +364,15 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
     tv = float(tau_v_max)
     lifted = ch is not None and not ch.theta_free
     mu = decay * data.scale
+    w_scale = input_scale(es, channel, cell)
     if solver is None or getattr(solver, "backend", "") == "conic":
         blocks_, R1v, R2v, g2v, out = _solve_conic(es, channel, cell, tv, structure, lifted, mu,
-                                                   solver or ClarabelSolver())
+                                                   solver or ClarabelSolver(), w_scale)
         if blocks_ is None:
             raise NoGainSolution(f"{channel}: the solver returned {out.status.value} ({out.message})", out)
         values = [{k: (v + v.T) / 2 if k in SYMMETRIC else v for k, v in blk.items()} for blk in blocks_]
     else:
-        values, R1v, R2v, g2v, out = _solve_cvxpy(es, channel, cell, tv, structure, lifted, mu, solver)
+        values, R1v, R2v, g2v, out = _solve_cvxpy(es, channel, cell, tv, structure, lifted, mu, solver, w_scale)
     for blk in values:
         if not all(np.all(np.isfinite(v)) for v in blk.values()):
             raise NoGainSolution(f"{channel}: the solver left a P block without a finite value", out)
@@ -331,11 +380,11 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
         raise NoGainSolution(f"{channel}: the solver left gamma^2 or a multiplier without a finite value", out)
     sol = GainSolution(channel=channel, form="lifted" if lifted else "eliminated",
                        lyapunov=LyapunovSolution(method=method, terms=tuple(values)),
-                       gamma2=max(float(g2v), 0.0), R1=R1v, R2=R2v)
+                       gamma2=max(float(g2v), 0.0) * w_scale * w_scale, R1=R1v, R2=R2v)
     return sol, out
 
 
-def _solve_cvxpy(es, channel: str, cell, tv: float, structure, lifted: bool, mu: float, solver):
+def _solve_cvxpy(es, channel: str, cell, tv: float, structure, lifted: bool, mu: float, solver, w_scale: float):
     """The same program through cvxpy (an injected solver); (term blocks, R1, R2, γ², outcome)."""
     import cvxpy as cp
 
@@ -347,7 +396,7 @@ def _solve_cvxpy(es, channel: str, cell, tv: float, structure, lifted: bool, mu:
     R1 = cp.Variable((n, n)) if lifted else None
     R2 = cp.Variable((n, n)) if lifted else None
     g2 = cp.Variable(nonneg=True)
-    cons = [G >> 0 for G in _program(es, channel, cell, tv, structure, terms, R1, R2, g2, mu, cp.bmat)]
+    cons = [G >> 0 for G in _program(es, channel, cell, tv, structure, terms, R1, R2, g2, mu, cp.bmat, w_scale)]
     problem = cp.Problem(cp.Minimize(g2), cons)
     out = (solver or CvxpySolver("CLARABEL")).solve(problem)
     if not out.status.has_solution:

@@ -211,3 +211,55 @@ def test_a_solution_of_the_sigma_box_program_passes_the_bernstein_check(monkeypa
     assert len(rec._inputs(es, "n_u", cell, 0.4, tv)) == 3  # today's check: ν + 1 = 3 control points
     sol, report = rec.certified_solution(es, sol, cell, tv)
     assert report.ok, report.reasons
+
+
+def test_the_scaled_noise_program_is_the_congruent_form_of_the_unscaled_one():
+    """input_scale's program, F(B/s, γ²/s²) ⪯ −μ Tᵀ T with T = diag(I, 1/s), is Tᵀ (F(B, γ²) ⪯ −μ I) T
+    matrix by matrix (the same feasible set), evaluated at random P blocks; s is a power of two."""
+    from dobcert.lmi import recovery as rec
+    from dobcert.lmi.structure import BLOCKS, SYMMETRIC
+    from dobcert.lmi.structures import get_structure
+
+    es = error_system(dobcert.examples.paper())
+    data = rec.loop_data(es)
+    structure = get_structure("pdlf")
+    rng = np.random.default_rng(5)
+    shapes = data.block_shapes()
+    terms = []
+    for _ in range(structure.n_terms(data.p)):
+        blk = {k: rng.normal(size=shapes[k]) for k in BLOCKS}
+        terms.append({k: (v + v.T) / 2 if k in SYMMETRIC else v for k, v in blk.items()})
+    cell, tv, mu, g = (0.0649, 0.0682), 0.02, 7.9e-6, 2.93
+    s = rec.input_scale(es, "n_u", cell)
+    ch = es.noise_channel("n_u")
+    top = float(np.abs(bernstein_weights(ch.terms, *cell)[2] @ np.array([b for _, b in ch.terms])).max())
+    assert np.frexp(s)[0] == 0.5 and s / 2 < top <= s and s == 1024  # the power of two above max |c_i| ≈ 3/a²
+    scaled = rec._program(es, "n_u", cell, tv, structure, terms, None, None, g, mu, np.block, s)
+    plain = rec._program(es, "n_u", cell, tv, structure, terms, None, None, g * s * s, mu, np.block)
+    assert len(scaled) == len(plain)
+    n_brl = 0
+    for Gs, G in zip(scaled, plain):
+        assert Gs.shape == G.shape
+        if G.shape[0] == data.n + 1:  # a vertex of −F − μ I
+            T = np.diag(np.r_[np.ones(data.n), 1 / s])
+            np.testing.assert_allclose(Gs, T @ G @ T, rtol=1e-13, atol=1e-13 * np.abs(T @ G @ T).max())
+            n_brl += 1
+        else:  # Q − margin and curvature: untouched
+            np.testing.assert_array_equal(Gs, G)
+    assert n_brl == 2 ** data.p * 4 * 3  # u vertices × τ vertices × ν + 1 control points
+
+
+def test_noise_gains_on_the_paper_cell_lost_to_conditioning_are_certified():
+    """[0.0649, 0.0682]: B reaches 3/τ_q² ≈ 712 and γ_n→u² ≈ 3.1e6; the unscaled program's point missed
+    its own margin by 3.6e-5 and neither channel was certified (issue 26). Scaled, both are, at a γ
+    that bounds the sampled gain of the implementable loop (an independent method) from above."""
+    loop = dobcert.examples.paper()
+    cell = (0.0649, 0.0682)
+    cert = certify_recovery(loop, cell, channels=NOISE)
+    sampled = sampled_gains(loop, cell, loop.tau_v_max, n_random=2, n_tau_v=4, channels=NOISE)
+    for ch in NOISE:
+        c = cert.channel(ch)
+        assert c.status.value == "certified", (ch, c.message, c.verification and c.verification.reasons)
+        assert cert.gains[ch] >= sampled[ch].value, ch
+    # n → u is tight here (within the issue's 1.10 target), as on [0.1, 0.105]
+    assert cert.gains["n_u"] <= 1.10 * sampled["n_u"].value

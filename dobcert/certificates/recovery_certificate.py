@@ -251,8 +251,12 @@ def _certify_channel(es: ErrorSystem, name: str, tau_q: tuple[float, float], tv:
                      solver: Solver | None) -> ChannelCertificate:
     t0 = time.perf_counter()
     # the noise channels' data reach 1/τ_q^ν: their first solve at DECAY failed the check by more than rounding on
-    # the paper example's cells (80 interior-point iterations, then the retry), so they start at RETRY_DECAY
-    first, second = (RETRY_DECAY, DECAY) if name in CHANNEL_NAMES[2:] else (DECAY, RETRY_DECAY)
+    # the paper example's cells (80 interior-point iterations, then the retry), so they start at RETRY_DECAY, and
+    # their retry is the scaled program (lmi.recovery.input_scale: the same program for n/s), which restored
+    # [0.0649, 0.0682] where the unscaled retry at DECAY failed too; not after a solver error, where the scaled
+    # solve can take minutes on a large loop (docs/recovery.md §8)
+    noise = name in CHANNEL_NAMES[2:]
+    first, second = (RETRY_DECAY, RETRY_DECAY) if noise else (DECAY, RETRY_DECAY)
     try:
         sol, out = solve_channel(es, name, tau_q, tv, method, solver, decay=first)
     except NoGainSolution as exc:
@@ -267,7 +271,7 @@ def _certify_channel(es: ErrorSystem, name: str, tau_q: tuple[float, float], tv:
         sol, report = certified_solution(es, sol, tau_q, tv)
         if not report.ok:  # the solver's point fails by more than rounding: once more with a wider margin
             try:
-                retry, out2 = solve_channel(es, name, tau_q, tv, method, solver, decay=second)
+                retry, out2 = solve_channel(es, name, tau_q, tv, method, solver, decay=second, scaled=noise)
                 retry, report2 = certified_solution(es, retry, tau_q, tv)
                 if report2.ok:
                     sol, report, out = retry, report2, out2

@@ -333,15 +333,17 @@ def _solve_conic(es, channel: str, cell, tv: float, structure, lifted: bool, mu:
 
 
 def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf", solver=None,
-                  decay: float = DECAY):
+                  decay: float = DECAY, scaled: bool = False):
     """Minimise γ² for one channel over the cell; returns (GainSolution, SolveOutcome).
 
     ``decay`` is the relative margin μ/scale of F ⪯ −μ I (:data:`DECAY`; the certifier
     retries with :data:`RETRY_DECAY` when the solver's point fails the check by more than
     rounding, as it can on the noise channels, whose data reach 1/τ_q^ν).
 
-    A noise channel's program is solved for the input scaled by :func:`input_scale` (s, a
-    power of two) and γ² = s² × the solver's value, exactly; the check is of F itself.
+    With ``scaled``, a noise channel's program is solved for the input scaled by
+    :func:`input_scale` (s, a power of two; the same program) and γ² = s² × the solver's
+    value, exactly; the check is of F itself. The certifier uses it as the retry of a noise
+    channel whose first point fails the check (``docs/recovery.md`` §8).
 
     With no ``solver`` (or a conic one, :class:`~dobcert.lmi.conic_solvers.ClarabelSolver`)
     the program is assembled as conic data directly (:mod:`dobcert.lmi.linear_forms`, the
@@ -364,7 +366,7 @@ def solve_channel(es, channel: str, tau_q, tau_v_max: float, method: str = "pdlf
     tv = float(tau_v_max)
     lifted = ch is not None and not ch.theta_free
     mu = decay * data.scale
-    w_scale = input_scale(es, channel, cell)
+    w_scale = input_scale(es, channel, cell) if scaled else 1.0
     if solver is None or getattr(solver, "backend", "") == "conic":
         blocks_, R1v, R2v, g2v, out = _solve_conic(es, channel, cell, tv, structure, lifted, mu,
                                                    solver or ClarabelSolver(), w_scale)

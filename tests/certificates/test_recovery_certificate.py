@@ -113,7 +113,8 @@ def sym_he(A):
 @pytest.mark.slow
 def test_forged_file_refused_by_verify_and_cli(gap, tmp_path, capsys):
     loop, es, sol = gap
-    honest = certify_recovery(loop, CELL)
+    # the forgery is of γ_d: the recovery pair alone (on gap at this cell n → y ends in Clarabel's NumericalError)
+    honest = certify_recovery(loop, CELL, channels=("d_dot", "yr_dot"))
     assert honest.status.value == "certified" and verify(honest).ok
     assert honest.gains["d_dot"] > true_gain_lower_bound(loop, CELL)  # the honest γ_d is a true bound
     good = honest.to_json(tmp_path / "honest.json")

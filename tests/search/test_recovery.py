@@ -48,13 +48,24 @@ def _hinf(es, k, theta, tau_q, tau_v) -> float:
     return float(control.system_norm(sys, p="inf", method="scipy", tol=1e-9, print_warning=False))
 
 
-def _exact_max(loop, cell, tau_vs=(1e-4, 0.005, 0.02)):
-    """max over box vertices, cell ends and τ_v of the exact H∞ norm, per channel."""
+def _noise_hinf(es, name, theta, tau_q, tau_v) -> float:
+    """Exact ‖T_n→z‖∞ of a noise channel at one point: E Ż = M Z + B_n(τ_q) n, z = C Z + D n."""
+    d, ch = es.descriptor, es.noise_channel(name)
+    e = d.e_diag(tau_q, tau_v)
+    sys = control.ss(d.M(theta) / e[:, None], ch.B(tau_q) / e[:, None], ch.C, ch.D)
+    return float(control.system_norm(sys, p="inf", method="scipy", tol=1e-9, print_warning=False))
+
+
+def _exact_max(loop, cell, tau_vs=(1e-4, 0.005, 0.02), noise=False):
+    """max over box vertices, cell ends and τ_v of the exact H∞ norm, per channel (the noise
+    channels too with ``noise``)."""
     es = error_system(loop)
+    points = [(np.array(th), tq, tv) for th in itertools.product(*zip(es.lo, es.hi)) for tq in cell for tv in tau_vs]
     out = {}
     for k, c in enumerate(es.channels):
-        out[c.name] = max(_hinf(es, k, np.array(th), tq, tv) for th in itertools.product(*zip(es.lo, es.hi))
-                          for tq in cell for tv in tau_vs)
+        out[c.name] = max(_hinf(es, k, *pt) for pt in points)
+    for c in es.noise if noise else ():
+        out[c.name] = max(_noise_hinf(es, c.name, *pt) for pt in points)
     return out
 
 
@@ -177,7 +188,8 @@ def test_hypothesis_loops_never_below_sampled(loop):
     assert not any("below the sampled" in x for x in r.reasons), r.reasons
     if r.status is not CellStatus.CERTIFIED:
         return
-    exact = _exact_max(loop, r.tau_q, (loop.tau_v_max * 1e-3, loop.tau_v_max))
+    exact = _exact_max(loop, r.tau_q, (loop.tau_v_max * 1e-3, loop.tau_v_max), noise=True)
+    assert set(r.gains) == set(exact)  # all four channels, the noise gains included
     for k in r.gains:
         assert r.gains[k] >= max(r.sampled[k].value, exact[k] * (1 - 1e-8)), k
 

@@ -42,7 +42,7 @@ from dobcert.references.sampled import plant_samples, tau_v_grid
 from dobcert.systems.realizations import closed_loop_system, effort_row, noise_input, nominal_closed_loop
 
 __all__ = ["CHANNEL_INPUT", "NOISE_OUTPUTS", "SampledGain", "error_transfer", "noise_transfer", "sampled_gains",
-           "omega_grid"]
+           "omega_grid", "balanced"]
 
 #: Channel name -> column of the loop's input [y_r, d].
 CHANNEL_INPUT = {"d_dot": 1, "yr_dot": 0}
@@ -92,8 +92,9 @@ def error_transfer(loop: DOBLoop, channel: str, tau_q: float, tau_v: float, plan
         raise ModelError("channel", f"must be one of {sorted(CHANNEL_INPUT)}, got {channel!r}")
     k = CHANNEL_INPUT[channel]
     A, B, C = closed_loop_system(loop, tau_q, tau_v, loop.point(plant))
+    A, b, C = balanced(A, B[:, k], C)
     An, Bn, Cn = nominal_closed_loop(loop)
-    b = B[:, k]
+    An, bn, Cn = balanced(An, Bn[:, 0], Cn)
     nominal = k == CHANNEL_INPUT["yr_dot"]
 
     def T(omega) -> np.ndarray:
@@ -104,13 +105,13 @@ def error_transfer(loop: DOBLoop, channel: str, tau_q: float, tau_v: float, plan
             s = 1j * w[pos]
             g = _freq(A, b, C, s)
             if nominal:
-                g = g - _freq(An, Bn[:, 0], Cn, s)
+                g = g - _freq(An, bn, Cn, s)
             out[pos] = g / s
         if np.any(~pos):
             x = np.linalg.solve(A, np.linalg.solve(A, b))
             t0 = -(C @ x).item()
             if nominal:
-                t0 += (Cn @ np.linalg.solve(An, np.linalg.solve(An, Bn[:, 0]))).item()
+                t0 += (Cn @ np.linalg.solve(An, np.linalg.solve(An, bn))).item()
             out[~pos] = t0
         return out
 
@@ -136,6 +137,7 @@ def noise_transfer(loop: DOBLoop, channel: str, tau_q: float, tau_v: float, plan
     b = noise_input(loop, tau_q, tau_v, pt)
     if NOISE_OUTPUTS[channel] == "u":
         C = effort_row(loop, A.shape[0])
+    A, b, C = balanced(A, b, C)
 
     def T(omega) -> np.ndarray:
         w = np.atleast_1d(np.asarray(omega, dtype=float))
@@ -148,6 +150,29 @@ def noise_transfer(loop: DOBLoop, channel: str, tau_q: float, tau_v: float, plan
         return out
 
     return T
+
+
+def balanced(A: np.ndarray, b: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(D⁻¹ A D, D⁻¹ b, C D) with D diagonal, powers of two (scipy's ``matrix_balance``, no
+    permutation): the same transfer C (sI − A)⁻¹ b, exactly (scaling by 2^k is exact in floats).
+
+    Why: the implementable loop's entries reach 1/(τ_q^ν τ_v) and beyond; on synthetic seed 2434
+    (ν = 3, τ_q ≈ 0.0131, τ_v = 1e-5) ‖A‖₂ ≈ 1.6e19 and cond(jωI − A) ≈ 3.5e29 at a resonance
+    of damping 8e-4, where the unbalanced solve returned |T_d| = 3.177 against 2.937 (the same
+    float matrices in 60-digit mpmath, and the descriptor realization); balanced, ‖A‖₂ ≈ 3.4e5
+    (``docs/recovery.md``, "The sampled bound's arithmetic").
+
+    >>> A = np.array([[-1.0, 1e12], [0.0, -2.0]])
+    >>> Ab, bb, Cb = balanced(A, np.array([0.0, 1.0]), np.array([[1.0, 0.0]]))
+    >>> bool(np.abs(Ab).max() < 1e7), bool(np.isclose((Cb @ np.linalg.solve(-Ab, bb))[0], np.linalg.solve(-A, [0.0, 1.0])[0]))
+    (True, True)
+    """
+    from scipy.linalg import matrix_balance
+
+    if A.shape[0] == 0:
+        return A, b, C
+    Ab, (scale, _) = matrix_balance(A, permute=False, separate=True)
+    return Ab, b / scale, C * scale[None, :]
 
 
 def _freq(A, b, C, s) -> np.ndarray:

@@ -462,8 +462,12 @@ def bisect(loop: DOBLoop, tau_q_range: tuple[float, float] = (0.01, 10.0), metho
         from dobcert.certificates.certifier import Certifier
 
         base = cast(Certifier, default_certifier(loop, method))
+        from dobcert.certificates.screen import WorstPlantScreen
+
+        # the screen's worst plants from the refuter's own worst-case search (built once per run)
+        screen = True if refuter is None else WorstPlantScreen(loop, method, base.options, find=refuter.probe)
         certifier = base if boxes == 1 else PartitionCertifier(loop, method, max_boxes=boxes, root=base,
-                                                               partition_ratio=options.partition_ratio)
+                                                               partition_ratio=options.partition_ratio, screen=screen)
     build_time = time.perf_counter() - t0
     from dobcert.lmi.budget import Budget
 
